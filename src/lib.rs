@@ -1,0 +1,69 @@
+//! # lfw: a progressive 4D wavelet codec and matrix-optics renderer for light fields
+//!
+//! After Ahrenberg & Magnor, *Light Field Rendering using Matrix Optics*
+//! (WSCG 2006). The pipeline, one module per stage:
+//!
+//! | stage | module |
+//! |---|---|
+//! | 4D sample container, importers, exporters | [`field`] |
+//! | synthetic scenes (exact ray casting) | [`synth`] |
+//! | quality metrics (MSE, PSNR-RGB/Y/YUV) | [`metrics`] |
+//! | 4D wavelet transforms (Haar, CDF 5/3, CDF 9/7) | [`transform`] |
+//! | hexadeca-tree build, prune, breadth-first order | [`tree`] |
+//! | deadzone scalar quantiser | [`quant`] |
+//! | the `.lfw` stream: header, chunks, writer, reader | [`stream`] |
+//! | point queries, region and whole-field decode | [`decode`] |
+//! | ray-space operators and optical benches | [`optics`] |
+//! | image formation (eqs. 17-18) | [`render`] |
+//!
+//! ## Conventions (used everywhere in lfw)
+//!
+//! **Axes.** A light field is `L(x1, x2, d1, d2)` with `C` channels.
+//! Axis 0 is `x1`, axis 1 is `x2` (the sampling plane), axis 2 is `d1`,
+//! axis 3 is `d2` (the direction slopes). In each pair the first axis is the
+//! *vertical* one (image rows, camera-grid rows) and the second the
+//! *horizontal* one (image columns, camera-grid columns).
+//! For a camera array `view_RR_CC.png`: `x1 = RR`, `x2 = CC`, and a pixel in
+//! row `y`, column `x` of that view is `d1 = y`, `d2 = x`.
+//!
+//! **Memory layout.** Samples are stored in C order of `(x1, x2, d1, d2, c)`:
+//! channels interleaved fastest, then `d2`, `d1`, `x2`, `x1`. This is the
+//! NumPy layout of an array of shape `(N1, N2, N3, N4, C)`, so `.npy` files
+//! load without reordering; each view (fixed `x1, x2`) is one contiguous
+//! row-major image, so view import/export are plain copies; and a lookup of
+//! one ray reads its `C` channels from one cache line.
+//!
+//! **World units and signs.** The sampling plane `Π` has origin `o`, basis
+//! `e1` (pointing "down" in a view), `e2` (pointing "right") and normal
+//! `n = e1 × e2`, which points from the cameras toward the scene. A ray is
+//! `r = [x1, x2, d1, d2, 1]`: it crosses `Π` at `o + x1 e1 + x2 e2` with
+//! direction `n + d1 e1 + d2 e2` (paper eq. 3 and the text after eq. 7), so
+//! `d` is a slope (dimensionless), not an angle. A sample index `i` on axis
+//! `k` maps to world coordinate `lo_k + i * (hi_k - lo_k) / (N_k - 1)`
+//! ([`field::Geometry`]): `lo` and `hi` are the coordinates of the *centres*
+//! of the first and last samples. For a camera array this means a pixel
+//! further down/right in a view looks further down/right (upright images).
+//!
+//! **Values.** Samples are `u8`, `u16` or `f32`; every computation sees them
+//! as `f32` in the native range (0..=255 for `u8`, 0..=65535 for `u16`).
+//! Optics is computed in `f64`.
+//!
+//! **bpp** always means `8 * bytes / (N1 * N2 * N3 * N4)`: bits per 4D
+//! sample (a pixel of a view), over all channels.
+#![deny(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod decode;
+pub mod error;
+pub mod field;
+pub mod metrics;
+pub mod optics;
+pub mod quant;
+pub mod render;
+pub mod stream;
+pub mod synth;
+pub mod transform;
+pub mod tree;
+
+pub use error::{Error, Result};
+pub use field::{Geometry, LightField, RaySource, SampleType};

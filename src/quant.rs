@@ -1,0 +1,1 @@
+//! Deadzone uniform scalar quantiser and step search.

@@ -1,0 +1,1 @@
+//! The `.lfw` stream (formats/lfw.md): header, chunks, writer, reader, limits.

@@ -1,0 +1,1 @@
+//! Synthetic light fields computed by exact ray casting: planes, paper, constant, impulse, checker, noise, ramp.
