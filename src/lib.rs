@@ -44,6 +44,13 @@
 //! of the first and last samples. For a camera array this means a pixel
 //! further down/right in a view looks further down/right (upright images).
 //!
+//! **3D world frame.** Where a scene or an optical bench needs 3D points,
+//! `Π` is the plane `z = 0` with `o = (0, 0, 0)`, `e1 = (1, 0, 0)`,
+//! `e2 = (0, 1, 0)`, `n = (0, 0, 1)`. The sample `(x1, x2, d1, d2)` holds
+//! the radiance arriving at `(x1, x2, 0)` from the scene along the line
+//! through it with direction `(d1, d2, 1)`: the scene lies at `z > 0` and
+//! light travels toward `-z`, as into a camera array on `Π` looking at `+z`.
+//!
 //! **Values.** Samples are `u8`, `u16` or `f32`; every computation sees them
 //! as `f32` in the native range (0..=255 for `u8`, 0..=65535 for `u16`).
 //! Optics is computed in `f64`.

@@ -1,4 +1,6 @@
 //! Command line: one file per command, dispatched from here.
+mod util;
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 

@@ -1,0 +1,65 @@
+//! Helpers shared by the commands: safe output files, JSON, progress bars.
+use lfw::{Error, Result};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Fails with [`Error::Exists`] when `path` exists and `force` is false.
+pub fn check_output(path: &Path, force: bool) -> Result<()> {
+    if !force && path.exists() {
+        return Err(Error::Exists(path.to_path_buf()));
+    }
+    Ok(())
+}
+
+/// Writes a file through a temporary sibling and a rename, so an interrupted
+/// run never leaves a half-written file under the output name.
+pub fn write_atomic(
+    path: &Path,
+    force: bool,
+    write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<()>,
+) -> Result<()> {
+    check_output(path, force)?;
+    let tmp = temp_sibling(path);
+    let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    let mut w = std::io::BufWriter::new(file);
+    let res = write(&mut w).and_then(|()| {
+        w.flush().map_err(|e| Error::io(&tmp, e))?;
+        w.get_ref().sync_all().map_err(|e| Error::io(&tmp, e))
+    });
+    if let Err(e) = res {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    drop(w);
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+/// `dir/.name.PID.tmp` beside `path`.
+fn temp_sibling(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// Prints a serde value as one line of JSON on stdout.
+pub fn print_json(value: &impl serde::Serialize) -> Result<()> {
+    let s = serde_json::to_string(value).map_err(|e| Error::param(e.to_string()))?;
+    println!("{s}");
+    Ok(())
+}
+
+/// A progress bar on stderr that hides itself when stderr is not a terminal.
+pub fn progress(len: u64, msg: &'static str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(len);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    pb.set_message(msg);
+    pb
+}
