@@ -1,0 +1,320 @@
+//! The stream header (lfw §3).
+
+use crate::error::{Error, Result};
+use crate::field::{Geometry, SampleType};
+use crate::stream::Limits;
+use crate::transform::Wavelet;
+use crate::tree::Layout;
+
+/// The 8 magic bytes that open every `.lfw` stream (lfw §3).
+pub const MAGIC: [u8; 8] = *b"\x89LFW\r\n\x1a\n";
+/// Major version written and read: a reader rejects any other major version.
+pub const VERSION_MAJOR: u16 = 1;
+/// Minor version written: readers accept any minor version of their major
+/// one and skip header bytes they do not know.
+pub const VERSION_MINOR: u16 = 0;
+/// Header length of version 1.0, in bytes.
+pub const HEADER_LEN: usize = 144;
+
+/// The colour transform applied before the wavelet (lfw §3.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Colour {
+    /// Channels coded as they are.
+    None,
+    /// Reversible YCoCg-R on the first three channels (lossless mode).
+    YcocgR,
+    /// Orthonormal luma/chroma rotation on the first three channels (lossy mode).
+    Orthonormal,
+}
+
+/// How coefficients are coded (lfw §3.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    /// Float transform, deadzone quantiser.
+    Lossy,
+    /// Integer transform, no quantisation: exact.
+    Lossless,
+}
+
+/// Everything a decoder needs before the first chunk.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Header {
+    /// Minor version of the stream (the major one is [`VERSION_MAJOR`]).
+    pub version_minor: u16,
+    /// Samples per axis.
+    pub dims: [usize; 4],
+    /// Channels, 1..=4.
+    pub channels: usize,
+    /// Type of the original samples.
+    pub sample_type: SampleType,
+    /// Colour transform.
+    pub colour: Colour,
+    /// Lossy or lossless.
+    pub mode: Mode,
+    /// Wavelet on the axis pairs `[x1x2, d1d2]`.
+    pub wavelets: [Wavelet; 2],
+    /// Entropy coder id (0: zstd node sections, lfw §4.3).
+    pub coder: u8,
+    /// Levels of the pyramid (the root's level).
+    pub levels: usize,
+    /// Reconstruction offset of the quantiser.
+    pub offset: f32,
+    /// Quantiser step per channel (1.0 in lossless mode).
+    pub steps: [f32; 4],
+    /// Placement in ray space.
+    pub geometry: Geometry,
+    /// Nodes in the whole stream.
+    pub total_nodes: u64,
+    /// Chunks in the whole stream.
+    pub total_chunks: u64,
+    /// Length of the header in bytes (where the first chunk starts).
+    pub len: usize,
+}
+
+impl Header {
+    /// The wavelet per axis, as the transform takes it.
+    pub fn axis_wavelets(&self) -> [Wavelet; 4] {
+        let [a, b] = self.wavelets;
+        [a, a, b, b]
+    }
+
+    /// The pyramid layout of the dims.
+    pub fn layout(&self) -> Layout {
+        Layout::new(self.dims)
+    }
+
+    /// The value subtracted from samples before the transform (lfw §3.2).
+    pub fn centre(&self) -> f32 {
+        match self.sample_type {
+            SampleType::U8 => 128.0,
+            SampleType::U16 => 32768.0,
+            SampleType::F32 => 0.5,
+        }
+    }
+
+    /// Serialises the header (lfw §3.1 table).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut b = Vec::with_capacity(HEADER_LEN);
+        b.extend_from_slice(&MAGIC);
+        b.extend_from_slice(&VERSION_MAJOR.to_le_bytes());
+        b.extend_from_slice(&VERSION_MINOR.to_le_bytes());
+        b.extend_from_slice(&(HEADER_LEN as u32).to_le_bytes());
+        for d in self.dims {
+            b.extend_from_slice(&(d as u32).to_le_bytes());
+        }
+        b.push(self.channels as u8);
+        b.push(match self.sample_type {
+            SampleType::U8 => 0,
+            SampleType::U16 => 1,
+            SampleType::F32 => 2,
+        });
+        b.push(match self.colour {
+            Colour::None => 0,
+            Colour::YcocgR => 1,
+            Colour::Orthonormal => 2,
+        });
+        b.push(match self.mode {
+            Mode::Lossy => 0,
+            Mode::Lossless => 1,
+        });
+        for w in self.wavelets {
+            b.push(wavelet_id(w));
+        }
+        b.push(self.coder);
+        b.push(self.levels as u8);
+        b.extend_from_slice(&self.offset.to_le_bytes());
+        for s in self.steps {
+            b.extend_from_slice(&s.to_le_bytes());
+        }
+        b.extend_from_slice(&[0; 4]);
+        for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b.extend_from_slice(&self.total_nodes.to_le_bytes());
+        b.extend_from_slice(&(self.total_chunks as u32).to_le_bytes());
+        let crc = crc32fast::hash(&b);
+        b.extend_from_slice(&crc.to_le_bytes());
+        debug_assert_eq!(b.len(), HEADER_LEN);
+        b
+    }
+
+    /// Parses and validates a header at the start of `bytes` (lfw §3).
+    /// Fewer bytes than the header is [`Error::Truncated`].
+    pub fn parse(bytes: &[u8], limits: &Limits) -> Result<Header> {
+        let need = |n: usize| -> Result<()> {
+            if bytes.len() < n {
+                Err(Error::Truncated {
+                    offset: 0,
+                    needed: n as u64,
+                    available: bytes.len() as u64,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        need(16)?;
+        if bytes[..8] != MAGIC {
+            return Err(Error::format(0, "not an .lfw stream (bad magic)"));
+        }
+        let major = u16::from_le_bytes([bytes[8], bytes[9]]);
+        let minor = u16::from_le_bytes([bytes[10], bytes[11]]);
+        if major != VERSION_MAJOR {
+            return Err(Error::format(
+                8,
+                format!("unsupported .lfw major version {major} (this reader reads {VERSION_MAJOR})"),
+            ));
+        }
+        let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
+        if len < HEADER_LEN || len as u64 > limits.max_header_bytes {
+            return Err(Error::format(12, format!("bad header length {len}")));
+        }
+        need(len)?;
+        let crc_at = len - 4;
+        let stored = u32_at(bytes, crc_at);
+        if crc32fast::hash(&bytes[..crc_at]) != stored {
+            return Err(Error::format(crc_at as u64, "header checksum mismatch"));
+        }
+        let mut dims = [0usize; 4];
+        for (k, d) in dims.iter_mut().enumerate() {
+            *d = u32_at(bytes, 16 + 4 * k) as usize;
+        }
+        let channels = bytes[32] as usize;
+        let n = crate::field::checked_len(dims, channels)
+            .map_err(|e| Error::format(16, format!("bad dims/channels: {e}")))?;
+        if n > limits.max_samples {
+            return Err(Error::Limit {
+                what: "samples",
+                value: n,
+                limit: limits.max_samples,
+            });
+        }
+        let sample_type = match bytes[33] {
+            0 => SampleType::U8,
+            1 => SampleType::U16,
+            2 => SampleType::F32,
+            v => return Err(Error::format(33, format!("unknown sample type {v}"))),
+        };
+        let colour = match bytes[34] {
+            0 => Colour::None,
+            1 => Colour::YcocgR,
+            2 => Colour::Orthonormal,
+            v => return Err(Error::format(34, format!("unknown colour transform {v}"))),
+        };
+        let mode = match bytes[35] {
+            0 => Mode::Lossy,
+            1 => Mode::Lossless,
+            v => return Err(Error::format(35, format!("unknown mode {v}"))),
+        };
+        let wavelets = [wavelet_from(bytes[36], 36)?, wavelet_from(bytes[37], 37)?];
+        let coder = bytes[38];
+        if coder != 0 {
+            return Err(Error::format(38, format!("unknown entropy coder {coder}")));
+        }
+        let levels = bytes[39] as usize;
+        let layout = Layout::new(dims);
+        if levels != layout.levels() {
+            return Err(Error::format(
+                39,
+                format!("{levels} levels recorded, dims {dims:?} have {}", layout.levels()),
+            ));
+        }
+        let offset = f32_at(bytes, 40);
+        if !(0.0..1.0).contains(&offset) {
+            return Err(Error::format(40, format!("bad reconstruction offset {offset}")));
+        }
+        let mut steps = [0f32; 4];
+        for (c, s) in steps.iter_mut().enumerate() {
+            *s = f32_at(bytes, 44 + 4 * c);
+            if c < channels && !(s.is_finite() && *s > 0.0) {
+                return Err(Error::format(44 + 4 * c as u64, format!("bad step {s}")));
+            }
+        }
+        let mut g = [0f64; 8];
+        for (i, v) in g.iter_mut().enumerate() {
+            let o = 64 + 8 * i;
+            let mut a = [0u8; 8];
+            a.copy_from_slice(&bytes[o..o + 8]);
+            *v = f64::from_le_bytes(a);
+        }
+        let geometry = Geometry {
+            lo: [g[0], g[1], g[2], g[3]],
+            hi: [g[4], g[5], g[6], g[7]],
+        };
+        geometry
+            .validate(dims)
+            .map_err(|e| Error::format(64, e.to_string()))?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&bytes[128..136]);
+        let total_nodes = u64::from_le_bytes(a);
+        if total_nodes == 0 || total_nodes > layout.full_nodes() {
+            return Err(Error::format(128, format!("bad node count {total_nodes}")));
+        }
+        if total_nodes > limits.max_nodes {
+            return Err(Error::Limit {
+                what: "nodes",
+                value: total_nodes,
+                limit: limits.max_nodes,
+            });
+        }
+        let total_chunks = u32_at(bytes, 136) as u64;
+        if total_chunks == 0 || total_chunks > total_nodes {
+            return Err(Error::format(136, format!("bad chunk count {total_chunks}")));
+        }
+        if mode == Mode::Lossless
+            && (sample_type == SampleType::F32
+                || wavelets.contains(&Wavelet::Cdf97)
+                || colour == Colour::Orthonormal)
+        {
+            return Err(Error::format(35, "lossless mode with a non-reversible setting"));
+        }
+        if (colour != Colour::None) && channels < 3 {
+            return Err(Error::format(34, "colour transform needs 3 channels"));
+        }
+        Ok(Header {
+            version_minor: minor,
+            dims,
+            channels,
+            sample_type,
+            colour,
+            mode,
+            wavelets,
+            coder,
+            levels,
+            offset,
+            steps,
+            geometry,
+            total_nodes,
+            total_chunks,
+            len,
+        })
+    }
+}
+
+fn wavelet_id(w: Wavelet) -> u8 {
+    match w {
+        Wavelet::Haar => 0,
+        Wavelet::Cdf53 => 1,
+        Wavelet::Cdf97 => 2,
+    }
+}
+
+fn wavelet_from(v: u8, at: u64) -> Result<Wavelet> {
+    match v {
+        0 => Ok(Wavelet::Haar),
+        1 => Ok(Wavelet::Cdf53),
+        2 => Ok(Wavelet::Cdf97),
+        v => Err(Error::format(at, format!("unknown wavelet {v}"))),
+    }
+}
+
+#[inline]
+pub(crate) fn u32_at(b: &[u8], o: usize) -> u32 {
+    u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
+}
+
+#[inline]
+fn f32_at(b: &[u8], o: usize) -> f32 {
+    f32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
+}

@@ -1,0 +1,170 @@
+//! Reading a stream: the chunk index of any prefix (headers only), and the
+//! independent decoding of one chunk (lfw §4, §6).
+
+use crate::error::{Error, Result};
+use crate::stream::chunk::{self, ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN, CHUNK_MAGIC};
+use crate::stream::{Header, Limits};
+
+/// One chunk found in a stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct ChunkInfo {
+    /// Ordinal of the chunk among those found.
+    pub index: u64,
+    /// Byte offset of the chunk header.
+    pub offset: u64,
+    /// The parsed chunk header.
+    pub header: ChunkHeader,
+}
+
+impl ChunkInfo {
+    /// Byte range of the compressed payload.
+    pub fn payload_range(&self) -> std::ops::Range<usize> {
+        let start = self.offset as usize + CHUNK_HEADER_LEN;
+        start..start + self.header.payload_len as usize
+    }
+
+    /// Offset just past the chunk.
+    pub fn end(&self) -> u64 {
+        self.offset + (CHUNK_HEADER_LEN as u64) + self.header.payload_len
+    }
+}
+
+/// The header and the chunk index of a stream prefix.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StreamIndex {
+    /// The stream header.
+    pub header: Header,
+    /// Complete chunks, in stream order.
+    pub chunks: Vec<ChunkInfo>,
+    /// Bytes up to the end of the last complete chunk.
+    pub bytes_used: u64,
+    /// True when every chunk the header announces is present.
+    pub complete: bool,
+    /// Offsets of damaged chunk headers skipped in salvage mode.
+    pub damaged_headers: Vec<u64>,
+}
+
+/// Parses the header and every complete chunk header of `bytes`, without
+/// reading payloads (time proportional to the number of chunks). A partial
+/// last chunk ends the prefix. A chunk header whose CRC fails is an
+/// [`Error::Checksum`], or, with `salvage`, skipped by searching for the
+/// next valid chunk header (lfw §6.3).
+pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex> {
+    let header = Header::parse(bytes, limits)?;
+    let levels = header.levels;
+    let mut chunks: Vec<ChunkInfo> = Vec::new();
+    let mut damaged = Vec::new();
+    let mut off = header.len;
+    let mut next_node = 0u64;
+    let mut level = levels;
+    let mut children = 0u64;
+    while bytes.len() - off >= CHUNK_HEADER_LEN {
+        let Some(h) = ChunkHeader::parse(&bytes[off..off + CHUNK_HEADER_LEN]) else {
+            if !salvage {
+                return Err(Error::Checksum {
+                    chunk: chunks.len() as u64,
+                    offset: off as u64,
+                });
+            }
+            damaged.push(off as u64);
+            match resync(bytes, off + 1) {
+                Some(o) => {
+                    off = o;
+                    continue;
+                }
+                None => break,
+            }
+        };
+        let at = off as u64;
+        h.check(header.channels, limits, at)?;
+        // Order (lfw §4.3): nodes contiguous (gaps only past damage), levels
+        // from the root down, the root alone in its chunk.
+        let contiguous = h.first_node == next_node;
+        let order_ok = (contiguous || salvage && h.first_node > next_node)
+            && h.level <= level
+            && (h.level >= 1 || levels == 0)
+            && (h.level == levels) == (h.first_node == 0)
+            && (h.level != levels || h.nodes == 1)
+            && h.children_before >= children
+            && h.first_node + h.nodes <= header.total_nodes;
+        if !order_ok {
+            return Err(Error::format(at, "chunk out of order or beyond the announced nodes"));
+        }
+        if chunks.len() as u64 >= limits.max_chunks.min(header.total_chunks) {
+            return Err(Error::format(at, "more chunks than the header announces"));
+        }
+        if (bytes.len() - off - CHUNK_HEADER_LEN) < h.payload_len as usize {
+            break; // partial chunk: the prefix ends here
+        }
+        let info = ChunkInfo {
+            index: chunks.len() as u64,
+            offset: at,
+            header: h,
+        };
+        off = info.end() as usize;
+        next_node = h.first_node + h.nodes;
+        level = h.level;
+        children = h.children_before;
+        chunks.push(info);
+    }
+    let bytes_used = chunks.last().map_or(header.len as u64, |c| c.end());
+    let complete = chunks.len() as u64 == header.total_chunks && next_node == header.total_nodes;
+    Ok(StreamIndex {
+        header,
+        chunks,
+        bytes_used,
+        complete,
+        damaged_headers: damaged,
+    })
+}
+
+/// The next offset at or after `from` holding a chunk header with a valid CRC.
+fn resync(bytes: &[u8], from: usize) -> Option<usize> {
+    let mut o = from;
+    while o + CHUNK_HEADER_LEN <= bytes.len() {
+        let rel = bytes[o..].windows(4).position(|w| w == CHUNK_MAGIC)?;
+        o += rel;
+        if o + CHUNK_HEADER_LEN <= bytes.len()
+            && ChunkHeader::parse(&bytes[o..o + CHUNK_HEADER_LEN]).is_some()
+        {
+            return Some(o);
+        }
+        o += 1;
+    }
+    None
+}
+
+/// Decodes the payload of one chunk on its own: CRC check
+/// ([`Error::Checksum`] on mismatch), bounded zstd decompression, then the
+/// node records (lfw §5.2).
+pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<ChunkNodes> {
+    let h = &info.header;
+    let payload = bytes
+        .get(info.payload_range())
+        .ok_or_else(|| Error::Truncated {
+            offset: info.offset,
+            needed: CHUNK_HEADER_LEN as u64 + h.payload_len,
+            available: (bytes.len() as u64).saturating_sub(info.offset),
+        })?;
+    if crc32fast::hash(payload) != h.payload_crc {
+        return Err(Error::Checksum {
+            chunk: info.index,
+            offset: info.offset,
+        });
+    }
+    let raw = zstd::bulk::decompress(payload, h.raw_len as usize)
+        .map_err(|e| Error::format(info.offset, format!("chunk payload: zstd: {e}")))?;
+    if raw.len() as u64 != h.raw_len {
+        return Err(Error::format(info.offset, "chunk payload: wrong decompressed length"));
+    }
+    let layout = header.layout();
+    chunk::decode_raw(
+        &raw,
+        h.level,
+        h.nodes as usize,
+        header.channels,
+        layout.split_mask(h.level),
+        h.first_node == 0,
+        info.offset,
+    )
+}
