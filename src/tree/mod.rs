@@ -198,7 +198,8 @@ pub struct LevelNodes {
 /// A pruned tree in breadth-first order: the root's level first.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Pruned {
-    /// One entry per level, root level first (`levels[0].level == L`).
+    /// One entry per level that has kept nodes, root level first
+    /// (`levels[0].level == L`).
     pub levels: Vec<LevelNodes>,
     /// Nodes of the full tree.
     pub full_nodes: u64,
@@ -292,7 +293,7 @@ pub fn build(layout: &Layout, planes: &[&[i32]]) -> Pruned {
             nodes: std::mem::take(&mut cur),
             masks,
         });
-        if l <= 1 {
+        if l <= 1 || next.is_empty() {
             break;
         }
         cur = next;
@@ -357,5 +358,39 @@ mod tests {
             }
             assert!(hits.iter().all(|&h| h == 1), "{dims:?}");
         }
+    }
+
+    /// C-order index in an 8^4 field.
+    fn at8(p: [usize; 4]) -> usize {
+        ((p[0] * 8 + p[1]) * 8 + p[2]) * 8 + p[3]
+    }
+
+    #[test]
+    fn pruning_removes_exactly_the_all_zero_leaves() {
+        let lay = Layout::new([8, 8, 8, 8]);
+        assert_eq!(lay.full_nodes(), 256 + 16 + 1);
+        let mut plane = vec![0i32; 8 * 8 * 8 * 8];
+        // All zero: only the (always kept) root remains.
+        let p = build(&lay, &[&plane]);
+        assert_eq!((p.full_nodes, p.kept_nodes), (273, 1));
+        assert_eq!(p.levels.len(), 1);
+        // One detail of level-1 node (3,0,1,2), subband "x1 high": it sits at
+        // (3 + 4, 0, 1, 2). Its chain: level-2 node (1,0,0,1), the root.
+        plane[at8([7, 0, 1, 2])] = 5;
+        // One detail of level-2 node (0,1,1,1), subband "d2 high": (0,1,1,1+2).
+        plane[at8([0, 1, 1, 3])] = -1;
+        // A second plane with a detail in the same level-1 node keeps nothing new.
+        let mut other = vec![0i32; plane.len()];
+        other[at8([3, 4, 1, 2])] = 2;
+        let p = build(&lay, &[&plane, &other]);
+        assert_eq!(p.kept_nodes, 4, "root + 2 level-2 nodes + 1 leaf");
+        let lv: Vec<usize> = p.levels.iter().map(|l| l.level).collect();
+        assert_eq!(lv, [3, 2, 1]);
+        // Root children in slot order: (0,1,1,1) is slot 0b0111, (1,0,0,1) slot 0b1001.
+        assert_eq!(p.levels[0].masks, [(1 << 7) | (1 << 9)]);
+        assert_eq!(p.levels[1].nodes, [ravel([0, 1, 1, 1], [2; 4]), ravel([1, 0, 0, 1], [2; 4])]);
+        // (3,0,1,2) = 2*(1,0,0,1) + (1,0,1,0): slot 0b1010 of the second level-2 node.
+        assert_eq!(p.levels[1].masks, [0, 1 << 10]);
+        assert_eq!(p.levels[2].nodes, [ravel([3, 0, 1, 2], [4; 4])]);
     }
 }
