@@ -4,6 +4,94 @@
 //! Importers and exporters live in the submodules.
 
 use crate::error::{Error, Result};
+use std::path::Path;
+
+pub mod npy;
+pub mod views;
+
+pub use npy::save as save_npy;
+pub use views::{export_view, export_views};
+
+/// Opens a light field from a spec string:
+///
+/// - a `.npy` file (see [`npy`]), recognised by its magic bytes;
+/// - a folder of views `view_RR_CC.png`, `out_RR_CC_*.png` (Stanford) or
+///   `input_CamNNN.png` (HCI, 9 x 9), see [`views`];
+/// - `synth:SCENE[@N1,N2,N3,N4][:seed=S]`, a synthetic scene
+///   (see [`crate::synth::by_name`]), e.g. `synth:planes@9,9,256,256`.
+///
+/// Files and folders get [`Geometry::default_for`] their dims unless a
+/// `.npy` has a geometry sidecar ([`npy::geometry_sidecar`]).
+pub fn open(spec: &str) -> Result<LightField> {
+    if let Some(rest) = spec.strip_prefix("synth:") {
+        return open_synth(rest);
+    }
+    let path = Path::new(spec);
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_dir() {
+        return views::read(path);
+    }
+    let mut magic = [0u8; 6];
+    let n = {
+        use std::io::Read;
+        let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        f.read(&mut magic).map_err(|e| Error::io(path, e))?
+    };
+    if npy::is_npy(&magic[..n]) {
+        return npy::read(path);
+    }
+    Err(Error::View {
+        path: path.to_path_buf(),
+        what: "not a light field: expected a .npy file, a folder of views, or synth:SCENE".into(),
+    })
+}
+
+/// Parses `SCENE[@N1,N2,N3,N4][:seed=S]` and generates the scene.
+fn open_synth(rest: &str) -> Result<LightField> {
+    let mut parts = rest.split(':');
+    let head = parts.next().unwrap_or("");
+    let (name, dims) = match head.split_once('@') {
+        Some((n, d)) => (n, Some(parse_dims(d)?)),
+        None => (head, None),
+    };
+    let mut seed = 0u64;
+    for opt in parts {
+        match opt.split_once('=') {
+            Some(("seed", v)) => {
+                seed = v
+                    .parse()
+                    .map_err(|_| Error::param(format!("bad seed '{v}' in synth:{rest}")))?
+            }
+            _ => {
+                return Err(Error::param(format!(
+                    "unknown option '{opt}' in synth:{rest} (expected seed=S)"
+                )))
+            }
+        }
+    }
+    crate::synth::by_name(name, dims, seed)
+}
+
+/// Parses `N1,N2,N3,N4` (each >= 1).
+pub fn parse_dims(s: &str) -> Result<[usize; 4]> {
+    let v: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || {
+        Error::param(format!(
+            "dims '{s}' must be four positive integers N1,N2,N3,N4"
+        ))
+    };
+    if v.len() != 4 {
+        return Err(bad());
+    }
+    let mut d = [0usize; 4];
+    for (k, x) in v.iter().enumerate() {
+        d[k] = x.parse().map_err(|_| bad())?;
+        if d[k] == 0 {
+            return Err(bad());
+        }
+    }
+    Ok(d)
+}
 
 /// Most samples (over all channels) a [`LightField`] may hold: 2^34 (64 GiB as f32).
 /// Importers check this before allocating.
