@@ -214,6 +214,11 @@ pub trait RaySource: Sync {
     /// Writes the `channels()` values of sample `idx` into `out` as f32.
     /// `idx` must be in range (callers clamp or skip out-of-range rays).
     fn sample(&self, idx: [usize; 4], out: &mut [f32]);
+    /// The in-memory field behind this source, if it is one; lets the
+    /// renderer read samples straight from memory (a fast path).
+    fn as_light_field(&self) -> Option<&LightField> {
+        None
+    }
 }
 
 /// A light field `L(x1, x2, d1, d2)` with `C` channels, held in memory.
@@ -334,6 +339,9 @@ impl RaySource for LightField {
     }
     fn geometry(&self) -> Geometry {
         self.geometry
+    }
+    fn as_light_field(&self) -> Option<&LightField> {
+        Some(self)
     }
     #[inline]
     fn sample(&self, idx: [usize; 4], out: &mut [f32]) {

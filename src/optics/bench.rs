@@ -1,0 +1,236 @@
+//! The optical bench file: a camera, sampling options, the light field's
+//! placement and an ordered list of elements, in TOML.
+//!
+//! ```toml
+//! # The paper's perspective camera (eq. 19): M = T_v H_f, v = (0, 0, t).
+//! [camera]
+//! pixels = [512, 512]   # width, height
+//! height = 1.0          # world extent of the image plane along x1 (rows)
+//!
+//! [sampling]            # optional
+//! aa = "bilinear"       # "none" | "bilinear"
+//! aperture = 0.0        # radius, in image-plane slope units (eq. 17)
+//! aperture_samples = 32
+//! background = [0, 0, 0]
+//!
+//! [field]               # optional: overrides the light field's geometry
+//! lo = [-1, -1, -1, -1]
+//! hi = [1, 1, 1, 1]
+//!
+//! [[element]]           # the first element a ray from the image plane meets
+//! type = "lens"
+//! f = 1.0
+//!
+//! [[element]]
+//! type = "transport"
+//! v = [0, 0, 3.0]
+//! ```
+//!
+//! Pixels are square: the pitch is `height / pixels[1]`, and the image plane
+//! is centred on the optical axis. Every number is checked when the file is
+//! read: NaN and infinities (which TOML allows) are rejected there.
+
+use crate::error::{Error, Result};
+use crate::field::Geometry;
+use crate::optics::ops::{compose, Element};
+use crate::render::{Aa, Frame, MAX_APERTURE_SAMPLES, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE};
+use std::path::Path;
+
+/// An optical bench, as read from a bench file.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bench {
+    /// The image plane.
+    pub camera: CameraSpec,
+    /// Sampling options (defaults: nearest neighbour, pinhole, black background).
+    #[serde(default)]
+    pub sampling: SamplingSpec,
+    /// Replaces the light field's own geometry when given.
+    #[serde(default)]
+    pub field: Option<FieldPlacement>,
+    /// The elements, in the order a ray traced from the image plane meets them.
+    #[serde(default, rename = "element")]
+    pub elements: Vec<Element>,
+}
+
+/// The image plane: its size in pixels and in world units.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// Width (columns, along x2) and height (rows, along x1) in pixels.
+    pub pixels: [usize; 2],
+    /// World extent of the image plane along x1; pixels are square.
+    pub height: f64,
+}
+
+/// Antialiasing and aperture options.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SamplingSpec {
+    /// Interpolation (paper 4.3).
+    pub aa: Aa,
+    /// Aperture radius in image-plane slope units (eq. 17); 0 is the pinhole of eq. 18.
+    pub aperture: f64,
+    /// Rays per pixel when `aperture > 0`.
+    pub aperture_samples: usize,
+    /// Value of rays that miss the field, per channel, in the field's native range.
+    pub background: Vec<f32>,
+}
+
+impl Default for SamplingSpec {
+    fn default() -> Self {
+        SamplingSpec {
+            aa: Aa::None,
+            aperture: 0.0,
+            aperture_samples: 32,
+            background: vec![0.0],
+        }
+    }
+}
+
+/// Where the light field's samples sit in ray space (see [`Geometry`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldPlacement {
+    /// World coordinate of the first sample centre on `x1, x2, d1, d2`.
+    pub lo: [f64; 4],
+    /// World coordinate of the last sample centre on `x1, x2, d1, d2`.
+    pub hi: [f64; 4],
+}
+
+fn check_finite(what: &str, v: f64) -> Result<()> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::param(format!(
+            "bench: {what} is {v}, must be finite"
+        )))
+    }
+}
+
+impl Bench {
+    /// Parses and validates a bench from TOML text.
+    pub fn from_toml_str(text: &str) -> Result<Bench> {
+        let bench: Bench =
+            toml::from_str(text).map_err(|e| Error::param(format!("bench file: {e}")))?;
+        bench.validate()?;
+        Ok(bench)
+    }
+
+    /// Reads, parses and validates a bench file.
+    pub fn from_path(path: &Path) -> Result<Bench> {
+        let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+        if meta.len() > 1 << 20 {
+            return Err(Error::Limit {
+                what: "bench file bytes",
+                value: meta.len(),
+                limit: 1 << 20,
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text).map_err(|e| match e {
+            Error::Param(m) => Error::param(format!("{}: {m}", path.display())),
+            e => e,
+        })
+    }
+
+    /// Checks every number (finite, in range) and every element.
+    pub fn validate(&self) -> Result<()> {
+        let [w, h] = self.camera.pixels;
+        check_finite("camera.height", self.camera.height)?;
+        if w == 0 || h == 0 || self.camera.height <= 0.0 {
+            return Err(Error::param(format!(
+                "bench: the image plane has zero size ({w}x{h} pixels, height {})",
+                self.camera.height
+            )));
+        }
+        if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE || (w as u64) * (h as u64) > MAX_IMAGE_PIXELS {
+            return Err(Error::Limit {
+                what: "image pixels",
+                value: (w as u64) * (h as u64),
+                limit: MAX_IMAGE_PIXELS,
+            });
+        }
+        let s = &self.sampling;
+        check_finite("sampling.aperture", s.aperture)?;
+        if s.aperture < 0.0 {
+            return Err(Error::param("bench: sampling.aperture must be >= 0"));
+        }
+        if s.aperture_samples == 0 || s.aperture_samples > MAX_APERTURE_SAMPLES {
+            return Err(Error::param(format!(
+                "bench: sampling.aperture_samples must be 1..={MAX_APERTURE_SAMPLES}"
+            )));
+        }
+        if s.background.is_empty() || s.background.len() > 4 {
+            return Err(Error::param(
+                "bench: sampling.background needs 1 to 4 values",
+            ));
+        }
+        for &b in &s.background {
+            check_finite("sampling.background", b as f64)?;
+        }
+        if let Some(p) = &self.field {
+            for k in 0..4 {
+                check_finite("field.lo", p.lo[k])?;
+                check_finite("field.hi", p.hi[k])?;
+            }
+        }
+        for (i, e) in self.elements.iter().enumerate() {
+            e.op()
+                .map_err(|err| Error::param(format!("bench: element {i} ({e:?}): {err}")))?;
+        }
+        compose(&self.elements)?;
+        Ok(())
+    }
+
+    /// Composes the elements (once) into the frame to render.
+    pub fn frame(&self) -> Result<Frame> {
+        self.validate()?;
+        let [w, h] = self.camera.pixels;
+        let mut background = [0.0f32; 4];
+        for (c, b) in background.iter_mut().enumerate() {
+            // One value applies to every channel.
+            *b = *self
+                .sampling
+                .background
+                .get(c)
+                .or(self.sampling.background.last())
+                .unwrap_or(&0.0);
+        }
+        Ok(Frame {
+            op: compose(&self.elements)?,
+            width: w,
+            height: h,
+            pixel_pitch: self.camera.height / h as f64,
+            aa: self.sampling.aa,
+            aperture: self.sampling.aperture,
+            aperture_samples: self.sampling.aperture_samples,
+            background,
+            geometry: self.field.map(|p| Geometry { lo: p.lo, hi: p.hi }),
+        })
+    }
+
+    /// The same bench with one element parameter changed (for sweeps):
+    /// `element` is the 0-based index in the file, `name` as in
+    /// [`Element::set_param`].
+    pub fn with_param(&self, element: usize, name: &str, value: f64) -> Result<Bench> {
+        let mut b = self.clone();
+        let n = b.elements.len();
+        b.elements
+            .get_mut(element)
+            .ok_or_else(|| Error::param(format!("bench has {n} elements, no element {element}")))?
+            .set_param(name, value)?;
+        b.validate()?;
+        Ok(b)
+    }
+
+    /// The same bench with another image size in pixels. The world height of
+    /// the image plane is kept; pixels stay square, so its world width
+    /// follows the new aspect ratio.
+    pub fn with_pixels(&self, width: usize, height: usize) -> Result<Bench> {
+        let mut b = self.clone();
+        b.camera.pixels = [width, height];
+        b.validate()?;
+        Ok(b)
+    }
+}
