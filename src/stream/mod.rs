@@ -1,1 +1,3 @@
 //! The `.lfw` stream (formats/lfw.md): header, chunks, writer, reader, limits.
+
+pub mod entropy;

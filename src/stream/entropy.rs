@@ -1,0 +1,442 @@
+//! Adaptive binary range coder and integer binarisations for chunk payloads.
+//!
+//! A carry-propagating range coder in the style of LZMA's `rc` (32-bit
+//! range, 8-bit renormalisation, a cached byte plus a run of pending `0xFF`
+//! bytes to resolve carries), with 16-bit probabilities. Each [`Context`]
+//! learns at a rate that starts fast and settles (roughly `1/(n+2)` after
+//! `n` decisions, down to `2^-MAX_SHIFT`), so a context that is reset at the
+//! start of every chunk still converges within a few dozen decisions.
+//!
+//! **Streams.** [`Encoder::finish`] writes the shortest tail that pins the
+//! final interval, then drops up to [`MAX_TAIL_ZEROS`] trailing zero bytes:
+//! the [`Decoder`] reads zeros past the end of its slice, so they are
+//! implicit. A decoder therefore never needs more than `MAX_TAIL_ZEROS`
+//! bytes beyond the end of a stream it is asked to decode correctly; when it
+//! has read more, the caller is asking for more symbols than the stream
+//! holds (a truncated or corrupt chunk), and [`Decoder::check`] says so with
+//! [`Error::Truncated`]. `decode_*` calls themselves never fail, never panic
+//! and never read out of bounds, whatever the bytes: callers bound their own
+//! loops by the structure they decode and call `check` once per record.
+//!
+//! Integers are binarised as a context-coded unary prefix followed by an
+//! adaptive Exp-Golomb code ([`UIntModel`]); signs and Exp-Golomb suffixes
+//! go through the bypass path (`p = 1/2`, no model).
+
+use crate::{Error, Result};
+
+/// Probability precision: probabilities are in units of `2^-PROB_BITS`.
+const PROB_BITS: u32 = 16;
+/// Renormalise when the range drops below this.
+const TOP: u32 = 1 << 24;
+/// The slowest adaptation rate: a context moves `2^-MAX_SHIFT` of the way per decision.
+pub const MAX_SHIFT: u32 = 7;
+/// Trailing zero bytes that [`Encoder::finish`] may leave implicit.
+pub const MAX_TAIL_ZEROS: usize = 4;
+/// The longest Exp-Golomb prefix a [`UIntModel`] writes (values below `2^32`).
+const MAX_EG_PREFIX: u32 = 31;
+
+/// An adaptive binary model: the probability that the next bit is 1, and how
+/// many bits it has seen (which sets its learning rate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Context {
+    /// P(bit = 1) in units of 2^-16, always in 1..=65535.
+    p1: u16,
+    /// Decisions seen so far, saturating.
+    n: u8,
+}
+
+impl Default for Context {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Context {
+    /// A fresh context: P(1) = 1/2, fastest learning rate.
+    pub const fn new() -> Self {
+        Context { p1: 1 << 15, n: 0 }
+    }
+
+    /// The current estimate of P(bit = 1), in 0..1.
+    pub fn p1(&self) -> f64 {
+        f64::from(self.p1) / f64::from(1u32 << PROB_BITS)
+    }
+
+    #[inline(always)]
+    fn update(&mut self, bit: bool) {
+        // Rate 2^-floor(log2(n + 2)): a cheap stand-in for the KT estimator's
+        // 1/(n + 2) that settles at 2^-MAX_SHIFT.
+        let shift = (31 - (u32::from(self.n) + 2).leading_zeros()).min(MAX_SHIFT);
+        let p = u32::from(self.p1);
+        // p stays within [2^shift - 1, 2^16 - 2^shift + 1] ⊂ [1, 65535] for shift >= 1.
+        let p = if bit {
+            p + (((1 << PROB_BITS) - p) >> shift)
+        } else {
+            p - (p >> shift)
+        };
+        self.p1 = p as u16;
+        self.n = self.n.saturating_add(1);
+    }
+}
+
+/// Range encoder writing into a `Vec<u8>`.
+#[derive(Debug, Clone)]
+pub struct Encoder {
+    /// Low end of the interval; bit 32 is a pending carry.
+    low: u64,
+    range: u32,
+    /// The last byte not yet written (it may still receive a carry).
+    cache: u8,
+    /// Number of 0xFF bytes pending after `cache`.
+    pending: u64,
+    /// False until the first byte has been shifted out (LZMA's leading 0 byte is never written).
+    started: bool,
+    out: Vec<u8>,
+}
+
+impl Default for Encoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Encoder {
+    /// An empty encoder.
+    pub fn new() -> Self {
+        Encoder {
+            low: 0,
+            range: u32::MAX,
+            cache: 0,
+            pending: 0,
+            started: false,
+            out: Vec::new(),
+        }
+    }
+
+    #[inline(always)]
+    fn shift_low(&mut self) {
+        if self.low < 0xFF00_0000 || self.low >= 1 << 32 {
+            let carry = (self.low >> 32) as u8;
+            if self.started {
+                self.out.push(self.cache.wrapping_add(carry));
+            }
+            self.started = true;
+            for _ in 0..self.pending {
+                self.out.push(0xFFu8.wrapping_add(carry));
+            }
+            self.pending = 0;
+            self.cache = (self.low >> 24) as u8;
+        } else {
+            self.pending += 1;
+        }
+        self.low = (self.low << 8) & 0xFFFF_FFFF;
+    }
+
+    #[inline(always)]
+    fn normalize(&mut self) {
+        while self.range < TOP {
+            self.range <<= 8;
+            self.shift_low();
+        }
+    }
+
+    /// Codes `bit` with the adaptive model `ctx`, then updates it.
+    #[inline(always)]
+    pub fn encode_bit(&mut self, ctx: &mut Context, bit: bool) {
+        let bound = (self.range >> PROB_BITS) * u32::from(ctx.p1);
+        if bit {
+            self.range = bound;
+        } else {
+            self.low += u64::from(bound);
+            self.range -= bound;
+        }
+        ctx.update(bit);
+        self.normalize();
+    }
+
+    /// Codes the low `nbits` bits of `value` (most significant first) at p = 1/2.
+    #[inline]
+    pub fn encode_bits_bypass(&mut self, value: u32, nbits: u32) {
+        debug_assert!(nbits <= 32);
+        for i in (0..nbits).rev() {
+            self.range >>= 1;
+            if (value >> i) & 1 != 0 {
+                self.low += u64::from(self.range);
+            }
+            self.normalize();
+        }
+    }
+
+    /// Codes one bit at p = 1/2.
+    #[inline]
+    pub fn encode_bit_bypass(&mut self, bit: bool) {
+        self.encode_bits_bypass(u32::from(bit), 1);
+    }
+
+    /// Bytes written so far (the final size is within 5 bytes of this).
+    pub fn len(&self) -> usize {
+        self.out.len() + self.pending as usize + usize::from(self.started)
+    }
+
+    /// Whether nothing has been written yet.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Flushes the interval and returns the stream.
+    pub fn finish(mut self) -> Vec<u8> {
+        // Pick the value in [low, low + range) with the most trailing zero
+        // bits, so the flush costs as few bytes as possible.
+        let lo = self.low;
+        let hi = self.low + u64::from(self.range) - 1;
+        let mut value = lo;
+        for k in (0..32).rev() {
+            let mask = (1u64 << k) - 1;
+            let v = (lo + mask) & !mask;
+            if v <= hi {
+                value = v;
+                break;
+            }
+        }
+        self.low = value;
+        for _ in 0..5 {
+            self.shift_low();
+        }
+        let mut out = self.out;
+        for _ in 0..MAX_TAIL_ZEROS {
+            if out.last() == Some(&0) {
+                out.pop();
+            } else {
+                break;
+            }
+        }
+        out
+    }
+}
+
+/// Range decoder over a byte slice. Past the end it reads zeros.
+#[derive(Debug, Clone)]
+pub struct Decoder<'a> {
+    data: &'a [u8],
+    pos: usize,
+    code: u32,
+    range: u32,
+}
+
+impl<'a> Decoder<'a> {
+    /// Starts decoding `data` (a stream from [`Encoder::finish`]).
+    pub fn new(data: &'a [u8]) -> Self {
+        let mut d = Decoder {
+            data,
+            pos: 0,
+            code: 0,
+            range: u32::MAX,
+        };
+        for _ in 0..4 {
+            d.code = (d.code << 8) | u32::from(d.next_byte());
+        }
+        d
+    }
+
+    #[inline(always)]
+    fn next_byte(&mut self) -> u8 {
+        let b = self.data.get(self.pos).copied().unwrap_or(0);
+        self.pos += 1;
+        b
+    }
+
+    #[inline(always)]
+    fn normalize(&mut self) {
+        while self.range < TOP {
+            self.range <<= 8;
+            self.code = (self.code << 8) | u32::from(self.next_byte());
+        }
+    }
+
+    /// Decodes one bit with the adaptive model `ctx`, then updates it.
+    #[inline(always)]
+    pub fn decode_bit(&mut self, ctx: &mut Context) -> bool {
+        let bound = (self.range >> PROB_BITS) * u32::from(ctx.p1);
+        // On a corrupt stream `code` may exceed `range`; the arithmetic below
+        // stays in bounds (wrapping) and the result is merely garbage bits.
+        let bit = self.code < bound;
+        if bit {
+            self.range = bound;
+        } else {
+            self.code = self.code.wrapping_sub(bound);
+            self.range -= bound;
+        }
+        ctx.update(bit);
+        self.normalize();
+        bit
+    }
+
+    /// Decodes `nbits` bits at p = 1/2 (most significant first).
+    #[inline]
+    pub fn decode_bits_bypass(&mut self, nbits: u32) -> u32 {
+        debug_assert!(nbits <= 32);
+        let mut v = 0u32;
+        for _ in 0..nbits {
+            self.range >>= 1;
+            let bit = self.code >= self.range;
+            if bit {
+                self.code = self.code.wrapping_sub(self.range);
+            }
+            v = (v << 1) | u32::from(bit);
+            self.normalize();
+        }
+        v
+    }
+
+    /// Decodes one bit at p = 1/2.
+    #[inline]
+    pub fn decode_bit_bypass(&mut self) -> bool {
+        self.decode_bits_bypass(1) != 0
+    }
+
+    /// Bytes consumed beyond the end of the slice so far.
+    pub fn overrun(&self) -> usize {
+        self.pos.saturating_sub(self.data.len())
+    }
+
+    /// Errs when more has been decoded than the stream can hold: the decoder
+    /// has read further past the end than a finished stream ever needs.
+    pub fn check(&self) -> Result<()> {
+        if self.overrun() > MAX_TAIL_ZEROS {
+            return Err(Error::Truncated {
+                offset: 0,
+                needed: (self.pos - MAX_TAIL_ZEROS) as u64,
+                available: self.data.len() as u64,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Adaptive model for unsigned integers: `UNARY` context-coded
+/// "greater than i" bins, then Exp-Golomb (order 0) of the remainder with a
+/// context per prefix bin and bypass suffix bits.
+///
+/// Small values (the common case for quantised wavelet coefficients) cost a
+/// few well-modelled decisions; large ones cost about `2 log2(v)` bits.
+#[derive(Debug, Clone)]
+pub struct UIntModel {
+    unary: [Context; Self::UNARY],
+    prefix: [Context; Self::PREFIX],
+}
+
+impl Default for UIntModel {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl UIntModel {
+    /// Context-coded unary bins before the Exp-Golomb escape.
+    pub const UNARY: usize = 4;
+    /// Contexts for the Exp-Golomb prefix, one per bin: a shared tail context
+    /// would cost about log2(k) bits on every large value.
+    pub const PREFIX: usize = MAX_EG_PREFIX as usize + 1;
+
+    /// Fresh contexts.
+    pub const fn new() -> Self {
+        UIntModel {
+            unary: [Context::new(); Self::UNARY],
+            prefix: [Context::new(); Self::PREFIX],
+        }
+    }
+
+    /// Codes `v`.
+    pub fn encode(&mut self, enc: &mut Encoder, v: u32) {
+        for (i, ctx) in self.unary.iter_mut().enumerate() {
+            let more = v > i as u32;
+            enc.encode_bit(ctx, more);
+            if !more {
+                return;
+            }
+        }
+        // Exp-Golomb of r = v - UNARY: k ones, a zero, then the k low bits of r + 1.
+        let r1 = u64::from(v - Self::UNARY as u32) + 1;
+        let k = 63 - r1.leading_zeros();
+        for j in 0..=k {
+            let ctx = &mut self.prefix[(j as usize).min(Self::PREFIX - 1)];
+            enc.encode_bit(ctx, j < k);
+        }
+        // r1 < 2^32, so k <= 31 and the suffix fits a u32.
+        enc.encode_bits_bypass(r1 as u32, k);
+    }
+
+    /// Decodes a value coded by [`UIntModel::encode`]. Errs on a prefix that
+    /// no value below 2^32 has (a corrupt stream).
+    pub fn decode(&mut self, dec: &mut Decoder<'_>) -> Result<u32> {
+        for (i, ctx) in self.unary.iter_mut().enumerate() {
+            if !dec.decode_bit(ctx) {
+                return Ok(i as u32);
+            }
+        }
+        let mut k = 0u32;
+        loop {
+            let ctx = &mut self.prefix[(k as usize).min(Self::PREFIX - 1)];
+            if !dec.decode_bit(ctx) {
+                break;
+            }
+            k += 1;
+            if k > MAX_EG_PREFIX {
+                return Err(Error::format(0, "range coder: integer prefix too long"));
+            }
+        }
+        let suffix = u64::from(dec.decode_bits_bypass(k));
+        let r1 = (1u64 << k) | suffix;
+        let v = r1 - 1 + Self::UNARY as u64;
+        u32::try_from(v).map_err(|_| Error::format(0, "range coder: integer out of range"))
+    }
+
+    /// Codes a signed value: magnitude with this model, then the sign (bypass) if nonzero.
+    pub fn encode_signed(&mut self, enc: &mut Encoder, v: i32) {
+        self.encode(enc, v.unsigned_abs());
+        if v != 0 {
+            enc.encode_bit_bypass(v < 0);
+        }
+    }
+
+    /// Decodes a value coded by [`UIntModel::encode_signed`].
+    pub fn decode_signed(&mut self, dec: &mut Decoder<'_>) -> Result<i32> {
+        let m = self.decode(dec)?;
+        if m == 0 {
+            return Ok(0);
+        }
+        let neg = dec.decode_bit_bypass();
+        if neg {
+            if m > 1 << 31 {
+                return Err(Error::format(0, "range coder: signed value out of range"));
+            }
+            Ok((m as i64).wrapping_neg() as i32)
+        } else {
+            i32::try_from(m).map_err(|_| Error::format(0, "range coder: signed value out of range"))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn context_adapts_toward_observed_frequency() {
+        let mut c = Context::new();
+        for _ in 0..1000 {
+            c.update(true);
+        }
+        // Saturates near 1 - 2^-9 or so, never reaching 1.
+        assert!(c.p1() > 0.99 && c.p1() < 1.0, "{}", c.p1());
+        for _ in 0..1000 {
+            c.update(false);
+        }
+        assert!(c.p1() < 0.01 && c.p1() > 0.0, "{}", c.p1());
+    }
+
+    #[test]
+    fn empty_stream_is_empty() {
+        assert!(Encoder::new().finish().is_empty());
+    }
+}
