@@ -9,6 +9,7 @@
 
 pub mod chunk;
 pub mod colour;
+pub mod entropy;
 pub mod header;
 pub mod reader;
 pub mod writer;
