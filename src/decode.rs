@@ -45,35 +45,41 @@ pub struct Usage {
     pub lost_chunks: Vec<u64>,
 }
 
-/// One node as the query walks it (lfw §5: links computed from the chunk headers).
-#[derive(Clone, Copy, Debug, Default)]
-struct Node {
-    /// Index of the node's first value in the coefficient array.
-    coef: u64,
-    /// Stream index of the first child (u32::MAX: none reachable).
-    first_child: u32,
-    /// Child mask.
-    mask: u16,
-    /// Significance mask per channel.
-    sig: [u16; 4],
-}
+/// Marks a missing record in the arena.
+const NONE: u32 = u32::MAX;
 
-#[derive(Clone, Debug)]
-enum Coefs {
-    /// Dequantised values (lossy).
-    F32(Vec<f32>),
-    /// Exact integer values (lossless).
-    I32(Vec<i32>),
+/// A run of consecutive nodes whose records were decoded (one chunk).
+#[derive(Clone, Copy, Debug)]
+struct Span {
+    level: usize,
+    first: u64,
+    count: u64,
+    children_before: u64,
+    /// Arena offset of the first record.
+    off: usize,
 }
 
 /// A decoder over a `.lfw` stream (or a prefix of one) held in memory.
 /// `Send + Sync`: share it between threads by reference.
+///
+/// The nodes live in one arena of 32-bit words, in stream order, one
+/// record per node: `hw` header words (child mask in the low half of word
+/// 0, then the significance masks of the channels, 16 bits each), then the
+/// arena offset of every present child (in slot order, [`NONE`] when the
+/// child is not available), then the values (f32 bits, or i32 in lossless
+/// mode). A point query reads one record per level, so it touches about one
+/// cache line per level.
 #[derive(Clone, Debug)]
 pub struct Decoder {
     header: Header,
     layout: Layout,
-    nodes: Vec<Node>,
-    coefs: Coefs,
+    arena: Vec<u32>,
+    spans: Vec<Span>,
+    /// Arena offset of the root record (NONE when the root chunk is missing).
+    root: u32,
+    lossless: bool,
+    /// Header words per record.
+    hw: usize,
     usage: Usage,
     /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
     scale: Vec<f32>,
@@ -90,17 +96,22 @@ impl Decoder {
 
     /// Opens with explicit limits and salvage mode.
     pub fn with_options(bytes: &[u8], opts: DecodeOptions) -> Result<Decoder> {
+        let mut clock = std::time::Instant::now();
         let index = reader::scan(bytes, &opts.limits, opts.salvage)?;
-        Self::from_index(bytes, index, opts)
+        crate::stream::writer::phase("scan", &mut clock);
+        let d = Self::from_index(bytes, index, opts);
+        crate::stream::writer::phase("chunks + link", &mut clock);
+        d
     }
 
-    /// Decodes every chunk of a parsed index and links the nodes.
+    /// Decodes every chunk of a parsed index and links the records.
     fn from_index(bytes: &[u8], index: StreamIndex, opts: DecodeOptions) -> Result<Decoder> {
         let header = index.header.clone();
         let layout = header.layout();
         let c = header.channels;
+        let hw = 1 + c / 2;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
+        let decoded: Vec<Result<(ChunkNodes, Vec<u32>)>> = index
             .chunks
             .par_iter()
             .map(|info| {
@@ -109,30 +120,29 @@ impl Decoder {
                     if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
                         return Err(Error::format(info.offset, format!("lossless value {v} out of range")));
                     }
-                    Coefs::I32(nodes.vals.clone())
+                    nodes.vals.iter().map(|&v| v as u32).collect()
                 } else {
-                    Coefs::F32(dequantise(&nodes, &header))
+                    dequantise(&nodes, &header)
                 };
                 Ok((nodes, vals))
             })
             .collect();
-        let end = index
-            .chunks
-            .last()
-            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
-        let mut nodes = vec![Node::default(); end as usize];
-        let mut coefs = if lossless {
-            Coefs::I32(Vec::new())
-        } else {
-            Coefs::F32(Vec::new())
-        };
         let mut usage = Usage {
             bytes: index.bytes_used,
             ..Usage::default()
         };
+        // Pass 1: checks, spans and record offsets.
         let mut expect_cb: Option<u64> = None;
         let mut level_first_cb: Option<(usize, u64)> = None;
         let mut min_level = header.levels + 1;
+        let mut spans = Vec::new();
+        let mut parts = Vec::new();
+        let mut words = 0usize;
+        let end = index
+            .chunks
+            .last()
+            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
+        let mut node_off = vec![NONE; end as usize];
         for (info, d) in index.chunks.iter().zip(decoded) {
             let h = &info.header;
             let (cn, vals) = match d {
@@ -144,6 +154,7 @@ impl Decoder {
                 }
                 Err(e) => return Err(e),
             };
+            let children: u64 = cn.masks.iter().map(|m| m.count_ones() as u64).sum();
             if !opts.salvage {
                 // Links must agree with the records (lfw §4.3).
                 if expect_cb.is_some_and(|cb| cb != h.children_before) {
@@ -157,49 +168,83 @@ impl Decoder {
                     _ => level_first_cb = Some((h.level, h.children_before)),
                 }
             }
+            expect_cb = Some(h.children_before + children);
             min_level = min_level.min(h.level);
-            let base = match (&mut coefs, vals) {
-                (Coefs::F32(all), Coefs::F32(v)) => {
-                    let b = all.len() as u64;
-                    all.extend_from_slice(&v);
-                    b
-                }
-                (Coefs::I32(all), Coefs::I32(v)) => {
-                    let b = all.len() as u64;
-                    all.extend_from_slice(&v);
-                    b
-                }
-                _ => unreachable!("one coefficient type per stream"),
-            };
-            let mut p = base;
-            let mut child = 1 + h.children_before;
+            let off = words;
+            let mut v = 0usize;
             for j in 0..h.nodes as usize {
-                let mut sig = [0u16; 4];
-                sig[..c].copy_from_slice(&cn.sig[j * c..(j + 1) * c]);
-                let mask = cn.masks[j];
-                nodes[(h.first_node as usize) + j] = Node {
-                    coef: p,
-                    first_child: u32::try_from(child).unwrap_or(u32::MAX),
-                    mask,
-                    sig,
-                };
-                p += sig.iter().map(|s| s.count_ones() as u64).sum::<u64>();
-                child += mask.count_ones() as u64;
+                node_off[h.first_node as usize + j] = u32::try_from(words).unwrap_or(NONE);
+                let nv: usize = cn.sig[j * c..(j + 1) * c].iter().map(|s| s.count_ones() as usize).sum();
+                words += hw + cn.masks[j].count_ones() as usize + nv;
+                v += nv;
             }
-            expect_cb = Some(child - 1);
+            debug_assert_eq!(v, vals.len());
+            if words >= NONE as usize {
+                return Err(Error::Limit {
+                    what: "decoded words in memory",
+                    value: words as u64,
+                    limit: NONE as u64 - 1,
+                });
+            }
+            spans.push(Span {
+                level: h.level,
+                first: h.first_node,
+                count: h.nodes,
+                children_before: h.children_before,
+                off,
+            });
+            parts.push((cn, vals));
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
+        // Pass 2: write the records, chunk by chunk in parallel.
+        let mut arena = vec![0u32; words];
+        let mut slices = Vec::with_capacity(spans.len());
+        let mut rest: &mut [u32] = &mut arena;
+        for (k, sp) in spans.iter().enumerate() {
+            let len = spans.get(k + 1).map_or(words, |n| n.off) - sp.off;
+            let (a, b) = rest.split_at_mut(len);
+            slices.push(a);
+            rest = b;
+        }
+        slices
+            .into_par_iter()
+            .zip(spans.par_iter().zip(parts.par_iter()))
+            .for_each(|(out, (sp, (cn, vals)))| {
+                let mut o = 0usize;
+                let mut v = 0usize;
+                let mut child = 1 + sp.children_before;
+                for j in 0..sp.count as usize {
+                    let sig = &cn.sig[j * c..(j + 1) * c];
+                    let mask = cn.masks[j];
+                    out[o] = mask as u32 | (sig[0] as u32) << 16;
+                    for (w, pair) in sig[1..].chunks(2).enumerate() {
+                        out[o + 1 + w] = pair[0] as u32 | pair.get(1).map_or(0, |&x| (x as u32) << 16);
+                    }
+                    o += hw;
+                    for _ in 0..mask.count_ones() {
+                        out[o] = usize::try_from(child)
+                            .ok()
+                            .and_then(|ci| node_off.get(ci).copied())
+                            .unwrap_or(NONE);
+                        o += 1;
+                        child += 1;
+                    }
+                    let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
+                    out[o..o + nv].copy_from_slice(&vals[v..v + nv]);
+                    o += nv;
+                    v += nv;
+                }
+            });
+        let root = node_off.first().copied().unwrap_or(NONE);
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
+        } else if usage.lost_chunks.is_empty() && min_level <= header.levels {
+            // Levels strictly above the finest one seen are complete.
+            header.levels - min_level
         } else {
-            // Levels strictly above the finest one seen are complete (when nothing was lost).
-            if usage.lost_chunks.is_empty() && min_level <= header.levels {
-                header.levels - min_level
-            } else {
-                0
-            }
+            0
         };
         let levels = header.levels;
         let mut scale = vec![1f32; levels + 1];
@@ -213,8 +258,11 @@ impl Decoder {
         Ok(Decoder {
             header,
             layout,
-            nodes,
-            coefs,
+            arena,
+            spans,
+            root,
+            lossless,
+            hw,
             usage,
             scale,
             cum,
@@ -230,6 +278,11 @@ impl Decoder {
     /// How much of the stream was used.
     pub fn usage(&self) -> &Usage {
         &self.usage
+    }
+
+    /// Bytes of decoded node data held in memory.
+    pub fn memory_bytes(&self) -> usize {
+        4 * self.arena.len()
     }
 
     /// The values of the `channels` channels of sample `idx` (the
@@ -269,50 +322,65 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        match &self.coefs {
-            Coefs::F32(v) => {
-                let s = self.chain_f32(v, idx);
-                self.finish_f32(s, out);
-            }
-            Coefs::I32(v) => {
-                let s = self.chain_i32(v, idx);
-                self.finish_i32(s, out);
-            }
+        if self.lossless {
+            let s = self.chain_i32(idx);
+            self.finish_i32(s, out);
+        } else {
+            let s = self.chain_f32(idx);
+            self.finish_f32(s, out);
         }
     }
 
-    /// Top-down walk for the float (orthonormal Haar) pyramid: returns the
-    /// transformed-domain value of every channel at `idx`.
+    /// Child mask and significance masks of the record at `o`.
     #[inline]
-    fn chain_f32(&self, vals: &[f32], idx: [usize; 4]) -> [f32; 4] {
+    fn record(&self, o: usize) -> (u16, [u16; 4]) {
+        let a = &self.arena;
+        let w0 = a[o];
+        let mut sig = [(w0 >> 16) as u16, 0, 0, 0];
+        for w in 1..self.hw {
+            let x = a[o + w];
+            sig[2 * w - 1] = x as u16;
+            if w == 1 {
+                sig[2] = (x >> 16) as u16;
+            }
+        }
+        (w0 as u16, sig)
+    }
+
+    /// Top-down walk for the float (orthonormal Haar) pyramid: returns the
+    /// transformed-domain value of every channel at `idx` (lfw §6.2).
+    #[inline]
+    fn chain_f32(&self, idx: [usize; 4]) -> [f32; 4] {
         let c = self.header.channels;
+        let a = &self.arena;
         let mut s = [0f32; 4];
-        let mut node = if self.nodes.is_empty() { None } else { Some(0usize) };
+        let mut off = self.root;
         let mut l = self.header.levels;
         if l == 0 {
-            if let Some(nd) = self.nodes.first() {
-                let mut p = nd.coef as usize;
+            if off != NONE {
+                let (_, sig) = self.record(off as usize);
+                let mut p = off as usize + self.hw;
                 for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if nd.sig[ch] & 1 != 0 {
-                        *sc = vals[p];
+                    if sig[ch] & 1 != 0 {
+                        *sc = f32::from_bits(a[p]);
                         p += 1;
                     }
                 }
             }
             return s;
         }
-        while l >= 1 {
-            let Some(ni) = node else { break };
-            let nd = &self.nodes[ni];
+        while l >= 1 && off != NONE {
+            let o = off as usize;
+            let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
-            let mut p = nd.coef as usize;
+            let mut p = o + self.hw + mask.count_ones() as usize;
             for (ch, sc) in s.iter_mut().enumerate().take(c) {
                 let mut acc = *sc;
-                let mut m = nd.sig[ch];
+                let mut m = sig[ch];
                 while m != 0 {
                     let b = m.trailing_zeros();
                     m &= m - 1;
-                    let v = vals[p];
+                    let v = f32::from_bits(a[p]);
                     p += 1;
                     if (b & slot).count_ones() & 1 == 0 {
                         acc += v;
@@ -322,7 +390,11 @@ impl Decoder {
                 }
                 *sc = acc * self.scale[l];
             }
-            node = self.child(nd, slot);
+            off = if mask & (1 << slot) != 0 {
+                a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
+            } else {
+                NONE
+            };
             l -= 1;
         }
         if l >= 1 {
@@ -336,19 +408,21 @@ impl Decoder {
     /// Top-down walk for the integer S-transform pyramid: per level, the
     /// inverse of every split axis in the order 3, 2, 1, 0 on the node's
     /// 2 x .. x 2 block, keeping the half that holds `idx` (bit-exact with
-    /// the full inverse).
+    /// the full inverse, lfw §6.2).
     #[inline]
-    fn chain_i32(&self, vals: &[i32], idx: [usize; 4]) -> [i32; 4] {
+    fn chain_i32(&self, idx: [usize; 4]) -> [i32; 4] {
         let c = self.header.channels;
+        let a = &self.arena;
         let mut s = [0i32; 4];
-        let mut node = if self.nodes.is_empty() { None } else { Some(0usize) };
+        let mut off = self.root;
         let levels = self.header.levels;
         if levels == 0 {
-            if let Some(nd) = self.nodes.first() {
-                let mut p = nd.coef as usize;
+            if off != NONE {
+                let (_, sig) = self.record(off as usize);
+                let mut p = off as usize + self.hw;
                 for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if nd.sig[ch] & 1 != 0 {
-                        *sc = vals[p];
+                    if sig[ch] & 1 != 0 {
+                        *sc = a[p] as i32;
                         p += 1;
                     }
                 }
@@ -358,19 +432,22 @@ impl Decoder {
         for l in (1..=levels).rev() {
             // A missing node has zero details: the S-transform inverse then
             // copies the scaling value down unchanged.
-            let Some(ni) = node else { break };
-            let nd = &self.nodes[ni];
+            if off == NONE {
+                break;
+            }
+            let o = off as usize;
+            let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l) as u8;
             let split = self.split[l];
-            let mut p = nd.coef as usize;
+            let mut p = o + self.hw + mask.count_ones() as usize;
             for (ch, sc) in s.iter_mut().enumerate().take(c) {
                 let mut blk = [0i32; 16];
                 blk[0] = *sc;
-                let mut m = nd.sig[ch];
+                let mut m = sig[ch];
                 while m != 0 {
                     let b = m.trailing_zeros() as usize;
                     m &= m - 1;
-                    blk[b] = vals[p];
+                    blk[b] = a[p] as i32;
                     p += 1;
                 }
                 let mut done = 0u8;
@@ -392,18 +469,13 @@ impl Decoder {
                 }
                 *sc = blk[0];
             }
-            node = self.child(nd, slot as u32);
+            off = if mask & (1 << slot) != 0 {
+                a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
+            } else {
+                NONE
+            };
         }
         s
-    }
-
-    #[inline]
-    fn child(&self, nd: &Node, slot: u32) -> Option<usize> {
-        if nd.mask & (1 << slot) == 0 {
-            return None;
-        }
-        let i = nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize;
-        (nd.first_child != u32::MAX && i < self.nodes.len()).then_some(i)
     }
 
     /// Inverse colour transform, centre, clamp (lfw §3.2).
@@ -417,13 +489,10 @@ impl Decoder {
             v[..3].copy_from_slice(&rgb);
         }
         let peak = self.header.sample_type.peak() as f32;
+        let clamp = self.header.sample_type != SampleType::F32;
         for (o, x) in out.iter_mut().zip(v).take(c) {
             let y = x + centre;
-            *o = if self.header.sample_type == SampleType::F32 {
-                y
-            } else {
-                y.clamp(0.0, peak)
-            };
+            *o = if clamp { y.clamp(0.0, peak) } else { y };
         }
     }
 
@@ -442,126 +511,157 @@ impl Decoder {
         }
     }
 
-    /// Positions of the reachable nodes: `(level, grid index)` per stream
-    /// index, `None` where unreachable (lfw §5.3). Fails on a child bit for
-    /// a child that does not exist.
-    fn positions(&self) -> Result<Vec<Option<(u8, u64)>>> {
-        let mut pos: Vec<Option<(u8, u64)>> = vec![None; self.nodes.len()];
+    /// Calls `f(level, grid position, arena offset)` for every reachable
+    /// node in stream order (lfw §5.3). Fails on a child bit for a child
+    /// that does not exist, or a coefficient that does not exist.
+    fn walk(&self, mut f: impl FnMut(usize, [usize; 4], usize)) -> Result<()> {
+        let nodes = self.spans.last().map_or(0, |s| s.first + s.count) as usize;
+        let mut pos = vec![u64::MAX; nodes];
         if let Some(p) = pos.first_mut() {
-            *p = Some((self.header.levels as u8, 0));
+            *p = 0;
         }
-        for i in 0..self.nodes.len() {
-            let Some((l, g)) = pos[i] else { continue };
-            let nd = self.nodes[i];
-            let l = l as usize;
-            if l < 2 || nd.mask == 0 {
-                continue;
-            }
-            let t = tree::unravel(g, self.layout.grid(l));
-            if nd.mask & !self.layout.child_slots(l, t) != 0 {
-                return Err(Error::format(0, format!("node {i}: child bit for a child that does not exist")));
-            }
-            let pg = self.layout.grid(l - 1);
-            let mut m = nd.mask;
-            let mut r = 0usize;
-            while m != 0 {
-                let c = m.trailing_zeros() as u8;
-                m &= m - 1;
-                let ci = nd.first_child as usize + r;
-                r += 1;
-                if nd.first_child != u32::MAX && ci < pos.len() && ci > i {
-                    pos[ci] = Some(((l - 1) as u8, tree::ravel(self.layout.child(l, t, c), pg)));
+        let levels = self.header.levels;
+        for sp in &self.spans {
+            let l = sp.level;
+            let g = self.layout.grid(l);
+            let pg = if l >= 1 { self.layout.grid(l - 1) } else { g };
+            let mut o = sp.off;
+            let mut child = 1 + sp.children_before;
+            for j in 0..sp.count {
+                let i = (sp.first + j) as usize;
+                let (mask, sig) = self.record(o);
+                let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
+                let here = pos[i];
+                if here != u64::MAX {
+                    let t = tree::unravel(here, g);
+                    let allowed = (tree::subbands(self.layout.high_mask(l, t)) & !1)
+                        | u16::from(l == levels);
+                    if sig.iter().any(|&s| s & !allowed != 0) {
+                        return Err(Error::format(0, format!("node {i}: coefficient for a subband that does not exist")));
+                    }
+                    if mask & !self.layout.child_slots(l, t) != 0 {
+                        return Err(Error::format(0, format!("node {i}: child bit for a child that does not exist")));
+                    }
+                    let mut m = mask;
+                    let mut r = 0u64;
+                    while m != 0 {
+                        let cs = m.trailing_zeros() as u8;
+                        m &= m - 1;
+                        if let Some(p) = usize::try_from(child + r).ok().and_then(|ci| pos.get_mut(ci)) {
+                            *p = tree::ravel(self.layout.child(l, t, cs), pg);
+                        }
+                        r += 1;
+                    }
+                    f(l, t, o);
                 }
+                child += mask.count_ones() as u64;
+                o += self.hw + mask.count_ones() as usize + nv;
             }
         }
-        Ok(pos)
+        Ok(())
     }
 
     /// The whole field in the transform domain, by placing every available
     /// coefficient and running the inverse transform (lfw §6.1).
     fn planes<T: Copy + Default + Send + Sync>(
         &self,
-        vals: &[T],
+        conv: impl Fn(u32) -> T + Sync,
         inverse: impl Fn(&mut [T], [usize; 4], [Wavelet; 4]) -> Result<()> + Sync,
     ) -> Result<Vec<T>> {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
-        let pos = self.positions()?;
+        let mut clock = std::time::Instant::now();
+        let mut nodes = Vec::new();
+        self.walk(|l, t, o| nodes.push((l as u8, t, o)))?;
+        crate::stream::writer::phase("walk", &mut clock);
         let mut planes = vec![T::default(); n * c];
         planes
             .par_chunks_mut(n)
             .enumerate()
             .try_for_each(|(ch, plane)| -> Result<()> {
-                for (nd, p) in self.nodes.iter().zip(&pos) {
-                    let Some((l, g)) = *p else { continue };
+                for &(l, t, o) in &nodes {
                     let l = l as usize;
-                    let t = tree::unravel(g, self.layout.grid(l));
-                    let root = if l == self.header.levels { 1 } else { 0 };
-                    let allowed = (tree::subbands(self.layout.high_mask(l, t)) & !1) | root;
-                    let mut q = nd.coef as usize + nd.sig[..ch].iter().map(|s| s.count_ones() as usize).sum::<usize>();
-                    let mut m = nd.sig[ch];
-                    if m & !allowed != 0 {
-                        return Err(Error::format(0, "coefficient for a subband that does not exist"));
-                    }
+                    let (mask, sig) = self.record(o);
+                    let mut q = o
+                        + self.hw
+                        + mask.count_ones() as usize
+                        + sig[..ch].iter().map(|s| s.count_ones() as usize).sum::<usize>();
+                    let base = self.layout.coef_index(l, t, 0);
+                    let mut m = sig[ch];
                     while m != 0 {
                         let s = m.trailing_zeros() as u8;
                         m &= m - 1;
-                        plane[self.layout.coef_index(l, t, s)] = vals[q];
+                        plane[base + self.layout.subband_offset(l, s)] = conv(self.arena[q]);
                         q += 1;
                     }
                 }
                 inverse(plane, self.header.dims, self.header.axis_wavelets())
             })?;
+        crate::stream::writer::phase("place + inverse", &mut clock);
         Ok(planes)
+    }
+
+    /// The whole field, interleaved, through `emit(value, out)` per sample
+    /// (values clamped to the sample range, not rounded).
+    fn field_with<T: Copy + Default + Send + Sync>(&self, emit: impl Fn(f32) -> T + Sync) -> Result<Vec<T>> {
+        let n: usize = self.header.dims.iter().product();
+        let c = self.header.channels;
+        let mut out = vec![T::default(); n * c];
+        let mut clock = std::time::Instant::now();
+        if self.lossless {
+            let planes = self.planes(|w| w as i32, transform::inverse_i32)?;
+            out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
+                let mut f = [0f32; 4];
+                for (j, oo) in o.chunks_mut(c).enumerate() {
+                    let i = b * 4096 + j;
+                    let mut s = [0i32; 4];
+                    for (ch, x) in s.iter_mut().enumerate().take(c) {
+                        *x = planes[ch * n + i];
+                    }
+                    self.finish_i32(s, &mut f);
+                    for (x, &y) in oo.iter_mut().zip(&f) {
+                        *x = emit(y);
+                    }
+                }
+            });
+        } else {
+            let planes = self.planes(f32::from_bits, transform::inverse_f32)?;
+            out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
+                let mut f = [0f32; 4];
+                for (j, oo) in o.chunks_mut(c).enumerate() {
+                    let i = b * 4096 + j;
+                    let mut s = [0f32; 4];
+                    for (ch, x) in s.iter_mut().enumerate().take(c) {
+                        *x = planes[ch * n + i];
+                    }
+                    self.finish_f32(s, &mut f);
+                    for (x, &y) in oo.iter_mut().zip(&f) {
+                        *x = emit(y);
+                    }
+                }
+            });
+        }
+        crate::stream::writer::phase("finish", &mut clock);
+        Ok(out)
     }
 
     /// The whole field as interleaved f32 values, clamped to the sample
     /// range but not rounded (what [`query`](Self::query) returns per sample).
     pub fn decode_values(&self) -> Result<Vec<f32>> {
-        let n: usize = self.header.dims.iter().product();
-        let c = self.header.channels;
-        let mut out = vec![0f32; n * c];
-        match &self.coefs {
-            Coefs::F32(v) => {
-                let planes = self.planes(v, transform::inverse_f32)?;
-                out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
-                    for (j, oo) in o.chunks_mut(c).enumerate() {
-                        let i = b * 4096 + j;
-                        let mut s = [0f32; 4];
-                        for (ch, x) in s.iter_mut().enumerate().take(c) {
-                            *x = planes[ch * n + i];
-                        }
-                        self.finish_f32(s, oo);
-                    }
-                });
-            }
-            Coefs::I32(v) => {
-                let planes = self.planes(v, transform::inverse_i32)?;
-                out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
-                    for (j, oo) in o.chunks_mut(c).enumerate() {
-                        let i = b * 4096 + j;
-                        let mut s = [0i32; 4];
-                        for (ch, x) in s.iter_mut().enumerate().take(c) {
-                            *x = planes[ch * n + i];
-                        }
-                        self.finish_i32(s, oo);
-                    }
-                });
-            }
-        }
-        Ok(out)
+        self.field_with(|v| v)
     }
 
-    /// The whole field in its original sample type (rounded and clamped),
-    /// through the inverse transform.
+    /// The whole field in its original sample type (rounded to nearest and
+    /// clamped), through the inverse transform.
     pub fn decode_field(&self) -> Result<LightField> {
-        let v = self.decode_values()?;
-        let lf = LightField::new(
-            self.header.dims,
-            self.header.channels,
-            Samples::from_f32(self.header.sample_type, &v),
-        )?;
-        lf.with_geometry(self.header.geometry)
+        let (d, c) = (self.header.dims, self.header.channels);
+        // Values are already clamped to [0, peak]: adding 0.5 and truncating rounds.
+        let samples = match self.header.sample_type {
+            SampleType::U8 => Samples::U8(self.field_with(|v| (v + 0.5) as u8)?),
+            SampleType::U16 => Samples::U16(self.field_with(|v| (v + 0.5) as u16)?),
+            SampleType::F32 => Samples::F32(self.field_with(|v| v)?),
+        };
+        LightField::new(d, c, samples)?.with_geometry(self.header.geometry)
     }
 
     /// The box `lo..hi` (half-open per axis) as a field of its own, with the
@@ -579,8 +679,6 @@ impl Decoder {
         let count: usize = rd.iter().product();
         crate::field::checked_len(rd, c)?;
         let mut out = vec![0f32; count * c];
-        // Rows of the box (fixed x1, x2, d1) in parallel; each walks the
-        // chains once per row, sharing the coarse part of the walk.
         let row = rd[3];
         out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
             let i2 = r % rd[2];
@@ -610,8 +708,9 @@ fn slot_of(idx: [usize; 4], l: usize) -> u32 {
     (((idx[0] >> sh) & 1) << 3 | ((idx[1] >> sh) & 1) << 2 | ((idx[2] >> sh) & 1) << 1 | ((idx[3] >> sh) & 1)) as u32
 }
 
-/// Dequantised values of a chunk, with the step of each value's channel.
-fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
+/// Dequantised values of a chunk (as f32 bits), with the step of each
+/// value's channel.
+fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<u32> {
     let c = header.channels;
     let q: Vec<Quantiser> = (0..c)
         .map(|ch| Quantiser {
@@ -624,7 +723,7 @@ fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
     for sig in nodes.sig.chunks(c) {
         for (ch, s) in sig.iter().enumerate() {
             for _ in 0..s.count_ones() {
-                out.push(q[ch].dequantise(nodes.vals[p]));
+                out.push(q[ch].dequantise(nodes.vals[p]).to_bits());
                 p += 1;
             }
         }

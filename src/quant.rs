@@ -47,6 +47,20 @@ impl Quantiser {
         }
     }
 
+    /// [`quantise`](Self::quantise) with `inv = 1 / step` precomputed: a
+    /// multiply instead of a divide (it may differ from the divide by one
+    /// bin for values within an ulp of a bin edge; only the encoder uses it).
+    #[inline]
+    pub fn quantise_with_inverse(&self, c: f32, inv: f32) -> i32 {
+        // Truncation of a non-negative value is the floor; `as` saturates.
+        let q = ((c.abs() * inv) as i32).min(MAX_INDEX);
+        if c < 0.0 {
+            -q
+        } else {
+            q
+        }
+    }
+
     /// The reconstruction of index `q`.
     #[inline]
     pub fn dequantise(&self, q: i32) -> f32 {

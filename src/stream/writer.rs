@@ -97,8 +97,40 @@ pub struct Encoded {
     pub stats: EncodeStats,
 }
 
+/// Prints the wall time of an encoder/decoder phase to stderr when the
+/// environment variable `LFW_TIMING` is set (for benchmarks).
+/// Also prints the process CPU seconds since the last call where Linux's
+/// `/proc/self/stat` is readable.
+pub(crate) fn phase(what: &str, since: &mut std::time::Instant) {
+    if std::env::var_os("LFW_TIMING").is_some() {
+        static LAST_CPU: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let cpu = process_cpu_ticks();
+        let prev = LAST_CPU.swap(cpu, std::sync::atomic::Ordering::Relaxed);
+        eprintln!(
+            "lfw timing: {what} {:.3} s wall, {:.2} s cpu",
+            since.elapsed().as_secs_f64(),
+            cpu.saturating_sub(prev) as f64 / 100.0
+        );
+    }
+    *since = std::time::Instant::now();
+}
+
+/// utime + stime of this process in clock ticks (0 where unknown).
+pub fn process_cpu_ticks() -> u64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split(' ').collect();
+            Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+        })
+        .unwrap_or(0)
+}
+
 /// Encodes a light field into a `.lfw` stream (formats/lfw.md).
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
+    let mut clock = std::time::Instant::now();
+    phase("start", &mut clock);
     let dims = field.dims();
     let c = field.channels();
     let n = field.num_rays();
@@ -145,20 +177,25 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         }
         let mut planes = vec![0i32; n * c];
         fill_planes_i32(field, colour, centre as i32, &mut planes);
+        phase("colour", &mut clock);
         planes
             .par_chunks_mut(n)
             .try_for_each(|p| transform::forward_i32(p, dims, axis_w))?;
+        phase("transform", &mut clock);
         header.steps = [1.0; 4];
-        let (bytes, mut stats) = serialise(&layout, &planes, &mut header, opts)?;
+        let views: Vec<&[i32]> = planes.chunks(n).collect();
+        let (bytes, mut stats) = serialise(&layout, &views[..], &mut header, opts)?;
         stats.step = 1.0;
         stats.steps = vec![1.0; c];
         return Ok(Encoded { bytes, stats });
     }
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
+    phase("colour", &mut clock);
     planes
         .par_chunks_mut(n)
         .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?;
+    phase("transform", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
     let steps_for = |step: f32| -> [f32; 4] {
@@ -190,7 +227,6 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             10.0 * (peak * peak / mse).log10()
         }
     };
-    let mut q = vec![0i32; n * c];
     let mut trials = 1;
     let step = match opts.rate {
         Rate::Step(s) if s.is_finite() && s > 0.0 => s,
@@ -205,9 +241,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             let mut tries = 0;
             let (s, _) = quant::search_step(unit / 16.0, unit * 4096.0, 12, b, false, |s| {
                 tries += 1;
-                quantise_into(&planes, n, &steps_for(s), opts.offset, &mut q);
                 header.steps = steps_for(s);
-                let (bytes, _) = serialise(&layout, &q, &mut header, opts)?;
+                let src = Quantised::new(&planes, n, &header.steps, opts.offset);
+                let (bytes, _) = serialise(&layout, &src, &mut header, opts)?;
                 Ok(8.0 * bytes.len() as f64 / n as f64)
             })?;
             trials = tries + 1;
@@ -217,33 +253,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         Rate::Lossless => unreachable!("handled above"),
     };
     let steps = steps_for(step);
-    quantise_into(&planes, n, &steps, opts.offset, &mut q);
+    phase("step search", &mut clock);
     header.steps = steps;
-    let (bytes, mut stats) = serialise(&layout, &q, &mut header, opts)?;
+    let src = Quantised::new(&planes, n, &steps, opts.offset);
+    let (bytes, mut stats) = serialise(&layout, &src, &mut header, opts)?;
     stats.step = step;
     stats.steps = steps[..c].to_vec();
     stats.psnr_estimate = Some(psnr_of(&steps));
     stats.trials = trials;
     Ok(Encoded { bytes, stats })
-}
-
-fn quantise_into(planes: &[f32], n: usize, steps: &[f32; 4], offset: f32, q: &mut [i32]) {
-    q.par_chunks_mut(n)
-        .zip(planes.par_chunks(n))
-        .enumerate()
-        .for_each(|(ch, (qo, p))| {
-            let qz = Quantiser {
-                step: steps[ch],
-                offset,
-            };
-            qo.par_chunks_mut(1 << 16)
-                .zip(p.par_chunks(1 << 16))
-                .for_each(|(a, b)| {
-                    for (x, &y) in a.iter_mut().zip(b) {
-                        *x = qz.quantise(y);
-                    }
-                });
-        });
 }
 
 /// The sample values of a field as f32, channel by channel through `f`.
@@ -321,18 +339,47 @@ fn fill_planes_i32(field: &LightField, colour: Colour, centre: i32, planes: &mut
     }
 }
 
-/// Builds the pruned tree of the quantised planes and writes header and
-/// chunks (lfw §4, §5). Sets `header.total_nodes` and `total_chunks`.
-fn serialise(
+/// Float planes quantised on the fly (one quantiser per plane).
+struct Quantised<'a> {
+    planes: &'a [f32],
+    n: usize,
+    q: [Quantiser; 4],
+    inv: [f32; 4],
+}
+
+impl<'a> Quantised<'a> {
+    fn new(planes: &'a [f32], n: usize, steps: &[f32; 4], offset: f32) -> Self {
+        Quantised {
+            planes,
+            n,
+            q: steps.map(|step| Quantiser { step, offset }),
+            inv: steps.map(|s| 1.0 / s),
+        }
+    }
+}
+
+impl tree::Source for Quantised<'_> {
+    fn channels(&self) -> usize {
+        self.planes.len() / self.n
+    }
+    #[inline]
+    fn value(&self, ch: usize, i: usize) -> i32 {
+        self.q[ch].quantise_with_inverse(self.planes[ch * self.n + i], self.inv[ch])
+    }
+}
+
+/// Builds the pruned tree of the coefficients and writes header and chunks
+/// (lfw §4, §5). Sets `header.total_nodes` and `total_chunks`.
+fn serialise<S: tree::Source + ?Sized>(
     layout: &Layout,
-    q: &[i32],
+    src: &S,
     header: &mut Header,
     opts: &EncodeOptions,
 ) -> Result<(Vec<u8>, EncodeStats)> {
-    let c = header.channels;
     let n: usize = layout.dims().iter().product();
-    let planes: Vec<&[i32]> = q.chunks(n).collect();
-    let pruned = tree::build(layout, &planes);
+    let mut clock = std::time::Instant::now();
+    let pruned = tree::build(layout, src);
+    phase("tree build", &mut clock);
     // Stream index of each level's first node.
     let mut level_start = Vec::with_capacity(pruned.levels.len());
     let mut s = 0u64;
@@ -341,39 +388,32 @@ fn serialise(
         s += lv.nodes.len() as u64;
     }
     // Pieces of <= chunk_nodes nodes, encoded in parallel.
-    struct Piece<'a> {
-        level: usize,
-        first: u64,
-        children_before: u64,
-        nodes: &'a [u64],
-        masks: &'a [u16],
-    }
     let mut pieces = Vec::new();
     for (li, lv) in pruned.levels.iter().enumerate() {
         let next_start = level_start.get(li + 1).copied().unwrap_or(s);
         let mut cb = next_start.max(1) - 1;
-        for (pi, (nodes, masks)) in lv
-            .nodes
-            .chunks(opts.chunk_nodes)
-            .zip(lv.masks.chunks(opts.chunk_nodes))
-            .enumerate()
-        {
+        let mut lo = 0;
+        while lo < lv.nodes.len() {
+            let hi = (lo + opts.chunk_nodes).min(lv.nodes.len());
             pieces.push(Piece {
-                level: lv.level,
-                first: level_start[li] + (pi * opts.chunk_nodes) as u64,
+                lv,
+                lo,
+                hi,
+                first: level_start[li] + lo as u64,
                 children_before: cb,
-                nodes,
-                masks,
             });
-            cb += masks.iter().map(|m| m.count_ones() as u64).sum::<u64>();
+            cb += lv.masks[lo..hi].iter().map(|m| m.count_ones() as u64).sum::<u64>();
+            lo = hi;
         }
     }
-    let encoded: Vec<(Vec<u8>, u64, u64)> = pieces
+    let c = header.channels;
+    let encoded: Vec<(Vec<u8>, u64)> = pieces
         .par_iter()
-        .map(|p| encode_piece(layout, &planes, c, p.level, p.first, p.children_before, p.nodes, p.masks, opts))
+        .map(|p| encode_piece(p, c, opts))
         .collect::<Result<_>>()?;
+    phase("chunks", &mut clock);
     let chunks: u64 = encoded.iter().map(|e| e.1).sum();
-    let coefficients: u64 = encoded.iter().map(|e| e.2).sum();
+    let coefficients: u64 = pruned.levels.iter().map(|l| l.vals.len() as u64).sum();
     header.total_nodes = pruned.kept_nodes;
     header.total_chunks = chunks;
     let mut out = header.to_bytes();
@@ -397,42 +437,48 @@ fn serialise(
     Ok((out, stats))
 }
 
-/// Encodes a run of nodes of one level into one or more chunks (closing a
-/// chunk when its raw records reach `opts.chunk_bytes`). Returns the bytes,
-/// the number of chunks and of nonzero coefficients.
-#[allow(clippy::too_many_arguments)]
-fn encode_piece(
-    layout: &Layout,
-    planes: &[&[i32]],
-    c: usize,
-    level: usize,
+/// A run of nodes of one level, to be written as one or more chunks.
+struct Piece<'a> {
+    lv: &'a tree::LevelNodes,
+    lo: usize,
+    hi: usize,
     first: u64,
     children_before: u64,
-    nodes: &[u64],
-    masks: &[u16],
-    opts: &EncodeOptions,
-) -> Result<(Vec<u8>, u64, u64)> {
-    let g = layout.grid(level);
-    let root = level == layout.levels();
+}
+
+/// Encodes a piece into chunks, closing a chunk when its raw records reach
+/// `opts.chunk_bytes`. Returns the bytes and the number of chunks.
+fn encode_piece(p: &Piece, c: usize, opts: &EncodeOptions) -> Result<(Vec<u8>, u64)> {
+    let lv = p.lv;
+    let level = lv.level;
     let mut out = Vec::new();
     let mut count = 0u64;
-    let mut coefs = 0u64;
-    let mut cur = ChunkNodes::default();
-    let mut cur_first = first;
-    let mut cur_cb = children_before;
-    let mut raw_bytes = 0usize;
-    let mut run_children = 0u64;
     let mut raw = Vec::new();
-    let mut flush = |cur: &mut ChunkNodes, cur_first: u64, cur_cb: u64| -> Result<()> {
+    let mut start = p.lo;
+    let mut cb = p.children_before;
+    let mut raw_bytes = 0usize;
+    let per_node = if level >= 2 { 2 } else { 0 } + 2 * c;
+    for j in p.lo..p.hi {
+        let (a, b) = (lv.val_start[j] as usize, lv.val_start[j + 1] as usize);
+        raw_bytes += per_node + lv.vals[a..b].iter().map(|&v| varint_len(v)).sum::<usize>();
+        if raw_bytes < opts.chunk_bytes && j + 1 < p.hi {
+            continue;
+        }
+        // Close the chunk [start, j].
+        let nodes = ChunkNodes {
+            masks: lv.masks[start..=j].to_vec(),
+            sig: lv.sig[start * c..(j + 1) * c].to_vec(),
+            vals: lv.vals[lv.val_start[start] as usize..b].to_vec(),
+        };
         raw.clear();
-        chunk::encode_raw(level, cur, &mut raw);
+        chunk::encode_raw(level, &nodes, &mut raw);
         let payload = zstd::bulk::compress(&raw, opts.zstd_level)
             .map_err(|e| Error::param(format!("zstd: {e}")))?;
         let h = ChunkHeader {
             level,
-            first_node: cur_first,
-            nodes: cur.sig.len() as u64 / c as u64,
-            children_before: cur_cb,
+            first_node: p.first + (start - p.lo) as u64,
+            nodes: (j + 1 - start) as u64,
+            children_before: cb,
             payload_len: payload.len() as u64,
             raw_len: raw.len() as u64,
             payload_crc: crc32fast::hash(&payload),
@@ -441,42 +487,15 @@ fn encode_piece(
         out.extend_from_slice(&h.to_bytes());
         out.extend_from_slice(&payload);
         count += 1;
-        cur.masks.clear();
-        cur.sig.clear();
-        cur.vals.clear();
-        Ok(())
-    };
-    for (j, (&node, &mask)) in nodes.iter().zip(masks).enumerate() {
-        let t = tree::unravel(node, g);
-        let hx = layout.high_mask(level, t);
-        cur.masks.push(mask);
-        run_children += mask.count_ones() as u64;
-        raw_bytes += if level >= 2 { 2 } else { 0 } + 2 * c;
-        for plane in planes {
-            let mut sig = 0u16;
-            let lo = if root { 0 } else { 1 };
-            for s in lo..16u8 {
-                if s & !hx != 0 {
-                    continue;
-                }
-                let v = plane[layout.coef_index(level, t, s)];
-                if v != 0 {
-                    sig |= 1 << s;
-                    cur.vals.push(v);
-                    let z = ((v << 1) ^ (v >> 31)) as u32;
-                    raw_bytes += (32 - z.leading_zeros() as usize).div_ceil(7).max(1);
-                    coefs += 1;
-                }
-            }
-            cur.sig.push(sig);
-        }
-        let last = j + 1 == nodes.len();
-        if raw_bytes >= opts.chunk_bytes || last {
-            flush(&mut cur, cur_first, cur_cb)?;
-            cur_first = first + j as u64 + 1;
-            cur_cb = children_before + run_children;
-            raw_bytes = 0;
-        }
+        cb += nodes.masks.iter().map(|m| m.count_ones() as u64).sum::<u64>();
+        start = j + 1;
+        raw_bytes = 0;
     }
-    Ok((out, count, coefs))
+    Ok((out, count))
+}
+
+#[inline]
+fn varint_len(v: i32) -> usize {
+    let z = ((v << 1) ^ (v >> 31)) as u32;
+    (32 - z.leading_zeros() as usize).div_ceil(7).max(1)
 }

@@ -143,6 +143,21 @@ impl Layout {
         u
     }
 
+    /// Offset (in the C-order plane) of subband `s` from subband 0 of a
+    /// node of level `l`: the low-grid length on every axis of `s`.
+    #[inline]
+    pub fn subband_offset(&self, l: usize, s: u8) -> usize {
+        let g = self.grids[l];
+        let d = self.dims;
+        let mut p = [0usize; 4];
+        for k in 0..4 {
+            if s & axis_bit(k) != 0 {
+                p[k] = g[k];
+            }
+        }
+        ((p[0] * d[1] + p[1]) * d[2] + p[2]) * d[3] + p[3]
+    }
+
     /// Linear index (C order) in the full field of the coefficient of node
     /// `t` of level `l`, subband `s` (`s = 0` at the root is the DC).
     #[inline]
@@ -184,7 +199,27 @@ pub fn unravel(i: u64, g: [usize; 4]) -> [usize; 4] {
     [i / g[1], t1, t2, t3]
 }
 
-/// The kept nodes of one level, in stream order.
+/// Where [`build`] reads the (quantised) coefficients: `C` planes in the
+/// Mallat layout, each value read exactly once.
+pub trait Source: Sync {
+    /// Number of planes (channels).
+    fn channels(&self) -> usize;
+    /// Coded value of plane `ch` at linear index `i`.
+    fn value(&self, ch: usize, i: usize) -> i32;
+}
+
+/// Integer planes used as they are.
+impl Source for [&[i32]] {
+    fn channels(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn value(&self, ch: usize, i: usize) -> i32 {
+        self[ch][i]
+    }
+}
+
+/// The kept nodes of one level, in stream order, with their records.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct LevelNodes {
     /// The level (`L` for the root, 1 for the leaves).
@@ -193,6 +228,12 @@ pub struct LevelNodes {
     pub nodes: Vec<u64>,
     /// Child mask of each node (bit `c` set when child slot `c` is kept).
     pub masks: Vec<u16>,
+    /// Significance mask of each node and channel (`nodes.len() * C`).
+    pub sig: Vec<u16>,
+    /// Nonzero values, node by node, channel by channel, subband by subband.
+    pub vals: Vec<i32>,
+    /// `vals[val_start[i]..val_start[i + 1]]` are node `i`'s values.
+    pub val_start: Vec<u64>,
 }
 
 /// A pruned tree in breadth-first order: the root's level first.
@@ -207,39 +248,94 @@ pub struct Pruned {
     pub kept_nodes: u64,
 }
 
-/// Builds the tree of the quantised coefficient planes (one per channel,
-/// each in the Mallat layout of `layout`), prunes it bottom-up and orders it
-/// breadth-first (lfw §5.3).
+/// Grid nodes per parallel block of [`build`].
+const BLOCK: usize = 4096;
+
+/// The records of a run of [`BLOCK`] grid nodes, in grid (C) order.
+#[derive(Default)]
+struct Block {
+    sig: Vec<u16>,
+    /// `BLOCK + 1` offsets into `vals`.
+    off: Vec<u32>,
+    vals: Vec<i32>,
+    keep: Vec<bool>,
+}
+
+/// Builds the tree of the coefficient planes (each in the Mallat layout of
+/// `layout`), prunes it bottom-up and orders it breadth-first (lfw §5.3).
 ///
 /// A node is kept when one of its coefficients is nonzero or one of its
 /// children is kept (so all-zero leaves go, repeatedly, paper 4.1.1); the
 /// root is always kept. Within a level, nodes follow their parents' order,
 /// and the children of one parent follow their slot number: a Z-order
 /// (Morton order, axis `x1` most significant) over the level grid.
-pub fn build(layout: &Layout, planes: &[&[i32]]) -> Pruned {
+///
+/// The coefficients are read once per level in grid order (sequential in
+/// every subband), and the records of kept nodes are then copied into
+/// stream order.
+pub fn build<S: Source + ?Sized>(layout: &Layout, src: &S) -> Pruned {
     let levels = layout.levels();
-    // keep[l] for l in 1..=L (index 0 unused); computed from the leaves up.
-    let mut keep: Vec<Vec<bool>> = vec![Vec::new(); levels + 1];
-    for l in 1..=levels {
+    let c = src.channels();
+    // Records and keep flags per level, from the leaves up (index 0 unused
+    // except for L = 0, where the root is level 0).
+    let mut recs: Vec<Vec<Block>> = (0..=levels).map(|_| Vec::new()).collect();
+    for l in (1..=levels).chain(if levels == 0 { Some(0) } else { None }) {
         let g = layout.grid(l);
         let n = layout.grid_nodes(l) as usize;
-        let mut k = vec![false; n];
-        let below = if l > 1 { Some(&keep[l - 1]) } else { None };
-        k.par_chunks_mut(4096).enumerate().for_each(|(ci, chunk)| {
-            for (j, out) in chunk.iter_mut().enumerate() {
-                let t = unravel((ci * 4096 + j) as u64, g);
-                *out = l == levels
-                    || node_nonzero(layout, planes, l, t)
-                    || below.is_some_and(|b| {
-                        let slots = layout.child_slots(l, t);
-                        let pg = layout.grid(l - 1);
-                        (0..16u8)
-                            .filter(|&c| slots & (1 << c) != 0)
-                            .any(|c| b[ravel(layout.child(l, t, c), pg) as usize])
-                    });
-            }
-        });
-        keep[l] = k;
+        let root = l == levels;
+        let below: Option<&Vec<Block>> = if l > 1 { Some(&recs[l - 1]) } else { None };
+        let blocks: Vec<Block> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|bi| {
+                let lo = bi * BLOCK;
+                let hi = (lo + BLOCK).min(n);
+                let mut b = Block {
+                    sig: Vec::with_capacity((hi - lo) * c),
+                    off: Vec::with_capacity(hi - lo + 1),
+                    vals: Vec::new(),
+                    keep: Vec::with_capacity(hi - lo),
+                };
+                b.off.push(0);
+                let split = layout.split_mask(l);
+                for gi in lo..hi {
+                    let t = unravel(gi as u64, g);
+                    let hx = layout.high_mask(l, t);
+                    let base = layout.coef_index(l, t, 0);
+                    let mut any = false;
+                    for ch in 0..c {
+                        let mut sig = 0u16;
+                        for s in if root { 0 } else { 1 }..16u8 {
+                            if s & !hx != 0 {
+                                continue;
+                            }
+                            let v = src.value(ch, base + layout.subband_offset(l, s));
+                            if v != 0 {
+                                sig |= 1 << s;
+                                b.vals.push(v);
+                            }
+                        }
+                        any |= sig != 0;
+                        b.sig.push(sig);
+                    }
+                    b.off.push(b.vals.len() as u32);
+                    let keep = root
+                        || any
+                        || below.is_some_and(|bl| {
+                            let slots = layout.child_slots(l, t);
+                            let pg = layout.grid(l - 1);
+                            (0..16u8)
+                                .filter(|&cs| cs & !split == 0 && slots & (1 << cs) != 0)
+                                .any(|cs| {
+                                    let ci = ravel(layout.child(l, t, cs), pg) as usize;
+                                    bl[ci / BLOCK].keep[ci % BLOCK]
+                                })
+                        });
+                    b.keep.push(keep);
+                }
+                b
+            })
+            .collect();
+        recs[l] = blocks;
     }
     let mut out = Pruned {
         levels: Vec::new(),
@@ -251,48 +347,66 @@ pub fn build(layout: &Layout, planes: &[&[i32]]) -> Pruned {
     let mut l = levels;
     loop {
         let g = layout.grid(l);
-        let (masks, next): (Vec<u16>, Vec<u64>) = if l >= 2 {
-            let pg = layout.grid(l - 1);
-            let kb = &keep[l - 1];
-            let parts: Vec<(Vec<u16>, Vec<u64>)> = cur
-                .par_chunks(8192)
-                .map(|part| {
-                    let mut masks = Vec::with_capacity(part.len());
-                    let mut next = Vec::new();
-                    for &node in part {
+        let here = &recs[l];
+        let kb = if l >= 2 { Some(&recs[l - 1]) } else { None };
+        let parts: Vec<LevelNodes> = cur
+            .par_chunks(8192)
+            .map(|part| {
+                let mut o = LevelNodes {
+                    level: l,
+                    nodes: Vec::new(),
+                    masks: Vec::with_capacity(part.len()),
+                    sig: Vec::with_capacity(part.len() * c),
+                    vals: Vec::new(),
+                    val_start: Vec::with_capacity(part.len()),
+                };
+                for &node in part {
+                    let gi = node as usize;
+                    let b = &here[gi / BLOCK];
+                    let j = gi % BLOCK;
+                    o.sig.extend_from_slice(&b.sig[j * c..(j + 1) * c]);
+                    o.val_start.push(o.vals.len() as u64);
+                    o.vals
+                        .extend_from_slice(&b.vals[b.off[j] as usize..b.off[j + 1] as usize]);
+                    let mut m = 0u16;
+                    if let Some(kb) = kb {
                         let t = unravel(node, g);
                         let slots = layout.child_slots(l, t);
-                        let mut m = 0u16;
-                        for c in 0..16u8 {
-                            if slots & (1 << c) != 0 {
-                                let ci = ravel(layout.child(l, t, c), pg);
-                                if kb[ci as usize] {
-                                    m |= 1 << c;
-                                    next.push(ci);
+                        let pg = layout.grid(l - 1);
+                        for cs in 0..16u8 {
+                            if slots & (1 << cs) != 0 {
+                                let ci = ravel(layout.child(l, t, cs), pg);
+                                if kb[ci as usize / BLOCK].keep[ci as usize % BLOCK] {
+                                    m |= 1 << cs;
+                                    o.nodes.push(ci);
                                 }
                             }
                         }
-                        masks.push(m);
                     }
-                    (masks, next)
-                })
-                .collect();
-            let mut masks = Vec::with_capacity(cur.len());
-            let mut next = Vec::new();
-            for (m, n) in parts {
-                masks.extend(m);
-                next.extend(n);
-            }
-            (masks, next)
-        } else {
-            (vec![0; cur.len()], Vec::new())
-        };
-        out.kept_nodes += cur.len() as u64;
-        out.levels.push(LevelNodes {
+                    o.masks.push(m);
+                }
+                o
+            })
+            .collect();
+        let mut lv = LevelNodes {
             level: l,
             nodes: std::mem::take(&mut cur),
-            masks,
-        });
+            ..LevelNodes::default()
+        };
+        let mut next = Vec::new();
+        for p in parts {
+            let base = lv.vals.len() as u64;
+            lv.masks.extend(p.masks);
+            lv.sig.extend(p.sig);
+            lv.val_start.extend(p.val_start.iter().map(|v| v + base));
+            lv.vals.extend(p.vals);
+            next.extend(p.nodes);
+        }
+        lv.val_start.push(lv.vals.len() as u64);
+        out.kept_nodes += lv.nodes.len() as u64;
+        out.levels.push(lv);
+        // This level's records are no longer needed.
+        recs[l] = Vec::new();
         if l <= 1 || next.is_empty() {
             break;
         }
@@ -300,15 +414,6 @@ pub fn build(layout: &Layout, planes: &[&[i32]]) -> Pruned {
         l -= 1;
     }
     out
-}
-
-/// True when a coefficient of node `t` of level `l` is nonzero in any plane.
-fn node_nonzero(layout: &Layout, planes: &[&[i32]], l: usize, t: [usize; 4]) -> bool {
-    let hx = layout.high_mask(l, t);
-    (1..16u8).filter(|&s| s & !hx == 0).any(|s| {
-        let i = layout.coef_index(l, t, s);
-        planes.iter().any(|p| p[i] != 0)
-    })
 }
 
 #[cfg(test)]
@@ -371,7 +476,7 @@ mod tests {
         assert_eq!(lay.full_nodes(), 256 + 16 + 1);
         let mut plane = vec![0i32; 8 * 8 * 8 * 8];
         // All zero: only the (always kept) root remains.
-        let p = build(&lay, &[&plane]);
+        let p = build(&lay, &[&plane[..]][..]);
         assert_eq!((p.full_nodes, p.kept_nodes), (273, 1));
         assert_eq!(p.levels.len(), 1);
         // One detail of level-1 node (3,0,1,2), subband "x1 high": it sits at
@@ -382,7 +487,7 @@ mod tests {
         // A second plane with a detail in the same level-1 node keeps nothing new.
         let mut other = vec![0i32; plane.len()];
         other[at8([3, 4, 1, 2])] = 2;
-        let p = build(&lay, &[&plane, &other]);
+        let p = build(&lay, &[&plane[..], &other[..]][..]);
         assert_eq!(p.kept_nodes, 4, "root + 2 level-2 nodes + 1 leaf");
         let lv: Vec<usize> = p.levels.iter().map(|l| l.level).collect();
         assert_eq!(lv, [3, 2, 1]);
