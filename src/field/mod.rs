@@ -17,8 +17,9 @@ pub use views::{export_view, export_views};
 /// - a `.npy` file (see [`npy`]), recognised by its magic bytes;
 /// - a folder of views `view_RR_CC.png`, `out_RR_CC_*.png` (Stanford) or
 ///   `input_CamNNN.png` (HCI, 9 x 9), see [`views`];
-/// - `synth:SCENE[@N1,N2,N3,N4][:seed=S]`, a synthetic scene
-///   (see [`crate::synth::by_name`]), e.g. `synth:planes@9,9,256,256`.
+/// - `synth:SCENE[@N1,N2,N3,N4][:seed=S][:type=u8|u16|f32]`, a synthetic
+///   scene (see [`crate::synth`]), e.g. `synth:planes@9,9,256,256` or
+///   `synth:noise@4,4,8,8:seed=7:type=u16`.
 ///
 /// Files and folders get [`Geometry::default_for`] their dims unless a
 /// `.npy` has a geometry sidecar ([`npy::geometry_sidecar`]).
@@ -46,7 +47,7 @@ pub fn open(spec: &str) -> Result<LightField> {
     })
 }
 
-/// Parses `SCENE[@N1,N2,N3,N4][:seed=S]` and generates the scene.
+/// Parses `SCENE[@N1,N2,N3,N4][:seed=S][:type=T]` and generates the scene.
 fn open_synth(rest: &str) -> Result<LightField> {
     let mut parts = rest.split(':');
     let head = parts.next().unwrap_or("");
@@ -55,6 +56,7 @@ fn open_synth(rest: &str) -> Result<LightField> {
         None => (head, None),
     };
     let mut seed = 0u64;
+    let mut ty = SampleType::U8;
     for opt in parts {
         match opt.split_once('=') {
             Some(("seed", v)) => {
@@ -62,14 +64,27 @@ fn open_synth(rest: &str) -> Result<LightField> {
                     .parse()
                     .map_err(|_| Error::param(format!("bad seed '{v}' in synth:{rest}")))?
             }
+            Some(("type", v)) => ty = parse_sample_type(v)?,
             _ => {
                 return Err(Error::param(format!(
-                    "unknown option '{opt}' in synth:{rest} (expected seed=S)"
+                    "unknown option '{opt}' in synth:{rest} (expected seed=S or type=u8|u16|f32)"
                 )))
             }
         }
     }
-    crate::synth::by_name(name, dims, seed)
+    crate::synth::generate(name, dims, seed, ty, &|_| {})
+}
+
+/// Parses a sample type name: `u8`, `u16` or `f32`.
+pub fn parse_sample_type(s: &str) -> Result<SampleType> {
+    match s {
+        "u8" => Ok(SampleType::U8),
+        "u16" => Ok(SampleType::U16),
+        "f32" => Ok(SampleType::F32),
+        _ => Err(Error::param(format!(
+            "sample type '{s}' must be u8, u16 or f32"
+        ))),
+    }
 }
 
 /// Parses `N1,N2,N3,N4` (each >= 1).
