@@ -239,3 +239,75 @@ pub fn compare_with(a: &LightField, b: &LightField, per_view: bool) -> Result<Me
         views,
     })
 }
+
+/// Summary of one field: size, type and per-channel range and mean.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Stats {
+    /// Samples per axis `[N1, N2, N3, N4]`.
+    pub dims: [usize; 4],
+    /// Channels per sample.
+    pub channels: usize,
+    /// Stored sample type.
+    pub sample_type: crate::field::SampleType,
+    /// Bytes of the samples in memory (and of a `.npy` file's data).
+    pub bytes: u64,
+    /// Smallest value per channel.
+    pub min: Vec<f64>,
+    /// Largest value per channel.
+    pub max: Vec<f64>,
+    /// Mean value per channel.
+    pub mean: Vec<f64>,
+}
+
+/// Computes [`Stats`] of a field (views in parallel).
+pub fn stats(field: &LightField) -> Stats {
+    let d = field.dims();
+    let c = field.channels();
+    let view_len = d[2] * d[3] * c;
+    let s = field.samples();
+    let per_view: Vec<[[f64; 3]; 4]> = (0..d[0] * d[1])
+        .into_par_iter()
+        .map(|v| {
+            let r = v * view_len..(v + 1) * view_len;
+            match s {
+                Samples::U8(x) => view_stats(&x[r], c),
+                Samples::U16(x) => view_stats(&x[r], c),
+                Samples::F32(x) => view_stats(&x[r], c),
+            }
+        })
+        .collect();
+    let mut min = vec![f64::INFINITY; c];
+    let mut max = vec![f64::NEG_INFINITY; c];
+    let mut sum = vec![0.0; c];
+    for m in &per_view {
+        for k in 0..c {
+            min[k] = min[k].min(m[k][0]);
+            max[k] = max[k].max(m[k][1]);
+            sum[k] += m[k][2];
+        }
+    }
+    let n = field.num_rays() as f64;
+    Stats {
+        dims: d,
+        channels: c,
+        sample_type: field.sample_type(),
+        bytes: (s.len() * field.sample_type().bytes()) as u64,
+        min,
+        max,
+        mean: sum.iter().map(|x| x / n).collect(),
+    }
+}
+
+/// Per channel `[min, max, sum]` of one view.
+fn view_stats<T: Copy + Into<f64>>(v: &[T], channels: usize) -> [[f64; 3]; 4] {
+    let mut m = [[f64::INFINITY, f64::NEG_INFINITY, 0.0]; 4];
+    for px in v.chunks_exact(channels) {
+        for (k, &x) in px.iter().enumerate() {
+            let x: f64 = x.into();
+            m[k][0] = m[k][0].min(x);
+            m[k][1] = m[k][1].max(x);
+            m[k][2] += x;
+        }
+    }
+    m
+}

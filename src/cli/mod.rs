@@ -1,24 +1,47 @@
 //! Command line: one file per command, dispatched from here.
+mod compare;
+mod synth;
 mod util;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 /// lfw: progressive 4D wavelet codec and matrix-optics renderer for light fields.
+///
+/// A light field is given as a .npy file, a folder of views (view_RR_CC.png,
+/// Stanford out_RR_CC_*.png or HCI input_CamNNN.png), or synth:SCENE[@N1,N2,N3,N4].
 #[derive(Parser)]
-#[command(name = "lfw", version, about, long_about = None)]
+#[command(name = "lfw", version, about, long_about)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
 }
 
 #[derive(Subcommand)]
-enum Command {}
+enum Command {
+    /// Make a synthetic light field by exact ray casting (or a numerics test case).
+    ///
+    /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
+    Synth(synth::Args),
+    /// Compare two light fields: MSE, PSNR-RGB, PSNR-Y, PSNR-YUV, max error.
+    ///
+    /// Example: lfw compare original.npy decoded.npy --json
+    Compare(compare::Args),
+    /// Export views of a light field as PNG: the whole grid, or one view.
+    ///
+    /// Example: lfw view planes.npy --centre -o centre.png
+    View(view::Args),
+}
 
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result: lfw::Result<()> = match cli.command {};
+    let result: lfw::Result<()> = match cli.command {
+        Command::Synth(a) => synth::run(a),
+        Command::Compare(a) => compare::run(a),
+        Command::View(a) => view::run(a),
+    };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

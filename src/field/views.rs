@@ -288,13 +288,30 @@ pub fn view_name(dims: [usize; 4], x1: usize, x2: usize) -> String {
     )
 }
 
-/// Writes view `(x1, x2)` (camera row, camera column) of `field` as a PNG.
+/// Writes view `(x1, x2)` (camera row, camera column) of `field` as a PNG
+/// file. Overwrites `path`; callers check for an existing file.
+pub fn export_view(field: &LightField, x1: usize, x2: usize, path: &Path) -> Result<()> {
+    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    let mut w = std::io::BufWriter::new(f);
+    encode_view(field, x1, x2, &mut w).map_err(|e| match e {
+        Error::Io { source, .. } => Error::io(path, source),
+        Error::Format { what, .. } => view_err(path, what),
+        e => e,
+    })?;
+    std::io::Write::flush(&mut w).map_err(|e| Error::io(path, e))
+}
+
+/// Encodes view `(x1, x2)` (camera row, camera column) of `field` as PNG into `w`.
 ///
 /// u8 fields give 8-bit PNGs and u16 fields 16-bit PNGs, bit-exact. f32
 /// fields (whose peak is 1.0) are written as 16-bit PNGs of
-/// `round(clamp(v, 0, 1) * 65535)`, which is not lossless. Overwrites `path`;
-/// callers check for an existing file.
-pub fn export_view(field: &LightField, x1: usize, x2: usize, path: &Path) -> Result<()> {
+/// `round(clamp(v, 0, 1) * 65535)`, which is not lossless.
+pub fn encode_view(
+    field: &LightField,
+    x1: usize,
+    x2: usize,
+    out: &mut impl std::io::Write,
+) -> Result<()> {
     let d = field.dims();
     if x1 >= d[0] || x2 >= d[1] {
         return Err(Error::param(format!(
@@ -336,20 +353,30 @@ pub fn export_view(field: &LightField, x1: usize, x2: usize, path: &Path) -> Res
             color(false)?,
         ),
     };
-    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
-    let mut wr = std::io::BufWriter::new(f);
-    // Fast compression: views are intermediate files, and this is 3-4x
-    // faster than the default at a few percent more bytes.
-    PngEncoder::new_with_quality(&mut wr, CompressionType::Fast, FilterType::Adaptive)
+    // Fast compression: views are intermediate files, and this is several
+    // times faster than the default at a few percent more bytes.
+    PngEncoder::new_with_quality(out, CompressionType::Fast, FilterType::Adaptive)
         .write_image(&bytes, w32, h32, ct)
-        .map_err(|e| view_err(path, e))?;
-    std::io::Write::flush(&mut wr).map_err(|e| Error::io(path, e))
+        .map_err(|e| match e {
+            image::ImageError::IoError(e) => Error::from(e),
+            e => Error::format(0, e.to_string()),
+        })
 }
 
 /// Writes every view of `field` into `dir` as `view_RR_CC.png` (creating
 /// `dir` if needed), in parallel. Without `force`, fails with
 /// [`Error::Exists`] before writing anything if any of those files exists.
 pub fn export_views(field: &LightField, dir: &Path, force: bool) -> Result<()> {
+    export_views_with(field, dir, force, &|_| {})
+}
+
+/// [`export_views`], calling `tick(n)` as `n` more views are written.
+pub fn export_views_with(
+    field: &LightField,
+    dir: &Path,
+    force: bool,
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let d = field.dims();
     let jobs: Vec<(usize, usize, PathBuf)> = (0..d[0])
@@ -361,6 +388,9 @@ pub fn export_views(field: &LightField, dir: &Path, force: bool) -> Result<()> {
             return Err(Error::Exists(p.clone()));
         }
     }
-    jobs.par_iter()
-        .try_for_each(|(r, c, p)| export_view(field, *r, *c, p))
+    jobs.par_iter().try_for_each(|(r, c, p)| {
+        export_view(field, *r, *c, p)?;
+        tick(1);
+        Ok(())
+    })
 }

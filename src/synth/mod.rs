@@ -177,7 +177,9 @@ trait Store: Copy + Default + Send + Sync {
 impl Store for u8 {
     #[inline]
     fn unit(v: f32) -> Self {
-        (v * 255.0).round().clamp(0.0, 255.0) as u8
+        // Round half up (the same as round() for v >= 0), clamped by `as`;
+        // avoids a libm call per sample.
+        (v * 255.0 + 0.5) as u8
     }
     #[inline]
     fn bits(x: u64) -> Self {
@@ -191,7 +193,7 @@ impl Store for u8 {
 impl Store for u16 {
     #[inline]
     fn unit(v: f32) -> Self {
-        (v * 65535.0).round().clamp(0.0, 65535.0) as u16
+        (v as f64 * 65535.0 + 0.5) as u16
     }
     #[inline]
     fn bits(x: u64) -> Self {

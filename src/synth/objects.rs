@@ -58,12 +58,14 @@ fn lerp(a: [f32; 3], b: [f32; 3], t: f64) -> [f32; 3] {
 
 impl Texture {
     /// The colour at `(u, v)`.
+    #[inline]
     pub fn at(&self, u: f64, v: f64) -> [f32; 3] {
         match *self {
             Texture::Flat(c) => c,
             Texture::Checker { period, a, b } => {
-                let k = (u / period).floor() + (v / period).floor();
-                if k.rem_euclid(2.0) == 0.0 {
+                // Integer parity: f64 rem_euclid is a libm fmod call per ray.
+                let k = (u / period).floor() as i64 + (v / period).floor() as i64;
+                if k & 1 == 0 {
                     a
                 } else {
                     b
@@ -128,6 +130,7 @@ pub enum Shape {
 impl Shape {
     /// The smallest `t > 0` where `origin + t dir` hits the shape, with the
     /// texture coordinates of the hit.
+    #[inline]
     pub fn hit(&self, o: [f64; 3], d: [f64; 3]) -> Option<(f64, f64, f64)> {
         match *self {
             Shape::Rect { z, lo, hi } => {
@@ -213,6 +216,7 @@ impl Scene for Objects {
         3
     }
 
+    #[inline]
     fn radiance(&self, origin: [f64; 3], dir: [f64; 3], out: &mut [f32]) {
         let mut best = f64::INFINITY;
         let mut colour = None;
