@@ -3,7 +3,7 @@
 //!
 //! All errors are computed in f64 on the samples as f32 in their native
 //! range (crate docs), with the peak of the sample type
-//! ([`SampleType::peak`]: 255, 65535, or 1.0 for float). Every figure of
+//! ([`SampleType::peak`](crate::SampleType::peak): 255, 65535, or 1.0 for float). Every figure of
 //! the whole field comes from one sum of squared errors over all its
 //! samples, not from an average of per-view figures.
 //!

@@ -250,8 +250,8 @@ impl Geometry {
             lo: [-1.0; 4],
             hi: [1.0; 4],
         };
-        for k in 0..4 {
-            if dims[k] <= 1 {
+        for (k, &n) in dims.iter().enumerate() {
+            if n <= 1 {
                 g.lo[k] = 0.0;
                 g.hi[k] = 0.0;
             }
@@ -262,14 +262,13 @@ impl Geometry {
     /// Checks that every coordinate is finite and that each axis with more
     /// than one sample has `lo != hi`.
     pub fn validate(&self, dims: [usize; 4]) -> Result<()> {
-        for k in 0..4 {
+        for (k, &n) in dims.iter().enumerate() {
             if !self.lo[k].is_finite() || !self.hi[k].is_finite() {
                 return Err(Error::param(format!("geometry of axis {k} is not finite")));
             }
-            if dims[k] > 1 && self.lo[k] == self.hi[k] {
+            if n > 1 && self.lo[k] == self.hi[k] {
                 return Err(Error::param(format!(
-                    "geometry of axis {k} has zero extent but {} samples",
-                    dims[k]
+                    "geometry of axis {k} has zero extent but {n} samples"
                 )));
             }
         }
@@ -482,7 +481,7 @@ pub fn checked_len(dims: [usize; 4], channels: usize) -> Result<u64> {
         n = n
             .checked_mul(d as u64)
             .filter(|&n| n <= MAX_SAMPLES)
-            .ok_or_else(|| Error::Limit {
+            .ok_or(Error::Limit {
                 what: "samples in a light field",
                 value: u64::MAX,
                 limit: MAX_SAMPLES,
@@ -496,6 +495,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::identity_op)] // the index formula is spelled out on purpose
     fn layout_is_c_order_with_interleaved_channels() {
         let dims = [2, 3, 4, 5];
         let n = 2 * 3 * 4 * 5 * 3;

@@ -254,10 +254,13 @@ enum ViewSlice<'a> {
 /// of dims `[rows, cols, height, width]`, decoding the views in parallel.
 pub fn read(dir: &Path) -> Result<LightField> {
     let (rows, cols, files) = scan(dir)?;
-    let (_, first) = open_png(&files[0])?;
+    let Some(first_file) = files.first() else {
+        return Err(view_err(dir, "no view files"));
+    };
+    let (_, first) = open_png(first_file)?;
     let dims = [rows, cols, first.height, first.width];
-    let n = checked_len(dims, first.channels).map_err(|e| view_err(&files[0], e))?;
-    let n = usize::try_from(n).map_err(|_| view_err(&files[0], "light field too large"))?;
+    let n = checked_len(dims, first.channels).map_err(|e| view_err(first_file, e))?;
+    let n = usize::try_from(n).map_err(|_| view_err(first_file, "light field too large"))?;
     let view_len = first.width * first.height * first.channels;
     let samples = match first.ty {
         SampleType::U8 => {
