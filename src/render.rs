@@ -11,16 +11,18 @@
 //! ```
 //!
 //! on `Γ`, so rows follow `x1` and columns `x2` (the axis convention of the
-//! crate). The signs `s1, s2` make renders upright: a converging camera such
-//! as eq. 19 forms an inverted real image on `Γ`, and reading it as is would
-//! turn the picture by 180 degrees. lfw chooses `s_k = -1` exactly when the
-//! composed optics invert axis `k` for distant scene points, i.e. when the
-//! slope of the traced ray at the light field plane decreases with the
-//! image-plane position (`∂d_k/∂x_k < 0`), or, for an afocal system
-//! (`∂d_k/∂x_k = 0`), when the position does (`∂x'_k/∂x_k < 0`). Then a
-//! pixel further down/right looks further down/right (`+e1`/`+e2`), as in the
-//! views of a camera array. [`RenderStats::flipped`] reports the choice.
-//!
+//! crate), with `s1 = s2 = -1` when [`Frame::flip`] is set and `+1`
+//! otherwise. A camera's objective forms an inverted real image on `Γ`
+//! (eq. 19: the rays of all pixels cross at the focal point), so reading
+//! `Γ` as is would show the scene turned by 180 degrees; like a photograph,
+//! the image is read rotated instead. [`Bench::frame`](crate::optics::Bench::frame)
+//! sets `flip` exactly when the first lens or curved interface that a ray
+//! from the image plane meets converges (the camera's objective); then a
+//! pixel further down/right looks further down/right (`+e1`/`+e2`), as in
+//! the views of a camera array. Optics placed beyond the objective (a ball
+//! lens, a second lens) keep whatever inversion they add, as they would in
+//! a photograph.
+
 //! ## Sampling
 //!
 //! Geometry is folded into the composed map once per frame: per pixel the
@@ -101,6 +103,8 @@ pub struct Frame {
     pub background: [f32; 4],
     /// Replaces the source's geometry when set.
     pub geometry: Option<Geometry>,
+    /// Read the image plane rotated by 180 degrees (see the module docs).
+    pub flip: bool,
 }
 
 impl Frame {
@@ -116,6 +120,7 @@ impl Frame {
             aperture_samples: 1,
             background: [0.0; 4],
             geometry: None,
+            flip: false,
         }
     }
 
@@ -179,8 +184,8 @@ pub struct RenderStats {
     pub pixels: u64,
     /// Pixels at least one of whose rays hit the field.
     pub hits: u64,
-    /// Whether rows (`[0]`) and columns (`[1]`) were read reversed to keep the image upright.
-    pub flipped: [bool; 2],
+    /// Whether the image plane was read rotated by 180 degrees ([`Frame::flip`]).
+    pub flipped: bool,
     /// The pair interpolated bilinearly under [`Aa::Bilinear`].
     pub sparse: Pair,
     /// Rays traced per pixel.
@@ -217,21 +222,16 @@ pub fn render_f32(src: &dyn RaySource, frame: &Frame, out: &mut [f32]) -> Result
 /// direction `d` (the pinhole uses `d = 0`). The same pixel placement the
 /// renderer uses, for tests and tools.
 pub fn pixel_ray(frame: &Frame, i: usize, j: usize, d: [f64; 2]) -> DVec4 {
-    let s = flips(&frame.op);
-    let u = pixel_position(frame, s, i as f64, j as f64);
+    let u = pixel_position(frame, flips(frame), i as f64, j as f64);
     frame.op.apply(DVec4::new(u[0], u[1], d[0], d[1]))
 }
 
-fn flips(op: &RayOp) -> [f64; 2] {
-    let mut s = [1.0; 2];
-    for (k, sk) in s.iter_mut().enumerate() {
-        let slope = op.lin.col(k)[k + 2];
-        let pos = op.lin.col(k)[k];
-        if slope < 0.0 || (slope == 0.0 && pos < 0.0) {
-            *sk = -1.0;
-        }
+fn flips(frame: &Frame) -> [f64; 2] {
+    if frame.flip {
+        [-1.0; 2]
+    } else {
+        [1.0; 2]
     }
-    s
 }
 
 fn pixel_position(frame: &Frame, s: [f64; 2], i: f64, j: f64) -> [f64; 2] {
@@ -266,7 +266,7 @@ impl Plan {
         let lo = DVec4::from_array(geom.lo);
         let inv = DVec4::from_array(inv);
         let l = frame.op.lin;
-        let s = flips(&frame.op);
+        let s = flips(frame);
         let u0 = pixel_position(frame, s, 0.0, 0.0);
         let p = frame.pixel_pitch;
         let c = inv * (l * DVec4::new(u0[0], u0[1], 0.0, 0.0) + frame.op.off - lo);
@@ -600,11 +600,10 @@ fn render_into<O: Out>(src: &dyn RaySource, frame: &Frame, out: &mut [O]) -> Res
         }
         _ => run(&plan, &DynFetch(src, ch), &bg, out, row_len),
     };
-    let s = flips(&frame.op);
     Ok(RenderStats {
         pixels: frame.width as u64 * frame.height as u64,
         hits,
-        flipped: [s[0] < 0.0, s[1] < 0.0],
+        flipped: frame.flip,
         sparse: if plan.sparse[0] == 0 {
             Pair::Positions
         } else {

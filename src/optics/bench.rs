@@ -207,7 +207,22 @@ impl Bench {
             aperture_samples: self.sampling.aperture_samples,
             background,
             geometry: self.field.map(|p| Geometry { lo: p.lo, hi: p.hi }),
+            flip: self.objective_converges(),
         })
+    }
+
+    /// True when the first lens or curved interface met from the image plane
+    /// converges: the camera forms an inverted real image, and renders are
+    /// read rotated by 180 degrees to be upright ([`Frame::flip`]).
+    pub fn objective_converges(&self) -> bool {
+        for e in &self.elements {
+            match *e {
+                Element::Lens { f } => return f > 0.0,
+                Element::Curved { n1, n2, r } if n1 != n2 => return (n2 - n1) / r > 0.0,
+                _ => {}
+            }
+        }
+        false
     }
 
     /// The same bench with one element parameter changed (for sweeps):

@@ -1,0 +1,445 @@
+//! Image formation (eqs. 17-18) on synthetic fields whose renders are known
+//! in closed form. Run with `--nocapture` to see the measured numbers.
+
+use lfw::field::{Geometry, LightField, RaySource, Samples};
+use lfw::optics::{compose, Bench, Element};
+use lfw::render::{render_f32, render_u8, Aa, Frame, Pair};
+
+struct Lcg(u64);
+impl Lcg {
+    fn byte(&mut self) -> u8 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 56) as u8
+    }
+}
+
+fn random_u8(dims: [usize; 4], ch: usize, seed: u64) -> LightField {
+    let mut g = Lcg(seed);
+    let n = dims.iter().product::<usize>() * ch;
+    LightField::new(dims, ch, Samples::U8((0..n).map(|_| g.byte()).collect())).unwrap()
+}
+
+/// A field from a function of the world ray (x1, x2, d1, d2), one channel.
+fn from_fn(dims: [usize; 4], geom: Geometry, f: impl Fn([f64; 4]) -> f64) -> LightField {
+    let mut v = Vec::with_capacity(dims.iter().product());
+    for a in 0..dims[0] {
+        for b in 0..dims[1] {
+            for c in 0..dims[2] {
+                for d in 0..dims[3] {
+                    let w = [
+                        geom.coord(dims, 0, a as f64),
+                        geom.coord(dims, 1, b as f64),
+                        geom.coord(dims, 2, c as f64),
+                        geom.coord(dims, 3, d as f64),
+                    ];
+                    v.push(f(w) as f32);
+                }
+            }
+        }
+    }
+    LightField::new(dims, 1, Samples::F32(v))
+        .unwrap()
+        .with_geometry(geom)
+        .unwrap()
+}
+
+/// A RaySource without the in-memory fast path (as a decoder would be).
+struct Opaque<'a>(&'a LightField);
+impl RaySource for Opaque<'_> {
+    fn dims(&self) -> [usize; 4] {
+        self.0.dims()
+    }
+    fn channels(&self) -> usize {
+        self.0.channels()
+    }
+    fn geometry(&self) -> Geometry {
+        self.0.geometry
+    }
+    fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
+        self.0.sample(idx, out)
+    }
+}
+
+fn frame(elements: &[Element], w: usize, h: usize, pitch: f64) -> Frame {
+    Frame::new(compose(elements).unwrap(), w, h, pitch)
+}
+
+fn render_image_u8(src: &dyn RaySource, fr: &Frame) -> Vec<u8> {
+    let mut out = vec![0u8; fr.width * fr.height * src.channels()];
+    render_u8(src, fr, &mut out).unwrap();
+    out
+}
+
+fn render_image_f32(src: &dyn RaySource, fr: &Frame) -> Vec<f32> {
+    let mut out = vec![0f32; fr.width * fr.height * src.channels()];
+    render_f32(src, fr, &mut out).unwrap();
+    out
+}
+
+#[test]
+fn pinhole_on_the_centre_camera_reproduces_its_view_upright() {
+    // 5x5 cameras of 32x48 pixels; square direction spacing 0.05.
+    let dims = [5, 5, 32, 48];
+    let geom = Geometry {
+        lo: [-1.0, -1.0, -15.5 * 0.05, -23.5 * 0.05],
+        hi: [1.0, 1.0, 15.5 * 0.05, 23.5 * 0.05],
+    };
+    let lf = random_u8(dims, 3, 11).with_geometry(geom).unwrap();
+    // Lens f = 2 then transport 2: every ray passes x = 0 (the centre camera)
+    // with slope -x/2; pixel pitch 0.1 puts each pixel on one sample centre.
+    let mut fr = frame(
+        &[
+            Element::Lens { f: 2.0 },
+            Element::Transport { v: [0.0, 0.0, 2.0] },
+        ],
+        48,
+        32,
+        0.1,
+    );
+    fr.flip = true;
+    let view = |lf: &LightField| {
+        let mut v = Vec::new();
+        for y in 0..32 {
+            for x in 0..48 {
+                for c in 0..3 {
+                    v.push(lf.get([2, 2, y, x], c) as u8);
+                }
+            }
+        }
+        v
+    };
+    let want = view(&lf);
+    for aa in [Aa::None, Aa::Bilinear] {
+        fr.aa = aa;
+        let mut out = vec![0u8; 48 * 32 * 3];
+        let st = render_u8(&lf, &fr, &mut out).unwrap();
+        assert!(st.flipped);
+        assert_eq!(st.sparse, Pair::Positions);
+        assert_eq!(st.hits, 48 * 32);
+        assert!(out == want, "{aa:?}: render differs from view (2,2)");
+        // The generic RaySource path gives the same bytes.
+        assert!(render_image_u8(&Opaque(&lf), &fr) == want, "{aa:?} opaque");
+        // And f32 output the same values.
+        let f = render_image_f32(&lf, &fr);
+        assert!(f.iter().zip(&want).all(|(a, &b)| *a == b as f32));
+    }
+}
+
+#[test]
+fn orthographic_view_is_upright_and_unflipped() {
+    let dims = [32, 48, 3, 3];
+    let geom = Geometry {
+        lo: [-15.5 * 0.1, -23.5 * 0.1, -1.0, -1.0],
+        hi: [15.5 * 0.1, 23.5 * 0.1, 1.0, 1.0],
+    };
+    let lf = random_u8(dims, 1, 5).with_geometry(geom).unwrap();
+    // M = T_(0,0,5): orthographic (eq. 18 remark); d = 0 rays are unchanged.
+    let fr = frame(&[Element::Transport { v: [0.0, 0.0, 5.0] }], 48, 32, 0.1);
+    let mut out = vec![0u8; 48 * 32];
+    let st = render_u8(&lf, &fr, &mut out).unwrap();
+    assert!(!st.flipped);
+    for i in 0..32 {
+        for j in 0..48 {
+            assert_eq!(out[i * 48 + j] as f32, lf.get([i, j, 1, 1], 0), "({i},{j})");
+        }
+    }
+}
+
+#[test]
+fn perspective_render_of_a_plane_is_upright() {
+    // A plane at depth 2 whose lower half (+e1) and right half (+e2) are bright.
+    let dims = [16, 16, 16, 16];
+    let geom = Geometry::default_for(dims);
+    let z = 2.0;
+    let lf = from_fn(dims, geom, |w| {
+        let u1 = w[0] + z * w[2];
+        let u2 = w[1] + z * w[3];
+        100.0 * (u1 > 0.0) as u8 as f64 + 10.0 * (u2 > 0.0) as u8 as f64
+    });
+    let b = Bench::from_path(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/formats/benches/perspective.toml"
+    )))
+    .unwrap()
+    .with_pixels(32, 32)
+    .unwrap();
+    let fr = b.frame().unwrap();
+    let img = render_image_f32(&lf, &fr);
+    let at = |i: usize, j: usize| img[i * 32 + j];
+    assert_eq!(at(28, 28), 110.0, "bottom right");
+    assert_eq!(at(3, 28), 10.0, "top right");
+    assert_eq!(at(28, 3), 100.0, "bottom left");
+    assert_eq!(at(3, 3), 0.0, "top left");
+}
+
+#[test]
+fn rays_outside_get_the_background_and_counts_are_exact() {
+    // 8x8 positions of spacing 1, directions irrelevant (length 1).
+    let dims = [8, 8, 1, 1];
+    let geom = Geometry {
+        lo: [-3.5, -3.5, 0.0, 0.0],
+        hi: [3.5, 3.5, 0.0, 0.0],
+    };
+    let lf = random_u8(dims, 3, 3).with_geometry(geom).unwrap();
+    // 16x16 pixels of pitch 1 centred: rows -7.5..7.5; hits where |x| < 4.
+    let mut fr = frame(&[], 16, 16, 1.0);
+    fr.background = [7.0, 8.0, 9.0, 0.0];
+    let mut out = vec![0u8; 16 * 16 * 3];
+    let st = render_u8(&lf, &fr, &mut out).unwrap();
+    assert_eq!(st.hits, 64);
+    assert_eq!(&out[..3], &[7, 8, 9]);
+    assert_eq!(out[(8 * 16 + 8) * 3] as f32, lf.get([4, 4, 0, 0], 0));
+    // Shift the field by 2 along e1: rows 6..14 hit (x1 - 2 in (-4, 4)).
+    fr.op = compose(&[Element::Transport { v: [2.0, 0.0, 0.0] }]).unwrap();
+    let st = render_u8(&lf, &fr, &mut out).unwrap();
+    assert_eq!(st.hits, 64);
+    assert_eq!(out[(5 * 16 + 8) * 3], 7);
+    assert_eq!(out[(6 * 16 + 8) * 3] as f32, lf.get([0, 4, 0, 0], 0));
+    // Everything outside: no hit, a clear message.
+    fr.op = compose(&[Element::Transport {
+        v: [100.0, 0.0, 0.0],
+    }])
+    .unwrap();
+    let st = render_u8(&lf, &fr, &mut out).unwrap();
+    assert_eq!(st.hits, 0);
+    assert!(out.chunks(3).all(|p| p == [7, 8, 9]));
+    let e = st.require_hits().unwrap_err().to_string();
+    assert!(e.contains("no ray"), "{e}");
+}
+
+#[test]
+fn degenerate_frames_are_clear_errors() {
+    let lf = random_u8([2, 2, 2, 2], 1, 1);
+    let mut out = vec![0u8; 16];
+    for (w, h, p) in [
+        (0, 4, 0.1),
+        (4, 0, 0.1),
+        (4, 4, 0.0),
+        (4, 4, -1.0),
+        (4, 4, f64::NAN),
+    ] {
+        let fr = frame(&[], w, h, p);
+        let e = render_u8(&lf, &fr, &mut out).unwrap_err().to_string();
+        assert!(e.contains("zero size") || e.contains("finite"), "{e}");
+    }
+    let fr = frame(&[], 5, 5, 0.1);
+    assert!(render_u8(&lf, &fr, &mut out).is_err(), "buffer too small");
+    let mut fr = frame(&[], 4, 4, 0.1);
+    fr.geometry = Some(Geometry {
+        lo: [0.0; 4],
+        hi: [0.0; 4],
+    });
+    assert!(
+        render_u8(&lf, &fr, &mut out).is_err(),
+        "zero-extent geometry"
+    );
+}
+
+#[test]
+fn extreme_optics_never_produce_nan() {
+    let lf = random_u8([4, 4, 8, 8], 3, 9);
+    let cases: Vec<Vec<Element>> = vec![
+        vec![
+            Element::Lens { f: 1.0 },
+            Element::Transport { v: [0.0, 0.0, 3.0] },
+            Element::Rotate {
+                axis: 1,
+                degrees: 89.89,
+            },
+        ],
+        vec![
+            Element::Rotate {
+                axis: 2,
+                degrees: -89.9,
+            },
+            Element::Transport { v: [0.0, 0.0, 1e6] },
+        ],
+        vec![
+            Element::Lens { f: 1e-150 },
+            Element::Transport {
+                v: [0.0, 0.0, 1e150],
+            },
+        ],
+        vec![Element::Lens { f: 1e300 }],
+    ];
+    for (k, c) in cases.iter().enumerate() {
+        for aa in [Aa::None, Aa::Bilinear] {
+            let mut fr = frame(c, 16, 16, 0.1);
+            fr.aa = aa;
+            fr.background = [1.5, 2.5, 3.5, 0.0];
+            fr.aperture = 0.2;
+            fr.aperture_samples = 8;
+            let img = render_image_f32(&lf, &fr);
+            assert!(img.iter().all(|v| v.is_finite()), "case {k}");
+            fr.aperture = 0.0;
+            let img = render_image_f32(&lf, &fr);
+            assert!(img.iter().all(|v| v.is_finite()), "case {k}");
+        }
+    }
+}
+
+#[test]
+fn bilinear_interpolates_the_sparse_pair_and_nearest_does_not() {
+    // Positions sparse (3x3 vs 16x16): L linear in the position.
+    let dims = [3, 3, 16, 16];
+    let geom = Geometry::default_for(dims);
+    let lin = |a: f64, b: f64| 50.0 + 40.0 * a + 20.0 * b;
+    let lf = from_fn(dims, geom, |w| lin(w[0], w[1]));
+    let mut fr = frame(&[], 20, 20, 0.1); // x in [-0.95, 0.95], d = 0
+    let (mut e_nn, mut e_bl) = (0.0f32, 0.0f32);
+    for aa in [Aa::None, Aa::Bilinear] {
+        fr.aa = aa;
+        let img = render_image_f32(&lf, &fr);
+        for i in 0..20 {
+            for j in 0..20 {
+                let want = lin(-0.95 + 0.1 * i as f64, -0.95 + 0.1 * j as f64) as f32;
+                let e = (img[i * 20 + j] - want).abs();
+                match aa {
+                    Aa::None => e_nn = e_nn.max(e),
+                    Aa::Bilinear => e_bl = e_bl.max(e),
+                }
+            }
+        }
+    }
+    eprintln!("positions sparse, L linear in x: max error NN {e_nn:.3}, bilinear {e_bl:.2e}");
+    assert!(e_bl < 1e-3, "{e_bl}");
+    assert!(e_nn > 10.0, "{e_nn}");
+
+    // Directions sparse (16x16 vs 3x3): L linear in the direction, rays
+    // through x = 0 with slope -x/f.
+    let dims = [16, 16, 3, 3];
+    let geom = Geometry::default_for(dims);
+    let lf = from_fn(dims, geom, |w| lin(w[2], w[3]));
+    let mut fr = frame(
+        &[
+            Element::Lens { f: 1.0 },
+            Element::Transport { v: [0.0, 0.0, 1.0] },
+        ],
+        20,
+        20,
+        0.1,
+    );
+    fr.aa = Aa::Bilinear;
+    fr.flip = true;
+    let mut out = vec![0f32; 400];
+    let st = render_f32(&lf, &fr, &mut out).unwrap();
+    assert_eq!(st.sparse, Pair::Directions);
+    for i in 0..20 {
+        for j in 0..20 {
+            // Flipped reading: row i looks along slope +(-0.95 + 0.1 i).
+            let want = lin(-0.95 + 0.1 * i as f64, -0.95 + 0.1 * j as f64) as f32;
+            assert!((out[i * 20 + j] - want).abs() < 1e-3, "({i},{j})");
+        }
+    }
+}
+
+#[test]
+fn rendering_is_deterministic_across_thread_counts() {
+    let lf = random_u8([6, 6, 24, 24], 3, 21);
+    let b = Bench::from_path(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/formats/benches/refocus.toml"
+    )))
+    .unwrap()
+    .with_pixels(40, 30)
+    .unwrap();
+    let fr = b.frame().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let three = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    let a = one.install(|| render_image_f32(&lf, &fr));
+    let c = three.install(|| render_image_f32(&lf, &fr));
+    assert!(a.iter().zip(&c).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert_eq!(render_image_f32(&Opaque(&lf), &fr), a);
+}
+
+/// J1 by its power series (enough terms for arguments below 5).
+fn bessel_j1(x: f64) -> f64 {
+    let mut term = x / 2.0;
+    let mut sum = term;
+    for k in 1..30 {
+        term *= -(x * x / 4.0) / (k as f64 * (k + 1) as f64);
+        sum += term;
+    }
+    sum
+}
+
+fn std_dev(v: &[f32]) -> f64 {
+    let m = v.iter().map(|&x| x as f64).sum::<f64>() / v.len() as f64;
+    (v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+#[test]
+fn aperture_keeps_the_focal_plane_sharp_and_blurs_others() {
+    // Sensor at s = 4/3 before a lens f = 1, light field plane 3 beyond it:
+    // the plane conjugate to the sensor lies s f / (s - f) = 4 beyond the
+    // lens, i.e. at depth 1 beyond the light field plane.
+    let dims = [32, 32, 32, 32];
+    let geom = Geometry {
+        lo: [-1.0, -1.0, -0.5, -0.5],
+        hi: [1.0, 1.0, 0.5, 0.5],
+    };
+    let lambda = 0.4;
+    let plane = |z: f64| {
+        from_fn(dims, geom, move |w| {
+            0.5 + 0.5 * (2.0 * std::f64::consts::PI * (w[0] + z * w[2]) / lambda).sin()
+        })
+    };
+    let mut fr = frame(
+        &[
+            Element::Transport {
+                v: [0.0, 0.0, 4.0 / 3.0],
+            },
+            Element::Lens { f: 1.0 },
+            Element::Transport { v: [0.0, 0.0, 3.0] },
+        ],
+        48,
+        48,
+        0.7 / 48.0,
+    );
+    fr.aa = Aa::Bilinear;
+    let a = 0.3;
+    let contrast = |lf: &LightField, fr: &Frame| {
+        let mut out = vec![0f32; 48 * 48];
+        let st = render_f32(lf, fr, &mut out).unwrap();
+        assert_eq!(st.hits, 48 * 48);
+        std_dev(&out)
+    };
+    // In focus (depth 1): the bundle of a pixel meets the plane in one point.
+    let sharp = plane(1.0);
+    let pin = contrast(&sharp, &fr);
+    fr.aperture = a;
+    fr.aperture_samples = 64;
+    let ap = contrast(&sharp, &fr);
+    // Out of focus (depth 3): a pixel's bundle covers a disk of radius
+    // |s + w (1 - s/f)| a = (2/3) a on the plane (w = 6 beyond the lens);
+    // a uniform disk of radius ρ scales a sinusoid of wavenumber k by
+    // 2 J1(kρ) / (kρ).
+    let blurred = plane(3.0);
+    fr.aperture = 0.0;
+    let pin_b = contrast(&blurred, &fr);
+    fr.aperture = a;
+    let ap_b = contrast(&blurred, &fr);
+    let k_rho = 2.0 * std::f64::consts::PI / lambda * (2.0 / 3.0) * a;
+    let predicted = 2.0 * bessel_j1(k_rho) / k_rho;
+    eprintln!(
+        "aperture {a}, 64 rays: contrast in focus {:.3}, out of focus {:.3} (uniform-disk \
+         prediction {predicted:.3})",
+        ap / pin,
+        ap_b / pin_b
+    );
+    assert!(ap / pin > 0.9, "in focus: {}", ap / pin);
+    assert!(
+        (ap_b / pin_b - predicted).abs() < 0.1,
+        "out of focus: {}",
+        ap_b / pin_b
+    );
+}
