@@ -252,6 +252,10 @@ fn tiled_pyramid_equals_plain_strided_pyramid() {
         ([2, 700, 3, 5], [Cdf97, Cdf53, Haar, Cdf53]),
         ([1, 5, 1, 4097], [Haar, Cdf97, Haar, Cdf53]),
         ([37, 3, 300, 1], [Cdf97, Cdf97, Cdf97, Cdf97]),
+        // A (d1, d2) plane too large to do both pixel axes in one visit.
+        ([1, 2, 513, 515], [Haar, Cdf53, Cdf97, Cdf53]),
+        // Few outer blocks and long columns: the column-strip path.
+        ([3, 3000, 2, 7], [Cdf53, Cdf97, Haar, Cdf97]),
     ];
     for (dims, wav) in cases {
         let n: usize = dims.iter().product();

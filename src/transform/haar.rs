@@ -12,12 +12,11 @@ use std::f32::consts::{FRAC_1_SQRT_2, SQRT_2};
 /// unpaired last even row is carried as `x * sqrt2`.
 pub(super) fn fwd_f32(s: &mut [f32], d: &mut [f32], w: usize) {
     let nd = d.len() / w;
-    for (srow, drow) in s.chunks_exact_mut(w).zip(d.chunks_exact_mut(w)) {
-        for (a, b) in srow.iter_mut().zip(drow.iter_mut()) {
-            let (x, y) = (*a, *b);
-            *a = (x + y) * FRAC_1_SQRT_2;
-            *b = (x - y) * FRAC_1_SQRT_2;
-        }
+    // Rows align, so pair j of the flattened halves is sample j of a pair of rows.
+    for (a, b) in s.iter_mut().zip(d.iter_mut()) {
+        let (x, y) = (*a, *b);
+        *a = (x + y) * FRAC_1_SQRT_2;
+        *b = (x - y) * FRAC_1_SQRT_2;
     }
     if nd > 0 && s.len() > d.len() {
         let last = s.len() - w;
@@ -28,12 +27,10 @@ pub(super) fn fwd_f32(s: &mut [f32], d: &mut [f32], w: usize) {
 /// Inverse of [`fwd_f32`].
 pub(super) fn inv_f32(s: &mut [f32], d: &mut [f32], w: usize) {
     let nd = d.len() / w;
-    for (srow, drow) in s.chunks_exact_mut(w).zip(d.chunks_exact_mut(w)) {
-        for (a, b) in srow.iter_mut().zip(drow.iter_mut()) {
-            let (l, h) = (*a, *b);
-            *a = (l + h) * FRAC_1_SQRT_2;
-            *b = (l - h) * FRAC_1_SQRT_2;
-        }
+    for (a, b) in s.iter_mut().zip(d.iter_mut()) {
+        let (l, h) = (*a, *b);
+        *a = (l + h) * FRAC_1_SQRT_2;
+        *b = (l - h) * FRAC_1_SQRT_2;
     }
     if nd > 0 && s.len() > d.len() {
         let last = s.len() - w;
@@ -44,24 +41,20 @@ pub(super) fn inv_f32(s: &mut [f32], d: &mut [f32], w: usize) {
 /// Forward S-transform: `h = a - b`, `l = b + floor(h/2)`; an unpaired
 /// last even row is carried unchanged. Wrapping arithmetic keeps it a
 /// bijection on every input.
-pub(super) fn fwd_i32(s: &mut [i32], d: &mut [i32], w: usize) {
-    for (srow, drow) in s.chunks_exact_mut(w).zip(d.chunks_exact_mut(w)) {
-        for (a, b) in srow.iter_mut().zip(drow.iter_mut()) {
-            let h = a.wrapping_sub(*b);
-            *a = b.wrapping_add(h >> 1);
-            *b = h;
-        }
+pub(super) fn fwd_i32(s: &mut [i32], d: &mut [i32], _w: usize) {
+    for (a, b) in s.iter_mut().zip(d.iter_mut()) {
+        let h = a.wrapping_sub(*b);
+        *a = b.wrapping_add(h >> 1);
+        *b = h;
     }
 }
 
 /// Inverse S-transform: `b = l - floor(h/2)`, `a = b + h`.
-pub(super) fn inv_i32(s: &mut [i32], d: &mut [i32], w: usize) {
-    for (srow, drow) in s.chunks_exact_mut(w).zip(d.chunks_exact_mut(w)) {
-        for (a, b) in srow.iter_mut().zip(drow.iter_mut()) {
-            let (l, h) = (*a, *b);
-            let y = l.wrapping_sub(h >> 1);
-            *a = y.wrapping_add(h);
-            *b = y;
-        }
+pub(super) fn inv_i32(s: &mut [i32], d: &mut [i32], _w: usize) {
+    for (a, b) in s.iter_mut().zip(d.iter_mut()) {
+        let (l, h) = (*a, *b);
+        let y = l.wrapping_sub(h >> 1);
+        *a = y.wrapping_add(h);
+        *b = y;
     }
 }

@@ -34,35 +34,50 @@ pub const CDF97_LOW_GAIN: f32 = 1.149_604_398_860_245_f64 as f32;
 /// f64), so that the scaled synthesis function has unit norm.
 pub const CDF97_HIGH_GAIN: f32 = 0.887_277_075_635_907_f64 as f32;
 
-#[inline]
-fn row<T>(x: &[T], i: usize, w: usize) -> &[T] {
-    &x[i * w..(i + 1) * w]
-}
+// The steps below run over whole flattened row ranges (row i of `s` is
+// `s[i*w..(i+1)*w]`), so there is no per-row overhead and the loops
+// vectorise for any width, including the 1D case w = 1.
 
 /// `d_i += a * (s_i + s_{i+1})`, with `s_{ns} -> s_{ns-1}`.
 fn predict_f32(s: &[f32], d: &mut [f32], w: usize, a: f32) {
-    let ns = s.len() / w;
-    for (i, drow) in d.chunks_exact_mut(w).enumerate() {
-        let r = if i + 1 < ns { i + 1 } else { i };
-        let (p, q) = (row(s, i, w), row(s, r, w));
-        for ((dv, &pv), &qv) in drow.iter_mut().zip(p).zip(q) {
-            *dv += a * (pv + qv);
+    let (ns, nd) = (s.len() / w, d.len() / w);
+    // Rows with a right neighbour.
+    let k = nd.min(ns.saturating_sub(1));
+    for ((dv, &p), &q) in d[..k * w]
+        .iter_mut()
+        .zip(&s[..k * w])
+        .zip(&s[w..(k + 1) * w])
+    {
+        *dv += a * (p + q);
+    }
+    if k < nd {
+        let (dl, sl) = (&mut d[k * w..(k + 1) * w], &s[k * w..(k + 1) * w]);
+        for (dv, &p) in dl.iter_mut().zip(sl) {
+            *dv += a * (p + p);
         }
     }
 }
 
 /// `s_i += b * (d_{i-1} + d_i)`, with `d_{-1} -> d_0` and `d_{nd} -> d_{nd-1}`.
 fn update_f32(s: &mut [f32], d: &[f32], w: usize, b: f32) {
-    let nd = d.len() / w;
+    let (ns, nd) = (s.len() / w, d.len() / w);
     if nd == 0 {
         return;
     }
-    for (i, srow) in s.chunks_exact_mut(w).enumerate() {
-        let l = i.saturating_sub(1);
-        let r = if i < nd { i } else { nd - 1 };
-        let (p, q) = (row(d, l, w), row(d, r, w));
-        for ((sv, &pv), &qv) in srow.iter_mut().zip(p).zip(q) {
-            *sv += b * (pv + qv);
+    for (sv, &p) in s[..w].iter_mut().zip(&d[..w]) {
+        *sv += b * (p + p);
+    }
+    for ((sv, &p), &q) in s[w..nd * w]
+        .iter_mut()
+        .zip(&d[..(nd - 1) * w])
+        .zip(&d[w..nd * w])
+    {
+        *sv += b * (p + q);
+    }
+    if ns > nd {
+        let last = &d[(nd - 1) * w..nd * w];
+        for (sv, &p) in s[nd * w..(nd + 1) * w].iter_mut().zip(last) {
+            *sv += b * (p + p);
         }
     }
 }
@@ -123,41 +138,57 @@ pub(super) fn inv97_f32(s: &mut [f32], d: &mut [f32], w: usize) {
     predict_f32(s, d, w, -CDF97_ALPHA);
 }
 
-/// Reversible 5/3 predict: `d_i -= floor((s_i + s_{i+1}) / 2)` (JPEG 2000 eq. F-5);
-/// `undo` subtracts what the forward step added.
+#[inline]
+fn add_or_sub(v: i32, t: i32, sub: bool) -> i32 {
+    if sub {
+        v.wrapping_sub(t)
+    } else {
+        v.wrapping_add(t)
+    }
+}
+
+/// Reversible 5/3 predict: `d_i -= floor((s_i + s_{i+1}) / 2)` (JPEG 2000
+/// eq. F-5); `undo` adds it back.
 fn predict53_i32(s: &[i32], d: &mut [i32], w: usize, undo: bool) {
-    let ns = s.len() / w;
-    for (i, drow) in d.chunks_exact_mut(w).enumerate() {
-        let r = if i + 1 < ns { i + 1 } else { i };
-        let (p, q) = (row(s, i, w), row(s, r, w));
-        for ((dv, &pv), &qv) in drow.iter_mut().zip(p).zip(q) {
-            let t = pv.wrapping_add(qv) >> 1;
-            *dv = if undo {
-                dv.wrapping_add(t)
-            } else {
-                dv.wrapping_sub(t)
-            };
+    let (ns, nd) = (s.len() / w, d.len() / w);
+    let k = nd.min(ns.saturating_sub(1));
+    for ((dv, &p), &q) in d[..k * w]
+        .iter_mut()
+        .zip(&s[..k * w])
+        .zip(&s[w..(k + 1) * w])
+    {
+        *dv = add_or_sub(*dv, p.wrapping_add(q) >> 1, !undo);
+    }
+    if k < nd {
+        let (dl, sl) = (&mut d[k * w..(k + 1) * w], &s[k * w..(k + 1) * w]);
+        for (dv, &p) in dl.iter_mut().zip(sl) {
+            *dv = add_or_sub(*dv, p.wrapping_add(p) >> 1, !undo);
         }
     }
 }
 
-/// Reversible 5/3 update: `s_i += floor((d_{i-1} + d_i + 2) / 4)` (JPEG 2000 eq. F-6).
+/// Reversible 5/3 update: `s_i += floor((d_{i-1} + d_i + 2) / 4)` (JPEG 2000
+/// eq. F-6); `undo` subtracts it.
 fn update53_i32(s: &mut [i32], d: &[i32], w: usize, undo: bool) {
-    let nd = d.len() / w;
+    let (ns, nd) = (s.len() / w, d.len() / w);
     if nd == 0 {
         return;
     }
-    for (i, srow) in s.chunks_exact_mut(w).enumerate() {
-        let l = i.saturating_sub(1);
-        let r = if i < nd { i } else { nd - 1 };
-        let (p, q) = (row(d, l, w), row(d, r, w));
-        for ((sv, &pv), &qv) in srow.iter_mut().zip(p).zip(q) {
-            let t = pv.wrapping_add(qv).wrapping_add(2) >> 2;
-            *sv = if undo {
-                sv.wrapping_sub(t)
-            } else {
-                sv.wrapping_add(t)
-            };
+    let t = |p: i32, q: i32| p.wrapping_add(q).wrapping_add(2) >> 2;
+    for (sv, &p) in s[..w].iter_mut().zip(&d[..w]) {
+        *sv = add_or_sub(*sv, t(p, p), undo);
+    }
+    for ((sv, &p), &q) in s[w..nd * w]
+        .iter_mut()
+        .zip(&d[..(nd - 1) * w])
+        .zip(&d[w..nd * w])
+    {
+        *sv = add_or_sub(*sv, t(p, q), undo);
+    }
+    if ns > nd {
+        let last = &d[(nd - 1) * w..nd * w];
+        for (sv, &p) in s[nd * w..(nd + 1) * w].iter_mut().zip(last) {
+            *sv = add_or_sub(*sv, t(p, p), undo);
         }
     }
 }

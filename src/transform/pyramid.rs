@@ -7,16 +7,20 @@
 //! first and odd rows after, lifted row-wise (the inner loops are plain
 //! contiguous slices, which vectorise), and copied back. Tiles are spread
 //! over threads with rayon: by outer block when there are enough blocks,
-//! otherwise through a tile-major buffer in two passes (tiles in parallel,
-//! then rows back in parallel), which keeps everything in safe Rust.
+//! otherwise by column strips (each task owns the row segments of its
+//! strip, which keeps everything in safe Rust). The two pixel axes of a
+//! level are done together, one `(d1, d2)` plane at a time, while the plane
+//! fits in L2, so a level costs three passes over memory, not four.
 
 use super::{haar, levels, lifting, low_dims, Wavelet};
 use rayon::prelude::*;
 
 /// Samples per tile (about 64 KiB of f32): fits L2 with room to spare.
 const TILE_ELEMS: usize = 16 * 1024;
-/// Below this many samples an axis pass runs without the two-pass buffer.
+/// Below this many samples an axis pass is not split into column strips.
 const SMALL: usize = 1 << 15;
+/// Largest `(d1, d2)` plane (samples) transformed along both axes in one visit.
+const PLANE_ELEMS: usize = 256 * 1024;
 
 /// The row kernels of one sample type.
 pub(super) trait Kernels: Sync {
@@ -88,7 +92,7 @@ impl Kernels for I32Kernels {
 
 /// Deinterleaves line `x` into `tmp` (even samples first), runs `f` on the
 /// two halves and copies the result back.
-pub(super) fn forward_line<T: Copy>(
+pub(super) fn forward_line<T: Copy + Default>(
     x: &mut [T],
     tmp: &mut Vec<T>,
     f: impl FnOnce(&mut [T], &mut [T]),
@@ -97,17 +101,23 @@ pub(super) fn forward_line<T: Copy>(
     if n < 2 {
         return;
     }
-    tmp.clear();
-    tmp.extend(x.iter().step_by(2));
-    tmp.extend(x.iter().skip(1).step_by(2));
-    let (s, d) = tmp.split_at_mut(n.div_ceil(2));
+    tmp.resize(n, T::default());
+    let ns = n.div_ceil(2);
+    let (s, d) = tmp.split_at_mut(ns);
+    for ((p, a), b) in x.chunks_exact(2).zip(s.iter_mut()).zip(d.iter_mut()) {
+        *a = p[0];
+        *b = p[1];
+    }
+    if n % 2 == 1 {
+        s[ns - 1] = x[n - 1];
+    }
     f(s, d);
-    x.copy_from_slice(tmp);
+    x.copy_from_slice(&tmp[..n]);
 }
 
 /// Runs `f` on the low and high halves of deinterleaved line `x` (in `tmp`)
 /// and interleaves the result back into `x`.
-pub(super) fn inverse_line<T: Copy>(
+pub(super) fn inverse_line<T: Copy + Default>(
     x: &mut [T],
     tmp: &mut Vec<T>,
     f: impl FnOnce(&mut [T], &mut [T]),
@@ -119,12 +129,14 @@ pub(super) fn inverse_line<T: Copy>(
     tmp.clear();
     tmp.extend_from_slice(x);
     let ns = n.div_ceil(2);
-    {
-        let (s, d) = tmp.split_at_mut(ns);
-        f(s, d);
+    let (s, d) = tmp.split_at_mut(ns);
+    f(s, d);
+    for ((p, a), b) in x.chunks_exact_mut(2).zip(s.iter()).zip(d.iter()) {
+        p[0] = *a;
+        p[1] = *b;
     }
-    for (i, v) in x.iter_mut().enumerate() {
-        *v = tmp[deint(i, ns)];
+    if n % 2 == 1 {
+        x[n - 1] = s[ns - 1];
     }
 }
 
@@ -139,38 +151,87 @@ fn deint(i: usize, ns: usize) -> usize {
 }
 
 pub(super) fn forward<K: Kernels>(data: &mut [K::T], dims: [usize; 4], wav: [Wavelet; 4], k: &K) {
-    let mut big = Vec::new();
     let mut work = Vec::new();
     for level in 1..=levels(dims) {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
-            for axis in 0..4 {
+            for axis in [0, 1] {
                 if lo[axis] > 1 {
-                    axis_pass(blk, lo, axis, wav[axis], true, k, &mut big);
+                    axis_pass(blk, lo, axis, wav[axis], true, k);
                 }
             }
+            pixel_axes(blk, lo, [wav[2], wav[3]], true, k);
         });
     }
 }
 
 pub(super) fn inverse<K: Kernels>(data: &mut [K::T], dims: [usize; 4], wav: [Wavelet; 4], k: &K) {
-    let mut big = Vec::new();
     let mut work = Vec::new();
     for level in (1..=levels(dims)).rev() {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
-            for axis in (0..4).rev() {
+            pixel_axes(blk, lo, [wav[2], wav[3]], false, k);
+            for axis in [1, 0] {
                 if lo[axis] > 1 {
-                    axis_pass(blk, lo, axis, wav[axis], false, k, &mut big);
+                    axis_pass(blk, lo, axis, wav[axis], false, k);
                 }
             }
         });
     }
 }
 
+/// Axes 2 and 3 of one level (forward: 2 then 3; inverse: 3 then 2). When
+/// both split and a `(d1, d2)` plane fits in L2, each plane is done in one
+/// visit (saves a pass over memory); otherwise axis by axis.
+fn pixel_axes<K: Kernels>(blk: &mut [K::T], lo: [usize; 4], wav: [Wavelet; 2], fwd: bool, k: &K) {
+    let (m, n3) = (lo[2], lo[3]);
+    if m > 1 && n3 > 1 && m * n3 <= PLANE_ELEMS {
+        let tw = tile_width(m, n3);
+        blk.par_chunks_mut(m * n3).for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(tile, tmp), plane| {
+                if fwd {
+                    block_tiles(
+                        plane,
+                        m,
+                        n3,
+                        tw,
+                        tile,
+                        |s, d, w| k.fwd(wav[0], s, d, w),
+                        true,
+                    );
+                    for line in plane.chunks_exact_mut(n3) {
+                        forward_line(line, tmp, |s, d| k.fwd(wav[1], s, d, 1));
+                    }
+                } else {
+                    for line in plane.chunks_exact_mut(n3) {
+                        inverse_line(line, tmp, |s, d| k.inv(wav[1], s, d, 1));
+                    }
+                    block_tiles(
+                        plane,
+                        m,
+                        n3,
+                        tw,
+                        tile,
+                        |s, d, w| k.inv(wav[0], s, d, w),
+                        false,
+                    );
+                }
+            },
+        );
+        return;
+    }
+    let order: [usize; 2] = if fwd { [2, 3] } else { [3, 2] };
+    for axis in order {
+        if lo[axis] > 1 {
+            axis_pass(blk, lo, axis, wav[axis - 2], fwd, k);
+        }
+    }
+}
+
 /// Runs `f` on the low block `lo` of the plane as a compact C-order array:
 /// the plane itself when `lo == dims`, otherwise a copy that is written back.
-fn with_low_block<T: Copy + Default>(
+fn with_low_block<T: Copy + Default + Send + Sync>(
     data: &mut [T],
     dims: [usize; 4],
     lo: [usize; 4],
@@ -181,27 +242,100 @@ fn with_low_block<T: Copy + Default>(
         f(data);
         return;
     }
+    // One (x1, x2) pair of the low block is lo[2] runs of lo[3] samples.
     let st = [dims[1] * dims[2] * dims[3], dims[2] * dims[3], dims[3]];
-    work.clear();
-    for a in 0..lo[0] {
-        for b in 0..lo[1] {
-            for c in 0..lo[2] {
-                let o = a * st[0] + b * st[1] + c * st[2];
-                work.extend_from_slice(&data[o..o + lo[3]]);
+    let per = lo[2] * lo[3];
+    work.resize(lo.iter().product(), T::default());
+    {
+        let src: &[T] = data;
+        work.par_chunks_mut(per).enumerate().for_each(|(ab, dst)| {
+            let o = (ab / lo[1]) * st[0] + (ab % lo[1]) * st[1];
+            for (c, run) in dst.chunks_exact_mut(lo[3]).enumerate() {
+                run.copy_from_slice(&src[o + c * st[2]..o + c * st[2] + lo[3]]);
             }
-        }
+        });
     }
     f(work);
-    let mut runs = work.chunks_exact(lo[3]);
-    for a in 0..lo[0] {
-        for b in 0..lo[1] {
-            for c in 0..lo[2] {
-                let o = a * st[0] + b * st[1] + c * st[2];
-                if let Some(run) = runs.next() {
-                    data[o..o + lo[3]].copy_from_slice(run);
+    // Write back one x1 slab per task (slabs are disjoint in `data`).
+    let work: &[T] = work;
+    data.par_chunks_mut(st[0])
+        .take(lo[0])
+        .enumerate()
+        .for_each(|(a, slab)| {
+            for b in 0..lo[1] {
+                let src = &work[(a * lo[1] + b) * per..(a * lo[1] + b + 1) * per];
+                for (c, run) in src.chunks_exact(lo[3]).enumerate() {
+                    let o = b * st[1] + c * st[2];
+                    slab[o..o + lo[3]].copy_from_slice(run);
                 }
             }
+        });
+}
+
+/// Tile width (in samples of a row) for `m` rows of length `inner`.
+fn tile_width(m: usize, inner: usize) -> usize {
+    (TILE_ELEMS / m).max(8).min(inner)
+}
+
+/// Transforms the `m` rows (stride `inner`) of one block, tile by tile, with
+/// the row kernel `f`. Forward: rows are gathered deinterleaved (even rows
+/// first) and written back in order; inverse: gathered in order, lifted and
+/// written back interleaved.
+fn block_tiles<T: Copy + Default>(
+    block: &mut [T],
+    m: usize,
+    inner: usize,
+    tw: usize,
+    tile: &mut Vec<T>,
+    f: impl Fn(&mut [T], &mut [T], usize),
+    fwd: bool,
+) {
+    let ns = m.div_ceil(2);
+    tile.resize(m * tw, T::default());
+    let mut c0 = 0;
+    while c0 < inner {
+        let w = tw.min(inner - c0);
+        for i in 0..m {
+            let r = if fwd { deint(i, ns) } else { i };
+            tile[r * w..(r + 1) * w].copy_from_slice(&block[i * inner + c0..i * inner + c0 + w]);
         }
+        let (s, d) = tile[..m * w].split_at_mut(ns * w);
+        f(s, d, w);
+        for i in 0..m {
+            let r = if fwd { i } else { deint(i, ns) };
+            block[i * inner + c0..i * inner + c0 + w].copy_from_slice(&tile[r * w..(r + 1) * w]);
+        }
+        c0 += w;
+    }
+}
+
+/// The same as [`block_tiles`] on a column strip: `rows[i]` is row `i`
+/// restricted to the strip.
+fn strip_tiles<T: Copy + Default>(
+    rows: &mut [&mut [T]],
+    tw: usize,
+    tile: &mut Vec<T>,
+    f: impl Fn(&mut [T], &mut [T], usize),
+    fwd: bool,
+) {
+    let m = rows.len();
+    let width = rows.first().map_or(0, |r| r.len());
+    let ns = m.div_ceil(2);
+    tile.resize(m * tw, T::default());
+    let mut c0 = 0;
+    while c0 < width {
+        let w = tw.min(width - c0);
+        for (i, row) in rows.iter().enumerate() {
+            let r = if fwd { deint(i, ns) } else { i };
+            tile[r * w..(r + 1) * w].copy_from_slice(&row[c0..c0 + w]);
+        }
+        let (s, d) = tile[..m * w].split_at_mut(ns * w);
+        f(s, d, w);
+        for (i, row) in rows.iter_mut().enumerate() {
+            let r = if fwd { i } else { deint(i, ns) };
+            row[c0..c0 + w].copy_from_slice(&tile[r * w..(r + 1) * w]);
+        }
+        c0 += w;
     }
 }
 
@@ -214,12 +348,10 @@ fn axis_pass<K: Kernels>(
     wav: Wavelet,
     fwd: bool,
     k: &K,
-    big: &mut Vec<K::T>,
 ) {
     let outer: usize = bd[..axis].iter().product();
     let m = bd[axis];
     let inner: usize = bd[axis + 1..].iter().product();
-    let ns = m.div_ceil(2);
     let run = |s: &mut [K::T], d: &mut [K::T], w: usize| {
         if fwd {
             k.fwd(wav, s, d, w)
@@ -244,66 +376,31 @@ fn axis_pass<K: Kernels>(
         return;
     }
 
-    let tw = (TILE_ELEMS / m).max(8).min(inner);
-    // One tile: rows of `src` (block-local, stride `inner`) at columns
-    // [c0, c0 + w) into `tile` (stride w), deinterleaved when forward.
-    let gather = |src: &[K::T], tile: &mut [K::T], c0: usize, w: usize| {
-        for i in 0..m {
-            let r = if fwd { deint(i, ns) } else { i };
-            tile[r * w..(r + 1) * w].copy_from_slice(&src[i * inner + c0..i * inner + c0 + w]);
-        }
-        let (s, d) = tile[..m * w].split_at_mut(ns * w);
-        run(s, d, w);
-    };
-    // Tile row that lands in block row `i`.
-    let tile_row = |i: usize| if fwd { i } else { deint(i, ns) };
-
+    let tw = tile_width(m, inner);
     let threads = rayon::current_num_threads();
     if outer >= 2 * threads || threads == 1 || buf.len() < SMALL {
         buf.par_chunks_mut(m * inner)
-            .for_each_init(Vec::new, |tile: &mut Vec<K::T>, block| {
-                tile.resize(m * tw, K::T::default());
-                let mut c0 = 0;
-                while c0 < inner {
-                    let w = tw.min(inner - c0);
-                    gather(block, tile, c0, w);
-                    for i in 0..m {
-                        let r = tile_row(i);
-                        block[i * inner + c0..i * inner + c0 + w]
-                            .copy_from_slice(&tile[r * w..(r + 1) * w]);
-                    }
-                    c0 += w;
-                }
+            .for_each_init(Vec::new, |tile, block| {
+                block_tiles(block, m, inner, tw, tile, run, fwd)
             });
         return;
     }
 
-    // Few outer blocks: tiles in parallel into a tile-major buffer, then
-    // rows back in parallel.
-    big.resize(buf.len(), K::T::default());
-    let big = &mut big[..buf.len()];
-    {
-        let src: &[K::T] = buf;
-        big.par_chunks_mut(m * inner)
-            .enumerate()
-            .for_each(|(o, bblk)| {
-                let block = &src[o * m * inner..(o + 1) * m * inner];
-                bblk.par_chunks_mut(m * tw)
-                    .enumerate()
-                    .for_each(|(t, tile)| {
-                        let w = tile.len() / m;
-                        gather(block, tile, t * tw, w);
-                    });
-            });
-    }
-    let big: &[K::T] = big;
-    buf.par_chunks_mut(inner).enumerate().for_each(|(g, row)| {
-        let (o, i) = (g / m, g % m);
-        let r = tile_row(i);
-        let bblk = &big[o * m * inner..(o + 1) * m * inner];
-        for (t, tile) in bblk.chunks(m * tw).enumerate() {
-            let w = tile.len() / m;
-            row[t * tw..t * tw + w].copy_from_slice(&tile[r * w..(r + 1) * w]);
+    // Few outer blocks: split every block into column strips (a multiple
+    // of the tile width) and hand each strip's row segments to a task.
+    let parts = (4 * threads).min(inner.div_ceil(tw)).max(1);
+    let pw = inner.div_ceil(parts).div_ceil(tw) * tw;
+    let parts = inner.div_ceil(pw);
+    let mut strips: Vec<Vec<&mut [K::T]>> =
+        (0..outer * parts).map(|_| Vec::with_capacity(m)).collect();
+    for (o, block) in buf.chunks_mut(m * inner).enumerate() {
+        for row in block.chunks_mut(inner) {
+            for (p, seg) in row.chunks_mut(pw).enumerate() {
+                strips[o * parts + p].push(seg);
+            }
         }
-    });
+    }
+    strips
+        .par_iter_mut()
+        .for_each_init(Vec::new, |tile, rows| strip_tiles(rows, tw, tile, run, fwd));
 }
