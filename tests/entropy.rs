@@ -279,3 +279,162 @@ proptest! {
         prop_assert!(same(&ops, &back));
     }
 }
+
+// ---- node records (encode_nodes / decode_nodes) ----
+
+use lfw::stream::entropy::{decode_nodes, encode_nodes, NodeRecords};
+
+/// Random but structured records of `count` nodes: the allowed subbands of
+/// `split` (DC only at the root), sparse significance, Laplacian-ish values.
+fn random_records(
+    rng: &mut Rng,
+    level: usize,
+    count: usize,
+    channels: usize,
+    split: u8,
+    root: bool,
+) -> NodeRecords {
+    let slots: Vec<u16> = (0..16u16).filter(|&c| c as u8 & !split == 0).collect();
+    let density = rng.unit() * 0.6;
+    let mut r = NodeRecords::default();
+    for _ in 0..count {
+        let mut mask = 0u16;
+        if level >= 2 {
+            for &c in &slots {
+                if rng.unit() < 0.5 {
+                    mask |= 1 << c;
+                }
+            }
+        }
+        r.masks.push(mask);
+        for _ in 0..channels {
+            let mut sg = 0u16;
+            for &s in &slots {
+                if (s != 0 || root) && rng.unit() < density {
+                    sg |= 1 << s;
+                    let mag = match rng.next() % 50 {
+                        0 => (rng.next() as u32 >> 1).max(1) as i64,
+                        _ => 1 + (rng.next() % 6) as i64,
+                    };
+                    let v = if rng.next() & 1 == 0 { mag } else { -mag };
+                    r.vals
+                        .push(v.clamp(-(i32::MAX as i64), i32::MAX as i64) as i32);
+                }
+            }
+            r.sig.push(sg);
+        }
+    }
+    r
+}
+
+#[test]
+fn node_records_round_trip() {
+    let mut rng = Rng(2024);
+    for trial in 0..60 {
+        let level = (rng.next() % 6) as usize;
+        let channels = 1 + (rng.next() % 3) as usize;
+        let split = (rng.next() % 16) as u8;
+        let root = rng.next() % 4 == 0;
+        let count = (rng.next() % 400) as usize;
+        let mut r = random_records(&mut rng, level, count, channels, split, root);
+        if trial == 0 {
+            // Extreme values: i32::MIN has |v| = 2^31.
+            r = NodeRecords {
+                masks: vec![0],
+                sig: vec![0b110],
+                vals: vec![i32::MIN, i32::MAX],
+            };
+        }
+        let (lv, ch, sp, rt) = if trial == 0 {
+            (1, 1, 0xf, false)
+        } else {
+            (level, channels, split, root)
+        };
+        let bytes = encode_nodes(lv, ch, sp, rt, &r.masks, &r.sig, &r.vals).unwrap();
+        let back = decode_nodes(&bytes, lv, r.masks.len(), ch, sp, rt, 0).unwrap();
+        assert_eq!(back, r, "trial {trial}");
+    }
+}
+
+#[test]
+fn inconsistent_records_are_rejected_by_the_encoder() {
+    // Subband 0 outside the root, a zero value, too few and too many values,
+    // a mask bit on an axis the level does not split.
+    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b1], &[5]).is_err());
+    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b10], &[0]).is_err());
+    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b110], &[1]).is_err());
+    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b10], &[1, 2]).is_err());
+    assert!(encode_nodes(3, 1, 0b0001, false, &[0b100], &[0b1], &[1]).is_err());
+    assert!(encode_nodes(3, 1, 0xf, true, &[0b100], &[0b1], &[1]).is_ok());
+}
+
+#[test]
+fn truncated_node_payloads_are_errors() {
+    let mut rng = Rng(77);
+    let r = random_records(&mut rng, 4, 2000, 3, 0xf, false);
+    let bytes = encode_nodes(4, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
+    assert!(bytes.len() > 500);
+    for cut in (0..bytes.len() - MAX_TAIL_ZEROS).step_by(53) {
+        let e = decode_nodes(&bytes[..cut], 4, 2000, 3, 0xf, false, 1234);
+        assert!(
+            matches!(
+                e,
+                Err(lfw::Error::Truncated { offset: 1234, .. })
+                    | Err(lfw::Error::Format { offset: 1234, .. })
+            ),
+            "cut {cut}: {e:?}"
+        );
+    }
+}
+
+#[test]
+fn sparse_structured_records_cost_far_less_than_their_raw_size() {
+    // 4000 nodes, 3 channels, 15 subbands; 5% significant, values +-1..2:
+    // the raw format (u16 masks and sigs + 1-byte varints) takes 2 + 6 bytes
+    // per node plus the values; the significance information is about
+    // 45 * H(0.05) = 12.9 bits per node, values ~ 2 bits each.
+    let mut rng = Rng(3);
+    let mut r = NodeRecords::default();
+    let n = 4000;
+    for _ in 0..n {
+        r.masks.push(if rng.unit() < 0.1 { 0xffff } else { 0 });
+        for _ in 0..3 {
+            let mut sg = 0u16;
+            for s in 1..16 {
+                if rng.unit() < 0.05 {
+                    sg |= 1 << s;
+                    r.vals.push(if rng.next() & 1 == 0 { 1 } else { -2 });
+                }
+            }
+            r.sig.push(sg);
+        }
+    }
+    let bytes = encode_nodes(3, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
+    let raw = n * 8 + r.vals.len();
+    // Information content: sig 45 H(0.05) per node, masks 16 bits all-or-none
+    // ~ H(0.1) + tiny, values 1 sign bit + 1 bit for {1, 2}.
+    let h = |p: f64| -(p * p.log2() + (1.0 - p) * (1.0 - p).log2());
+    let info_bits = n as f64 * (45.0 * h(0.05) + h(0.1)) + r.vals.len() as f64 * 2.0;
+    let ratio = bytes.len() as f64 * 8.0 / info_bits;
+    eprintln!("{} bytes, raw {raw}, {ratio:.3} x information", bytes.len());
+    assert!(ratio < 1.08, "{ratio}");
+    assert_eq!(decode_nodes(&bytes, 3, n, 3, 0xf, false, 0).unwrap(), r);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn arbitrary_node_payloads_never_panic(data in proptest::collection::vec(any::<u8>(), 0..400),
+                                           count in 0usize..300, channels in 1usize..4,
+                                           split in 0u8..16, root in any::<bool>(), level in 0usize..5) {
+        if let Ok(r) = decode_nodes(&data, level, count, channels, split, root, 0) {
+            // Whatever decodes is a consistent record set.
+            prop_assert_eq!(r.masks.len(), count);
+            prop_assert_eq!(r.sig.len(), count * channels);
+            let n: usize = r.sig.iter().map(|s| s.count_ones() as usize).sum();
+            prop_assert_eq!(r.vals.len(), n);
+            prop_assert!(r.vals.iter().all(|&v| v != 0));
+        }
+    }
+}

@@ -417,6 +417,279 @@ impl UIntModel {
     }
 }
 
+/// Context-modelled coding of one chunk's node records (lfw §5.2): the
+/// child masks, per-channel significance masks and nonzero quantised values
+/// of `count` nodes of one level, in node order.
+///
+/// Every model is reset at the start of the chunk, so a chunk decodes on its
+/// own. Per node, it codes the significance bits of every channel, then the
+/// child mask, then the values:
+///
+/// - significance bit of subband `s`, channel `c`: context (channel class
+///   `min(c, 2)`, `s`, the same bit of the previous node in the chunk (its
+///   neighbour in breadth-first order), the same bit of channel `c - 1` of
+///   this node, how many bits of this mask are already set (0, 1, 2+));
+/// - child-mask bit of slot `k`: context (significant coefficients of the
+///   node: 0, 1-2, 3+; the same slot of the previous node; bits already set:
+///   0, 1, 2+);
+/// - value: `|v| - 1` with a [`UIntModel`] per (channel class, number of
+///   high-pass axes of the subband, significant subbands in this mask: 1, 2,
+///   3+), the sign bypass-coded.
+pub struct NodeCoder {
+    sig: Vec<Context>,
+    mask: Vec<Context>,
+    mag: Vec<UIntModel>,
+}
+
+const SIG_CTX: usize = 3 * 16 * 2 * 2 * 3;
+const MASK_CTX: usize = 3 * 2 * 3;
+const MAG_CTX: usize = 3 * 5 * 3;
+
+#[inline]
+fn sig_ctx(c: usize, s: usize, prev: bool, cross: bool, set: u32) -> usize {
+    (((c.min(2) * 16 + s) * 2 + usize::from(prev)) * 2 + usize::from(cross)) * 3
+        + set.min(2) as usize
+}
+
+#[inline]
+fn mask_ctx(nsig: u32, prev: bool, set: u32) -> usize {
+    let n = match nsig {
+        0 => 0,
+        1 | 2 => 1,
+        _ => 2,
+    };
+    (n * 2 + usize::from(prev)) * 3 + set.min(2) as usize
+}
+
+#[inline]
+fn mag_ctx(c: usize, s: usize, nset: u32) -> usize {
+    (c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize
+}
+
+/// Which child slots and subbands a chunk's records may use (lfw §5.1):
+/// subsets of the level's split axes; subband 0 (DC) only at the root.
+fn allowed(split: u8, root: bool) -> (u16, u16) {
+    let slots: u16 = (0..16u16)
+        .filter(|&c| c as u8 & !split == 0)
+        .fold(0, |m, c| m | 1 << c);
+    (slots, slots & if root { 0xffff } else { 0xfffe })
+}
+
+impl Default for NodeCoder {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl NodeCoder {
+    /// Fresh models (the state at the start of every chunk).
+    pub fn new() -> Self {
+        NodeCoder {
+            sig: vec![Context::new(); SIG_CTX],
+            mask: vec![Context::new(); MASK_CTX],
+            mag: vec![UIntModel::new(); MAG_CTX],
+        }
+    }
+}
+
+/// Codes the records of one chunk: `masks` (one per node, ignored below
+/// level 2), `sig` (`nodes * channels`, node-major) and `vals` (the nonzero
+/// values in node, channel, subband order). `split` and `root` are those of
+/// [`decode_nodes`]. Errs when the records are inconsistent (a bit outside the
+/// allowed slots or subbands, a zero value, a value count that does not
+/// match the significance masks).
+pub fn encode_nodes(
+    level: usize,
+    channels: usize,
+    split: u8,
+    root: bool,
+    masks: &[u16],
+    sig: &[u16],
+    vals: &[i32],
+) -> Result<Vec<u8>> {
+    let count = masks.len();
+    if channels == 0 || sig.len() != count * channels {
+        return Err(Error::param(
+            "encode_nodes: sig must hold nodes * channels masks",
+        ));
+    }
+    let (slots_ok, sig_ok) = allowed(split, root);
+    let slots_ok = if level >= 2 { slots_ok } else { 0 };
+    let mut m = NodeCoder::new();
+    let mut enc = Encoder::new();
+    let mut vi = 0usize;
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; channels]);
+    for i in 0..count {
+        let node_sig = &sig[i * channels..(i + 1) * channels];
+        let mut nsig = 0u32;
+        for (c, &sg) in node_sig.iter().enumerate() {
+            if sg & !sig_ok != 0 {
+                return Err(Error::param(
+                    "encode_nodes: significance bit outside the level's subbands",
+                ));
+            }
+            let cross = if c > 0 { node_sig[c - 1] } else { 0 };
+            let mut set = 0u32;
+            let mut bits = sig_ok;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let b = sg >> s & 1 != 0;
+                let ctx = sig_ctx(c, s, prev_sig[c] >> s & 1 != 0, cross >> s & 1 != 0, set);
+                enc.encode_bit(&mut m.sig[ctx], b);
+                set += u32::from(b);
+            }
+            nsig += set;
+        }
+        let mask = if level >= 2 { masks[i] } else { 0 };
+        if mask & !slots_ok != 0 {
+            return Err(Error::param(
+                "encode_nodes: child mask outside the level's split axes",
+            ));
+        }
+        let mut set = 0u32;
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            let b = mask >> k & 1 != 0;
+            enc.encode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)], b);
+            set += u32::from(b);
+        }
+        for (c, &sg) in node_sig.iter().enumerate() {
+            let nset = sg.count_ones();
+            let mut bits = sg;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let Some(&v) = vals.get(vi) else {
+                    return Err(Error::param(
+                        "encode_nodes: fewer values than significance bits",
+                    ));
+                };
+                vi += 1;
+                if v == 0 {
+                    return Err(Error::param("encode_nodes: a significant value is zero"));
+                }
+                m.mag[mag_ctx(c, s, nset)].encode(&mut enc, v.unsigned_abs() - 1);
+                enc.encode_bit_bypass(v < 0);
+            }
+        }
+        prev_mask = mask;
+        prev_sig.copy_from_slice(node_sig);
+    }
+    if vi != vals.len() {
+        return Err(Error::param(
+            "encode_nodes: more values than significance bits",
+        ));
+    }
+    Ok(enc.finish())
+}
+
+/// The decoded records of one chunk, as [`encode_nodes`] takes them.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NodeRecords {
+    /// Child mask per node (0 below level 2).
+    pub masks: Vec<u16>,
+    /// Significance mask per node and channel.
+    pub sig: Vec<u16>,
+    /// Nonzero values in node, channel, subband order.
+    pub vals: Vec<i32>,
+}
+
+/// Decodes `count` nodes coded by [`encode_nodes`] from `data` (one chunk's
+/// payload). `split` is the mask of the axes the level splits, `root` allows
+/// subband 0. Never panics; a payload too short for `count` nodes, or a
+/// value no encoder writes, is an error at `offset` (the chunk's offset).
+/// The caller bounds `count * channels` by its limits before calling.
+pub fn decode_nodes(
+    data: &[u8],
+    level: usize,
+    count: usize,
+    channels: usize,
+    split: u8,
+    root: bool,
+    offset: u64,
+) -> Result<NodeRecords> {
+    let (slots_ok, sig_ok) = allowed(split, root);
+    let slots_ok = if level >= 2 { slots_ok } else { 0 };
+    let mut m = NodeCoder::new();
+    let mut dec = Decoder::new(data);
+    let mut out = NodeRecords {
+        masks: Vec::with_capacity(count),
+        sig: Vec::with_capacity(count.saturating_mul(channels)),
+        vals: Vec::new(),
+    };
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; channels]);
+    let at = |e: Error| match e {
+        Error::Truncated {
+            needed, available, ..
+        } => Error::Truncated {
+            offset,
+            needed,
+            available,
+        },
+        Error::Format { what, .. } => Error::Format { offset, what },
+        e => e,
+    };
+    for _ in 0..count {
+        let base = out.sig.len();
+        let mut nsig = 0u32;
+        for c in 0..channels {
+            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
+            let (mut sg, mut set) = (0u16, 0u32);
+            let mut bits = sig_ok;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let ctx = sig_ctx(c, s, prev_sig[c] >> s & 1 != 0, cross >> s & 1 != 0, set);
+                if dec.decode_bit(&mut m.sig[ctx]) {
+                    sg |= 1 << s;
+                    set += 1;
+                }
+            }
+            nsig += set;
+            out.sig.push(sg);
+        }
+        let (mut mask, mut set) = (0u16, 0u32);
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            if dec.decode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)]) {
+                mask |= 1 << k;
+                set += 1;
+            }
+        }
+        out.masks.push(mask);
+        for c in 0..channels {
+            let sg = out.sig[base + c];
+            let nset = sg.count_ones();
+            let mut bits = sg;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let a = m.mag[mag_ctx(c, s, nset)].decode(&mut dec).map_err(at)?;
+                let neg = dec.decode_bit_bypass();
+                // |v| = a + 1 <= 2^31; +2^31 is not an i32.
+                let v = if neg {
+                    -(i64::from(a) + 1)
+                } else {
+                    i64::from(a) + 1
+                };
+                out.vals.push(
+                    i32::try_from(v)
+                        .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?,
+                );
+            }
+        }
+        prev_mask = mask;
+        prev_sig.copy_from_slice(&out.sig[base..]);
+        dec.check().map_err(at)?;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
