@@ -282,7 +282,33 @@ proptest! {
 
 // ---- node records (encode_nodes / decode_nodes) ----
 
-use lfw::stream::entropy::{decode_nodes, encode_nodes, NodeRecords};
+use lfw::stream::entropy::{decode_nodes, encode_nodes, ChunkShape, NodeRecords};
+
+fn shape(level: usize, channels: usize, split: u8, root: bool) -> ChunkShape {
+    ChunkShape {
+        level,
+        channels,
+        split,
+        root,
+    }
+}
+
+fn enc_n(
+    level: usize,
+    channels: usize,
+    split: u8,
+    root: bool,
+    masks: &[u16],
+    sig: &[u16],
+    vals: &[i32],
+) -> lfw::Result<Vec<u8>> {
+    let r = NodeRecords {
+        masks: masks.to_vec(),
+        sig: sig.to_vec(),
+        vals: vals.to_vec(),
+    };
+    encode_nodes(&shape(level, channels, split, root), &r, None)
+}
 
 /// Random but structured records of `count` nodes: the allowed subbands of
 /// `split` (DC only at the root), sparse significance, Laplacian-ish values.
@@ -350,8 +376,8 @@ fn node_records_round_trip() {
         } else {
             (level, channels, split, root)
         };
-        let bytes = encode_nodes(lv, ch, sp, rt, &r.masks, &r.sig, &r.vals).unwrap();
-        let back = decode_nodes(&bytes, lv, r.masks.len(), ch, sp, rt, 0).unwrap();
+        let bytes = enc_n(lv, ch, sp, rt, &r.masks, &r.sig, &r.vals).unwrap();
+        let back = decode_nodes(&bytes, &shape(lv, ch, sp, rt), r.masks.len(), None, 0).unwrap();
         assert_eq!(back, r, "trial {trial}");
     }
 }
@@ -360,22 +386,22 @@ fn node_records_round_trip() {
 fn inconsistent_records_are_rejected_by_the_encoder() {
     // Subband 0 outside the root, a zero value, too few and too many values,
     // a mask bit on an axis the level does not split.
-    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b1], &[5]).is_err());
-    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b10], &[0]).is_err());
-    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b110], &[1]).is_err());
-    assert!(encode_nodes(3, 1, 0xf, false, &[0], &[0b10], &[1, 2]).is_err());
-    assert!(encode_nodes(3, 1, 0b0001, false, &[0b100], &[0b1], &[1]).is_err());
-    assert!(encode_nodes(3, 1, 0xf, true, &[0b100], &[0b1], &[1]).is_ok());
+    assert!(enc_n(3, 1, 0xf, false, &[0], &[0b1], &[5]).is_err());
+    assert!(enc_n(3, 1, 0xf, false, &[0], &[0b10], &[0]).is_err());
+    assert!(enc_n(3, 1, 0xf, false, &[0], &[0b110], &[1]).is_err());
+    assert!(enc_n(3, 1, 0xf, false, &[0], &[0b10], &[1, 2]).is_err());
+    assert!(enc_n(3, 1, 0b0001, false, &[0b100], &[0b1], &[1]).is_err());
+    assert!(enc_n(3, 1, 0xf, true, &[0b100], &[0b1], &[1]).is_ok());
 }
 
 #[test]
 fn truncated_node_payloads_are_errors() {
     let mut rng = Rng(77);
     let r = random_records(&mut rng, 4, 2000, 3, 0xf, false);
-    let bytes = encode_nodes(4, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
+    let bytes = enc_n(4, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
     assert!(bytes.len() > 500);
     for cut in (0..bytes.len() - MAX_TAIL_ZEROS).step_by(53) {
-        let e = decode_nodes(&bytes[..cut], 4, 2000, 3, 0xf, false, 1234);
+        let e = decode_nodes(&bytes[..cut], &shape(4, 3, 0xf, false), 2000, None, 1234);
         assert!(
             matches!(
                 e,
@@ -409,7 +435,7 @@ fn sparse_structured_records_cost_far_less_than_their_raw_size() {
             r.sig.push(sg);
         }
     }
-    let bytes = encode_nodes(3, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
+    let bytes = enc_n(3, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
     let raw = n * 8 + r.vals.len();
     // Information content: sig 45 H(0.05) per node, masks 16 bits all-or-none
     // ~ H(0.1) + tiny, values 1 sign bit + 1 bit for {1, 2}.
@@ -418,7 +444,10 @@ fn sparse_structured_records_cost_far_less_than_their_raw_size() {
     let ratio = bytes.len() as f64 * 8.0 / info_bits;
     eprintln!("{} bytes, raw {raw}, {ratio:.3} x information", bytes.len());
     assert!(ratio < 1.08, "{ratio}");
-    assert_eq!(decode_nodes(&bytes, 3, n, 3, 0xf, false, 0).unwrap(), r);
+    assert_eq!(
+        decode_nodes(&bytes, &shape(3, 3, 0xf, false), n, None, 0).unwrap(),
+        r
+    );
 }
 
 proptest! {
@@ -428,7 +457,7 @@ proptest! {
     fn arbitrary_node_payloads_never_panic(data in proptest::collection::vec(any::<u8>(), 0..400),
                                            count in 0usize..300, channels in 1usize..4,
                                            split in 0u8..16, root in any::<bool>(), level in 0usize..5) {
-        if let Ok(r) = decode_nodes(&data, level, count, channels, split, root, 0) {
+        if let Ok(r) = decode_nodes(&data, &shape(level, channels, split, root), count, None, 0) {
             // Whatever decodes is a consistent record set.
             prop_assert_eq!(r.masks.len(), count);
             prop_assert_eq!(r.sig.len(), count * channels);
@@ -437,4 +466,49 @@ proptest! {
             prop_assert!(r.vals.iter().all(|&v| v != 0));
         }
     }
+}
+
+#[test]
+fn parent_significance_context_round_trips_and_pays_when_correlated() {
+    // Children mostly significant where their parent is (the zerotree
+    // property): conditioning on the parent must cost fewer bytes.
+    let mut rng = Rng(11);
+    let (n, ch) = (3000, 3);
+    let mut r = NodeRecords::default();
+    let mut parents = Vec::new();
+    for _ in 0..n {
+        r.masks.push(0);
+        for _ in 0..ch {
+            let p = (rng.next() as u16) & 0xfffe;
+            let mut sg = 0u16;
+            for s in 1..16 {
+                let on = if p >> s & 1 != 0 {
+                    rng.unit() < 0.9
+                } else {
+                    rng.unit() < 0.1
+                };
+                if on {
+                    sg |= 1 << s;
+                    r.vals.push(1);
+                }
+            }
+            parents.push(p);
+            r.sig.push(sg);
+        }
+    }
+    let sh = shape(1, ch, 0xf, false);
+    let with = encode_nodes(&sh, &r, Some(&parents)).unwrap();
+    let without = encode_nodes(&sh, &r, None).unwrap();
+    assert_eq!(decode_nodes(&with, &sh, n, Some(&parents), 0).unwrap(), r);
+    // Each of the 15 bits per mask costs H(0.1) = 0.469 bits given the
+    // parent and H(0.5) = 1 bit without; every value adds its bypass sign bit.
+    let h = |p: f64| -(p * p.log2() + (1.0 - p) * (1.0 - p).log2());
+    let bits = (n * ch * 15) as f64;
+    let signs = r.vals.len() as f64;
+    let (w, wo) = (with.len() as f64 * 8.0, without.len() as f64 * 8.0);
+    assert!(w < 1.05 * (bits * h(0.1) + signs), "{w} bits with parents");
+    assert!(wo > 0.98 * (bits + signs), "{wo} bits without");
+    // Lengths must match.
+    assert!(encode_nodes(&sh, &r, Some(&parents[1..])).is_err());
+    assert!(decode_nodes(&with, &sh, n, Some(&parents[1..]), 0).is_err());
 }

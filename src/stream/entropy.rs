@@ -422,32 +422,36 @@ impl UIntModel {
 /// of `count` nodes of one level, in node order.
 ///
 /// Every model is reset at the start of the chunk, so a chunk decodes on its
-/// own. Per node, it codes the significance bits of every channel, then the
-/// child mask, then the values:
+/// own (given, optionally, its nodes' parents' significance masks, which a
+/// tree walk has decoded before it). Per node, it codes the significance
+/// bits of every channel, then the child mask, then the values:
 ///
 /// - significance bit of subband `s`, channel `c`: context (channel class
 ///   `min(c, 2)`, `s`, the same bit of the previous node in the chunk (its
 ///   neighbour in breadth-first order), the same bit of channel `c - 1` of
-///   this node, how many bits of this mask are already set (0, 1, 2+));
+///   this node, the same bit of the parent's channel `c` when parents are
+///   given, how many bits of this mask are already set: 0, 1, 2+);
 /// - child-mask bit of slot `k`: context (significant coefficients of the
 ///   node: 0, 1-2, 3+; the same slot of the previous node; bits already set:
 ///   0, 1, 2+);
 /// - value: `|v| - 1` with a [`UIntModel`] per (channel class, number of
 ///   high-pass axes of the subband, significant subbands in this mask: 1, 2,
 ///   3+), the sign bypass-coded.
-pub struct NodeCoder {
+struct NodeCoder {
     sig: Vec<Context>,
     mask: Vec<Context>,
     mag: Vec<UIntModel>,
 }
 
-const SIG_CTX: usize = 3 * 16 * 2 * 2 * 3;
+const SIG_CTX: usize = 3 * 16 * 2 * 2 * 2 * 3;
 const MASK_CTX: usize = 3 * 2 * 3;
 const MAG_CTX: usize = 3 * 5 * 3;
 
 #[inline]
-fn sig_ctx(c: usize, s: usize, prev: bool, cross: bool, set: u32) -> usize {
-    (((c.min(2) * 16 + s) * 2 + usize::from(prev)) * 2 + usize::from(cross)) * 3
+fn sig_ctx(c: usize, s: usize, prev: bool, cross: bool, parent: bool, set: u32) -> usize {
+    ((((c.min(2) * 16 + s) * 2 + usize::from(prev)) * 2 + usize::from(cross)) * 2
+        + usize::from(parent))
+        * 3
         + set.min(2) as usize
 }
 
@@ -466,24 +470,8 @@ fn mag_ctx(c: usize, s: usize, nset: u32) -> usize {
     (c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize
 }
 
-/// Which child slots and subbands a chunk's records may use (lfw §5.1):
-/// subsets of the level's split axes; subband 0 (DC) only at the root.
-fn allowed(split: u8, root: bool) -> (u16, u16) {
-    let slots: u16 = (0..16u16)
-        .filter(|&c| c as u8 & !split == 0)
-        .fold(0, |m, c| m | 1 << c);
-    (slots, slots & if root { 0xffff } else { 0xfffe })
-}
-
-impl Default for NodeCoder {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 impl NodeCoder {
-    /// Fresh models (the state at the start of every chunk).
-    pub fn new() -> Self {
+    fn new() -> Self {
         NodeCoder {
             sig: vec![Context::new(); SIG_CTX],
             mask: vec![Context::new(); MASK_CTX],
@@ -492,35 +480,70 @@ impl NodeCoder {
     }
 }
 
-/// Codes the records of one chunk: `masks` (one per node, ignored below
-/// level 2), `sig` (`nodes * channels`, node-major) and `vals` (the nonzero
-/// values in node, channel, subband order). `split` and `root` are those of
-/// [`decode_nodes`]. Errs when the records are inconsistent (a bit outside the
-/// allowed slots or subbands, a zero value, a value count that does not
-/// match the significance masks).
+/// What every node of a chunk shares (lfw §4.1, §5.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChunkShape {
+    /// Level of the chunk's nodes (child masks exist from level 2 up).
+    pub level: usize,
+    /// Channels per node.
+    pub channels: usize,
+    /// Mask of the axes the level splits (bit `3 - k` for axis `k`): child
+    /// slots and subbands are subsets of it.
+    pub split: u8,
+    /// Whether the chunk starts at the root, whose subband 0 (DC) is coded.
+    pub root: bool,
+}
+
+impl ChunkShape {
+    /// Allowed child slots and subbands, as bit masks over 0..16.
+    fn allowed(&self) -> (u16, u16) {
+        let slots: u16 = (0..16u16)
+            .filter(|&c| c as u8 & !self.split == 0)
+            .fold(0, |m, c| m | 1 << c);
+        let sig = slots & if self.root { 0xffff } else { 0xfffe };
+        (if self.level >= 2 { slots } else { 0 }, sig)
+    }
+}
+
+/// The records of one chunk, as [`encode_nodes`] takes and [`decode_nodes`] returns them.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NodeRecords {
+    /// Child mask per node (0 below level 2).
+    pub masks: Vec<u16>,
+    /// Significance mask per node and channel (node-major).
+    pub sig: Vec<u16>,
+    /// Nonzero values in node, channel, subband order.
+    pub vals: Vec<i32>,
+}
+
+/// Codes the records of one chunk. `parent_sig`, when given, holds for each
+/// node the significance masks of its parent (`nodes * channels`); the
+/// decoder must be given the same. Errs when the records are inconsistent: a
+/// bit outside the allowed slots or subbands, a zero value, a value count
+/// that does not match the significance masks, wrong lengths.
 pub fn encode_nodes(
-    level: usize,
-    channels: usize,
-    split: u8,
-    root: bool,
-    masks: &[u16],
-    sig: &[u16],
-    vals: &[i32],
+    shape: &ChunkShape,
+    r: &NodeRecords,
+    parent_sig: Option<&[u16]>,
 ) -> Result<Vec<u8>> {
-    let count = masks.len();
-    if channels == 0 || sig.len() != count * channels {
+    let (count, ch) = (r.masks.len(), shape.channels);
+    if ch == 0 || r.sig.len() != count * ch {
         return Err(Error::param(
             "encode_nodes: sig must hold nodes * channels masks",
         ));
     }
-    let (slots_ok, sig_ok) = allowed(split, root);
-    let slots_ok = if level >= 2 { slots_ok } else { 0 };
+    if parent_sig.is_some_and(|p| p.len() != count * ch) {
+        return Err(Error::param(
+            "encode_nodes: parent_sig must hold nodes * channels masks",
+        ));
+    }
+    let (slots_ok, sig_ok) = shape.allowed();
     let mut m = NodeCoder::new();
     let mut enc = Encoder::new();
     let mut vi = 0usize;
-    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; channels]);
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
     for i in 0..count {
-        let node_sig = &sig[i * channels..(i + 1) * channels];
+        let node_sig = &r.sig[i * ch..(i + 1) * ch];
         let mut nsig = 0u32;
         for (c, &sg) in node_sig.iter().enumerate() {
             if sg & !sig_ok != 0 {
@@ -529,19 +552,27 @@ pub fn encode_nodes(
                 ));
             }
             let cross = if c > 0 { node_sig[c - 1] } else { 0 };
+            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
             let mut set = 0u32;
             let mut bits = sig_ok;
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let b = sg >> s & 1 != 0;
-                let ctx = sig_ctx(c, s, prev_sig[c] >> s & 1 != 0, cross >> s & 1 != 0, set);
+                let ctx = sig_ctx(
+                    c,
+                    s,
+                    prev_sig[c] >> s & 1 != 0,
+                    cross >> s & 1 != 0,
+                    parent >> s & 1 != 0,
+                    set,
+                );
                 enc.encode_bit(&mut m.sig[ctx], b);
                 set += u32::from(b);
             }
             nsig += set;
         }
-        let mask = if level >= 2 { masks[i] } else { 0 };
+        let mask = if shape.level >= 2 { r.masks[i] } else { 0 };
         if mask & !slots_ok != 0 {
             return Err(Error::param(
                 "encode_nodes: child mask outside the level's split axes",
@@ -562,7 +593,7 @@ pub fn encode_nodes(
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let Some(&v) = vals.get(vi) else {
+                let Some(&v) = r.vals.get(vi) else {
                     return Err(Error::param(
                         "encode_nodes: fewer values than significance bits",
                     ));
@@ -578,7 +609,7 @@ pub fn encode_nodes(
         prev_mask = mask;
         prev_sig.copy_from_slice(node_sig);
     }
-    if vi != vals.len() {
+    if vi != r.vals.len() {
         return Err(Error::param(
             "encode_nodes: more values than significance bits",
         ));
@@ -586,41 +617,33 @@ pub fn encode_nodes(
     Ok(enc.finish())
 }
 
-/// The decoded records of one chunk, as [`encode_nodes`] takes them.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct NodeRecords {
-    /// Child mask per node (0 below level 2).
-    pub masks: Vec<u16>,
-    /// Significance mask per node and channel.
-    pub sig: Vec<u16>,
-    /// Nonzero values in node, channel, subband order.
-    pub vals: Vec<i32>,
-}
-
 /// Decodes `count` nodes coded by [`encode_nodes`] from `data` (one chunk's
-/// payload). `split` is the mask of the axes the level splits, `root` allows
-/// subband 0. Never panics; a payload too short for `count` nodes, or a
-/// value no encoder writes, is an error at `offset` (the chunk's offset).
-/// The caller bounds `count * channels` by its limits before calling.
+/// payload), with the same `parent_sig` the encoder had. Never panics; a
+/// payload too short for `count` nodes, or a value no encoder writes, is an
+/// error at `offset` (the chunk's offset). The caller bounds
+/// `count * channels` by its limits before calling.
 pub fn decode_nodes(
     data: &[u8],
-    level: usize,
+    shape: &ChunkShape,
     count: usize,
-    channels: usize,
-    split: u8,
-    root: bool,
+    parent_sig: Option<&[u16]>,
     offset: u64,
 ) -> Result<NodeRecords> {
-    let (slots_ok, sig_ok) = allowed(split, root);
-    let slots_ok = if level >= 2 { slots_ok } else { 0 };
+    let ch = shape.channels;
+    if parent_sig.is_some_and(|p| p.len() != count.saturating_mul(ch)) {
+        return Err(Error::param(
+            "decode_nodes: parent_sig must hold nodes * channels masks",
+        ));
+    }
+    let (slots_ok, sig_ok) = shape.allowed();
     let mut m = NodeCoder::new();
     let mut dec = Decoder::new(data);
     let mut out = NodeRecords {
         masks: Vec::with_capacity(count),
-        sig: Vec::with_capacity(count.saturating_mul(channels)),
+        sig: Vec::with_capacity(count.saturating_mul(ch)),
         vals: Vec::new(),
     };
-    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; channels]);
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
     let at = |e: Error| match e {
         Error::Truncated {
             needed, available, ..
@@ -632,17 +655,25 @@ pub fn decode_nodes(
         Error::Format { what, .. } => Error::Format { offset, what },
         e => e,
     };
-    for _ in 0..count {
+    for i in 0..count {
         let base = out.sig.len();
         let mut nsig = 0u32;
-        for c in 0..channels {
+        for c in 0..ch {
             let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
+            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
             let (mut sg, mut set) = (0u16, 0u32);
             let mut bits = sig_ok;
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let ctx = sig_ctx(c, s, prev_sig[c] >> s & 1 != 0, cross >> s & 1 != 0, set);
+                let ctx = sig_ctx(
+                    c,
+                    s,
+                    prev_sig[c] >> s & 1 != 0,
+                    cross >> s & 1 != 0,
+                    parent >> s & 1 != 0,
+                    set,
+                );
                 if dec.decode_bit(&mut m.sig[ctx]) {
                     sg |= 1 << s;
                     set += 1;
@@ -662,7 +693,7 @@ pub fn decode_nodes(
             }
         }
         out.masks.push(mask);
-        for c in 0..channels {
+        for c in 0..ch {
             let sg = out.sig[base + c];
             let nset = sg.count_ones();
             let mut bits = sg;
@@ -670,13 +701,9 @@ pub fn decode_nodes(
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let a = m.mag[mag_ctx(c, s, nset)].decode(&mut dec).map_err(at)?;
-                let neg = dec.decode_bit_bypass();
-                // |v| = a + 1 <= 2^31; +2^31 is not an i32.
-                let v = if neg {
-                    -(i64::from(a) + 1)
-                } else {
-                    i64::from(a) + 1
-                };
+                // |v| = a + 1 <= 2^32; only -2^31..=2^31-1 are i32s.
+                let mag = i64::from(a) + 1;
+                let v = if dec.decode_bit_bypass() { -mag } else { mag };
                 out.vals.push(
                     i32::try_from(v)
                         .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?,
