@@ -10,7 +10,7 @@
 use crate::error::{Error, Result};
 use crate::field::{Geometry, LightField, RaySource, SampleType, Samples};
 use crate::quant::Quantiser;
-use crate::stream::chunk::ChunkNodes;
+use crate::stream::chunk::{ChunkHeader, ChunkNodes};
 use crate::stream::colour;
 use crate::stream::header::{Colour, Header, Mode};
 use crate::stream::reader::{self, StreamIndex};
@@ -47,19 +47,74 @@ pub struct Usage {
 
 /// One node as the query walks it (lfw §5: links computed from the chunk headers).
 #[derive(Clone, Copy, Debug, Default)]
-struct Node {
-    /// Index of the node's first value in the coefficient array.
-    coef: u64,
+pub(crate) struct Node {
+    /// Index of the node's first value in the coefficient array of its store.
+    pub(crate) coef: u64,
     /// Stream index of the first child (u32::MAX: none reachable).
-    first_child: u32,
+    pub(crate) first_child: u32,
     /// Child mask.
-    mask: u16,
+    pub(crate) mask: u16,
     /// Significance mask per channel.
-    sig: [u16; 4],
+    pub(crate) sig: [u16; 4],
 }
 
+/// Where a chain walk finds its nodes: the arrays of [`Decoder`], or chunks
+/// decoded on demand (`stream::lazy`). One query engine, several stores.
+pub(crate) trait NodeStore<T> {
+    /// Calls `f` with node `i` (stream index, expected at level `level`)
+    /// and the store's values from the node's first one on; `None` when the
+    /// node is not available (pruned, beyond a prefix, lost, or at another level).
+    fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R>;
+}
+
+/// Links the records of one chunk (lfw §5): node `j` gets its first value at
+/// `base + ` the values before it, and its first child from the chunk's
+/// `children_before` plus the children of the nodes before it. Returns the
+/// nodes and the children of all nodes up to the chunk's end.
+pub(crate) fn link_chunk(
+    cn: &ChunkNodes,
+    h: &ChunkHeader,
+    c: usize,
+    base: u64,
+) -> (Vec<Node>, u64) {
+    let mut p = base;
+    let mut child = 1 + h.children_before;
+    let mut out = Vec::with_capacity(h.nodes as usize);
+    for j in 0..h.nodes as usize {
+        let mut sig = [0u16; 4];
+        sig[..c].copy_from_slice(&cn.sig[j * c..(j + 1) * c]);
+        let mask = cn.masks[j];
+        out.push(Node {
+            coef: p,
+            first_child: u32::try_from(child).unwrap_or(u32::MAX),
+            mask,
+            sig,
+        });
+        p += sig.iter().map(|s| s.count_ones() as u64).sum::<u64>();
+        child += mask.count_ones() as u64;
+    }
+    (out, child - 1)
+}
+
+/// The values of a decoded chunk in the form the chain walks: exact
+/// integers (lossless, range-checked) or dequantised floats.
+pub(crate) fn chunk_values(nodes: &ChunkNodes, header: &Header, offset: u64) -> Result<Coefs> {
+    if header.mode == Mode::Lossless {
+        if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
+            return Err(Error::format(
+                offset,
+                format!("lossless value {v} out of range"),
+            ));
+        }
+        Ok(Coefs::I32(nodes.vals.clone()))
+    } else {
+        Ok(Coefs::F32(dequantise(nodes, header)))
+    }
+}
+
+/// Coefficient values of a store.
 #[derive(Clone, Debug)]
-enum Coefs {
+pub(crate) enum Coefs {
     /// Dequantised values (lossy).
     F32(Vec<f32>),
     /// Exact integer values (lossless).
@@ -75,6 +130,14 @@ pub struct Decoder {
     nodes: Vec<Node>,
     coefs: Coefs,
     usage: Usage,
+    chain: Chain,
+}
+
+/// What a chain walk needs besides the nodes: per-level constants and the
+/// header fields of the final colour transform.
+#[derive(Clone, Debug)]
+pub(crate) struct Chain {
+    header: Header,
     /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
     scale: Vec<f32>,
     /// `cum[l] = scale[1] * ... * scale[l]`.
@@ -105,14 +168,7 @@ impl Decoder {
             .par_iter()
             .map(|info| {
                 let nodes = reader::decode_chunk(bytes, &header, info)?;
-                let vals = if lossless {
-                    if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
-                        return Err(Error::format(info.offset, format!("lossless value {v} out of range")));
-                    }
-                    Coefs::I32(nodes.vals.clone())
-                } else {
-                    Coefs::F32(dequantise(&nodes, &header))
-                };
+                let vals = chunk_values(&nodes, &header, info.offset)?;
                 Ok((nodes, vals))
             })
             .collect();
@@ -171,22 +227,10 @@ impl Decoder {
                 }
                 _ => unreachable!("one coefficient type per stream"),
             };
-            let mut p = base;
-            let mut child = 1 + h.children_before;
-            for j in 0..h.nodes as usize {
-                let mut sig = [0u16; 4];
-                sig[..c].copy_from_slice(&cn.sig[j * c..(j + 1) * c]);
-                let mask = cn.masks[j];
-                nodes[(h.first_node as usize) + j] = Node {
-                    coef: p,
-                    first_child: u32::try_from(child).unwrap_or(u32::MAX),
-                    mask,
-                    sig,
-                };
-                p += sig.iter().map(|s| s.count_ones() as u64).sum::<u64>();
-                child += mask.count_ones() as u64;
-            }
-            expect_cb = Some(child - 1);
+            let (linked, children) = link_chunk(&cn, h, c, base);
+            let first = h.first_node as usize;
+            nodes[first..first + linked.len()].copy_from_slice(&linked);
+            expect_cb = Some(children);
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
@@ -201,24 +245,13 @@ impl Decoder {
                 0
             }
         };
-        let levels = header.levels;
-        let mut scale = vec![1f32; levels + 1];
-        let mut cum = vec![1f32; levels + 1];
-        let mut split = vec![0u8; levels + 1];
-        for l in 1..=levels {
-            split[l] = layout.split_mask(l);
-            scale[l] = (0.5f64.sqrt()).powi(split[l].count_ones() as i32) as f32;
-            cum[l] = cum[l - 1] * scale[l];
-        }
         Ok(Decoder {
+            chain: Chain::new(&header),
             header,
             layout,
             nodes,
             coefs,
             usage,
-            scale,
-            cum,
-            split,
         })
     }
 
@@ -271,58 +304,120 @@ impl Decoder {
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
         match &self.coefs {
             Coefs::F32(v) => {
-                let s = self.chain_f32(v, idx);
-                self.finish_f32(s, out);
+                let s = self.chain.walk_f32(
+                    &Arrays {
+                        nodes: &self.nodes,
+                        vals: v,
+                    },
+                    idx,
+                );
+                self.chain.finish_f32(s, out);
             }
             Coefs::I32(v) => {
-                let s = self.chain_i32(v, idx);
-                self.finish_i32(s, out);
+                let s = self.chain.walk_i32(
+                    &Arrays {
+                        nodes: &self.nodes,
+                        vals: v,
+                    },
+                    idx,
+                );
+                self.chain.finish_i32(s, out);
             }
         }
+    }
+}
+
+/// The in-memory store of [`Decoder`]: all nodes in one array, all values in another.
+struct Arrays<'a, T> {
+    nodes: &'a [Node],
+    vals: &'a [T],
+}
+
+impl<T> NodeStore<T> for Arrays<'_, T> {
+    #[inline]
+    fn with_node<R>(&self, i: usize, _level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R> {
+        let nd = self.nodes.get(i)?;
+        Some(f(nd, self.vals.get(nd.coef as usize..)?))
+    }
+}
+
+impl Chain {
+    /// The per-level constants of `header`'s pyramid.
+    pub(crate) fn new(header: &Header) -> Chain {
+        let layout = header.layout();
+        let levels = header.levels;
+        let mut scale = vec![1f32; levels + 1];
+        let mut cum = vec![1f32; levels + 1];
+        let mut split = vec![0u8; levels + 1];
+        for l in 1..=levels {
+            split[l] = layout.split_mask(l);
+            scale[l] = (0.5f64.sqrt()).powi(split[l].count_ones() as i32) as f32;
+            cum[l] = cum[l - 1] * scale[l];
+        }
+        Chain {
+            header: header.clone(),
+            scale,
+            cum,
+            split,
+        }
+    }
+
+    /// The root's DC values (a pyramid of 0 levels).
+    #[inline]
+    fn root_only<T: Copy + Default>(&self, store: &impl NodeStore<T>) -> [T; 4] {
+        let c = self.header.channels;
+        let mut s = [T::default(); 4];
+        store.with_node(0, 0, |nd, vals| {
+            let mut p = 0;
+            for (ch, sc) in s.iter_mut().enumerate().take(c) {
+                if nd.sig[ch] & 1 != 0 {
+                    if let Some(&v) = vals.get(p) {
+                        *sc = v;
+                    }
+                    p += 1;
+                }
+            }
+        });
+        s
     }
 
     /// Top-down walk for the float (orthonormal Haar) pyramid: returns the
     /// transformed-domain value of every channel at `idx`.
     #[inline]
-    fn chain_f32(&self, vals: &[f32], idx: [usize; 4]) -> [f32; 4] {
+    pub(crate) fn walk_f32(&self, store: &impl NodeStore<f32>, idx: [usize; 4]) -> [f32; 4] {
         let c = self.header.channels;
-        let mut s = [0f32; 4];
-        let mut node = if self.nodes.is_empty() { None } else { Some(0usize) };
         let mut l = self.header.levels;
         if l == 0 {
-            if let Some(nd) = self.nodes.first() {
-                let mut p = nd.coef as usize;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if nd.sig[ch] & 1 != 0 {
-                        *sc = vals[p];
-                        p += 1;
-                    }
-                }
-            }
-            return s;
+            return self.root_only(store);
         }
+        let mut s = [0f32; 4];
+        let mut node = Some(0usize);
         while l >= 1 {
             let Some(ni) = node else { break };
-            let nd = &self.nodes[ni];
             let slot = slot_of(idx, l);
-            let mut p = nd.coef as usize;
-            for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                let mut acc = *sc;
-                let mut m = nd.sig[ch];
-                while m != 0 {
-                    let b = m.trailing_zeros();
-                    m &= m - 1;
-                    let v = vals[p];
-                    p += 1;
-                    if (b & slot).count_ones() & 1 == 0 {
-                        acc += v;
-                    } else {
-                        acc -= v;
+            let scale = self.scale[l];
+            let next = store.with_node(ni, l, |nd, vals| {
+                let mut p = 0;
+                for (ch, sc) in s.iter_mut().enumerate().take(c) {
+                    let mut acc = *sc;
+                    let mut m = nd.sig[ch];
+                    while m != 0 {
+                        let b = m.trailing_zeros();
+                        m &= m - 1;
+                        let v = vals.get(p).copied().unwrap_or(0.0);
+                        p += 1;
+                        if (b & slot).count_ones() & 1 == 0 {
+                            acc += v;
+                        } else {
+                            acc -= v;
+                        }
                     }
+                    *sc = acc * scale;
                 }
-                *sc = acc * self.scale[l];
-            }
-            node = self.child(nd, slot);
+                child(nd, slot)
+            });
+            let Some(next) = next else { break };
+            node = next;
             l -= 1;
         }
         if l >= 1 {
@@ -338,77 +433,66 @@ impl Decoder {
     /// 2 x .. x 2 block, keeping the half that holds `idx` (bit-exact with
     /// the full inverse).
     #[inline]
-    fn chain_i32(&self, vals: &[i32], idx: [usize; 4]) -> [i32; 4] {
+    pub(crate) fn walk_i32(&self, store: &impl NodeStore<i32>, idx: [usize; 4]) -> [i32; 4] {
         let c = self.header.channels;
-        let mut s = [0i32; 4];
-        let mut node = if self.nodes.is_empty() { None } else { Some(0usize) };
         let levels = self.header.levels;
         if levels == 0 {
-            if let Some(nd) = self.nodes.first() {
-                let mut p = nd.coef as usize;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if nd.sig[ch] & 1 != 0 {
-                        *sc = vals[p];
-                        p += 1;
-                    }
-                }
-            }
-            return s;
+            return self.root_only(store);
         }
+        let mut s = [0i32; 4];
+        let mut node = Some(0usize);
         for l in (1..=levels).rev() {
             // A missing node has zero details: the S-transform inverse then
             // copies the scaling value down unchanged.
             let Some(ni) = node else { break };
-            let nd = &self.nodes[ni];
             let slot = slot_of(idx, l) as u8;
             let split = self.split[l];
-            let mut p = nd.coef as usize;
-            for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                let mut blk = [0i32; 16];
-                blk[0] = *sc;
-                let mut m = nd.sig[ch];
-                while m != 0 {
-                    let b = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    blk[b] = vals[p];
-                    p += 1;
-                }
-                let mut done = 0u8;
-                for k in (0..4).rev() {
-                    let bit = tree::axis_bit(k);
-                    if split & bit == 0 {
-                        continue;
+            let next = store.with_node(ni, l, |nd, vals| {
+                let mut p = 0;
+                for (ch, sc) in s.iter_mut().enumerate().take(c) {
+                    let mut blk = [0i32; 16];
+                    blk[0] = *sc;
+                    let mut m = nd.sig[ch];
+                    while m != 0 {
+                        let b = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        blk[b] = vals.get(p).copied().unwrap_or(0);
+                        p += 1;
                     }
-                    for sb in 0..16u8 {
-                        if sb & (done | bit) != 0 || sb & !split != 0 {
+                    let mut done = 0u8;
+                    for k in (0..4).rev() {
+                        let bit = tree::axis_bit(k);
+                        if split & bit == 0 {
                             continue;
                         }
-                        let lo = blk[sb as usize];
-                        let h = blk[(sb | bit) as usize];
-                        let b = lo.wrapping_sub(h >> 1);
-                        blk[sb as usize] = if slot & bit != 0 { b } else { b.wrapping_add(h) };
+                        for sb in 0..16u8 {
+                            if sb & (done | bit) != 0 || sb & !split != 0 {
+                                continue;
+                            }
+                            let lo = blk[sb as usize];
+                            let h = blk[(sb | bit) as usize];
+                            let b = lo.wrapping_sub(h >> 1);
+                            blk[sb as usize] = if slot & bit != 0 {
+                                b
+                            } else {
+                                b.wrapping_add(h)
+                            };
+                        }
+                        done |= bit;
                     }
-                    done |= bit;
+                    *sc = blk[0];
                 }
-                *sc = blk[0];
-            }
-            node = self.child(nd, slot as u32);
+                child(nd, slot as u32)
+            });
+            let Some(next) = next else { break };
+            node = next;
         }
         s
     }
 
-    #[inline]
-    fn child(&self, nd: &Node, slot: u32) -> Option<usize> {
-        if nd.mask & (1 << slot) == 0 {
-            return None;
-        }
-        let i = nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize;
-        (nd.first_child != u32::MAX && i < self.nodes.len()).then_some(i)
-    }
-
     /// Inverse colour transform, centre, clamp (lfw §3.2).
     #[inline]
-    fn finish_f32(&self, s: [f32; 4], out: &mut [f32]) {
+    pub(crate) fn finish_f32(&self, s: [f32; 4], out: &mut [f32]) {
         let c = self.header.channels;
         let centre = self.header.centre();
         let mut v = s;
@@ -427,8 +511,9 @@ impl Decoder {
         }
     }
 
+    /// Inverse reversible colour transform, centre, clamp (lfw §3.2).
     #[inline]
-    fn finish_i32(&self, s: [i32; 4], out: &mut [f32]) {
+    pub(crate) fn finish_i32(&self, s: [i32; 4], out: &mut [f32]) {
         let c = self.header.channels;
         let centre = self.header.centre() as i32;
         let mut v = s;
@@ -441,7 +526,18 @@ impl Decoder {
             *o = x.wrapping_add(centre).clamp(0, peak) as f32;
         }
     }
+}
 
+/// Stream index of the child of `nd` in `slot`, if it has one.
+#[inline]
+fn child(nd: &Node, slot: u32) -> Option<usize> {
+    if nd.mask & (1 << slot) == 0 || nd.first_child == u32::MAX {
+        return None;
+    }
+    Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
+}
+
+impl Decoder {
     /// Positions of the reachable nodes: `(level, grid index)` per stream
     /// index, `None` where unreachable (lfw §5.3). Fails on a child bit for
     /// a child that does not exist.
@@ -531,7 +627,7 @@ impl Decoder {
                         for (ch, x) in s.iter_mut().enumerate().take(c) {
                             *x = planes[ch * n + i];
                         }
-                        self.finish_f32(s, oo);
+                        self.chain.finish_f32(s, oo);
                     }
                 });
             }
@@ -544,7 +640,7 @@ impl Decoder {
                         for (ch, x) in s.iter_mut().enumerate().take(c) {
                             *x = planes[ch * n + i];
                         }
-                        self.finish_i32(s, oo);
+                        self.chain.finish_i32(s, oo);
                     }
                 });
             }
