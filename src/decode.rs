@@ -10,7 +10,7 @@
 use crate::error::{Error, Result};
 use crate::field::{Geometry, LightField, RaySource, SampleType, Samples};
 use crate::quant::Quantiser;
-use crate::stream::chunk::ChunkNodes;
+use crate::stream::chunk::{ChunkHeader, ChunkNodes};
 use crate::stream::colour;
 use crate::stream::header::{Colour, Header, Mode};
 use crate::stream::reader::{self, StreamIndex};
@@ -43,6 +43,103 @@ pub struct Usage {
     pub complete: bool,
     /// Byte offsets of the chunks lost to damage (salvage mode).
     pub lost_chunks: Vec<u64>,
+}
+
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
+/// One node as the query walks it (lfw §5: links computed from the chunk headers).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Node {
+    /// Index of the node's first value in the coefficient array of its store.
+    pub(crate) coef: u64,
+    /// Stream index of the first child (u32::MAX: none reachable).
+    pub(crate) first_child: u32,
+    /// Child mask.
+    pub(crate) mask: u16,
+    /// Significance mask per channel.
+    pub(crate) sig: [u16; 4],
+}
+
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
+/// Where a chain walk finds its nodes: the arrays of [`Decoder`], or chunks
+/// decoded on demand (`stream::lazy`). One query engine, several stores.
+pub(crate) trait NodeStore<T> {
+    /// Calls `f` with node `i` (stream index, expected at level `level`)
+    /// and the store's values from the node's first one on; `None` when the
+    /// node is not available (pruned, beyond a prefix, lost, or at another level).
+    fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R>;
+}
+
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
+/// Links the records of one chunk (lfw §5): node `j` gets its first value at
+/// `base + ` the values before it, and its first child from the chunk's
+/// `children_before` plus the children of the nodes before it. Returns the
+/// nodes and the children of all nodes up to the chunk's end.
+pub(crate) fn link_chunk(
+    cn: &ChunkNodes,
+    h: &ChunkHeader,
+    c: usize,
+    base: u64,
+) -> (Vec<Node>, u64) {
+    let mut p = base;
+    let mut child = 1 + h.children_before;
+    let mut out = Vec::with_capacity(h.nodes as usize);
+    for j in 0..h.nodes as usize {
+        let mut sig = [0u16; 4];
+        sig[..c].copy_from_slice(&cn.sig[j * c..(j + 1) * c]);
+        let mask = cn.masks[j];
+        out.push(Node {
+            coef: p,
+            first_child: u32::try_from(child).unwrap_or(u32::MAX),
+            mask,
+            sig,
+        });
+        p += sig.iter().map(|s| s.count_ones() as u64).sum::<u64>();
+        child += mask.count_ones() as u64;
+    }
+    (out, child - 1)
+}
+
+/// The values of a decoded chunk in the form the chain walks: exact
+/// integers (lossless, range-checked) or dequantised floats.
+pub(crate) fn chunk_values(nodes: &ChunkNodes, header: &Header, offset: u64) -> Result<Coefs> {
+    if header.mode == Mode::Lossless {
+        if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
+            return Err(Error::format(
+                offset,
+                format!("lossless value {v} out of range"),
+            ));
+        }
+        Ok(Coefs::I32(nodes.vals.clone()))
+    } else {
+        Ok(Coefs::F32(dequantise(nodes, header)))
+    }
+}
+
+/// Coefficient values of a store.
+#[derive(Clone, Debug)]
+pub(crate) enum Coefs {
+    /// Dequantised values (lossy).
+    F32(Vec<f32>),
+    /// Exact integer values (lossless).
+    I32(Vec<i32>),
+}
+
+/// What a chain walk needs besides the nodes: per-level constants and the
+/// header fields of the final colour transform.
+#[derive(Clone, Debug)]
+pub(crate) struct Chain {
+    header: Header,
+    /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
+    scale: Vec<f32>,
+    /// `cum[l] = scale[1] * ... * scale[l]`.
+    cum: Vec<f32>,
+    split: Vec<u8>,
 }
 
 /// Marks a missing record in the arena.
@@ -81,11 +178,7 @@ pub struct Decoder {
     /// Header words per record.
     hw: usize,
     usage: Usage,
-    /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
-    scale: Vec<f32>,
-    /// `cum[l] = scale[1] * ... * scale[l]`.
-    cum: Vec<f32>,
-    split: Vec<u8>,
+    chain: Chain,
 }
 
 impl Decoder {
@@ -111,19 +204,12 @@ impl Decoder {
         let c = header.channels;
         let hw = 1 + c / 2;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Vec<u32>)>> = index
+        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
             .chunks
             .par_iter()
             .map(|info| {
                 let nodes = reader::decode_chunk(bytes, &header, info)?;
-                let vals = if lossless {
-                    if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
-                        return Err(Error::format(info.offset, format!("lossless value {v} out of range")));
-                    }
-                    nodes.vals.iter().map(|&v| v as u32).collect()
-                } else {
-                    dequantise(&nodes, &header)
-                };
+                let vals = chunk_values(&nodes, &header, info.offset)?;
                 Ok((nodes, vals))
             })
             .collect();
@@ -178,7 +264,8 @@ impl Decoder {
                 words += hw + cn.masks[j].count_ones() as usize + nv;
                 v += nv;
             }
-            debug_assert_eq!(v, vals.len());
+            debug_assert_eq!(v, match &vals { Coefs::F32(x) => x.len(), Coefs::I32(x) => x.len() });
+            let _ = lossless;
             if words >= NONE as usize {
                 return Err(Error::Limit {
                     what: "decoded words in memory",
@@ -231,7 +318,19 @@ impl Decoder {
                         child += 1;
                     }
                     let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
-                    out[o..o + nv].copy_from_slice(&vals[v..v + nv]);
+                    let dst = &mut out[o..o + nv];
+                    match vals {
+                        Coefs::F32(x) => {
+                            for (d, y) in dst.iter_mut().zip(&x[v..v + nv]) {
+                                *d = y.to_bits();
+                            }
+                        }
+                        Coefs::I32(x) => {
+                            for (d, y) in dst.iter_mut().zip(&x[v..v + nv]) {
+                                *d = *y as u32;
+                            }
+                        }
+                    }
                     o += nv;
                     v += nv;
                 }
@@ -246,16 +345,8 @@ impl Decoder {
         } else {
             0
         };
-        let levels = header.levels;
-        let mut scale = vec![1f32; levels + 1];
-        let mut cum = vec![1f32; levels + 1];
-        let mut split = vec![0u8; levels + 1];
-        for l in 1..=levels {
-            split[l] = layout.split_mask(l);
-            scale[l] = (0.5f64.sqrt()).powi(split[l].count_ones() as i32) as f32;
-            cum[l] = cum[l - 1] * scale[l];
-        }
         Ok(Decoder {
+            chain: Chain::new(&header),
             header,
             layout,
             arena,
@@ -264,9 +355,6 @@ impl Decoder {
             lossless,
             hw,
             usage,
-            scale,
-            cum,
-            split,
         })
     }
 
@@ -324,10 +412,10 @@ impl Decoder {
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
         if self.lossless {
             let s = self.chain_i32(idx);
-            self.finish_i32(s, out);
+            self.chain.finish_i32(s, out);
         } else {
             let s = self.chain_f32(idx);
-            self.finish_f32(s, out);
+            self.chain.finish_f32(s, out);
         }
     }
 
@@ -347,49 +435,42 @@ impl Decoder {
         (w0 as u16, sig)
     }
 
-    /// Top-down walk for the float (orthonormal Haar) pyramid: returns the
-    /// transformed-domain value of every channel at `idx` (lfw §6.2).
+    /// The root's DC values (a pyramid of 0 levels).
     #[inline]
-    fn chain_f32(&self, idx: [usize; 4]) -> [f32; 4] {
-        let c = self.header.channels;
-        let a = &self.arena;
-        let mut s = [0f32; 4];
-        let mut off = self.root;
-        let mut l = self.header.levels;
-        if l == 0 {
-            if off != NONE {
-                let (_, sig) = self.record(off as usize);
-                let mut p = off as usize + self.hw;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if sig[ch] & 1 != 0 {
-                        *sc = f32::from_bits(a[p]);
-                        p += 1;
-                    }
+    fn root_only(&self) -> [u32; 4] {
+        let mut s = [0u32; 4];
+        if self.root != NONE {
+            let o = self.root as usize;
+            let (_, sig) = self.record(o);
+            let mut p = o + self.hw;
+            for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+                if sig[ch] & 1 != 0 {
+                    *sc = self.arena[p];
+                    p += 1;
                 }
             }
-            return s;
         }
+        s
+    }
+
+    /// Top-down walk of the arena for the float (orthonormal Haar)
+    /// pyramid: the transformed-domain value of every channel at `idx`
+    /// (lfw §6.2; the arithmetic is [`Chain::step_f32`]).
+    #[inline]
+    fn chain_f32(&self, idx: [usize; 4]) -> [f32; 4] {
+        let a = &self.arena;
+        let mut l = self.header.levels;
+        if l == 0 {
+            return self.root_only().map(f32::from_bits);
+        }
+        let mut s = [0f32; 4];
+        let mut off = self.root;
         while l >= 1 && off != NONE {
             let o = off as usize;
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
-            let mut p = o + self.hw + mask.count_ones() as usize;
-            for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                let mut acc = *sc;
-                let mut m = sig[ch];
-                while m != 0 {
-                    let b = m.trailing_zeros();
-                    m &= m - 1;
-                    let v = f32::from_bits(a[p]);
-                    p += 1;
-                    if (b & slot).count_ones() & 1 == 0 {
-                        acc += v;
-                    } else {
-                        acc -= v;
-                    }
-                }
-                *sc = acc * self.scale[l];
-            }
+            let base = o + self.hw + mask.count_ones() as usize;
+            self.chain.step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
@@ -397,38 +478,21 @@ impl Decoder {
             };
             l -= 1;
         }
-        if l >= 1 {
-            for sc in s.iter_mut() {
-                *sc *= self.cum[l];
-            }
-        }
+        self.chain.missing_below(l, &mut s);
         s
     }
 
-    /// Top-down walk for the integer S-transform pyramid: per level, the
-    /// inverse of every split axis in the order 3, 2, 1, 0 on the node's
-    /// 2 x .. x 2 block, keeping the half that holds `idx` (bit-exact with
-    /// the full inverse, lfw §6.2).
+    /// Top-down walk of the arena for the integer S-transform pyramid
+    /// (lfw §6.2; the arithmetic is [`Chain::step_i32`]).
     #[inline]
     fn chain_i32(&self, idx: [usize; 4]) -> [i32; 4] {
-        let c = self.header.channels;
         let a = &self.arena;
-        let mut s = [0i32; 4];
-        let mut off = self.root;
         let levels = self.header.levels;
         if levels == 0 {
-            if off != NONE {
-                let (_, sig) = self.record(off as usize);
-                let mut p = off as usize + self.hw;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    if sig[ch] & 1 != 0 {
-                        *sc = a[p] as i32;
-                        p += 1;
-                    }
-                }
-            }
-            return s;
+            return self.root_only().map(|w| w as i32);
         }
+        let mut s = [0i32; 4];
+        let mut off = self.root;
         for l in (1..=levels).rev() {
             // A missing node has zero details: the S-transform inverse then
             // copies the scaling value down unchanged.
@@ -437,38 +501,9 @@ impl Decoder {
             }
             let o = off as usize;
             let (mask, sig) = self.record(o);
-            let slot = slot_of(idx, l) as u8;
-            let split = self.split[l];
-            let mut p = o + self.hw + mask.count_ones() as usize;
-            for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                let mut blk = [0i32; 16];
-                blk[0] = *sc;
-                let mut m = sig[ch];
-                while m != 0 {
-                    let b = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    blk[b] = a[p] as i32;
-                    p += 1;
-                }
-                let mut done = 0u8;
-                for k in (0..4).rev() {
-                    let bit = tree::axis_bit(k);
-                    if split & bit == 0 {
-                        continue;
-                    }
-                    for sb in 0..16u8 {
-                        if sb & (done | bit) != 0 || sb & !split != 0 {
-                            continue;
-                        }
-                        let lo = blk[sb as usize];
-                        let h = blk[(sb | bit) as usize];
-                        let b = lo.wrapping_sub(h >> 1);
-                        blk[sb as usize] = if slot & bit != 0 { b } else { b.wrapping_add(h) };
-                    }
-                    done |= bit;
-                }
-                *sc = blk[0];
-            }
+            let slot = slot_of(idx, l);
+            let base = o + self.hw + mask.count_ones() as usize;
+            self.chain.step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
@@ -476,39 +511,6 @@ impl Decoder {
             };
         }
         s
-    }
-
-    /// Inverse colour transform, centre, clamp (lfw §3.2).
-    #[inline]
-    fn finish_f32(&self, s: [f32; 4], out: &mut [f32]) {
-        let c = self.header.channels;
-        let centre = self.header.centre();
-        let mut v = s;
-        if self.header.colour == Colour::Orthonormal {
-            let rgb = colour::ortho_inverse([s[0], s[1], s[2]]);
-            v[..3].copy_from_slice(&rgb);
-        }
-        let peak = self.header.sample_type.peak() as f32;
-        let clamp = self.header.sample_type != SampleType::F32;
-        for (o, x) in out.iter_mut().zip(v).take(c) {
-            let y = x + centre;
-            *o = if clamp { y.clamp(0.0, peak) } else { y };
-        }
-    }
-
-    #[inline]
-    fn finish_i32(&self, s: [i32; 4], out: &mut [f32]) {
-        let c = self.header.channels;
-        let centre = self.header.centre() as i32;
-        let mut v = s;
-        if self.header.colour == Colour::YcocgR {
-            let rgb = colour::ycocg_inverse([s[0], s[1], s[2]]);
-            v[..3].copy_from_slice(&rgb);
-        }
-        let peak = self.header.sample_type.peak() as i32;
-        for (o, x) in out.iter_mut().zip(v).take(c) {
-            *o = x.wrapping_add(centre).clamp(0, peak) as f32;
-        }
     }
 
     /// Calls `f(level, grid position, arena offset)` for every reachable
@@ -618,7 +620,7 @@ impl Decoder {
                     for (ch, x) in s.iter_mut().enumerate().take(c) {
                         *x = planes[ch * n + i];
                     }
-                    self.finish_i32(s, &mut f);
+                    self.chain.finish_i32(s, &mut f);
                     for (x, &y) in oo.iter_mut().zip(&f) {
                         *x = emit(y);
                     }
@@ -634,7 +636,7 @@ impl Decoder {
                     for (ch, x) in s.iter_mut().enumerate().take(c) {
                         *x = planes[ch * n + i];
                     }
-                    self.finish_f32(s, &mut f);
+                    self.chain.finish_f32(s, &mut f);
                     for (x, &y) in oo.iter_mut().zip(&f) {
                         *x = emit(y);
                     }
@@ -708,9 +710,8 @@ fn slot_of(idx: [usize; 4], l: usize) -> u32 {
     (((idx[0] >> sh) & 1) << 3 | ((idx[1] >> sh) & 1) << 2 | ((idx[2] >> sh) & 1) << 1 | ((idx[3] >> sh) & 1)) as u32
 }
 
-/// Dequantised values of a chunk (as f32 bits), with the step of each
-/// value's channel.
-fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<u32> {
+/// Dequantised values of a chunk, with the step of each value's channel.
+fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
     let c = header.channels;
     let q: Vec<Quantiser> = (0..c)
         .map(|ch| Quantiser {
@@ -723,7 +724,7 @@ fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<u32> {
     for sig in nodes.sig.chunks(c) {
         for (ch, s) in sig.iter().enumerate() {
             for _ in 0..s.count_ones() {
-                out.push(q[ch].dequantise(nodes.vals[p]).to_bits());
+                out.push(q[ch].dequantise(nodes.vals[p]));
                 p += 1;
             }
         }
@@ -745,5 +746,287 @@ impl RaySource for Decoder {
         let d = self.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
         self.query_in_range(i, out);
+    }
+}
+
+/// A [`NodeStore`] of plain arrays (all nodes in one, all values in another),
+/// used to check the generic walk against the arena walk.
+#[cfg(test)]
+struct Arrays<'a, T> {
+    nodes: &'a [Node],
+    vals: &'a [T],
+}
+
+#[cfg(test)]
+impl<T> NodeStore<T> for Arrays<'_, T> {
+    #[inline]
+    fn with_node<R>(&self, i: usize, _level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R> {
+        let nd = self.nodes.get(i)?;
+        Some(f(nd, self.vals.get(nd.coef as usize..)?))
+    }
+}
+
+impl Chain {
+    /// The per-level constants of `header`'s pyramid.
+    pub(crate) fn new(header: &Header) -> Chain {
+        let layout = header.layout();
+        let levels = header.levels;
+        let mut scale = vec![1f32; levels + 1];
+        let mut cum = vec![1f32; levels + 1];
+        let mut split = vec![0u8; levels + 1];
+        for l in 1..=levels {
+            split[l] = layout.split_mask(l);
+            scale[l] = (0.5f64.sqrt()).powi(split[l].count_ones() as i32) as f32;
+            cum[l] = cum[l - 1] * scale[l];
+        }
+        Chain {
+            header: header.clone(),
+            scale,
+            cum,
+            split,
+        }
+    }
+
+    /// The root's DC values (a pyramid of 0 levels).
+    #[cfg_attr(not(test), allow(dead_code))]
+    #[inline]
+    fn root_only<T: Copy + Default>(&self, store: &impl NodeStore<T>) -> [T; 4] {
+        let c = self.header.channels;
+        let mut s = [T::default(); 4];
+        store.with_node(0, 0, |nd, vals| {
+            let mut p = 0;
+            for (ch, sc) in s.iter_mut().enumerate().take(c) {
+                if nd.sig[ch] & 1 != 0 {
+                    if let Some(&v) = vals.get(p) {
+                        *sc = v;
+                    }
+                    p += 1;
+                }
+            }
+        });
+        s
+    }
+
+    /// One level of the lossy Haar chain (lfw §6.2): folds the node's values
+    /// (`val(p)` is its `p`-th value, channel by channel, subband by subband)
+    /// into the scaling values `s` of the child in `slot`.
+    #[inline]
+    pub(crate) fn step_f32(&self, l: usize, slot: u32, sig: &[u16; 4], val: impl Fn(usize) -> f32, s: &mut [f32; 4]) {
+        let mut p = 0;
+        let scale = self.scale[l];
+        for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+            let mut acc = *sc;
+            let mut m = sig[ch];
+            while m != 0 {
+                let b = m.trailing_zeros();
+                m &= m - 1;
+                // (-1)^popcount(b & slot), branch-free: flip the sign bit.
+                let flip = ((b & slot).count_ones() & 1) << 31;
+                acc += f32::from_bits(val(p).to_bits() ^ flip);
+                p += 1;
+            }
+            *sc = acc * scale;
+        }
+    }
+
+    /// Scales `s` through the levels `l..=1` of missing nodes (zero details).
+    #[inline]
+    pub(crate) fn missing_below(&self, l: usize, s: &mut [f32; 4]) {
+        if l >= 1 {
+            for sc in s.iter_mut() {
+                *sc *= self.cum[l];
+            }
+        }
+    }
+
+    /// One level of the lossless Haar chain (lfw §6.2): the inverse of
+    /// every split axis in the order 3, 2, 1, 0 on the node's 2 x .. x 2
+    /// block, keeping the half that holds the child in `slot` (bit-exact
+    /// with the full inverse).
+    #[inline]
+    pub(crate) fn step_i32(&self, l: usize, slot: u32, sig: &[u16; 4], val: impl Fn(usize) -> i32, s: &mut [i32; 4]) {
+        let mut p = 0;
+        let split = self.split[l];
+        let slot = slot as u8;
+        for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+            let mut blk = [0i32; 16];
+            blk[0] = *sc;
+            let mut m = sig[ch];
+            while m != 0 {
+                let b = m.trailing_zeros() as usize;
+                m &= m - 1;
+                blk[b] = val(p);
+                p += 1;
+            }
+            let mut done = 0u8;
+            for k in (0..4).rev() {
+                let bit = tree::axis_bit(k);
+                if split & bit == 0 {
+                    continue;
+                }
+                for sb in 0..16u8 {
+                    if sb & (done | bit) != 0 || sb & !split != 0 {
+                        continue;
+                    }
+                    let lo = blk[sb as usize];
+                    let h = blk[(sb | bit) as usize];
+                    let b = lo.wrapping_sub(h >> 1);
+                    blk[sb as usize] = if slot & bit != 0 { b } else { b.wrapping_add(h) };
+                }
+                done |= bit;
+            }
+            *sc = blk[0];
+        }
+    }
+
+    #[cfg_attr(not(test), allow(dead_code))]
+    /// Top-down walk over any [`NodeStore`] for the float (orthonormal Haar)
+    /// pyramid: returns the transformed-domain value of every channel at `idx`.
+    #[inline]
+    pub(crate) fn walk_f32(&self, store: &impl NodeStore<f32>, idx: [usize; 4]) -> [f32; 4] {
+        let mut l = self.header.levels;
+        if l == 0 {
+            return self.root_only(store);
+        }
+        let mut s = [0f32; 4];
+        let mut node = Some(0usize);
+        while l >= 1 {
+            let Some(ni) = node else { break };
+            let slot = slot_of(idx, l);
+            let next = store.with_node(ni, l, |nd, vals| {
+                self.step_f32(l, slot, &nd.sig, |p| vals.get(p).copied().unwrap_or(0.0), &mut s);
+                child(nd, slot)
+            });
+            let Some(next) = next else { break };
+            node = next;
+            l -= 1;
+        }
+        self.missing_below(l, &mut s);
+        s
+    }
+
+    #[cfg_attr(not(test), allow(dead_code))]
+    /// Top-down walk over any [`NodeStore`] for the integer S-transform pyramid.
+    #[inline]
+    pub(crate) fn walk_i32(&self, store: &impl NodeStore<i32>, idx: [usize; 4]) -> [i32; 4] {
+        let levels = self.header.levels;
+        if levels == 0 {
+            return self.root_only(store);
+        }
+        let mut s = [0i32; 4];
+        let mut node = Some(0usize);
+        for l in (1..=levels).rev() {
+            let Some(ni) = node else { break };
+            let slot = slot_of(idx, l);
+            let next = store.with_node(ni, l, |nd, vals| {
+                self.step_i32(l, slot, &nd.sig, |p| vals.get(p).copied().unwrap_or(0), &mut s);
+                child(nd, slot)
+            });
+            let Some(next) = next else { break };
+            node = next;
+        }
+        s
+    }
+
+    /// Inverse colour transform, centre, clamp (lfw §3.2).
+    #[inline]
+    pub(crate) fn finish_f32(&self, s: [f32; 4], out: &mut [f32]) {
+        let c = self.header.channels;
+        let centre = self.header.centre();
+        let mut v = s;
+        if self.header.colour == Colour::Orthonormal {
+            let rgb = colour::ortho_inverse([s[0], s[1], s[2]]);
+            v[..3].copy_from_slice(&rgb);
+        }
+        let peak = self.header.sample_type.peak() as f32;
+        for (o, x) in out.iter_mut().zip(v).take(c) {
+            let y = x + centre;
+            *o = if self.header.sample_type == SampleType::F32 {
+                y
+            } else {
+                y.clamp(0.0, peak)
+            };
+        }
+    }
+
+    /// Inverse reversible colour transform, centre, clamp (lfw §3.2).
+    #[inline]
+    pub(crate) fn finish_i32(&self, s: [i32; 4], out: &mut [f32]) {
+        let c = self.header.channels;
+        let centre = self.header.centre() as i32;
+        let mut v = s;
+        if self.header.colour == Colour::YcocgR {
+            let rgb = colour::ycocg_inverse([s[0], s[1], s[2]]);
+            v[..3].copy_from_slice(&rgb);
+        }
+        let peak = self.header.sample_type.peak() as i32;
+        for (o, x) in out.iter_mut().zip(v).take(c) {
+            *o = x.wrapping_add(centre).clamp(0, peak) as f32;
+        }
+    }
+}
+
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
+/// Stream index of the child of `nd` in `slot`, if it has one.
+#[inline]
+fn child(nd: &Node, slot: u32) -> Option<usize> {
+    if nd.mask & (1 << slot) == 0 || nd.first_child == u32::MAX {
+        return None;
+    }
+    Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stream::{encode, EncodeOptions, Rate};
+
+    /// The generic walk over plain arrays (what the lazy stores use) and the
+    /// arena walk of [`Decoder`] give identical values everywhere.
+    #[test]
+    fn store_walk_equals_arena_walk() {
+        let dims = [3, 5, 6, 7];
+        let n: usize = dims.iter().product();
+        let v: Vec<u8> = (0..n * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+        let lf = LightField::new(dims, 3, Samples::U8(v)).unwrap();
+        for rate in [Rate::Step(6.0), Rate::Lossless] {
+            let opts = EncodeOptions { rate, chunk_nodes: 5, ..EncodeOptions::default() };
+            let bytes = encode(&lf, &opts).unwrap().bytes;
+            let dec = Decoder::new(&bytes).unwrap();
+            let index = reader::scan(&bytes, &Limits::default(), false).unwrap();
+            let h = &index.header;
+            let mut nodes = vec![Node::default(); h.total_nodes as usize];
+            let (mut vf, mut vi) = (Vec::new(), Vec::new());
+            for info in &index.chunks {
+                let cn = reader::decode_chunk(&bytes, h, info).unwrap();
+                let base = match chunk_values(&cn, h, info.offset).unwrap() {
+                    Coefs::F32(x) => {
+                        vf.extend_from_slice(&x);
+                        vf.len() - x.len()
+                    }
+                    Coefs::I32(x) => {
+                        vi.extend_from_slice(&x);
+                        vi.len() - x.len()
+                    }
+                };
+                let (linked, _) = link_chunk(&cn, &info.header, h.channels, base as u64);
+                let f = info.header.first_node as usize;
+                nodes[f..f + linked.len()].copy_from_slice(&linked);
+            }
+            let chain = Chain::new(h);
+            for i in 0..n {
+                let t = [i / 210, (i / 42) % 5, (i / 7) % 6, i % 7];
+                if rate == Rate::Lossless {
+                    let a = chain.walk_i32(&Arrays { nodes: &nodes, vals: &vi }, t);
+                    assert_eq!(a, dec.chain_i32(t), "{t:?}");
+                } else {
+                    let a = chain.walk_f32(&Arrays { nodes: &nodes, vals: &vf }, t);
+                    assert_eq!(a, dec.chain_f32(t), "{t:?}");
+                }
+            }
+        }
     }
 }

@@ -101,9 +101,13 @@ impl Layout {
             return 0;
         }
         let (p, g) = (self.grids[l - 1], self.grids[l]);
-        (0..4)
-            .filter(|&k| t[k] < p[k] - g[k])
-            .fold(0, |m, k| m | axis_bit(k))
+        let mut m = 0;
+        for k in 0..4 {
+            if t[k] < p[k] - g[k] {
+                m |= axis_bit(k);
+            }
+        }
+        m
     }
 
     /// Mask of the child slots of node `t` of level `l` that exist on the
@@ -113,21 +117,16 @@ impl Layout {
         if l <= 1 {
             return 0;
         }
-        let split = self.split_mask(l);
+        // Axes on which the odd child exists; the even child always does.
         let p = self.grids[l - 1];
-        let mut slots = 0u16;
-        for c in 0..16u8 {
-            if c & !split != 0 {
-                continue;
-            }
-            let fits = (0..4).all(|k| {
-                split & axis_bit(k) == 0 || 2 * t[k] + usize::from(c & axis_bit(k) != 0) < p[k]
-            });
-            if fits {
-                slots |= 1 << c;
+        let split = self.split_mask(l);
+        let mut odd = 0u8;
+        for k in 0..4 {
+            if split & axis_bit(k) != 0 && 2 * t[k] + 1 < p[k] {
+                odd |= axis_bit(k);
             }
         }
-        slots
+        subbands(odd)
     }
 
     /// Position of child slot `c` of node `t` (no existence check).
@@ -176,10 +175,25 @@ impl Layout {
 /// subsets of the axis mask `hx`.
 #[inline]
 pub fn subbands(hx: u8) -> u16 {
-    (0..16u8)
-        .filter(|&s| s & !hx == 0)
-        .fold(0, |m, s| m | 1 << s)
+    SUBSETS[(hx & 15) as usize]
 }
+
+/// `SUBSETS[m]` has bit `s` set for every `s` with `s & !m == 0`.
+const SUBSETS: [u16; 16] = {
+    let mut t = [0u16; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut s = 0;
+        while s < 16 {
+            if s & !m == 0 {
+                t[m] |= 1 << s;
+            }
+            s += 1;
+        }
+        m += 1;
+    }
+    t
+};
 
 /// C-order linear index of `t` on a grid.
 #[inline]
