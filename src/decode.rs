@@ -233,7 +233,10 @@ impl Decoder {
             let h = &info.header;
             let (cn, vals) = match d {
                 Ok(x) => x,
-                Err(e) if opts.salvage && matches!(e, Error::Checksum { .. } | Error::Format { .. }) => {
+                Err(e)
+                    if opts.salvage
+                        && matches!(e, Error::Checksum { .. } | Error::Format { .. }) =>
+                {
                     usage.lost_chunks.push(info.offset);
                     expect_cb = None;
                     continue;
@@ -244,7 +247,10 @@ impl Decoder {
             if !opts.salvage {
                 // Links must agree with the records (lfw §4.3).
                 if expect_cb.is_some_and(|cb| cb != h.children_before) {
-                    return Err(Error::format(info.offset, "children count disagrees with the previous chunk"));
+                    return Err(Error::format(
+                        info.offset,
+                        "children count disagrees with the previous chunk",
+                    ));
                 }
                 match level_first_cb {
                     Some((l, cb)) if l != h.level && h.first_node != cb + 1 => {
@@ -260,11 +266,20 @@ impl Decoder {
             let mut v = 0usize;
             for j in 0..h.nodes as usize {
                 node_off[h.first_node as usize + j] = u32::try_from(words).unwrap_or(NONE);
-                let nv: usize = cn.sig[j * c..(j + 1) * c].iter().map(|s| s.count_ones() as usize).sum();
+                let nv: usize = cn.sig[j * c..(j + 1) * c]
+                    .iter()
+                    .map(|s| s.count_ones() as usize)
+                    .sum();
                 words += hw + cn.masks[j].count_ones() as usize + nv;
                 v += nv;
             }
-            debug_assert_eq!(v, match &vals { Coefs::F32(x) => x.len(), Coefs::I32(x) => x.len() });
+            debug_assert_eq!(
+                v,
+                match &vals {
+                    Coefs::F32(x) => x.len(),
+                    Coefs::I32(x) => x.len(),
+                }
+            );
             let _ = lossless;
             if words >= NONE as usize {
                 return Err(Error::Limit {
@@ -306,7 +321,8 @@ impl Decoder {
                     let mask = cn.masks[j];
                     out[o] = mask as u32 | (sig[0] as u32) << 16;
                     for (w, pair) in sig[1..].chunks(2).enumerate() {
-                        out[o + 1 + w] = pair[0] as u32 | pair.get(1).map_or(0, |&x| (x as u32) << 16);
+                        out[o + 1 + w] =
+                            pair[0] as u32 | pair.get(1).map_or(0, |&x| (x as u32) << 16);
                     }
                     o += hw;
                     for _ in 0..mask.count_ones() {
@@ -470,7 +486,8 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain.step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
+            self.chain
+                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
@@ -503,7 +520,8 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain.step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
+            self.chain
+                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
@@ -536,20 +554,29 @@ impl Decoder {
                 let here = pos[i];
                 if here != u64::MAX {
                     let t = tree::unravel(here, g);
-                    let allowed = (tree::subbands(self.layout.high_mask(l, t)) & !1)
-                        | u16::from(l == levels);
+                    let allowed =
+                        (tree::subbands(self.layout.high_mask(l, t)) & !1) | u16::from(l == levels);
                     if sig.iter().any(|&s| s & !allowed != 0) {
-                        return Err(Error::format(0, format!("node {i}: coefficient for a subband that does not exist")));
+                        return Err(Error::format(
+                            0,
+                            format!("node {i}: coefficient for a subband that does not exist"),
+                        ));
                     }
                     if mask & !self.layout.child_slots(l, t) != 0 {
-                        return Err(Error::format(0, format!("node {i}: child bit for a child that does not exist")));
+                        return Err(Error::format(
+                            0,
+                            format!("node {i}: child bit for a child that does not exist"),
+                        ));
                     }
                     let mut m = mask;
                     let mut r = 0u64;
                     while m != 0 {
                         let cs = m.trailing_zeros() as u8;
                         m &= m - 1;
-                        if let Some(p) = usize::try_from(child + r).ok().and_then(|ci| pos.get_mut(ci)) {
+                        if let Some(p) = usize::try_from(child + r)
+                            .ok()
+                            .and_then(|ci| pos.get_mut(ci))
+                        {
                             *p = tree::ravel(self.layout.child(l, t, cs), pg);
                         }
                         r += 1;
@@ -587,7 +614,10 @@ impl Decoder {
                     let mut q = o
                         + self.hw
                         + mask.count_ones() as usize
-                        + sig[..ch].iter().map(|s| s.count_ones() as usize).sum::<usize>();
+                        + sig[..ch]
+                            .iter()
+                            .map(|s| s.count_ones() as usize)
+                            .sum::<usize>();
                     let base = self.layout.coef_index(l, t, 0);
                     let mut m = sig[ch];
                     while m != 0 {
@@ -605,7 +635,10 @@ impl Decoder {
 
     /// The whole field, interleaved, through `emit(value, out)` per sample
     /// (values clamped to the sample range, not rounded).
-    fn field_with<T: Copy + Default + Send + Sync>(&self, emit: impl Fn(f32) -> T + Sync) -> Result<Vec<T>> {
+    fn field_with<T: Copy + Default + Send + Sync>(
+        &self,
+        emit: impl Fn(f32) -> T + Sync,
+    ) -> Result<Vec<T>> {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
         let mut out = vec![T::default(); n * c];
@@ -671,7 +704,9 @@ impl Decoder {
     pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
         let d = self.header.dims;
         if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
-            return Err(Error::param(format!("bad region {lo:?}..{hi:?} for dims {d:?}")));
+            return Err(Error::param(format!(
+                "bad region {lo:?}..{hi:?} for dims {d:?}"
+            )));
         }
         if self.header.wavelets != [Wavelet::Haar; 2] {
             return Err(Error::param("decode_region needs a Haar stream"));
@@ -692,7 +727,10 @@ impl Decoder {
         });
         let lf = LightField::new(rd, c, Samples::from_f32(self.header.sample_type, &out))?;
         let g = self.header.geometry;
-        let mut sub = Geometry { lo: [0.0; 4], hi: [0.0; 4] };
+        let mut sub = Geometry {
+            lo: [0.0; 4],
+            hi: [0.0; 4],
+        };
         for k in 0..4 {
             sub.lo[k] = g.coord(d, k, lo[k] as f64);
             sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
@@ -707,7 +745,10 @@ impl Decoder {
 #[inline]
 fn slot_of(idx: [usize; 4], l: usize) -> u32 {
     let sh = l - 1;
-    (((idx[0] >> sh) & 1) << 3 | ((idx[1] >> sh) & 1) << 2 | ((idx[2] >> sh) & 1) << 1 | ((idx[3] >> sh) & 1)) as u32
+    (((idx[0] >> sh) & 1) << 3
+        | ((idx[1] >> sh) & 1) << 2
+        | ((idx[2] >> sh) & 1) << 1
+        | ((idx[3] >> sh) & 1)) as u32
 }
 
 /// Dequantised values of a chunk, with the step of each value's channel.
@@ -811,7 +852,14 @@ impl Chain {
     /// (`val(p)` is its `p`-th value, channel by channel, subband by subband)
     /// into the scaling values `s` of the child in `slot`.
     #[inline]
-    pub(crate) fn step_f32(&self, l: usize, slot: u32, sig: &[u16; 4], val: impl Fn(usize) -> f32, s: &mut [f32; 4]) {
+    pub(crate) fn step_f32(
+        &self,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> f32,
+        s: &mut [f32; 4],
+    ) {
         let mut p = 0;
         let scale = self.scale[l];
         for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
@@ -844,7 +892,14 @@ impl Chain {
     /// block, keeping the half that holds the child in `slot` (bit-exact
     /// with the full inverse).
     #[inline]
-    pub(crate) fn step_i32(&self, l: usize, slot: u32, sig: &[u16; 4], val: impl Fn(usize) -> i32, s: &mut [i32; 4]) {
+    pub(crate) fn step_i32(
+        &self,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> i32,
+        s: &mut [i32; 4],
+    ) {
         let mut p = 0;
         let split = self.split[l];
         let slot = slot as u8;
@@ -871,7 +926,11 @@ impl Chain {
                     let lo = blk[sb as usize];
                     let h = blk[(sb | bit) as usize];
                     let b = lo.wrapping_sub(h >> 1);
-                    blk[sb as usize] = if slot & bit != 0 { b } else { b.wrapping_add(h) };
+                    blk[sb as usize] = if slot & bit != 0 {
+                        b
+                    } else {
+                        b.wrapping_add(h)
+                    };
                 }
                 done |= bit;
             }
@@ -894,7 +953,13 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
-                self.step_f32(l, slot, &nd.sig, |p| vals.get(p).copied().unwrap_or(0.0), &mut s);
+                self.step_f32(
+                    l,
+                    slot,
+                    &nd.sig,
+                    |p| vals.get(p).copied().unwrap_or(0.0),
+                    &mut s,
+                );
                 child(nd, slot)
             });
             let Some(next) = next else { break };
@@ -919,7 +984,13 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
-                self.step_i32(l, slot, &nd.sig, |p| vals.get(p).copied().unwrap_or(0), &mut s);
+                self.step_i32(
+                    l,
+                    slot,
+                    &nd.sig,
+                    |p| vals.get(p).copied().unwrap_or(0),
+                    &mut s,
+                );
                 child(nd, slot)
             });
             let Some(next) = next else { break };
@@ -978,7 +1049,6 @@ fn child(nd: &Node, slot: u32) -> Option<usize> {
     Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -993,7 +1063,11 @@ mod tests {
         let v: Vec<u8> = (0..n * 3).map(|i| ((i * 7919) % 251) as u8).collect();
         let lf = LightField::new(dims, 3, Samples::U8(v)).unwrap();
         for rate in [Rate::Step(6.0), Rate::Lossless] {
-            let opts = EncodeOptions { rate, chunk_nodes: 5, ..EncodeOptions::default() };
+            let opts = EncodeOptions {
+                rate,
+                chunk_nodes: 5,
+                ..EncodeOptions::default()
+            };
             let bytes = encode(&lf, &opts).unwrap().bytes;
             let dec = Decoder::new(&bytes).unwrap();
             let index = reader::scan(&bytes, &Limits::default(), false).unwrap();
@@ -1020,10 +1094,22 @@ mod tests {
             for i in 0..n {
                 let t = [i / 210, (i / 42) % 5, (i / 7) % 6, i % 7];
                 if rate == Rate::Lossless {
-                    let a = chain.walk_i32(&Arrays { nodes: &nodes, vals: &vi }, t);
+                    let a = chain.walk_i32(
+                        &Arrays {
+                            nodes: &nodes,
+                            vals: &vi,
+                        },
+                        t,
+                    );
                     assert_eq!(a, dec.chain_i32(t), "{t:?}");
                 } else {
-                    let a = chain.walk_f32(&Arrays { nodes: &nodes, vals: &vf }, t);
+                    let a = chain.walk_f32(
+                        &Arrays {
+                            nodes: &nodes,
+                            vals: &vf,
+                        },
+                        t,
+                    );
                     assert_eq!(a, dec.chain_f32(t), "{t:?}");
                 }
             }

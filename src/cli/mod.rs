@@ -1,5 +1,8 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod decode;
+mod encode;
+mod info;
 mod synth;
 mod util;
 mod view;
@@ -28,6 +31,18 @@ enum Command {
     ///
     /// Example: lfw compare original.npy decoded.npy --json
     Compare(compare::Args),
+    /// Encode a light field into a progressive .lfw stream (formats/lfw.md).
+    ///
+    /// Example: lfw encode synth:paper@128,128,64,64 -o paper.lfw --quality 60
+    Encode(encode::Args),
+    /// Decode a .lfw stream, or its first N bytes, to a .npy file or a view folder.
+    ///
+    /// Example: lfw decode paper.lfw -o paper.npy --bytes 100000
+    Decode(decode::Args),
+    /// Describe a .lfw stream: header, and nodes, bytes and coefficients per level.
+    ///
+    /// Example: lfw info paper.lfw
+    Info(info::Args),
     /// Export views of a light field as PNG: the whole grid, or one view.
     ///
     /// Example: lfw view planes.npy --centre -o centre.png
@@ -41,6 +56,9 @@ pub fn main() -> ExitCode {
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
+        Command::Encode(a) => encode::run(a),
+        Command::Decode(a) => decode::run(a),
+        Command::Info(a) => info::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

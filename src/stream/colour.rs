@@ -66,9 +66,9 @@ mod tests {
 
     #[test]
     fn ortho_rows_are_orthonormal() {
-        for i in 0..3 {
-            for j in 0..3 {
-                let d: f32 = (0..3).map(|k| ORTHO[i][k] * ORTHO[j][k]).sum();
+        for (i, a) in ORTHO.iter().enumerate() {
+            for (j, b) in ORTHO.iter().enumerate() {
+                let d: f32 = a.iter().zip(b).map(|(x, y)| x * y).sum();
                 assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-6);
             }
         }

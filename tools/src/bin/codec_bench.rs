@@ -19,7 +19,11 @@ fn smooth(dims: [usize; 4]) -> LightField {
         let u = d3 as f32 + 0.05 * x2 as f32;
         let w = d2 as f32 + 0.05 * x1 as f32;
         let r = ((u - 30.0).powi(2) + (w - 30.0).powi(2)).sqrt();
-        let base = if r < 12.0 { 200.0 } else { 40.0 + 2.0 * (u * 0.2).sin() * 20.0 };
+        let base = if r < 12.0 {
+            200.0
+        } else {
+            40.0 + 2.0 * (u * 0.2).sin() * 20.0
+        };
         px[0] = base as u8;
         px[1] = (base * 0.7 + (w * 0.1).cos() * 10.0) as u8;
         px[2] = (255.0 - base) as u8;
@@ -53,12 +57,26 @@ fn main() {
     let dims = [128, 128, 64, 64];
     let t = Instant::now();
     let lf = smooth(dims);
-    eprintln!("field {:?} built in {:.2} s", dims, t.elapsed().as_secs_f64());
-    let opts = EncodeOptions { rate, ..EncodeOptions::default() };
+    eprintln!(
+        "field {:?} built in {:.2} s",
+        dims,
+        t.elapsed().as_secs_f64()
+    );
+    let opts = EncodeOptions {
+        rate,
+        ..EncodeOptions::default()
+    };
     let t = Instant::now();
     let enc = encode(&lf, &opts).expect("encode");
     let te = t.elapsed().as_secs_f64();
-    println!("encode {:.3} s, {} bytes, {:.4} bpp, nodes {}/{}", te, enc.bytes.len(), enc.stats.bpp, enc.stats.nodes_kept, enc.stats.nodes_full);
+    println!(
+        "encode {:.3} s, {} bytes, {:.4} bpp, nodes {}/{}",
+        te,
+        enc.bytes.len(),
+        enc.stats.bpp,
+        enc.stats.nodes_kept,
+        enc.stats.nodes_full
+    );
     let t = Instant::now();
     let dec = Decoder::new(&enc.bytes).expect("open");
     let to = t.elapsed().as_secs_f64();
@@ -91,6 +109,17 @@ fn main() {
         cq * 1e9 / idx.len() as f64,
         idx.len()
     );
-    let mse: f64 = f.samples().to_f32().iter().zip(lf.samples().to_f32()).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() / (lf.num_rays() * 3) as f64;
-    println!("mse {:.4} psnr {:.2} dB", mse, 10.0 * (255f64.powi(2) / mse).log10());
+    let mse: f64 = f
+        .samples()
+        .to_f32()
+        .iter()
+        .zip(lf.samples().to_f32())
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum::<f64>()
+        / (lf.num_rays() * 3) as f64;
+    println!(
+        "mse {:.4} psnr {:.2} dB",
+        mse,
+        10.0 * (255f64.powi(2) / mse).log10()
+    );
 }

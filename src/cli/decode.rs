@@ -1,0 +1,108 @@
+//! `lfw decode`: a `.lfw` stream (or a prefix of it) back to a light field.
+use super::util;
+use lfw::decode::{DecodeOptions, Decoder, Usage};
+use lfw::{field, Error, Result};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Decode a `.lfw` stream.
+#[derive(clap::Args)]
+#[command(after_help = "\
+OUT ending in .npy is written as one NumPy array; anything else is a folder of
+view_RR_CC.png (8-bit data only). --bytes N decodes only the first N bytes: any
+prefix that holds the header decodes to the coarser approximation it contains.
+
+Examples:
+  lfw decode paper.lfw -o paper.npy
+  lfw decode antinous.lfw -o views/ --bytes 20000 --json")]
+pub struct Args {
+    /// The `.lfw` stream.
+    input: PathBuf,
+    /// Output `.npy` file or view folder.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Use only the first N bytes of the stream.
+    #[arg(long)]
+    bytes: Option<u64>,
+    /// Decode around damaged chunks instead of failing (their nodes are lost).
+    #[arg(long)]
+    salvage: bool,
+    /// Overwrite the output if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Report<'a> {
+    input: &'a std::path::Path,
+    output: &'a std::path::Path,
+    bytes_total: u64,
+    bytes_used: u64,
+    dims: [usize; 4],
+    channels: usize,
+    seconds: f64,
+    #[serde(flatten)]
+    usage: &'a Usage,
+}
+
+/// Runs `lfw decode`.
+pub fn run(a: Args) -> Result<()> {
+    let npy = a.output.extension().is_some_and(|e| e == "npy");
+    if npy {
+        util::check_output(&a.output, a.force)?;
+    }
+    let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
+    let n = a
+        .bytes
+        .map_or(bytes.len(), |b| (b as usize).min(bytes.len()));
+    let t = Instant::now();
+    let dec = Decoder::with_options(
+        &bytes[..n],
+        DecodeOptions {
+            salvage: a.salvage,
+            ..DecodeOptions::default()
+        },
+    )?;
+    let lf = dec.decode_field()?;
+    let seconds = t.elapsed().as_secs_f64();
+    if npy {
+        field::save_npy(&lf, &a.output, a.force)?;
+    } else {
+        field::export_views(&lf, &a.output, a.force)?;
+    }
+    let r = Report {
+        input: &a.input,
+        output: &a.output,
+        bytes_total: bytes.len() as u64,
+        bytes_used: dec.usage().bytes,
+        dims: lf.dims(),
+        channels: lf.channels(),
+        seconds,
+        usage: dec.usage(),
+    };
+    if a.json {
+        return util::print_json(&r);
+    }
+    let u = dec.usage();
+    println!("{} -> {}", r.input.display(), r.output.display());
+    println!("bytes used     {} of {}", u.bytes, r.bytes_total);
+    println!("chunks, nodes  {}, {}", u.chunks, u.nodes);
+    println!(
+        "levels         {} of {} complete{}",
+        u.levels_complete,
+        dec.header().levels,
+        if u.complete { " (whole stream)" } else { "" }
+    );
+    if !u.lost_chunks.is_empty() {
+        println!(
+            "lost chunks    {} (at byte offsets {:?})",
+            u.lost_chunks.len(),
+            u.lost_chunks
+        );
+    }
+    println!("seconds        {seconds:.3}");
+    Ok(())
+}

@@ -1,0 +1,148 @@
+//! `lfw encode`: a light field into a `.lfw` stream.
+use super::{util, view::load};
+use lfw::stream::{encode, EncodeOptions, EncodeStats, Rate};
+use lfw::transform::Wavelet;
+use lfw::{Error, Result};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Encode a light field.
+#[derive(clap::Args)]
+#[command(after_help = "\
+INPUT is a .npy file, a view folder or synth:SCENE[@N1,N2,N3,N4]. The rate is
+set by at most one of --step (quantiser step in sample units), --quality
+(1..100; step = 0.5 * 2^((100 - Q) / 11) for 8-bit data), --bpp (finest step
+whose stream fits; bits per 4D sample), --psnr (coarsest step reaching the PSNR
+over all channels, estimated from the coefficients), or --lossless (integer
+transform, exact). Default: --quality 75. The format is formats/lfw.md.
+
+Examples:
+  lfw encode synth:paper@128,128,64,64 -o paper.lfw --quality 60
+  lfw encode ../shared/data/hci-antinous -o antinous.lfw --bpp 0.1 --json
+  lfw encode planes.npy -o planes.lfw --lossless")]
+pub struct Args {
+    /// The light field to encode.
+    input: String,
+    /// Output `.lfw` file.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Wavelet: one name for all axes, or `X1X2,D1D2` (haar, cdf53, cdf97).
+    #[arg(long, default_value = "haar")]
+    wavelet: String,
+    /// Quantiser step (luma channel), in sample units.
+    #[arg(long, group = "rate")]
+    step: Option<f32>,
+    /// Quality 1..=100.
+    #[arg(long, group = "rate")]
+    quality: Option<u8>,
+    /// Target bits per 4D sample (all channels).
+    #[arg(long, group = "rate")]
+    bpp: Option<f64>,
+    /// Target PSNR in dB over all channels.
+    #[arg(long, group = "rate")]
+    psnr: Option<f64>,
+    /// Exact coding (integer transform, reversible colour).
+    #[arg(long, group = "rate")]
+    lossless: bool,
+    /// Overwrite the output if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Parses `haar`, `cdf53`, `cdf97`, or a pair `a,b` for `[x1x2, d1d2]`.
+pub fn parse_wavelets(s: &str) -> Result<[Wavelet; 2]> {
+    let one = |w: &str| match w.trim() {
+        "haar" => Ok(Wavelet::Haar),
+        "cdf53" | "5/3" => Ok(Wavelet::Cdf53),
+        "cdf97" | "9/7" => Ok(Wavelet::Cdf97),
+        o => Err(Error::param(format!(
+            "unknown wavelet '{o}' (haar, cdf53, cdf97)"
+        ))),
+    };
+    match s.split_once(',') {
+        Some((a, b)) => Ok([one(a)?, one(b)?]),
+        None => {
+            let w = one(s)?;
+            Ok([w, w])
+        }
+    }
+}
+
+#[derive(serde::Serialize)]
+struct Report<'a> {
+    input: &'a str,
+    output: &'a std::path::Path,
+    dims: [usize; 4],
+    channels: usize,
+    seconds: f64,
+    #[serde(flatten)]
+    stats: EncodeStats,
+}
+
+/// Runs `lfw encode`.
+pub fn run(a: Args) -> Result<()> {
+    util::check_output(&a.output, a.force)?;
+    let wavelets = parse_wavelets(&a.wavelet)?;
+    let rate = if a.lossless {
+        Rate::Lossless
+    } else if let Some(s) = a.step {
+        Rate::Step(s)
+    } else if let Some(q) = a.quality {
+        Rate::Quality(q)
+    } else if let Some(b) = a.bpp {
+        Rate::Bpp(b)
+    } else if let Some(p) = a.psnr {
+        Rate::Psnr(p)
+    } else {
+        Rate::Quality(75)
+    };
+    let field = load(&a.input)?;
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_message(format!("encoding {}", a.input));
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    let t = Instant::now();
+    let enc = encode(
+        &field,
+        &EncodeOptions {
+            wavelets,
+            rate,
+            ..EncodeOptions::default()
+        },
+    );
+    let seconds = t.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let enc = enc?;
+    util::write_atomic(&a.output, a.force, |w| {
+        use std::io::Write;
+        w.write_all(&enc.bytes).map_err(|e| Error::io(&a.output, e))
+    })?;
+    let r = Report {
+        input: &a.input,
+        output: &a.output,
+        dims: field.dims(),
+        channels: field.channels(),
+        seconds,
+        stats: enc.stats,
+    };
+    if a.json {
+        return util::print_json(&r);
+    }
+    let s = &r.stats;
+    println!("{} -> {}", r.input, r.output.display());
+    println!("bytes          {}", s.bytes);
+    println!("bpp            {:.5}", s.bpp);
+    println!("step           {} (per channel {:?})", s.step, s.steps);
+    if let Some(p) = s.psnr_estimate {
+        println!("psnr_estimate  {p:.3} dB (transform domain, before rounding)");
+    }
+    println!(
+        "nodes          {} of {} kept, {} chunks, {} levels",
+        s.nodes_kept, s.nodes_full, s.chunks, s.levels
+    );
+    println!("coefficients   {}", s.coefficients);
+    println!("seconds        {seconds:.3}");
+    Ok(())
+}

@@ -1,0 +1,113 @@
+//! `lfw info`: header, levels, nodes and bytes per level of a `.lfw` stream.
+use super::util;
+use lfw::stream::{reader, Header, Limits};
+use lfw::{Error, Result};
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+/// Describe a `.lfw` stream.
+#[derive(clap::Args)]
+#[command(after_help = "\
+Reads the header and every chunk (payloads are decoded to count the
+coefficients kept). Works on truncated files: it describes the complete chunks.
+
+Example:
+  lfw info paper.lfw --json")]
+pub struct Args {
+    /// The `.lfw` stream.
+    input: PathBuf,
+    /// Print the figures as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(serde::Serialize, Default, Clone)]
+struct Level {
+    level: usize,
+    chunks: u64,
+    nodes: u64,
+    full_nodes: u64,
+    bytes: u64,
+    coefficients: u64,
+}
+
+#[derive(serde::Serialize)]
+struct Report {
+    bytes: u64,
+    bytes_used: u64,
+    complete: bool,
+    bpp: f64,
+    header: Header,
+    levels: Vec<Level>,
+}
+
+/// Runs `lfw info`.
+pub fn run(a: Args) -> Result<()> {
+    let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
+    let index = reader::scan(&bytes, &Limits::default(), false)?;
+    let h = &index.header;
+    let layout = h.layout();
+    let counts: Vec<u64> = index
+        .chunks
+        .par_iter()
+        .map(|c| reader::decode_chunk(&bytes, h, c).map(|n| n.vals.len() as u64))
+        .collect::<Result<_>>()?;
+    let mut levels: Vec<Level> = (0..=h.levels)
+        .rev()
+        .map(|l| Level {
+            level: l,
+            full_nodes: if h.levels == 0 || l > 0 {
+                layout.grid_nodes(l)
+            } else {
+                0
+            },
+            ..Level::default()
+        })
+        .collect();
+    for (c, n) in index.chunks.iter().zip(counts) {
+        let lv = &mut levels[h.levels - c.header.level];
+        lv.chunks += 1;
+        lv.nodes += c.header.nodes;
+        lv.bytes += c.end() - c.offset;
+        lv.coefficients += n;
+    }
+    levels.retain(|l| l.full_nodes > 0);
+    let rays: usize = h.dims.iter().product();
+    let r = Report {
+        bytes: bytes.len() as u64,
+        bytes_used: index.bytes_used,
+        complete: index.complete,
+        bpp: 8.0 * bytes.len() as f64 / rays as f64,
+        header: h.clone(),
+        levels,
+    };
+    if a.json {
+        return util::print_json(&r);
+    }
+    println!(
+        "{}: {} bytes, {:.5} bpp{}",
+        a.input.display(),
+        r.bytes,
+        r.bpp,
+        if r.complete { "" } else { " (incomplete)" }
+    );
+    println!(
+        "dims {:?} x {} channels, {:?}, {:?} mode, colour {:?}, wavelets {:?}",
+        h.dims, h.channels, h.sample_type, h.mode, h.colour, h.wavelets
+    );
+    println!(
+        "levels {}, steps {:?}, offset {}",
+        h.levels,
+        &h.steps[..h.channels],
+        h.offset
+    );
+    println!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi);
+    println!("\nlevel   chunks      nodes  of full       bytes   coefficients");
+    for l in &r.levels {
+        println!(
+            "{:5} {:8} {:10} {:10} {:11} {:14}",
+            l.level, l.chunks, l.nodes, l.full_nodes, l.bytes, l.coefficients
+        );
+    }
+    Ok(())
+}
