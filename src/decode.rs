@@ -603,6 +603,9 @@ impl Decoder {
         let mut nodes = Vec::new();
         self.walk(|l, t, o| nodes.push((l as u8, t, o)))?;
         crate::stream::writer::phase("walk", &mut clock);
+        let offs: Vec<[usize; 16]> = (0..=self.header.levels)
+            .map(|l| std::array::from_fn(|s| self.layout.subband_offset(l, s as u8)))
+            .collect();
         let mut planes = vec![T::default(); n * c];
         planes
             .par_chunks_mut(n)
@@ -623,7 +626,7 @@ impl Decoder {
                     while m != 0 {
                         let s = m.trailing_zeros() as u8;
                         m &= m - 1;
-                        plane[base + self.layout.subband_offset(l, s)] = conv(self.arena[q]);
+                        plane[base + offs[l][s as usize]] = conv(self.arena[q]);
                         q += 1;
                     }
                 }
@@ -647,11 +650,18 @@ impl Decoder {
             let planes = self.planes(|w| w as i32, transform::inverse_i32)?;
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
+                let (lo, len) = (b * 4096, o.len() / c);
+                let ps: [&[i32]; 4] = std::array::from_fn(|ch| {
+                    if ch < c {
+                        &planes[ch * n + lo..ch * n + lo + len]
+                    } else {
+                        &[]
+                    }
+                });
                 for (j, oo) in o.chunks_mut(c).enumerate() {
-                    let i = b * 4096 + j;
                     let mut s = [0i32; 4];
-                    for (ch, x) in s.iter_mut().enumerate().take(c) {
-                        *x = planes[ch * n + i];
+                    for (x, p) in s.iter_mut().zip(&ps).take(c) {
+                        *x = p[j];
                     }
                     self.chain.finish_i32(s, &mut f);
                     for (x, &y) in oo.iter_mut().zip(&f) {
@@ -663,11 +673,18 @@ impl Decoder {
             let planes = self.planes(f32::from_bits, transform::inverse_f32)?;
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
+                let (lo, len) = (b * 4096, o.len() / c);
+                let ps: [&[f32]; 4] = std::array::from_fn(|ch| {
+                    if ch < c {
+                        &planes[ch * n + lo..ch * n + lo + len]
+                    } else {
+                        &[]
+                    }
+                });
                 for (j, oo) in o.chunks_mut(c).enumerate() {
-                    let i = b * 4096 + j;
                     let mut s = [0f32; 4];
-                    for (ch, x) in s.iter_mut().enumerate().take(c) {
-                        *x = planes[ch * n + i];
+                    for (x, p) in s.iter_mut().zip(&ps).take(c) {
+                        *x = p[j];
                     }
                     self.chain.finish_f32(s, &mut f);
                     for (x, &y) in oo.iter_mut().zip(&f) {

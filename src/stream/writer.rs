@@ -295,30 +295,50 @@ impl Sample for f32 {
     }
 }
 
-/// Centred, colour-transformed, planar f32 samples (lfw §3.2).
+/// Rays per parallel block of the colour pass.
+const COLOUR_BLOCK: usize = 1 << 14;
+
+/// Splits `C` planes of `n` values into per-block rows of mutable slices:
+/// `out[b][ch]` is block `b` of plane `ch`.
+fn plane_blocks<T>(planes: &mut [T], n: usize) -> Vec<Vec<&mut [T]>> {
+    let mut cols: Vec<Vec<&mut [T]>> = (0..n.div_ceil(COLOUR_BLOCK)).map(|_| Vec::new()).collect();
+    for plane in planes.chunks_mut(n) {
+        for (bi, blk) in plane.chunks_mut(COLOUR_BLOCK).enumerate() {
+            cols[bi].push(blk);
+        }
+    }
+    cols
+}
+
+/// Centred, colour-transformed, planar f32 samples (lfw §3.2), in one pass.
 fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut [f32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: f32, planes: &mut [f32]) {
         let n = src.len() / c;
-        planes
-            .par_chunks_mut(n)
+        let m = &colour::ORTHO;
+        plane_blocks(planes, n)
+            .into_par_iter()
             .enumerate()
-            .for_each(|(ch, plane)| {
-                plane
-                    .par_chunks_mut(1 << 14)
-                    .enumerate()
-                    .for_each(|(bi, blk)| {
-                        let base = bi << 14;
-                        for (j, out) in blk.iter_mut().enumerate() {
-                            let s = &src[(base + j) * c..(base + j + 1) * c];
-                            *out = if colour == Colour::Orthonormal && ch < 3 {
-                                let rgb = [s[0].f() - centre, s[1].f() - centre, s[2].f() - centre];
-                                let m = &colour::ORTHO[ch];
-                                m[0] * rgb[0] + m[1] * rgb[1] + m[2] * rgb[2]
-                            } else {
-                                s[ch].f() - centre
-                            };
+            .for_each(|(bi, mut outs)| {
+                let base = bi * COLOUR_BLOCK;
+                let len = outs[0].len();
+                let px = src[base * c..(base + len) * c].chunks_exact(c);
+                if colour == Colour::Orthonormal {
+                    for (j, p) in px.enumerate() {
+                        let (r, g, b) = (p[0].f() - centre, p[1].f() - centre, p[2].f() - centre);
+                        for (i, row) in m.iter().enumerate() {
+                            outs[i][j] = row[0] * r + row[1] * g + row[2] * b;
                         }
-                    });
+                        if c == 4 {
+                            outs[3][j] = p[3].f() - centre;
+                        }
+                    }
+                } else {
+                    for (j, p) in px.enumerate() {
+                        for (o, x) in outs.iter_mut().zip(p) {
+                            o[j] = x.f() - centre;
+                        }
+                    }
+                }
             });
     }
     let c = field.channels();
@@ -329,29 +349,35 @@ fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut
     }
 }
 
-/// Centred, colour-transformed, planar integer samples (lfw §3.2).
+/// Centred, colour-transformed, planar integer samples (lfw §3.2), in one pass.
 fn fill_planes_i32(field: &LightField, colour: Colour, centre: i32, planes: &mut [i32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: i32, planes: &mut [i32]) {
         let n = src.len() / c;
-        planes
-            .par_chunks_mut(n)
+        plane_blocks(planes, n)
+            .into_par_iter()
             .enumerate()
-            .for_each(|(ch, plane)| {
-                plane
-                    .par_chunks_mut(1 << 14)
-                    .enumerate()
-                    .for_each(|(bi, blk)| {
-                        let base = bi << 14;
-                        for (j, out) in blk.iter_mut().enumerate() {
-                            let s = &src[(base + j) * c..(base + j + 1) * c];
-                            let v = |k: usize| s[k].f() as i32 - centre;
-                            *out = if colour == Colour::YcocgR && ch < 3 {
-                                colour::ycocg_forward([v(0), v(1), v(2)])[ch]
-                            } else {
-                                v(ch)
-                            };
+            .for_each(|(bi, mut outs)| {
+                let base = bi * COLOUR_BLOCK;
+                let len = outs[0].len();
+                let px = src[base * c..(base + len) * c].chunks_exact(c);
+                let v = |x: T| x.f() as i32 - centre;
+                if colour == Colour::YcocgR {
+                    for (j, p) in px.enumerate() {
+                        let y = colour::ycocg_forward([v(p[0]), v(p[1]), v(p[2])]);
+                        for (i, yi) in y.into_iter().enumerate() {
+                            outs[i][j] = yi;
                         }
-                    });
+                        if c == 4 {
+                            outs[3][j] = v(p[3]);
+                        }
+                    }
+                } else {
+                    for (j, p) in px.enumerate() {
+                        for (o, &x) in outs.iter_mut().zip(p) {
+                            o[j] = v(x);
+                        }
+                    }
+                }
             });
     }
     let c = field.channels();

@@ -296,6 +296,14 @@ pub fn build<S: Source + ?Sized>(layout: &Layout, src: &S) -> Pruned {
         let n = layout.grid_nodes(l) as usize;
         let root = l == levels;
         let below: Option<&Vec<Block>> = if l > 1 { Some(&recs[l - 1]) } else { None };
+        // Subband offsets from subband 0, and the subbands a node holds
+        // (all of the level's, or a subset on the odd edges).
+        let offs: [usize; 16] = std::array::from_fn(|s| layout.subband_offset(l, s as u8));
+        let first = if root { 0 } else { 1 };
+        let partial: Vec<Vec<u8>> = (0..16u8)
+            .map(|hx| (first..16u8).filter(|&s| s & !hx == 0).collect())
+            .collect();
+        let full = partial[layout.split_mask(l) as usize].clone();
         let blocks: Vec<Block> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|bi| {
@@ -309,18 +317,20 @@ pub fn build<S: Source + ?Sized>(layout: &Layout, src: &S) -> Pruned {
                 };
                 b.off.push(0);
                 let split = layout.split_mask(l);
-                for gi in lo..hi {
-                    let t = unravel(gi as u64, g);
+                let mut t = unravel(lo as u64, g);
+                for _ in lo..hi {
                     let hx = layout.high_mask(l, t);
+                    let list: &[u8] = if hx == split {
+                        &full
+                    } else {
+                        &partial[hx as usize]
+                    };
                     let base = layout.coef_index(l, t, 0);
                     let mut any = false;
                     for ch in 0..c {
                         let mut sig = 0u16;
-                        for s in if root { 0 } else { 1 }..16u8 {
-                            if s & !hx != 0 {
-                                continue;
-                            }
-                            let v = src.value(ch, base + layout.subband_offset(l, s));
+                        for &s in list {
+                            let v = src.value(ch, base + offs[s as usize]);
                             if v != 0 {
                                 sig |= 1 << s;
                                 b.vals.push(v);
@@ -343,6 +353,14 @@ pub fn build<S: Source + ?Sized>(layout: &Layout, src: &S) -> Pruned {
                                 })
                         });
                     b.keep.push(keep);
+                    // Next grid position in C order.
+                    for k in (0..4).rev() {
+                        t[k] += 1;
+                        if t[k] < g[k] {
+                            break;
+                        }
+                        t[k] = 0;
+                    }
                 }
                 b
             })

@@ -54,6 +54,18 @@ fn main() {
         }
         i += 1;
     }
+    if let Some(path) = args.iter().find(|a| a.ends_with(".lfw")) {
+        let bytes = std::fs::read(path).expect("read .lfw");
+        let t = Instant::now();
+        let dec = Decoder::new(&bytes).expect("open");
+        println!(
+            "open {:.3} s, {} MB of records",
+            t.elapsed().as_secs_f64(),
+            dec.memory_bytes() >> 20
+        );
+        queries(&dec);
+        return;
+    }
     let dims = [128, 128, 64, 64];
     let t = Instant::now();
     let lf = smooth(dims);
@@ -84,6 +96,25 @@ fn main() {
     let f = dec.decode_field().expect("decode");
     let td = t.elapsed().as_secs_f64();
     println!("open (all chunks) {:.3} s, decode_field {:.3} s", to, td);
+    queries(&dec);
+    let mse: f64 = f
+        .samples()
+        .to_f32()
+        .iter()
+        .zip(lf.samples().to_f32())
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum::<f64>()
+        / (lf.num_rays() * 3) as f64;
+    println!(
+        "mse {:.4} psnr {:.2} dB",
+        mse,
+        10.0 * (255f64.powi(2) / mse).log10()
+    );
+}
+
+/// Single-thread random point queries: wall and thread-CPU nanoseconds each.
+fn queries(dec: &Decoder) {
+    let dims = dec.header().dims;
     let mut s = 0u64;
     let mut idx = Vec::with_capacity(1 << 20);
     for _ in 0..(1 << 20) {
@@ -108,18 +139,5 @@ fn main() {
         tq * 1e9 / idx.len() as f64,
         cq * 1e9 / idx.len() as f64,
         idx.len()
-    );
-    let mse: f64 = f
-        .samples()
-        .to_f32()
-        .iter()
-        .zip(lf.samples().to_f32())
-        .map(|(a, b)| ((a - b) as f64).powi(2))
-        .sum::<f64>()
-        / (lf.num_rays() * 3) as f64;
-    println!(
-        "mse {:.4} psnr {:.2} dB",
-        mse,
-        10.0 * (255f64.powi(2) / mse).log10()
     );
 }
