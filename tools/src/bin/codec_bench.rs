@@ -54,6 +54,25 @@ fn main() {
         }
         i += 1;
     }
+    if args.first().map(String::as_str) == Some("rd") {
+        // rd SPEC STEP CHROMA: one rate-distortion point with a chroma step factor.
+        let lf = lfw::field::open(&args[1]).expect("open");
+        let step: f32 = args[2].parse().expect("step");
+        let chroma: f32 = args[3].parse().expect("chroma");
+        let opts = EncodeOptions { rate: Rate::Step(step), chroma, ..EncodeOptions::default() };
+        let enc = encode(&lf, &opts).expect("encode");
+        let back = Decoder::new(&enc.bytes).expect("open").decode_field().expect("decode");
+        let m = lfw::metrics::compare_with(&lf, &back, false).expect("compare");
+        println!(
+            "{} step {step} chroma {chroma}: bpp {:.4} psnr_y {:.2} psnr_yuv {:.2} psnr_rgb {:.2}",
+            args[1],
+            enc.stats.bpp,
+            m.psnr_y.unwrap_or(f64::NAN),
+            m.psnr_yuv.unwrap_or(f64::NAN),
+            m.psnr_rgb
+        );
+        return;
+    }
     if let Some(path) = args.iter().find(|a| a.ends_with(".lfw")) {
         let bytes = std::fs::read(path).expect("read .lfw");
         let t = Instant::now();
