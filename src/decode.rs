@@ -224,11 +224,9 @@ impl Decoder {
         let mut spans = Vec::new();
         let mut parts = Vec::new();
         let mut words = 0usize;
-        let end = index
-            .chunks
-            .last()
-            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
-        let mut node_off = vec![NONE; end as usize];
+        // Record offsets per decoded chunk: memory follows the data present,
+        // never a node count read from the stream.
+        let mut span_offs: Vec<Vec<u32>> = Vec::new();
         for (info, d) in index.chunks.iter().zip(decoded) {
             let h = &info.header;
             let (cn, vals) = match d {
@@ -264,8 +262,9 @@ impl Decoder {
             min_level = min_level.min(h.level);
             let off = words;
             let mut v = 0usize;
+            let mut offs = Vec::with_capacity(h.nodes as usize);
             for j in 0..h.nodes as usize {
-                node_off[h.first_node as usize + j] = u32::try_from(words).unwrap_or(NONE);
+                offs.push(u32::try_from(words).unwrap_or(NONE));
                 let nv: usize = cn.sig[j * c..(j + 1) * c]
                     .iter()
                     .map(|s| s.count_ones() as usize)
@@ -296,6 +295,7 @@ impl Decoder {
                 off,
             });
             parts.push((cn, vals));
+            span_offs.push(offs);
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
@@ -326,10 +326,7 @@ impl Decoder {
                     }
                     o += hw;
                     for _ in 0..mask.count_ones() {
-                        out[o] = usize::try_from(child)
-                            .ok()
-                            .and_then(|ci| node_off.get(ci).copied())
-                            .unwrap_or(NONE);
+                        out[o] = locate(&spans, child).map_or(NONE, |(k, j)| span_offs[k][j]);
                         o += 1;
                         child += 1;
                     }
@@ -351,7 +348,7 @@ impl Decoder {
                     v += nv;
                 }
             });
-        let root = node_off.first().copied().unwrap_or(NONE);
+        let root = locate(&spans, 0).map_or(NONE, |(k, j)| span_offs[k][j]);
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
@@ -535,13 +532,16 @@ impl Decoder {
     /// node in stream order (lfw §5.3). Fails on a child bit for a child
     /// that does not exist, or a coefficient that does not exist.
     fn walk(&self, mut f: impl FnMut(usize, [usize; 4], usize)) -> Result<()> {
-        let nodes = self.spans.last().map_or(0, |s| s.first + s.count) as usize;
-        let mut pos = vec![u64::MAX; nodes];
-        if let Some(p) = pos.first_mut() {
-            *p = 0;
+        let mut pos: Vec<Vec<u64>> = self
+            .spans
+            .iter()
+            .map(|s| vec![u64::MAX; s.count as usize])
+            .collect();
+        if let Some((k, j)) = locate(&self.spans, 0) {
+            pos[k][j] = 0;
         }
         let levels = self.header.levels;
-        for sp in &self.spans {
+        for (si, sp) in self.spans.iter().enumerate() {
             let l = sp.level;
             let g = self.layout.grid(l);
             let pg = if l >= 1 { self.layout.grid(l - 1) } else { g };
@@ -551,7 +551,7 @@ impl Decoder {
                 let i = (sp.first + j) as usize;
                 let (mask, sig) = self.record(o);
                 let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
-                let here = pos[i];
+                let here = pos[si][j as usize];
                 if here != u64::MAX {
                     let t = tree::unravel(here, g);
                     let allowed =
@@ -573,9 +573,8 @@ impl Decoder {
                     while m != 0 {
                         let cs = m.trailing_zeros() as u8;
                         m &= m - 1;
-                        if let Some(p) = usize::try_from(child + r)
-                            .ok()
-                            .and_then(|ci| pos.get_mut(ci))
+                        if let Some(p) =
+                            locate(&self.spans, child + r).map(|(k, jj)| &mut pos[k][jj])
                         {
                             *p = tree::ravel(self.layout.child(l, t, cs), pg);
                         }
@@ -754,6 +753,13 @@ impl Decoder {
         }
         lf.with_geometry(sub)
     }
+}
+
+/// The span holding stream node `i`, and its index in the span.
+fn locate(spans: &[Span], i: u64) -> Option<(usize, usize)> {
+    let k = spans.partition_point(|s| s.first <= i).checked_sub(1)?;
+    let s = &spans[k];
+    (i < s.first + s.count).then(|| (k, (i - s.first) as usize))
 }
 
 /// Child slot of the level-`l` node holding sample `idx`: bit `3 - k` is
