@@ -65,6 +65,7 @@
 //! in the order 3, 2, 1, 0 (which makes the integer forms exactly
 //! reversible: their rounding does not commute between axes).
 
+mod eval;
 mod haar;
 mod lifting;
 mod pyramid;
@@ -237,6 +238,87 @@ pub fn forward_1d_i32(w: Wavelet, x: &mut [i32], tmp: &mut Vec<i32>) {
 pub fn inverse_1d_i32(w: Wavelet, x: &mut [i32], tmp: &mut Vec<i32>) {
     assert!(w != Wavelet::Cdf97, "CDF 9/7 has no integer form");
     pyramid::inverse_line(x, tmp, |s, d| pyramid::inv_rows_i32(w, s, d, 1));
+}
+
+fn check_box(dims: [usize; 4], lo: [usize; 4], hi: [usize; 4]) -> Result<()> {
+    checked_len(dims)?;
+    if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > dims[k]) {
+        return Err(Error::param(format!(
+            "box {lo:?}..{hi:?} is empty or not inside dims {dims:?}"
+        )));
+    }
+    Ok(())
+}
+
+/// The value [`inverse_f32`] would produce at sample `pos`, computed from
+/// the coefficients alone (a local inverse; see the `eval` module docs).
+///
+/// `coef(i)` returns the coefficient at index `i` of the Mallat layout that
+/// [`forward_f32`] produces (a missing coefficient is 0). Only coefficients
+/// whose synthesis functions can reach `pos` are read: one chain of 15 or
+/// fewer per level for Haar (paper eqs. 21-22), a few hundred per level
+/// for CDF 5/3 and some thousands for CDF 9/7 (4D). The arithmetic is that
+/// of [`inverse_f32`], step for step, so the result is bit-identical.
+/// Returns NaN when `pos` is outside `dims` or an axis is 0.
+pub fn eval_point(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    coef: impl Fn([usize; 4]) -> f32,
+    pos: [usize; 4],
+) -> f32 {
+    let hi = pos.map(|p| p.saturating_add(1));
+    if check_box(dims, pos, hi).is_err() {
+        return f32::NAN;
+    }
+    eval::eval_box::<f32>(dims, wavelets, &coef, pos, hi)
+        .first()
+        .copied()
+        .unwrap_or(f32::NAN)
+}
+
+/// Integer form of [`eval_point`] for [`forward_i32`] coefficients;
+/// bit-identical to [`inverse_i32`]. Errors on `Cdf97`, a zero axis or
+/// `pos` outside `dims`.
+pub fn eval_point_i32(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    coef: impl Fn([usize; 4]) -> i32,
+    pos: [usize; 4],
+) -> Result<i32> {
+    check_integer(wavelets)?;
+    let hi = pos.map(|p| p.saturating_add(1));
+    check_box(dims, pos, hi)?;
+    eval::eval_box::<i32>(dims, wavelets, &coef, pos, hi)
+        .first()
+        .copied()
+        .ok_or_else(|| Error::param("empty evaluation"))
+}
+
+/// The values [`inverse_f32`] would produce on the box `[lo, hi)` (C order,
+/// shape `hi - lo`), from the coefficients alone. Cheaper per sample than
+/// [`eval_point`] for neighbouring samples, as the windows are shared.
+pub fn eval_region(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    coef: impl Fn([usize; 4]) -> f32,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<f32>> {
+    check_box(dims, lo, hi)?;
+    Ok(eval::eval_box::<f32>(dims, wavelets, &coef, lo, hi))
+}
+
+/// Integer form of [`eval_region`]; bit-identical to [`inverse_i32`].
+pub fn eval_region_i32(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    coef: impl Fn([usize; 4]) -> i32,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<i32>> {
+    check_integer(wavelets)?;
+    check_box(dims, lo, hi)?;
+    Ok(eval::eval_box::<i32>(dims, wavelets, &coef, lo, hi))
 }
 
 #[cfg(test)]

@@ -1,0 +1,330 @@
+//! Exact point and region evaluation of a pyramid from its coefficients (a local inverse).
+//!
+//! For a sample box `[lo, hi)` the full inverse is needed only on a window
+//! of each level's low block. Per axis and level, the *plan* is found by
+//! walking the inverse lifting steps backwards from the wanted samples: a
+//! predict step needs `s_i, s_{i+1}` for every wanted `d_i`, an update step
+//! `d_{i-1}, d_i` for every wanted `s_i` (with the same symmetric mirroring
+//! as the kernels), a Haar pair needs its own `(s_i, d_i)`. The window of
+//! low coefficients it ends with is the box the next coarser level must
+//! deliver. Evaluation then runs from the coarsest level down: the window of
+//! each level is filled with the low values from the coarser level and the
+//! detail coefficients read through the caller's `coef`, and the inverse
+//! steps run on the window in exactly the order and arithmetic of the full
+//! inverse (axes 3, 2, 1, 0), so the result is bit-identical to
+//! [`inverse_f32`](super::inverse_f32) / [`inverse_i32`](super::inverse_i32).
+//! Entries of a window whose inputs lie outside it are left stale; the
+//! backward walk guarantees that no wanted value depends on them.
+//!
+//! For Haar every window has one low (and at most one detail) coefficient
+//! per axis: this is the single chain of paper eqs. 21-22. Per level a
+//! query reads about `(a + b)^4` coefficients, with `a` low and `b` detail
+//! coefficients per axis: 2 for Haar, about 5 for CDF 5/3 and 13 for CDF
+//! 9/7 at the coarser levels.
+
+use super::{
+    levels, low_dims, Wavelet, CDF53_HIGH_GAIN, CDF53_LOW_GAIN, CDF53_PREDICT, CDF53_UPDATE,
+    CDF97_ALPHA, CDF97_BETA, CDF97_DELTA, CDF97_GAMMA, CDF97_HIGH_GAIN, CDF97_LOW_GAIN,
+};
+use std::f32::consts::{FRAC_1_SQRT_2, SQRT_2};
+
+/// One inverse step on the `(s, d)` halves of a line.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Op {
+    /// `s_i /= k`.
+    UnscaleS(f32),
+    /// `d_i /= k`.
+    UnscaleD(f32),
+    /// `s_i += c (d_{i-1} + d_i)` (reversible 5/3: its integer undo).
+    Update(f32),
+    /// `d_i += c (s_i + s_{i+1})` (reversible 5/3: its integer undo).
+    Predict(f32),
+    /// The Haar / S-transform pair inverse, with the odd carry.
+    Haar,
+}
+
+const HAAR: &[Op] = &[Op::Haar];
+const F53: &[Op] = &[
+    Op::UnscaleS(CDF53_LOW_GAIN),
+    Op::UnscaleD(CDF53_HIGH_GAIN),
+    Op::Update(-CDF53_UPDATE),
+    Op::Predict(-CDF53_PREDICT),
+];
+const F97: &[Op] = &[
+    Op::UnscaleS(CDF97_LOW_GAIN),
+    Op::UnscaleD(CDF97_HIGH_GAIN),
+    Op::Update(-CDF97_DELTA),
+    Op::Predict(-CDF97_GAMMA),
+    Op::Update(-CDF97_BETA),
+    Op::Predict(-CDF97_ALPHA),
+];
+/// Reversible 5/3: the coefficients are not used by the integer arithmetic.
+const I53: &[Op] = &[Op::Update(0.0), Op::Predict(0.0)];
+
+/// A sample type with the arithmetic of the inverse kernels, operation for
+/// operation (see `haar.rs` and `lifting.rs`).
+pub(super) trait Sample: Copy + Default {
+    fn ops(w: Wavelet) -> &'static [Op];
+    fn unscale(x: Self, k: f32) -> Self;
+    fn update(x: Self, p: Self, q: Self, c: f32) -> Self;
+    fn predict(x: Self, p: Self, q: Self, c: f32) -> Self;
+    fn haar(l: Self, h: Self) -> (Self, Self);
+    fn haar_last(l: Self) -> Self;
+}
+
+impl Sample for f32 {
+    fn ops(w: Wavelet) -> &'static [Op] {
+        match w {
+            Wavelet::Haar => HAAR,
+            Wavelet::Cdf53 => F53,
+            Wavelet::Cdf97 => F97,
+        }
+    }
+    fn unscale(x: f32, k: f32) -> f32 {
+        x / k
+    }
+    fn update(x: f32, p: f32, q: f32, c: f32) -> f32 {
+        x + c * (p + q)
+    }
+    fn predict(x: f32, p: f32, q: f32, c: f32) -> f32 {
+        x + c * (p + q)
+    }
+    fn haar(l: f32, h: f32) -> (f32, f32) {
+        ((l + h) * FRAC_1_SQRT_2, (l - h) * FRAC_1_SQRT_2)
+    }
+    fn haar_last(l: f32) -> f32 {
+        l / SQRT_2
+    }
+}
+
+impl Sample for i32 {
+    fn ops(w: Wavelet) -> &'static [Op] {
+        match w {
+            Wavelet::Haar => HAAR,
+            // Callers reject Cdf97 before evaluating.
+            Wavelet::Cdf53 | Wavelet::Cdf97 => I53,
+        }
+    }
+    fn unscale(x: i32, _k: f32) -> i32 {
+        x
+    }
+    fn update(x: i32, p: i32, q: i32, _c: f32) -> i32 {
+        x.wrapping_sub(p.wrapping_add(q).wrapping_add(2) >> 2)
+    }
+    fn predict(x: i32, p: i32, q: i32, _c: f32) -> i32 {
+        x.wrapping_add(p.wrapping_add(q) >> 1)
+    }
+    fn haar(l: i32, h: i32) -> (i32, i32) {
+        let y = l.wrapping_sub(h >> 1);
+        (y.wrapping_add(h), y)
+    }
+    fn haar_last(l: i32) -> i32 {
+        l
+    }
+}
+
+/// Half-open index interval; empty when `lo >= hi`.
+type Span = (usize, usize);
+
+fn hull(a: Span, b: Span) -> Span {
+    if a.0 >= a.1 {
+        b
+    } else if b.0 >= b.1 {
+        a
+    } else {
+        (a.0.min(b.0), a.1.max(b.1))
+    }
+}
+
+fn clip(a: Span, n: usize) -> Span {
+    (a.0.min(n), a.1.min(n))
+}
+
+fn len(a: Span) -> usize {
+    a.1.saturating_sub(a.0)
+}
+
+/// The window of one axis at one level: which low (`s`) and detail (`d`)
+/// coefficients of the line of length `m` are read to produce samples `out`.
+#[derive(Clone, Copy, Debug)]
+struct Plan {
+    ns: usize,
+    nd: usize,
+    s: Span,
+    d: Span,
+    out: Span,
+}
+
+fn plan(ops: &[Op], m: usize, out: Span) -> Plan {
+    let (ns, nd) = (m.div_ceil(2), m / 2);
+    // Final s_i is sample 2i, final d_i is sample 2i+1.
+    let mut s = clip((out.0.div_ceil(2), out.1.div_ceil(2)), ns);
+    let mut d = clip((out.0 / 2, out.1 / 2), nd);
+    for op in ops.iter().rev() {
+        match *op {
+            Op::Predict(_) if len(d) > 0 => {
+                s = hull(s, (d.0, (d.1).min(ns - 1) + 1));
+            }
+            Op::Update(_) if len(s) > 0 && nd > 0 => {
+                d = hull(d, (s.0.saturating_sub(1), (s.1 - 1).min(nd - 1) + 1));
+            }
+            Op::Haar => {
+                let u = hull(s, d);
+                s = clip(u, ns);
+                d = clip(u, nd);
+            }
+            _ => {}
+        }
+    }
+    Plan { ns, nd, s, d, out }
+}
+
+/// Runs the inverse steps on one window line `[s-part | d-part]` and writes
+/// the samples `plan.out` to `out`.
+fn line_inverse<T: Sample>(ops: &[Op], p: &Plan, line: &mut [T], out: &mut [T]) {
+    let (sl, dl) = line.split_at_mut(len(p.s));
+    let (s0, d0) = (p.s.0, p.d.0);
+    let in_s = |i: usize| i >= p.s.0 && i < p.s.1;
+    let in_d = |i: usize| i >= p.d.0 && i < p.d.1;
+    for op in ops {
+        match *op {
+            Op::UnscaleS(k) => sl.iter_mut().for_each(|v| *v = T::unscale(*v, k)),
+            Op::UnscaleD(k) => dl.iter_mut().for_each(|v| *v = T::unscale(*v, k)),
+            Op::Predict(c) => {
+                for i in p.d.0..p.d.1 {
+                    let r = (i + 1).min(p.ns - 1);
+                    if in_s(i) && in_s(r) {
+                        dl[i - d0] = T::predict(dl[i - d0], sl[i - s0], sl[r - s0], c);
+                    }
+                }
+            }
+            Op::Update(c) => {
+                for i in p.s.0..p.s.1 {
+                    let l = i.saturating_sub(1);
+                    let r = i.min(p.nd - 1);
+                    if in_d(l) && in_d(r) {
+                        sl[i - s0] = T::update(sl[i - s0], dl[l - d0], dl[r - d0], c);
+                    }
+                }
+            }
+            Op::Haar => {
+                for i in p.s.0..p.s.1 {
+                    if i < p.nd {
+                        if in_d(i) {
+                            let (a, b) = T::haar(sl[i - s0], dl[i - d0]);
+                            sl[i - s0] = a;
+                            dl[i - d0] = b;
+                        }
+                    } else {
+                        sl[i - s0] = T::haar_last(sl[i - s0]);
+                    }
+                }
+            }
+        }
+    }
+    for (o, x) in out.iter_mut().zip(p.out.0..p.out.1) {
+        *o = if x % 2 == 0 {
+            sl[x / 2 - s0]
+        } else {
+            dl[x / 2 - d0]
+        };
+    }
+}
+
+/// Applies [`line_inverse`] along `axis` of the dense window `w` (dims
+/// `wd`), shrinking that axis to `plan.out`.
+fn axis_inverse<T: Sample>(
+    ops: &[Op],
+    p: &Plan,
+    w: &[T],
+    wd: [usize; 4],
+    axis: usize,
+) -> (Vec<T>, [usize; 4]) {
+    let mut nd = wd;
+    nd[axis] = len(p.out);
+    let inner: usize = wd[axis + 1..].iter().product();
+    let outer: usize = wd[..axis].iter().product();
+    let (m, mo) = (wd[axis], nd[axis]);
+    let mut res = vec![T::default(); outer * mo * inner];
+    let mut line = vec![T::default(); m];
+    let mut out = vec![T::default(); mo];
+    for o in 0..outer {
+        for c in 0..inner {
+            for (i, v) in line.iter_mut().enumerate() {
+                *v = w[(o * m + i) * inner + c];
+            }
+            line_inverse(ops, p, &mut line, &mut out);
+            for (i, &v) in out.iter().enumerate() {
+                res[(o * mo + i) * inner + c] = v;
+            }
+        }
+    }
+    (res, nd)
+}
+
+/// Values of the full inverse on the box `[lo, hi)`, in C order; the box
+/// must be non-empty and inside `dims` (checked by the callers).
+pub(super) fn eval_box<T: Sample>(
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    coef: &dyn Fn([usize; 4]) -> T,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Vec<T> {
+    let nl = levels(dims);
+    let mut target: [Span; 4] = std::array::from_fn(|k| (lo[k], hi[k]));
+    let mut plans: Vec<[Option<Plan>; 4]> = Vec::with_capacity(nl);
+    for l in 1..=nl {
+        let m = low_dims(dims, l - 1);
+        let mut p = [None; 4];
+        for k in 0..4 {
+            if m[k] > 1 {
+                let pl = plan(T::ops(wav[k]), m[k], target[k]);
+                target[k] = pl.s;
+                p[k] = Some(pl);
+            }
+        }
+        plans.push(p);
+    }
+    // The coarsest low block is the single DC coefficient.
+    let mut r = vec![coef([0; 4])];
+    let mut rd = [1usize; 4];
+    for p in plans.iter().rev() {
+        // Window index lists per axis: (global index in the Mallat layout,
+        // index into the coarser level's box when it is a low coefficient).
+        let lists: [Vec<(usize, Option<usize>)>; 4] = std::array::from_fn(|k| match &p[k] {
+            Some(pl) => (pl.s.0..pl.s.1)
+                .map(|i| (i, Some(i - pl.s.0)))
+                .chain((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)))
+                .collect(),
+            None => vec![(0, Some(0))],
+        });
+        let wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
+        let mut w = Vec::with_capacity(wd.iter().product());
+        for &(g0, l0) in &lists[0] {
+            for &(g1, l1) in &lists[1] {
+                for &(g2, l2) in &lists[2] {
+                    for &(g3, l3) in &lists[3] {
+                        w.push(match (l0, l1, l2, l3) {
+                            (Some(a), Some(b), Some(c), Some(d)) => {
+                                r[((a * rd[1] + b) * rd[2] + c) * rd[3] + d]
+                            }
+                            _ => coef([g0, g1, g2, g3]),
+                        });
+                    }
+                }
+            }
+        }
+        let mut wd = wd;
+        for axis in (0..4).rev() {
+            if let Some(pl) = &p[axis] {
+                let (nw, nd) = axis_inverse(T::ops(wav[axis]), pl, &w, wd, axis);
+                w = nw;
+                wd = nd;
+            }
+        }
+        r = w;
+        rd = wd;
+    }
+    r
+}
