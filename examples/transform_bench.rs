@@ -1,12 +1,16 @@
 //! Times the 4D pyramid: `cargo run --release --example transform_bench [-- DIMS [REPS]]`.
 //!
 //! `-- DIMS REPS MIX` runs only wavelet mix MIX (0 Haar, 1 5/3, 2 9/7, 3 Haar x + 9/7 d).
+//! `-- eval [DIMS]` times single-thread point queries ([`eval_point`]) instead.
 //! DIMS is `N1,N2,N3,N4` (default: the paper scene 128,128,64,64 and the
 //! HCI grid 9,9,512,512). Prints ms per channel plane for forward and
 //! inverse, for each wavelet and the float and integer paths, as best wall
 //! time and best CPU time (all threads) over REPS runs (default 3).
 
-use lfw::transform::{forward_f32, forward_i32, inverse_f32, inverse_i32, Wavelet};
+use lfw::transform::{
+    eval_point, eval_point_i32, forward_f32, forward_i32, inverse_f32, inverse_i32, Wavelet,
+};
+use std::cell::Cell;
 use std::time::Instant;
 
 /// CPU time of this process (all threads) in seconds, from
@@ -41,7 +45,11 @@ fn time(reps: usize, mut f: impl FnMut() -> lfw::Result<()>) -> lfw::Result<(f64
 }
 
 fn main() -> lfw::Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("eval") {
+        args.remove(0);
+        return eval_bench(&args);
+    }
     let dims_list: Vec<[usize; 4]> = match args.first() {
         Some(s) => {
             let v: Vec<usize> = s.split(',').filter_map(|t| t.parse().ok()).collect();
@@ -107,4 +115,84 @@ fn report(dims: [usize; 4], ty: &str, wav: [Wavelet; 4], f: (f64, f64), i: (f64,
         i.0 * 1e3,
         i.1 * 1e3
     );
+}
+
+/// Point-query cost: coefficients read and time per query, single thread,
+/// over random positions of a random coefficient plane.
+fn eval_bench(args: &[String]) -> lfw::Result<()> {
+    let dims_list: Vec<[usize; 4]> = match args.first() {
+        Some(s) => {
+            let v: Vec<usize> = s.split(',').filter_map(|t| t.parse().ok()).collect();
+            if v.len() != 4 {
+                return Err(lfw::Error::param("DIMS must be N1,N2,N3,N4"));
+            }
+            vec![[v[0], v[1], v[2], v[3]]]
+        }
+        None => vec![[128, 128, 64, 64], [9, 9, 512, 512]],
+    };
+    use Wavelet::*;
+    for dims in dims_list {
+        let n: usize = dims.iter().product();
+        let c: Vec<f32> = (0..n)
+            .map(|i| ((i as u64).wrapping_mul(2_654_435_761) % 256) as f32)
+            .collect();
+        let ci: Vec<i32> = c.iter().map(|&v| v as i32).collect();
+        let at = |p: [usize; 4]| ((p[0] * dims[1] + p[1]) * dims[2] + p[2]) * dims[3] + p[3];
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = move |m: usize| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed % m as u64) as usize
+        };
+        for (wav, queries) in [
+            ([Haar; 4], 20_000),
+            ([Cdf53; 4], 2_000),
+            ([Haar, Haar, Cdf97, Cdf97], 500),
+            ([Cdf53, Cdf53, Cdf97, Cdf97], 200),
+            ([Cdf97; 4], 50),
+        ] {
+            let pos: Vec<[usize; 4]> = (0..queries)
+                .map(|_| [rnd(dims[0]), rnd(dims[1]), rnd(dims[2]), rnd(dims[3])])
+                .collect();
+            let reads = Cell::new(0usize);
+            let (t, c0) = (Instant::now(), cpu_s());
+            let mut sum = 0.0f64;
+            for &p in &pos {
+                sum += eval_point(
+                    dims,
+                    wav,
+                    |i| {
+                        reads.set(reads.get() + 1);
+                        c[at(i)]
+                    },
+                    p,
+                ) as f64;
+            }
+            let dt = t.elapsed().as_secs_f64() / queries as f64;
+            let dc = (cpu_s() - c0) / queries as f64;
+            println!(
+                "{dims:?} f32 {wav:?}: {:.0} coefficients/query, {:.2} us/query (cpu {:.2} us; {queries} queries, checksum {sum:.0})",
+                reads.get() as f64 / queries as f64,
+                dt * 1e6,
+                dc * 1e6
+            );
+            if wav.contains(&Cdf97) {
+                continue;
+            }
+            let (t, c0) = (Instant::now(), cpu_s());
+            let mut sum = 0i64;
+            for &p in &pos {
+                sum += eval_point_i32(dims, wav, |i| ci[at(i)], p)? as i64;
+            }
+            let dt = t.elapsed().as_secs_f64() / queries as f64;
+            let dc = (cpu_s() - c0) / queries as f64;
+            println!(
+                "{dims:?} i32 {wav:?}: {:.2} us/query (cpu {:.2} us; checksum {sum})",
+                dt * 1e6,
+                dc * 1e6
+            );
+        }
+    }
+    Ok(())
 }

@@ -231,35 +231,44 @@ fn line_inverse<T: Sample>(ops: &[Op], p: &Plan, line: &mut [T], out: &mut [T]) 
     }
 }
 
+/// Scratch buffers of one evaluation, reused from level to level.
+#[derive(Default)]
+struct Scratch<T> {
+    line: Vec<T>,
+    out: Vec<T>,
+    next: Vec<T>,
+}
+
 /// Applies [`line_inverse`] along `axis` of the dense window `w` (dims
-/// `wd`), shrinking that axis to `plan.out`.
+/// `wd`), shrinking that axis to `plan.out`; the result replaces `w`.
 fn axis_inverse<T: Sample>(
     ops: &[Op],
     p: &Plan,
-    w: &[T],
-    wd: [usize; 4],
+    w: &mut Vec<T>,
+    wd: &mut [usize; 4],
     axis: usize,
-) -> (Vec<T>, [usize; 4]) {
-    let mut nd = wd;
-    nd[axis] = len(p.out);
+    sc: &mut Scratch<T>,
+) {
     let inner: usize = wd[axis + 1..].iter().product();
     let outer: usize = wd[..axis].iter().product();
-    let (m, mo) = (wd[axis], nd[axis]);
-    let mut res = vec![T::default(); outer * mo * inner];
-    let mut line = vec![T::default(); m];
-    let mut out = vec![T::default(); mo];
+    let (m, mo) = (wd[axis], len(p.out));
+    sc.next.clear();
+    sc.next.resize(outer * mo * inner, T::default());
+    sc.line.resize(m, T::default());
+    sc.out.resize(mo, T::default());
     for o in 0..outer {
         for c in 0..inner {
-            for (i, v) in line.iter_mut().enumerate() {
+            for (i, v) in sc.line.iter_mut().enumerate() {
                 *v = w[(o * m + i) * inner + c];
             }
-            line_inverse(ops, p, &mut line, &mut out);
-            for (i, &v) in out.iter().enumerate() {
-                res[(o * mo + i) * inner + c] = v;
+            line_inverse(ops, p, &mut sc.line, &mut sc.out);
+            for (i, &v) in sc.out.iter().enumerate() {
+                sc.next[(o * mo + i) * inner + c] = v;
             }
         }
     }
-    (res, nd)
+    std::mem::swap(w, &mut sc.next);
+    wd[axis] = mo;
 }
 
 /// Values of the full inverse on the box `[lo, hi)`, in C order; the box
@@ -274,33 +283,41 @@ pub(super) fn eval_box<T: Sample>(
     let nl = levels(dims);
     let mut target: [Span; 4] = std::array::from_fn(|k| (lo[k], hi[k]));
     let mut plans: Vec<[Option<Plan>; 4]> = Vec::with_capacity(nl);
-    for l in 1..=nl {
-        let m = low_dims(dims, l - 1);
+    let mut m = dims;
+    for _ in 1..=nl {
         let mut p = [None; 4];
         for k in 0..4 {
             if m[k] > 1 {
                 let pl = plan(T::ops(wav[k]), m[k], target[k]);
                 target[k] = pl.s;
                 p[k] = Some(pl);
+                m[k] = m[k].div_ceil(2);
             }
         }
         plans.push(p);
     }
+    debug_assert_eq!(m, low_dims(dims, nl));
     // The coarsest low block is the single DC coefficient.
     let mut r = vec![coef([0; 4])];
     let mut rd = [1usize; 4];
+    let mut w: Vec<T> = Vec::new();
+    let mut sc = Scratch::default();
+    // Window index lists per axis: (global index in the Mallat layout,
+    // index into the coarser level's box when it is a low coefficient).
+    let mut lists: [Vec<(usize, Option<usize>)>; 4] = Default::default();
     for p in plans.iter().rev() {
-        // Window index lists per axis: (global index in the Mallat layout,
-        // index into the coarser level's box when it is a low coefficient).
-        let lists: [Vec<(usize, Option<usize>)>; 4] = std::array::from_fn(|k| match &p[k] {
-            Some(pl) => (pl.s.0..pl.s.1)
-                .map(|i| (i, Some(i - pl.s.0)))
-                .chain((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)))
-                .collect(),
-            None => vec![(0, Some(0))],
-        });
-        let wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
-        let mut w = Vec::with_capacity(wd.iter().product());
+        for (k, list) in lists.iter_mut().enumerate() {
+            list.clear();
+            match &p[k] {
+                Some(pl) => {
+                    list.extend((pl.s.0..pl.s.1).map(|i| (i, Some(i - pl.s.0))));
+                    list.extend((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)));
+                }
+                None => list.push((0, Some(0))),
+            }
+        }
+        let mut wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
+        w.clear();
         for &(g0, l0) in &lists[0] {
             for &(g1, l1) in &lists[1] {
                 for &(g2, l2) in &lists[2] {
@@ -315,15 +332,12 @@ pub(super) fn eval_box<T: Sample>(
                 }
             }
         }
-        let mut wd = wd;
         for axis in (0..4).rev() {
             if let Some(pl) = &p[axis] {
-                let (nw, nd) = axis_inverse(T::ops(wav[axis]), pl, &w, wd, axis);
-                w = nw;
-                wd = nd;
+                axis_inverse(T::ops(wav[axis]), pl, &mut w, &mut wd, axis, &mut sc);
             }
         }
-        r = w;
+        std::mem::swap(&mut r, &mut w);
         rd = wd;
     }
     r
