@@ -2,6 +2,11 @@
 //!
 //! `-- DIMS REPS MIX` runs only wavelet mix MIX (0 Haar, 1 5/3, 2 9/7, 3 Haar x + 9/7 d).
 //! `-- eval [DIMS]` times single-thread point queries ([`eval_point`]) instead.
+//! `-- compaction [VIEW_DIR]` measures energy compaction of every pair of
+//! wavelets (camera axes x1,x2; pixel axes d1,d2) on the luma of a view
+//! folder (default `../shared/data/lytro-flowers1`): PSNR of the
+//! reconstruction from the largest 0.5%, 2% and 8% of the coefficients,
+//! and the share of coefficients above 2 and 8.
 //! DIMS is `N1,N2,N3,N4` (default: the paper scene 128,128,64,64 and the
 //! HCI grid 9,9,512,512). Prints ms per channel plane for forward and
 //! inverse, for each wavelet and the float and integer paths, as best wall
@@ -49,6 +54,10 @@ fn main() -> lfw::Result<()> {
     if args.first().map(String::as_str) == Some("eval") {
         args.remove(0);
         return eval_bench(&args);
+    }
+    if args.first().map(String::as_str) == Some("compaction") {
+        args.remove(0);
+        return compaction(&args);
     }
     let dims_list: Vec<[usize; 4]> = match args.first() {
         Some(s) => {
@@ -192,6 +201,151 @@ fn eval_bench(args: &[String]) -> lfw::Result<()> {
                 dt * 1e6,
                 dc * 1e6
             );
+        }
+    }
+    Ok(())
+}
+
+/// Loads a `view_RR_CC.png` folder as one plane, dims `[rows, cols,
+/// height, width]`: luma (BT.601 weights), or the green channel when
+/// `green` (an integer plane for the lossless figures).
+fn load_plane(dir: &std::path::Path, green: bool) -> lfw::Result<(Vec<f32>, [usize; 4])> {
+    let mut views = Vec::new();
+    for e in std::fs::read_dir(dir).map_err(|e| lfw::Error::io(dir, e))? {
+        let e = e?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(rc) = name
+            .strip_prefix("view_")
+            .and_then(|s| s.strip_suffix(".png"))
+        {
+            let mut it = rc.split('_').filter_map(|t| t.parse::<usize>().ok());
+            if let (Some(r), Some(c)) = (it.next(), it.next()) {
+                views.push((r, c, e.path()));
+            }
+        }
+    }
+    let rows = views.iter().map(|v| v.0 + 1).max().unwrap_or(0);
+    let cols = views.iter().map(|v| v.1 + 1).max().unwrap_or(0);
+    if views.len() != rows * cols || views.is_empty() {
+        return Err(lfw::Error::param(format!(
+            "{}: incomplete view grid",
+            dir.display()
+        )));
+    }
+    let mut dims = [rows, cols, 0, 0];
+    let mut data = Vec::new();
+    views.sort();
+    for (_, _, path) in views {
+        let img = image::open(&path)
+            .map_err(|e| lfw::Error::View {
+                path: path.clone(),
+                what: e.to_string(),
+            })?
+            .to_rgb8();
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        if dims[2] == 0 {
+            dims[2] = h;
+            dims[3] = w;
+            data.reserve(rows * cols * w * h);
+        } else if [h, w] != [dims[2], dims[3]] {
+            return Err(lfw::Error::View {
+                path,
+                what: "view size differs".into(),
+            });
+        }
+        data.extend(img.pixels().map(|p| {
+            if green {
+                p[1] as f32
+            } else {
+                0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32
+            }
+        }));
+    }
+    Ok((data, dims))
+}
+
+fn compaction(args: &[String]) -> lfw::Result<()> {
+    let dir = match args.first() {
+        Some(d) => std::path::PathBuf::from(d),
+        None => {
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro-flowers1")
+        }
+    };
+    if !dir.is_dir() {
+        eprintln!(
+            "{} not found: skipping the compaction measurement",
+            dir.display()
+        );
+        return Ok(());
+    }
+    let (y, dims) = load_plane(&dir, false)?;
+    let n = y.len();
+    println!("{}: luma, dims {dims:?}", dir.display());
+    println!("| x1,x2 | d1,d2 | PSNR top 0.5% | PSNR top 2% | PSNR top 8% | |c|>2 | |c|>8 |");
+    println!("|---|---|---|---|---|---|---|");
+    use Wavelet::*;
+    for xw in [Haar, Cdf53, Cdf97] {
+        for dw in [Haar, Cdf53, Cdf97] {
+            let wav = [xw, xw, dw, dw];
+            let mut c = y.clone();
+            forward_f32(&mut c, dims, wav)?;
+            let mut mags: Vec<f32> = c.iter().map(|v| v.abs()).collect();
+            let mut psnr = Vec::new();
+            for frac in [0.005, 0.02, 0.08] {
+                let k = ((n as f64 * frac) as usize).max(1);
+                let (_, t, _) = mags.select_nth_unstable_by(n - k, |a, b| a.total_cmp(b));
+                let t = *t;
+                let mut kept: Vec<f32> = c
+                    .iter()
+                    .map(|&v| if v.abs() >= t { v } else { 0.0 })
+                    .collect();
+                inverse_f32(&mut kept, dims, wav)?;
+                let mse = kept
+                    .iter()
+                    .zip(&y)
+                    .map(|(a, b)| ((a - b) as f64).powi(2))
+                    .sum::<f64>()
+                    / n as f64;
+                psnr.push(10.0 * (255.0f64 * 255.0 / mse).log10());
+            }
+            let above = |t: f32| 100.0 * c.iter().filter(|v| v.abs() > t).count() as f64 / n as f64;
+            println!(
+                "| {xw:?} | {dw:?} | {:.2} dB | {:.2} dB | {:.2} dB | {:.2}% | {:.2}% |",
+                psnr[0],
+                psnr[1],
+                psnr[2],
+                above(2.0),
+                above(8.0)
+            );
+        }
+    }
+    // Lossless: zeroth-order entropy of the integer coefficients of the
+    // green channel (a rough proxy for the coded size; no context modelling).
+    let (g, dims) = load_plane(&dir, true)?;
+    let g: Vec<i32> = g.iter().map(|&v| v as i32).collect();
+    println!(
+        "\nlossless (green channel, integer transforms): zeroth-order entropy of all coefficients"
+    );
+    println!("| x1,x2 | d1,d2 | bits/sample |");
+    println!("|---|---|---|");
+    for xw in [Haar, Cdf53] {
+        for dw in [Haar, Cdf53] {
+            let wav = [xw, xw, dw, dw];
+            let mut c = g.clone();
+            forward_i32(&mut c, dims, wav)?;
+            let mut hist = std::collections::HashMap::<i32, usize>::new();
+            for &v in &c {
+                *hist.entry(v).or_default() += 1;
+            }
+            let n = c.len() as f64;
+            let h: f64 = hist
+                .values()
+                .map(|&k| {
+                    let p = k as f64 / n;
+                    -p * p.log2()
+                })
+                .sum();
+            println!("| {xw:?} | {dw:?} | {h:.3} |");
         }
     }
     Ok(())
