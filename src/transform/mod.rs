@@ -64,6 +64,27 @@
 //! undoes the levels from coarsest to finest and, within a level, the axes
 //! in the order 3, 2, 1, 0 (which makes the integer forms exactly
 //! reversible: their rounding does not commute between axes).
+//!
+//! # Point and region evaluation
+//!
+//! [`eval_point`], [`eval_region`] and their `_i32` forms return what the
+//! full inverse would produce at one sample or on a box, reading only the
+//! coefficients whose synthesis functions reach it (a local inverse over a
+//! small window per level; for Haar the single chain of paper eqs. 21-22).
+//! They repeat the inverse's arithmetic step for step, so they are
+//! bit-identical to [`inverse_f32`] / [`inverse_i32`].
+//!
+//! # Choosing wavelets
+//!
+//! Measured on the luma of `lytro-flowers1` and `hci-antinous`
+//! (`cargo run --release --example transform_bench -- compaction DIR`),
+//! CDF 9/7 on all four axes compacts best at every budget tried; 5/3 on the
+//! camera axes costs 0.2-0.5 dB of N-term PSNR, Haar there 1.5-2.5 dB. For
+//! the integer forms 5/3 on all axes gives the lowest coefficient entropy.
+//! A point query costs far more with 9/7 on every axis (about 30 000
+//! coefficients on a 128x128x64x64 field, against 94 for Haar), so Haar or
+//! 5/3 on the camera axes with 9/7 on the pixel axes is the compromise when
+//! random access matters.
 
 mod eval;
 mod haar;
