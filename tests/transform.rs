@@ -256,6 +256,9 @@ fn tiled_pyramid_equals_plain_strided_pyramid() {
         ([1, 2, 513, 515], [Haar, Cdf53, Cdf97, Cdf53]),
         // Few outer blocks and long columns: the column-strip path.
         ([3, 3000, 2, 7], [Cdf53, Cdf97, Haar, Cdf97]),
+        // Many x1 slabs: axes 1-3 slab by slab, with a length-1 axis 1.
+        ([40, 1, 6, 7], [Cdf97, Haar, Cdf53, Cdf97]),
+        ([16, 3, 1, 9], [Haar, Cdf97, Cdf97, Cdf53]),
     ];
     for (dims, wav) in cases {
         let n: usize = dims.iter().product();

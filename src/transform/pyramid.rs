@@ -10,7 +10,8 @@
 //! otherwise by column strips (each task owns the row segments of its
 //! strip, which keeps everything in safe Rust). The two pixel axes of a
 //! level are done together, one `(d1, d2)` plane at a time, while the plane
-//! fits in L2, so a level costs three passes over memory, not four.
+//! fits in L2, and axes 1-3 one `x1` slab at a time while a slab fits, so
+//! a level costs two or three passes over memory, not four.
 
 use super::{haar, levels, lifting, low_dims, Wavelet};
 use rayon::prelude::*;
@@ -21,6 +22,8 @@ const TILE_ELEMS: usize = 16 * 1024;
 const SMALL: usize = 1 << 15;
 /// Largest `(d1, d2)` plane (samples) transformed along both axes in one visit.
 const PLANE_ELEMS: usize = 256 * 1024;
+/// Largest `x1` slab (samples) transformed along axes 1-3 in one visit.
+const SLAB_ELEMS: usize = 512 * 1024;
 
 /// The row kernels of one sample type.
 pub(super) trait Kernels: Sync {
@@ -155,12 +158,7 @@ pub(super) fn forward<K: Kernels>(data: &mut [K::T], dims: [usize; 4], wav: [Wav
     for level in 1..=levels(dims) {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
-            for axis in [0, 1] {
-                if lo[axis] > 1 {
-                    axis_pass(blk, lo, axis, wav[axis], true, k);
-                }
-            }
-            pixel_axes(blk, lo, [wav[2], wav[3]], true, k);
+            level_pass(blk, lo, wav, true, k)
         });
     }
 }
@@ -170,13 +168,114 @@ pub(super) fn inverse<K: Kernels>(data: &mut [K::T], dims: [usize; 4], wav: [Wav
     for level in (1..=levels(dims)).rev() {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
-            pixel_axes(blk, lo, [wav[2], wav[3]], false, k);
-            for axis in [1, 0] {
-                if lo[axis] > 1 {
-                    axis_pass(blk, lo, axis, wav[axis], false, k);
-                }
-            }
+            level_pass(blk, lo, wav, false, k)
         });
+    }
+}
+
+/// One level on the compact low block `blk` of dims `lo`: forward axes
+/// 0, 1, 2, 3, inverse 3, 2, 1, 0. Axis 0 is one pass over memory. Axes 1-3
+/// are done one `x1` slab at a time while a slab fits in L2 and there are
+/// slabs for every thread; else axis 1 is its own pass and the pixel axes
+/// are done one `(d1, d2)` plane at a time while a plane fits, else axis by
+/// axis.
+fn level_pass<K: Kernels>(blk: &mut [K::T], lo: [usize; 4], wav: [Wavelet; 4], fwd: bool, k: &K) {
+    let plane = lo[2] * lo[3];
+    let slab = lo[1] * plane;
+    let threads = rayon::current_num_threads();
+    let slabs = slab <= SLAB_ELEMS && plane <= PLANE_ELEMS && lo[0] >= 2 * threads;
+    if fwd && lo[0] > 1 {
+        axis_pass(blk, lo, 0, wav[0], true, k);
+    }
+    if slabs {
+        blk.par_chunks_mut(slab).for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(tile, tmp), sl| {
+                let axis1 = |sl: &mut [K::T], tile: &mut Vec<K::T>| {
+                    if lo[1] > 1 {
+                        let tw = tile_width(lo[1], plane);
+                        let f = |s: &mut [K::T], d: &mut [K::T], w: usize| {
+                            if fwd {
+                                k.fwd(wav[1], s, d, w)
+                            } else {
+                                k.inv(wav[1], s, d, w)
+                            }
+                        };
+                        block_tiles(sl, lo[1], plane, tw, tile, f, fwd);
+                    }
+                };
+                if fwd {
+                    axis1(sl, tile);
+                }
+                for pl in sl.chunks_exact_mut(plane) {
+                    plane_pass(pl, lo[2], lo[3], [wav[2], wav[3]], fwd, k, tile, tmp);
+                }
+                if !fwd {
+                    axis1(sl, tile);
+                }
+            },
+        );
+    } else {
+        if fwd && lo[1] > 1 {
+            axis_pass(blk, lo, 1, wav[1], true, k);
+        }
+        pixel_axes(blk, lo, [wav[2], wav[3]], fwd, k);
+        if !fwd && lo[1] > 1 {
+            axis_pass(blk, lo, 1, wav[1], false, k);
+        }
+    }
+    if !fwd && lo[0] > 1 {
+        axis_pass(blk, lo, 0, wav[0], false, k);
+    }
+}
+
+/// Axes 2 and 3 of one `(d1, d2)` plane of `m x n3` samples, in cache.
+#[allow(clippy::too_many_arguments)]
+fn plane_pass<K: Kernels>(
+    plane: &mut [K::T],
+    m: usize,
+    n3: usize,
+    wav: [Wavelet; 2],
+    fwd: bool,
+    k: &K,
+    tile: &mut Vec<K::T>,
+    tmp: &mut Vec<K::T>,
+) {
+    let tw = tile_width(m, n3);
+    if fwd {
+        if m > 1 {
+            block_tiles(
+                plane,
+                m,
+                n3,
+                tw,
+                tile,
+                |s, d, w| k.fwd(wav[0], s, d, w),
+                true,
+            );
+        }
+        if n3 > 1 {
+            for line in plane.chunks_exact_mut(n3) {
+                forward_line(line, tmp, |s, d| k.fwd(wav[1], s, d, 1));
+            }
+        }
+    } else {
+        if n3 > 1 {
+            for line in plane.chunks_exact_mut(n3) {
+                inverse_line(line, tmp, |s, d| k.inv(wav[1], s, d, 1));
+            }
+        }
+        if m > 1 {
+            block_tiles(
+                plane,
+                m,
+                n3,
+                tw,
+                tile,
+                |s, d, w| k.inv(wav[0], s, d, w),
+                false,
+            );
+        }
     }
 }
 
@@ -186,38 +285,9 @@ pub(super) fn inverse<K: Kernels>(data: &mut [K::T], dims: [usize; 4], wav: [Wav
 fn pixel_axes<K: Kernels>(blk: &mut [K::T], lo: [usize; 4], wav: [Wavelet; 2], fwd: bool, k: &K) {
     let (m, n3) = (lo[2], lo[3]);
     if m > 1 && n3 > 1 && m * n3 <= PLANE_ELEMS {
-        let tw = tile_width(m, n3);
         blk.par_chunks_mut(m * n3).for_each_init(
             || (Vec::new(), Vec::new()),
-            |(tile, tmp), plane| {
-                if fwd {
-                    block_tiles(
-                        plane,
-                        m,
-                        n3,
-                        tw,
-                        tile,
-                        |s, d, w| k.fwd(wav[0], s, d, w),
-                        true,
-                    );
-                    for line in plane.chunks_exact_mut(n3) {
-                        forward_line(line, tmp, |s, d| k.fwd(wav[1], s, d, 1));
-                    }
-                } else {
-                    for line in plane.chunks_exact_mut(n3) {
-                        inverse_line(line, tmp, |s, d| k.inv(wav[1], s, d, 1));
-                    }
-                    block_tiles(
-                        plane,
-                        m,
-                        n3,
-                        tw,
-                        tile,
-                        |s, d, w| k.inv(wav[0], s, d, w),
-                        false,
-                    );
-                }
-            },
+            |(tile, tmp), plane| plane_pass(plane, m, n3, wav, fwd, k, tile, tmp),
         );
         return;
     }
