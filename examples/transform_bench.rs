@@ -13,7 +13,8 @@
 //! time and best CPU time (all threads) over REPS runs (default 3).
 
 use lfw::transform::{
-    eval_point, eval_point_i32, forward_f32, forward_i32, inverse_f32, inverse_i32, Wavelet,
+    eval_point, eval_point_i32, eval_region, forward_f32, forward_i32, inverse_f32, inverse_i32,
+    Wavelet,
 };
 use std::cell::Cell;
 use std::time::Instant;
@@ -185,6 +186,27 @@ fn eval_bench(args: &[String]) -> lfw::Result<()> {
                 reads.get() as f64 / queries as f64,
                 dt * 1e6,
                 dc * 1e6
+            );
+            // One whole view (fixed x1, x2) through eval_region.
+            let (x1, x2) = (dims[0] / 2, dims[1] / 2);
+            let reads = Cell::new(0usize);
+            let (t, c0) = (Instant::now(), cpu_s());
+            let view = eval_region(
+                dims,
+                wav,
+                |i| {
+                    reads.set(reads.get() + 1);
+                    c[at(i)]
+                },
+                [x1, x2, 0, 0],
+                [x1 + 1, x2 + 1, dims[2], dims[3]],
+            )?;
+            println!(
+                "{dims:?} f32 {wav:?}: view ({x1}, {x2}) by eval_region: {:.1} ms (cpu {:.1} ms), {} coefficients read for {} samples",
+                t.elapsed().as_secs_f64() * 1e3,
+                (cpu_s() - c0) * 1e3,
+                reads.get(),
+                view.len()
             );
             if wav.contains(&Cdf97) {
                 continue;

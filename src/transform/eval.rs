@@ -23,8 +23,9 @@
 //! 9/7 at the coarser levels.
 
 use super::{
-    levels, low_dims, Wavelet, CDF53_HIGH_GAIN, CDF53_LOW_GAIN, CDF53_PREDICT, CDF53_UPDATE,
-    CDF97_ALPHA, CDF97_BETA, CDF97_DELTA, CDF97_GAMMA, CDF97_HIGH_GAIN, CDF97_LOW_GAIN,
+    levels, low_dims, pyramid, Wavelet, CDF53_HIGH_GAIN, CDF53_LOW_GAIN, CDF53_PREDICT,
+    CDF53_UPDATE, CDF97_ALPHA, CDF97_BETA, CDF97_DELTA, CDF97_GAMMA, CDF97_HIGH_GAIN,
+    CDF97_LOW_GAIN,
 };
 use std::f32::consts::{FRAC_1_SQRT_2, SQRT_2};
 
@@ -70,6 +71,8 @@ pub(super) trait Sample: Copy + Default {
     fn predict(x: Self, p: Self, q: Self, c: f32) -> Self;
     fn haar(l: Self, h: Self) -> (Self, Self);
     fn haar_last(l: Self) -> Self;
+    /// The pyramid's inverse row kernel (for windows that cover whole lines).
+    fn rows(w: Wavelet, s: &mut [Self], d: &mut [Self], width: usize);
 }
 
 impl Sample for f32 {
@@ -94,6 +97,9 @@ impl Sample for f32 {
     }
     fn haar_last(l: f32) -> f32 {
         l / SQRT_2
+    }
+    fn rows(w: Wavelet, s: &mut [f32], d: &mut [f32], width: usize) {
+        pyramid::inv_rows_f32(w, s, d, width)
     }
 }
 
@@ -120,6 +126,9 @@ impl Sample for i32 {
     }
     fn haar_last(l: i32) -> i32 {
         l
+    }
+    fn rows(w: Wavelet, s: &mut [i32], d: &mut [i32], width: usize) {
+        pyramid::inv_rows_i32(w, s, d, width)
     }
 }
 
@@ -179,8 +188,7 @@ fn plan(ops: &[Op], m: usize, out: Span) -> Plan {
     Plan { ns, nd, s, d, out }
 }
 
-/// Runs the inverse steps on one window line `[s-part | d-part]` and writes
-/// the samples `plan.out` to `out`.
+/// [`rows_inverse`] for rows of width 1 (one line), without the row slicing.
 fn line_inverse<T: Sample>(ops: &[Op], p: &Plan, line: &mut [T], out: &mut [T]) {
     let (sl, dl) = line.split_at_mut(len(p.s));
     let (s0, d0) = (p.s.0, p.d.0);
@@ -231,18 +239,89 @@ fn line_inverse<T: Sample>(ops: &[Op], p: &Plan, line: &mut [T], out: &mut [T]) 
     }
 }
 
+/// Runs the inverse steps on one window block: `blk` holds the window's
+/// rows `[s-part | d-part]` along the axis, each `w` wide (the inner
+/// dimensions, transformed alongside); writes the rows of samples
+/// `plan.out` to `out`.
+fn rows_inverse<T: Sample>(wav: Wavelet, p: &Plan, blk: &mut [T], w: usize, out: &mut [T]) {
+    let (sl, dl) = blk.split_at_mut(len(p.s) * w);
+    let (s0, d0) = (p.s.0, p.d.0);
+    let row = |i: usize| i * w..(i + 1) * w;
+    if p.s == (0, p.ns) && p.d == (0, p.nd) {
+        // The window is the whole line: the pyramid's own kernel.
+        T::rows(wav, sl, dl, w);
+    } else if w == 1 {
+        return line_inverse(T::ops(wav), p, blk, out);
+    } else {
+        let in_s = |i: usize| i >= p.s.0 && i < p.s.1;
+        let in_d = |i: usize| i >= p.d.0 && i < p.d.1;
+        for op in T::ops(wav) {
+            match *op {
+                Op::UnscaleS(k) => sl.iter_mut().for_each(|v| *v = T::unscale(*v, k)),
+                Op::UnscaleD(k) => dl.iter_mut().for_each(|v| *v = T::unscale(*v, k)),
+                Op::Predict(c) => {
+                    for i in p.d.0..p.d.1 {
+                        let r = (i + 1).min(p.ns - 1);
+                        if in_s(i) && in_s(r) {
+                            let (a, b) = (&sl[row(i - s0)], &sl[row(r - s0)]);
+                            for ((x, &u), &v) in dl[row(i - d0)].iter_mut().zip(a).zip(b) {
+                                *x = T::predict(*x, u, v, c);
+                            }
+                        }
+                    }
+                }
+                Op::Update(c) => {
+                    for i in p.s.0..p.s.1 {
+                        let l = i.saturating_sub(1);
+                        let r = i.min(p.nd - 1);
+                        if in_d(l) && in_d(r) {
+                            let (a, b) = (&dl[row(l - d0)], &dl[row(r - d0)]);
+                            for ((x, &u), &v) in sl[row(i - s0)].iter_mut().zip(a).zip(b) {
+                                *x = T::update(*x, u, v, c);
+                            }
+                        }
+                    }
+                }
+                Op::Haar => {
+                    for i in p.s.0..p.s.1 {
+                        if i < p.nd {
+                            if in_d(i) {
+                                let dr = &mut dl[row(i - d0)];
+                                for (x, y) in sl[row(i - s0)].iter_mut().zip(dr.iter_mut()) {
+                                    (*x, *y) = T::haar(*x, *y);
+                                }
+                            }
+                        } else {
+                            sl[row(i - s0)]
+                                .iter_mut()
+                                .for_each(|x| *x = T::haar_last(*x));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    for (o, x) in (p.out.0..p.out.1).enumerate() {
+        let src = if x % 2 == 0 {
+            &sl[row(x / 2 - s0)]
+        } else {
+            &dl[row(x / 2 - d0)]
+        };
+        out[row(o)].copy_from_slice(src);
+    }
+}
+
 /// Scratch buffers of one evaluation, reused from level to level.
 #[derive(Default)]
 struct Scratch<T> {
-    line: Vec<T>,
-    out: Vec<T>,
+    block: Vec<T>,
     next: Vec<T>,
 }
 
-/// Applies [`line_inverse`] along `axis` of the dense window `w` (dims
+/// Applies [`rows_inverse`] along `axis` of the dense window `w` (dims
 /// `wd`), shrinking that axis to `plan.out`; the result replaces `w`.
 fn axis_inverse<T: Sample>(
-    ops: &[Op],
+    wav: Wavelet,
     p: &Plan,
     w: &mut Vec<T>,
     wd: &mut [usize; 4],
@@ -254,18 +333,14 @@ fn axis_inverse<T: Sample>(
     let (m, mo) = (wd[axis], len(p.out));
     sc.next.clear();
     sc.next.resize(outer * mo * inner, T::default());
-    sc.line.resize(m, T::default());
-    sc.out.resize(mo, T::default());
-    for o in 0..outer {
-        for c in 0..inner {
-            for (i, v) in sc.line.iter_mut().enumerate() {
-                *v = w[(o * m + i) * inner + c];
-            }
-            line_inverse(ops, p, &mut sc.line, &mut sc.out);
-            for (i, &v) in sc.out.iter().enumerate() {
-                sc.next[(o * mo + i) * inner + c] = v;
-            }
-        }
+    for (src, dst) in w
+        .chunks_exact(m * inner)
+        .zip(sc.next.chunks_exact_mut(mo * inner))
+        .take(outer)
+    {
+        sc.block.clear();
+        sc.block.extend_from_slice(src);
+        rows_inverse(wav, p, &mut sc.block, inner, dst);
     }
     std::mem::swap(w, &mut sc.next);
     wd[axis] = mo;
@@ -334,7 +409,7 @@ pub(super) fn eval_box<T: Sample>(
         }
         for axis in (0..4).rev() {
             if let Some(pl) = &p[axis] {
-                axis_inverse(T::ops(wav[axis]), pl, &mut w, &mut wd, axis, &mut sc);
+                axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);
             }
         }
         std::mem::swap(&mut r, &mut w);
