@@ -126,7 +126,8 @@ impl Frame {
 
     /// Checks sizes and that every number is finite.
     pub fn validate(&self) -> Result<()> {
-        if self.width == 0 || self.height == 0 || !(self.pixel_pitch > 0.0) {
+        let positive = self.pixel_pitch > 0.0; // false for NaN too
+        if self.width == 0 || self.height == 0 || !positive {
             return Err(Error::param(format!(
                 "the image plane has zero size ({}x{} pixels, pitch {})",
                 self.width, self.height, self.pixel_pitch
@@ -252,11 +253,10 @@ struct Plan {
     sparse: [usize; 2],
     taps: Vec<[f64; 4]>,
     aa: Aa,
-    channels: usize,
 }
 
 impl Plan {
-    fn new(dims: [usize; 4], geom: &Geometry, channels: usize, frame: &Frame) -> Plan {
+    fn new(dims: [usize; 4], geom: &Geometry, frame: &Frame) -> Plan {
         let mut inv = [0.0; 4];
         for (k, v) in inv.iter_mut().enumerate() {
             if dims[k] > 1 {
@@ -288,7 +288,6 @@ impl Plan {
             sparse,
             taps,
             aa: frame.aa,
-            channels,
         }
     }
 
@@ -301,49 +300,55 @@ impl Plan {
             if !(t >= 0.0 && t < self.n[k]) {
                 return None;
             }
-            idx[k] = t as usize;
+            // In [0, N): the signed conversion is exact and cheaper than to usize.
+            idx[k] = t as i64 as usize;
         }
         Some(idx)
+    }
+
+    /// The four neighbours on the sparse pair (nearest on the dense pair),
+    /// or None when the ray misses.
+    #[inline(always)]
+    fn quad(&self, v: &[f64; 4]) -> Option<Quad> {
+        let mut idx = self.nearest(v)?;
+        let [p, q] = self.sparse;
+        let split = |ax: usize| {
+            let last = self.last[ax];
+            let t = v[ax].clamp(0.0, last as f64);
+            let lo = (t as i64 as usize).min(last.saturating_sub(1));
+            (lo, (last > 0) as usize, (t - lo as f64) as f32)
+        };
+        let (p0, sp, wp) = split(p);
+        let (q0, sq, wq) = split(q);
+        idx[p] = p0;
+        idx[q] = q0;
+        Some(Quad {
+            idx,
+            axes: [p, q],
+            step: [sp, sq],
+            w: [wp, wq],
+        })
     }
 
     /// Bilinear on the sparse pair, nearest on the dense pair; adds the
     /// weighted values to `acc`. False when the ray misses.
     #[inline(always)]
-    fn bilinear<F: Fetch>(&self, f: &F, v: &[f64; 4], acc: &mut [f32; 4]) -> bool {
-        let mut idx = match self.nearest(v) {
-            Some(i) => i,
-            None => return false,
-        };
-        let mut k0 = [0usize; 2];
-        let mut k1 = [0usize; 2];
-        let mut w = [0f32; 2];
-        for (m, &ax) in self.sparse.iter().enumerate() {
-            let last = self.last[ax];
-            let t = v[ax].clamp(0.0, last as f64);
-            let lo = (t as usize).min(last.saturating_sub(1));
-            k0[m] = lo;
-            k1[m] = (lo + 1).min(last);
-            w[m] = (t - lo as f64) as f32;
-        }
-        let mut val = [0f32; 4];
-        let [p, q] = self.sparse;
-        for (kp, kq, wt) in [
-            (k0[0], k0[1], (1.0 - w[0]) * (1.0 - w[1])),
-            (k1[0], k0[1], w[0] * (1.0 - w[1])),
-            (k0[0], k1[1], (1.0 - w[0]) * w[1]),
-            (k1[0], k1[1], w[0] * w[1]),
-        ] {
-            if wt == 0.0 {
-                continue;
+    fn bilinear<F: Fetch, const CH: usize>(
+        &self,
+        f: &F,
+        v: &[f64; 4],
+        acc: &mut [f32; CH],
+    ) -> bool {
+        match self.quad(v) {
+            Some(quad) => {
+                let val = f.quad::<CH>(&quad);
+                for c in 0..CH {
+                    acc[c] += val[c];
+                }
+                true
             }
-            idx[p] = kp;
-            idx[q] = kq;
-            f.get_f32(idx, &mut val);
-            for c in 0..self.channels {
-                acc[c] += wt * val[c];
-            }
+            None => false,
         }
-        true
     }
 
     #[inline(always)]
@@ -357,8 +362,13 @@ impl Plan {
     }
 
     /// Renders row `i`; returns the number of pixels that hit.
-    fn row<F: Fetch, O: Out>(&self, f: &F, i: usize, bg: &[O; 4], row: &mut [O]) -> u64 {
-        let ch = self.channels;
+    fn row<F: Fetch, O: Out, const CH: usize>(
+        &self,
+        f: &F,
+        i: usize,
+        bg: &[O; CH],
+        row: &mut [O],
+    ) -> u64 {
         let fi = i as f64;
         let base = [
             self.c[0] + fi * self.a[0],
@@ -367,45 +377,42 @@ impl Plan {
             self.c[3] + fi * self.a[3],
         ];
         let mut hits = 0u64;
-        let pixels = row.chunks_exact_mut(ch).enumerate();
+        let pixels = row.chunks_exact_mut(CH).enumerate();
         match (self.taps.is_empty(), self.aa) {
             (true, Aa::None) => {
                 for (j, px) in pixels {
                     match self.nearest(&self.at(&base, j as f64)) {
                         Some(idx) => {
-                            O::nearest(f, idx, px);
+                            px.copy_from_slice(&O::nearest::<F, CH>(f, idx));
                             hits += 1;
                         }
-                        None => px.copy_from_slice(&bg[..ch]),
+                        None => px.copy_from_slice(bg),
                     }
                 }
             }
             (true, Aa::Bilinear) => {
                 for (j, px) in pixels {
-                    let mut acc = [0f32; 4];
-                    if self.bilinear(f, &self.at(&base, j as f64), &mut acc) {
-                        for (o, a) in px.iter_mut().zip(acc) {
-                            *o = O::from_f32(a);
+                    match self.quad(&self.at(&base, j as f64)) {
+                        Some(quad) => {
+                            px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
+                            hits += 1;
                         }
-                        hits += 1;
-                    } else {
-                        px.copy_from_slice(&bg[..ch]);
+                        None => px.copy_from_slice(bg),
                     }
                 }
             }
             (false, aa) => {
                 for (j, px) in pixels {
                     let v0 = self.at(&base, j as f64);
-                    let mut acc = [0f32; 4];
+                    let mut acc = [0f32; CH];
                     let mut count = 0u32;
-                    let mut val = [0f32; 4];
                     for t in &self.taps {
                         let v = [v0[0] + t[0], v0[1] + t[1], v0[2] + t[2], v0[3] + t[3]];
                         let hit = match aa {
                             Aa::None => match self.nearest(&v) {
                                 Some(idx) => {
-                                    f.get_f32(idx, &mut val);
-                                    for c in 0..ch {
+                                    let val = f.get::<CH>(idx);
+                                    for c in 0..CH {
                                         acc[c] += val[c];
                                     }
                                     true
@@ -423,7 +430,7 @@ impl Plan {
                         }
                         hits += 1;
                     } else {
-                        px.copy_from_slice(&bg[..ch]);
+                        px.copy_from_slice(bg);
                     }
                 }
             }
@@ -432,84 +439,144 @@ impl Plan {
     }
 }
 
-/// Reads samples by index; monomorphised per storage so the inner loop has
-/// no dynamic dispatch for in-memory fields.
+/// Reads samples by index; monomorphised per storage and channel count so
+/// the inner loop has no dynamic dispatch for in-memory fields.
 trait Fetch: Sync {
-    fn get_f32(&self, idx: [usize; 4], out: &mut [f32; 4]);
-    fn get_u8(&self, idx: [usize; 4], out: &mut [u8]) {
-        let mut v = [0f32; 4];
-        self.get_f32(idx, &mut v);
-        for (o, x) in out.iter_mut().zip(v) {
-            *o = to_u8(x);
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH];
+    fn get_u8<const CH: usize>(&self, idx: [usize; 4]) -> [u8; CH] {
+        self.get::<CH>(idx).map(to_u8)
+    }
+    /// The bilinear mix of a quad, in f32.
+    #[inline(always)]
+    fn quad<const CH: usize>(&self, q: &Quad) -> [f32; CH] {
+        let [a, b] = q.axes;
+        let mut idx = q.idx;
+        let v00 = self.get::<CH>(idx);
+        idx[a] += q.step[0];
+        let v10 = self.get::<CH>(idx);
+        idx[b] += q.step[1];
+        let v11 = self.get::<CH>(idx);
+        idx[a] = q.idx[a];
+        let v01 = self.get::<CH>(idx);
+        let [wa, wb] = q.w;
+        let mut out = [0f32; CH];
+        for c in 0..CH {
+            let lo = v00[c] + wa * (v10[c] - v00[c]);
+            let hi = v01[c] + wa * (v11[c] - v01[c]);
+            out[c] = lo + wb * (hi - lo);
         }
+        out
+    }
+    /// The bilinear mix of a quad, rounded to u8.
+    #[inline(always)]
+    fn quad_u8<const CH: usize>(&self, q: &Quad) -> [u8; CH] {
+        self.quad::<CH>(q).map(to_u8)
     }
 }
 
+/// Two neighbours on each axis of the sparse pair: `idx` holds the lower
+/// ones, `step` is 1 (or 0 on an axis of one sample), `w` the weights of
+/// the upper ones.
+struct Quad {
+    idx: [usize; 4],
+    axes: [usize; 2],
+    step: [usize; 2],
+    w: [f32; 2],
+}
+
+/// Bits of the fixed-point weights of the u8 fast path: 255 * 4096^2 fits in u32.
+const WBITS: u32 = 12;
+
 #[inline(always)]
 fn to_u8(x: f32) -> u8 {
-    x.round().clamp(0.0, 255.0) as u8
+    // Truncating +0.5 rounds half up on [0, 255] without a libm call; NaN -> 0.
+    (x.clamp(0.0, 255.0) + 0.5) as u8
 }
 
 struct SliceFetch<'a, T> {
     data: &'a [T],
     strides: [usize; 4],
-    channels: usize,
 }
 
-impl<T> SliceFetch<'_, T> {
+impl<T: Copy + Default> SliceFetch<'_, T> {
     #[inline(always)]
-    fn offset(&self, idx: [usize; 4]) -> usize {
-        idx[0] * self.strides[0]
+    fn read<const CH: usize>(&self, idx: [usize; 4]) -> [T; CH] {
+        let o = idx[0] * self.strides[0]
             + idx[1] * self.strides[1]
             + idx[2] * self.strides[2]
-            + idx[3] * self.strides[3]
+            + idx[3] * self.strides[3];
+        let mut v = [T::default(); CH];
+        v.copy_from_slice(&self.data[o..o + CH]);
+        v
     }
 }
-
-macro_rules! slice_fetch {
-    ($t:ty) => {
-        impl Fetch for SliceFetch<'_, $t> {
-            #[inline(always)]
-            fn get_f32(&self, idx: [usize; 4], out: &mut [f32; 4]) {
-                let o = self.offset(idx);
-                for (x, &s) in out.iter_mut().zip(&self.data[o..o + self.channels]) {
-                    *x = s as f32;
-                }
-            }
-        }
-    };
-}
-slice_fetch!(u16);
-slice_fetch!(f32);
 
 impl Fetch for SliceFetch<'_, u8> {
     #[inline(always)]
-    fn get_f32(&self, idx: [usize; 4], out: &mut [f32; 4]) {
-        let o = self.offset(idx);
-        for (x, &s) in out.iter_mut().zip(&self.data[o..o + self.channels]) {
-            *x = s as f32;
-        }
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH] {
+        self.read::<CH>(idx).map(f32::from)
     }
     #[inline(always)]
-    fn get_u8(&self, idx: [usize; 4], out: &mut [u8]) {
-        let o = self.offset(idx);
-        out.copy_from_slice(&self.data[o..o + self.channels]);
+    fn get_u8<const CH: usize>(&self, idx: [usize; 4]) -> [u8; CH] {
+        self.read::<CH>(idx)
+    }
+    /// Fixed-point bilinear for u8 fields rendered to u8: weights in units
+    /// of 2^-12 (an error below 0.07 grey levels before rounding), one
+    /// bounds check for the four reads.
+    #[inline(always)]
+    fn quad_u8<const CH: usize>(&self, q: &Quad) -> [u8; CH] {
+        let s = &self.strides;
+        let o = q.idx[0] * s[0] + q.idx[1] * s[1] + q.idx[2] * s[2] + q.idx[3] * s[3];
+        let da = q.step[0] * s[q.axes[0]];
+        let db = q.step[1] * s[q.axes[1]];
+        let d = &self.data[o..o + da + db + CH];
+        let one = 1u32 << WBITS;
+        let wa = (q.w[0] * one as f32 + 0.5) as u32;
+        let wb = (q.w[1] * one as f32 + 0.5) as u32;
+        let mut out = [0u8; CH];
+        for c in 0..CH {
+            let v00 = d[c] as u32;
+            let v10 = d[da + c] as u32;
+            let v01 = d[db + c] as u32;
+            let v11 = d[da + db + c] as u32;
+            let lo = v00 * (one - wa) + v10 * wa;
+            let hi = v01 * (one - wa) + v11 * wa;
+            out[c] = ((lo * (one - wb) + hi * wb + (1 << (2 * WBITS - 1))) >> (2 * WBITS)) as u8;
+        }
+        out
     }
 }
 
-struct DynFetch<'a>(&'a dyn RaySource, usize);
+impl Fetch for SliceFetch<'_, u16> {
+    #[inline(always)]
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH] {
+        self.read::<CH>(idx).map(f32::from)
+    }
+}
+
+impl Fetch for SliceFetch<'_, f32> {
+    #[inline(always)]
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH] {
+        self.read::<CH>(idx)
+    }
+}
+
+struct DynFetch<'a>(&'a dyn RaySource);
 
 impl Fetch for DynFetch<'_> {
     #[inline]
-    fn get_f32(&self, idx: [usize; 4], out: &mut [f32; 4]) {
-        self.0.sample(idx, &mut out[..self.1]);
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH] {
+        let mut v = [0f32; CH];
+        self.0.sample(idx, &mut v);
+        v
     }
 }
 
 /// An output pixel value type.
-trait Out: Copy + Send + Sync + 'static {
+trait Out: Copy + Default + Send + Sync + 'static {
     fn from_f32(x: f32) -> Self;
-    fn nearest<F: Fetch>(f: &F, idx: [usize; 4], out: &mut [Self]);
+    fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH];
+    fn bilinear<F: Fetch, const CH: usize>(f: &F, q: &Quad) -> [Self; CH];
 }
 
 impl Out for u8 {
@@ -518,8 +585,12 @@ impl Out for u8 {
         to_u8(x)
     }
     #[inline(always)]
-    fn nearest<F: Fetch>(f: &F, idx: [usize; 4], out: &mut [Self]) {
-        f.get_u8(idx, out);
+    fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH] {
+        f.get_u8::<CH>(idx)
+    }
+    #[inline(always)]
+    fn bilinear<F: Fetch, const CH: usize>(f: &F, q: &Quad) -> [Self; CH] {
+        f.quad_u8::<CH>(q)
     }
 }
 
@@ -529,10 +600,12 @@ impl Out for f32 {
         x
     }
     #[inline(always)]
-    fn nearest<F: Fetch>(f: &F, idx: [usize; 4], out: &mut [Self]) {
-        let mut v = [0f32; 4];
-        f.get_f32(idx, &mut v);
-        out.copy_from_slice(&v[..out.len()]);
+    fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH] {
+        f.get::<CH>(idx)
+    }
+    #[inline(always)]
+    fn bilinear<F: Fetch, const CH: usize>(f: &F, q: &Quad) -> [Self; CH] {
+        f.quad::<CH>(q)
     }
 }
 
@@ -557,48 +630,23 @@ fn render_into<O: Out>(src: &dyn RaySource, frame: &Frame, out: &mut [O]) -> Res
             row_len * frame.height
         )));
     }
-    let plan = Plan::new(dims, &geom, ch, frame);
-    let bg = frame.background.map(O::from_f32);
+    let plan = Plan::new(dims, &geom, frame);
     let hits = match src.as_light_field() {
         Some(lf) if lf.dims() == dims && lf.channels() == ch => {
             let strides = lf.strides();
             match lf.samples() {
-                Samples::U8(data) => run(
-                    &plan,
-                    &SliceFetch {
-                        data,
-                        strides,
-                        channels: ch,
-                    },
-                    &bg,
-                    out,
-                    row_len,
-                ),
-                Samples::U16(data) => run(
-                    &plan,
-                    &SliceFetch {
-                        data,
-                        strides,
-                        channels: ch,
-                    },
-                    &bg,
-                    out,
-                    row_len,
-                ),
-                Samples::F32(data) => run(
-                    &plan,
-                    &SliceFetch {
-                        data,
-                        strides,
-                        channels: ch,
-                    },
-                    &bg,
-                    out,
-                    row_len,
-                ),
+                Samples::U8(data) => {
+                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
+                }
+                Samples::U16(data) => {
+                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
+                }
+                Samples::F32(data) => {
+                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
+                }
             }
         }
-        _ => run(&plan, &DynFetch(src, ch), &bg, out, row_len),
+        _ => by_channels(&plan, &DynFetch(src), frame, ch, out),
     };
     Ok(RenderStats {
         pixels: frame.width as u64 * frame.height as u64,
@@ -613,9 +661,28 @@ fn render_into<O: Out>(src: &dyn RaySource, frame: &Frame, out: &mut [O]) -> Res
     })
 }
 
-fn run<F: Fetch, O: Out>(plan: &Plan, f: &F, bg: &[O; 4], out: &mut [O], row_len: usize) -> u64 {
-    out.par_chunks_mut(row_len)
+fn by_channels<F: Fetch, O: Out>(
+    plan: &Plan,
+    f: &F,
+    frame: &Frame,
+    ch: usize,
+    out: &mut [O],
+) -> u64 {
+    match ch {
+        1 => run::<F, O, 1>(plan, f, frame, out),
+        2 => run::<F, O, 2>(plan, f, frame, out),
+        3 => run::<F, O, 3>(plan, f, frame, out),
+        _ => run::<F, O, 4>(plan, f, frame, out),
+    }
+}
+
+fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out: &mut [O]) -> u64 {
+    let mut bg = [O::default(); CH];
+    for (b, &v) in bg.iter_mut().zip(&frame.background) {
+        *b = O::from_f32(v);
+    }
+    out.par_chunks_mut(frame.width * CH)
         .enumerate()
-        .map(|(i, row)| plan.row(f, i, bg, row))
+        .map(|(i, row)| plan.row::<F, O, CH>(f, i, &bg, row))
         .sum()
 }
