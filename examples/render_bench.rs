@@ -85,13 +85,22 @@ fn main() -> lfw::Result<()> {
         "threads {}, {frames} frames per case, 512x512 RGB u8 out",
         rayon::current_num_threads()
     );
+    // LFW_BENCH_ONLY=substring restricts the cases (for profiling).
+    let only = std::env::var("LFW_BENCH_ONLY").unwrap_or_default();
     for (name, dims, geom) in cases {
+        if !name.contains(only.as_str()) {
+            continue;
+        }
         let t = Instant::now();
         let lf = field(dims, geom);
         eprintln!("{name}: generated in {:.1} s", t.elapsed().as_secs_f64());
         for bench in ["perspective", "orbit"] {
             let b = Bench::from_path(std::path::Path::new(&format!("{dir}{bench}.toml")))?;
             for aa in [Aa::None, Aa::Bilinear] {
+                let label = format!("{name} {bench} {aa:?}");
+                if std::env::var("LFW_BENCH_AA").is_ok_and(|a| !label.ends_with(&a)) {
+                    continue;
+                }
                 let mut fr = b.frame()?;
                 fr.aa = aa;
                 let mut out = vec![0u8; fr.width * fr.height * 3];

@@ -316,7 +316,7 @@ impl Plan {
             let last = self.last[ax];
             let t = v[ax].clamp(0.0, last as f64);
             let lo = (t as i64 as usize).min(last.saturating_sub(1));
-            (lo, (last > 0) as usize, (t - lo as f64) as f32)
+            (lo, (last > 0) as usize, ((t - lo as f64) * FIX_ONE) as u64)
         };
         let (p0, sp, wp) = split(p);
         let (q0, sq, wq) = split(q);
@@ -361,6 +361,113 @@ impl Plan {
         ]
     }
 
+    /// The pinhole row loop in fixed point: the pixels whose rays can hit
+    /// form one interval of `j` (every index is affine in `j`); outside it
+    /// the background is written, inside each index advances by an integer
+    /// add and is checked by one unsigned compare. None when the row's
+    /// numbers are too large for 32.32 fixed point (the f64 loop handles it).
+    #[inline(always)]
+    fn row_fixed<F: Fetch, O: Out, const CH: usize, const SP: usize>(
+        &self,
+        f: &F,
+        base: &[f64; 4],
+        bg: &[O; CH],
+        row: &mut [O],
+    ) -> Option<u64> {
+        let w = row.len() / CH;
+        let (mut lo, mut hi) = (0.0f64, w as f64);
+        for k in 0..4 {
+            let (a, b, n) = (base[k] + 0.5, self.b[k], self.n[k]);
+            if !(a.is_finite() && b.abs() <= (1 << 20) as f64) {
+                return None;
+            }
+            // 0 <= a + j b < n
+            if b == 0.0 {
+                if !(a >= 0.0 && a < n) {
+                    hi = lo;
+                }
+            } else {
+                let (ja, jb) = (-a / b, (n - a) / b);
+                lo = lo.max(ja.min(jb));
+                hi = hi.min(ja.max(jb));
+            }
+        }
+        // One pixel of slack on each side; the per-pixel test decides.
+        let j0 = if hi > lo {
+            (lo.floor() - 1.0).max(0.0) as usize
+        } else {
+            w
+        };
+        let j1 = if hi > lo {
+            ((hi.ceil() + 1.0) as usize).min(w)
+        } else {
+            w
+        };
+        let mut fx = [0i64; 4];
+        let mut st = [0i64; 4];
+        for k in 0..4 {
+            let v = base[k] + j0.min(w) as f64 * self.b[k];
+            if !(v.abs() <= (1 << 28) as f64) && j0 < j1 {
+                return None;
+            }
+            fx[k] = (v * FIX_ONE) as i64;
+            st[k] = (self.b[k] * FIX_ONE) as i64;
+        }
+        let (head, rest) = row.split_at_mut(j0 * CH);
+        let (mid, tail) = rest.split_at_mut((j1.max(j0) - j0) * CH);
+        for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
+            px.copy_from_slice(bg);
+        }
+        let n = self.last.map(|l| l as u64 + 1);
+        let top = self.last.map(|l| (l as i64) << FIX_BITS);
+        let (p, q) = (SP, SP + 1);
+        let mut hits = 0u64;
+        for px in mid.chunks_exact_mut(CH) {
+            let mut idx = [0usize; 4];
+            let mut inside = true;
+            for k in 0..4 {
+                let i = (fx[k] + FIX_HALF) >> FIX_BITS;
+                inside &= (i as u64) < n[k];
+                idx[k] = i as usize;
+            }
+            if inside {
+                match self.aa {
+                    Aa::None => px.copy_from_slice(&O::nearest::<F, CH>(f, idx)),
+                    Aa::Bilinear => {
+                        let split = |ax: usize| {
+                            let t = fx[ax].clamp(0, top[ax]);
+                            let last = self.last[ax];
+                            let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
+                            (
+                                lo,
+                                (last > 0) as usize,
+                                (t - ((lo as i64) << FIX_BITS)) as u64,
+                            )
+                        };
+                        let (p0, sp, wp) = split(p);
+                        let (q0, sq, wq) = split(q);
+                        idx[p] = p0;
+                        idx[q] = q0;
+                        let quad = Quad {
+                            idx,
+                            axes: [p, q],
+                            step: [sp, sq],
+                            w: [wp, wq],
+                        };
+                        px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
+                    }
+                }
+                hits += 1;
+            } else {
+                px.copy_from_slice(bg);
+            }
+            for k in 0..4 {
+                fx[k] += st[k];
+            }
+        }
+        Some(hits)
+    }
+
     /// Renders row `i`; returns the number of pixels that hit.
     fn row<F: Fetch, O: Out, const CH: usize>(
         &self,
@@ -376,6 +483,17 @@ impl Plan {
             self.c[2] + fi * self.a[2],
             self.c[3] + fi * self.a[3],
         ];
+        if self.taps.is_empty() {
+            // The sparse pair as a constant keeps the index arrays in registers.
+            let fast = if self.sparse[0] == 0 {
+                self.row_fixed::<F, O, CH, 0>(f, &base, bg, row)
+            } else {
+                self.row_fixed::<F, O, CH, 2>(f, &base, bg, row)
+            };
+            if let Some(h) = fast {
+                return h;
+            }
+        }
         let mut hits = 0u64;
         let pixels = row.chunks_exact_mut(CH).enumerate();
         match (self.taps.is_empty(), self.aa) {
@@ -458,7 +576,7 @@ trait Fetch: Sync {
         let v11 = self.get::<CH>(idx);
         idx[a] = q.idx[a];
         let v01 = self.get::<CH>(idx);
-        let [wa, wb] = q.w;
+        let [wa, wb] = q.w.map(|w| w as f32 * (1.0 / FIX_ONE as f32));
         let mut out = [0f32; CH];
         for c in 0..CH {
             let lo = v00[c] + wa * (v10[c] - v00[c]);
@@ -476,13 +594,18 @@ trait Fetch: Sync {
 
 /// Two neighbours on each axis of the sparse pair: `idx` holds the lower
 /// ones, `step` is 1 (or 0 on an axis of one sample), `w` the weights of
-/// the upper ones.
+/// the upper ones in units of 2^-32.
 struct Quad {
     idx: [usize; 4],
     axes: [usize; 2],
     step: [usize; 2],
-    w: [f32; 2],
+    w: [u64; 2],
 }
+
+/// Fixed-point index arithmetic of the fast row loop: 32 fractional bits.
+const FIX_BITS: u32 = 32;
+const FIX_ONE: f64 = (1u64 << FIX_BITS) as f64;
+const FIX_HALF: i64 = 1 << (FIX_BITS - 1);
 
 /// Bits of the fixed-point weights of the u8 fast path: 255 * 4096^2 fits in u32.
 const WBITS: u32 = 12;
@@ -531,8 +654,9 @@ impl Fetch for SliceFetch<'_, u8> {
         let db = q.step[1] * s[q.axes[1]];
         let d = &self.data[o..o + da + db + CH];
         let one = 1u32 << WBITS;
-        let wa = (q.w[0] * one as f32 + 0.5) as u32;
-        let wb = (q.w[1] * one as f32 + 0.5) as u32;
+        let round = 1u64 << (FIX_BITS - WBITS - 1);
+        let wa = ((q.w[0] + round) >> (FIX_BITS - WBITS)) as u32;
+        let wb = ((q.w[1] + round) >> (FIX_BITS - WBITS)) as u32;
         let mut out = [0u8; CH];
         for c in 0..CH {
             let v00 = d[c] as u32;
