@@ -17,8 +17,9 @@ pub use views::{export_view, export_views};
 /// - a `.npy` file (see [`npy`]), recognised by its magic bytes;
 /// - a folder of views `view_RR_CC.png`, `out_RR_CC_*.png` (Stanford) or
 ///   `input_CamNNN.png` (HCI, 9 x 9), see [`views`];
-/// - `synth:SCENE[@N1,N2,N3,N4][:seed=S]`, a synthetic scene
-///   (see [`crate::synth::by_name`]), e.g. `synth:planes@9,9,256,256`.
+/// - `synth:SCENE[@N1,N2,N3,N4][:seed=S][:type=u8|u16|f32]`, a synthetic
+///   scene (see [`crate::synth`]), e.g. `synth:planes@9,9,256,256` or
+///   `synth:noise@4,4,8,8:seed=7:type=u16`.
 ///
 /// Files and folders get [`Geometry::default_for`] their dims unless a
 /// `.npy` has a geometry sidecar ([`npy::geometry_sidecar`]).
@@ -46,7 +47,7 @@ pub fn open(spec: &str) -> Result<LightField> {
     })
 }
 
-/// Parses `SCENE[@N1,N2,N3,N4][:seed=S]` and generates the scene.
+/// Parses `SCENE[@N1,N2,N3,N4][:seed=S][:type=T]` and generates the scene.
 fn open_synth(rest: &str) -> Result<LightField> {
     let mut parts = rest.split(':');
     let head = parts.next().unwrap_or("");
@@ -55,6 +56,7 @@ fn open_synth(rest: &str) -> Result<LightField> {
         None => (head, None),
     };
     let mut seed = 0u64;
+    let mut ty = SampleType::U8;
     for opt in parts {
         match opt.split_once('=') {
             Some(("seed", v)) => {
@@ -62,14 +64,27 @@ fn open_synth(rest: &str) -> Result<LightField> {
                     .parse()
                     .map_err(|_| Error::param(format!("bad seed '{v}' in synth:{rest}")))?
             }
+            Some(("type", v)) => ty = parse_sample_type(v)?,
             _ => {
                 return Err(Error::param(format!(
-                    "unknown option '{opt}' in synth:{rest} (expected seed=S)"
+                    "unknown option '{opt}' in synth:{rest} (expected seed=S or type=u8|u16|f32)"
                 )))
             }
         }
     }
-    crate::synth::by_name(name, dims, seed)
+    crate::synth::generate(name, dims, seed, ty, &|_| {})
+}
+
+/// Parses a sample type name: `u8`, `u16` or `f32`.
+pub fn parse_sample_type(s: &str) -> Result<SampleType> {
+    match s {
+        "u8" => Ok(SampleType::U8),
+        "u16" => Ok(SampleType::U16),
+        "f32" => Ok(SampleType::F32),
+        _ => Err(Error::param(format!(
+            "sample type '{s}' must be u8, u16 or f32"
+        ))),
+    }
 }
 
 /// Parses `N1,N2,N3,N4` (each >= 1).
@@ -235,8 +250,8 @@ impl Geometry {
             lo: [-1.0; 4],
             hi: [1.0; 4],
         };
-        for k in 0..4 {
-            if dims[k] <= 1 {
+        for (k, &n) in dims.iter().enumerate() {
+            if n <= 1 {
                 g.lo[k] = 0.0;
                 g.hi[k] = 0.0;
             }
@@ -247,14 +262,13 @@ impl Geometry {
     /// Checks that every coordinate is finite and that each axis with more
     /// than one sample has `lo != hi`.
     pub fn validate(&self, dims: [usize; 4]) -> Result<()> {
-        for k in 0..4 {
+        for (k, &n) in dims.iter().enumerate() {
             if !self.lo[k].is_finite() || !self.hi[k].is_finite() {
                 return Err(Error::param(format!("geometry of axis {k} is not finite")));
             }
-            if dims[k] > 1 && self.lo[k] == self.hi[k] {
+            if n > 1 && self.lo[k] == self.hi[k] {
                 return Err(Error::param(format!(
-                    "geometry of axis {k} has zero extent but {} samples",
-                    dims[k]
+                    "geometry of axis {k} has zero extent but {n} samples"
                 )));
             }
         }
@@ -475,7 +489,7 @@ pub fn checked_len(dims: [usize; 4], channels: usize) -> Result<u64> {
         n = n
             .checked_mul(d as u64)
             .filter(|&n| n <= MAX_SAMPLES)
-            .ok_or_else(|| Error::Limit {
+            .ok_or(Error::Limit {
                 what: "samples in a light field",
                 value: u64::MAX,
                 limit: MAX_SAMPLES,
@@ -489,6 +503,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::identity_op)] // the index formula is spelled out on purpose
     fn layout_is_c_order_with_interleaved_channels() {
         let dims = [2, 3, 4, 5];
         let n = 2 * 3 * 4 * 5 * 3;

@@ -417,6 +417,306 @@ impl UIntModel {
     }
 }
 
+/// Context-modelled coding of one chunk's node records (lfw §5.2): the
+/// child masks, per-channel significance masks and nonzero quantised values
+/// of `count` nodes of one level, in node order.
+///
+/// Every model is reset at the start of the chunk, so a chunk decodes on its
+/// own (given, optionally, its nodes' parents' significance masks, which a
+/// tree walk has decoded before it). Per node, it codes the significance
+/// bits of every channel, then the child mask, then the values:
+///
+/// - significance bit of subband `s`, channel `c`: context (channel class
+///   `min(c, 2)`, `s`, the same bit of the previous node in the chunk (its
+///   neighbour in breadth-first order), the same bit of channel `c - 1` of
+///   this node, the same bit of the parent's channel `c` when parents are
+///   given, how many bits of this mask are already set: 0, 1, 2+);
+/// - child-mask bit of slot `k`: context (significant coefficients of the
+///   node: 0, 1-2, 3+; the same slot of the previous node; bits already set:
+///   0, 1, 2+);
+/// - value: `|v| - 1` with a [`UIntModel`] per (channel class, number of
+///   high-pass axes of the subband, significant subbands in this mask: 1, 2,
+///   3+), the sign bypass-coded.
+struct NodeCoder {
+    sig: Vec<Context>,
+    mask: Vec<Context>,
+    mag: Vec<UIntModel>,
+}
+
+const SIG_CTX: usize = 3 * 16 * 2 * 2 * 2 * 3;
+const MASK_CTX: usize = 3 * 2 * 3;
+const MAG_CTX: usize = 3 * 5 * 3;
+
+#[inline]
+fn sig_ctx(c: usize, s: usize, prev: bool, cross: bool, parent: bool, set: u32) -> usize {
+    ((((c.min(2) * 16 + s) * 2 + usize::from(prev)) * 2 + usize::from(cross)) * 2
+        + usize::from(parent))
+        * 3
+        + set.min(2) as usize
+}
+
+#[inline]
+fn mask_ctx(nsig: u32, prev: bool, set: u32) -> usize {
+    let n = match nsig {
+        0 => 0,
+        1 | 2 => 1,
+        _ => 2,
+    };
+    (n * 2 + usize::from(prev)) * 3 + set.min(2) as usize
+}
+
+#[inline]
+fn mag_ctx(c: usize, s: usize, nset: u32) -> usize {
+    (c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize
+}
+
+impl NodeCoder {
+    fn new() -> Self {
+        NodeCoder {
+            sig: vec![Context::new(); SIG_CTX],
+            mask: vec![Context::new(); MASK_CTX],
+            mag: vec![UIntModel::new(); MAG_CTX],
+        }
+    }
+}
+
+/// What every node of a chunk shares (lfw §4.1, §5.1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChunkShape {
+    /// Level of the chunk's nodes (child masks exist from level 2 up).
+    pub level: usize,
+    /// Channels per node.
+    pub channels: usize,
+    /// Mask of the axes the level splits (bit `3 - k` for axis `k`): child
+    /// slots and subbands are subsets of it.
+    pub split: u8,
+    /// Whether the chunk starts at the root, whose subband 0 (DC) is coded.
+    pub root: bool,
+}
+
+impl ChunkShape {
+    /// Allowed child slots and subbands, as bit masks over 0..16.
+    fn allowed(&self) -> (u16, u16) {
+        let slots: u16 = (0..16u16)
+            .filter(|&c| c as u8 & !self.split == 0)
+            .fold(0, |m, c| m | 1 << c);
+        let sig = slots & if self.root { 0xffff } else { 0xfffe };
+        (if self.level >= 2 { slots } else { 0 }, sig)
+    }
+}
+
+/// The records of one chunk, as [`encode_nodes`] takes and [`decode_nodes`] returns them.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NodeRecords {
+    /// Child mask per node (0 below level 2).
+    pub masks: Vec<u16>,
+    /// Significance mask per node and channel (node-major).
+    pub sig: Vec<u16>,
+    /// Nonzero values in node, channel, subband order.
+    pub vals: Vec<i32>,
+}
+
+/// Codes the records of one chunk. `parent_sig`, when given, holds for each
+/// node the significance masks of its parent (`nodes * channels`); the
+/// decoder must be given the same. Errs when the records are inconsistent: a
+/// bit outside the allowed slots or subbands, a zero value, a value count
+/// that does not match the significance masks, wrong lengths.
+pub fn encode_nodes(
+    shape: &ChunkShape,
+    r: &NodeRecords,
+    parent_sig: Option<&[u16]>,
+) -> Result<Vec<u8>> {
+    let (count, ch) = (r.masks.len(), shape.channels);
+    if ch == 0 || r.sig.len() != count * ch {
+        return Err(Error::param(
+            "encode_nodes: sig must hold nodes * channels masks",
+        ));
+    }
+    if parent_sig.is_some_and(|p| p.len() != count * ch) {
+        return Err(Error::param(
+            "encode_nodes: parent_sig must hold nodes * channels masks",
+        ));
+    }
+    let (slots_ok, sig_ok) = shape.allowed();
+    let mut m = NodeCoder::new();
+    let mut enc = Encoder::new();
+    let mut vi = 0usize;
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
+    for i in 0..count {
+        let node_sig = &r.sig[i * ch..(i + 1) * ch];
+        let mut nsig = 0u32;
+        for (c, &sg) in node_sig.iter().enumerate() {
+            if sg & !sig_ok != 0 {
+                return Err(Error::param(
+                    "encode_nodes: significance bit outside the level's subbands",
+                ));
+            }
+            let cross = if c > 0 { node_sig[c - 1] } else { 0 };
+            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
+            let mut set = 0u32;
+            let mut bits = sig_ok;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let b = sg >> s & 1 != 0;
+                let ctx = sig_ctx(
+                    c,
+                    s,
+                    prev_sig[c] >> s & 1 != 0,
+                    cross >> s & 1 != 0,
+                    parent >> s & 1 != 0,
+                    set,
+                );
+                enc.encode_bit(&mut m.sig[ctx], b);
+                set += u32::from(b);
+            }
+            nsig += set;
+        }
+        let mask = if shape.level >= 2 { r.masks[i] } else { 0 };
+        if mask & !slots_ok != 0 {
+            return Err(Error::param(
+                "encode_nodes: child mask outside the level's split axes",
+            ));
+        }
+        let mut set = 0u32;
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            let b = mask >> k & 1 != 0;
+            enc.encode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)], b);
+            set += u32::from(b);
+        }
+        for (c, &sg) in node_sig.iter().enumerate() {
+            let nset = sg.count_ones();
+            let mut bits = sg;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let Some(&v) = r.vals.get(vi) else {
+                    return Err(Error::param(
+                        "encode_nodes: fewer values than significance bits",
+                    ));
+                };
+                vi += 1;
+                if v == 0 {
+                    return Err(Error::param("encode_nodes: a significant value is zero"));
+                }
+                m.mag[mag_ctx(c, s, nset)].encode(&mut enc, v.unsigned_abs() - 1);
+                enc.encode_bit_bypass(v < 0);
+            }
+        }
+        prev_mask = mask;
+        prev_sig.copy_from_slice(node_sig);
+    }
+    if vi != r.vals.len() {
+        return Err(Error::param(
+            "encode_nodes: more values than significance bits",
+        ));
+    }
+    Ok(enc.finish())
+}
+
+/// Decodes `count` nodes coded by [`encode_nodes`] from `data` (one chunk's
+/// payload), with the same `parent_sig` the encoder had. Never panics; a
+/// payload too short for `count` nodes, or a value no encoder writes, is an
+/// error at `offset` (the chunk's offset). The caller bounds
+/// `count * channels` by its limits before calling.
+pub fn decode_nodes(
+    data: &[u8],
+    shape: &ChunkShape,
+    count: usize,
+    parent_sig: Option<&[u16]>,
+    offset: u64,
+) -> Result<NodeRecords> {
+    let ch = shape.channels;
+    if parent_sig.is_some_and(|p| p.len() != count.saturating_mul(ch)) {
+        return Err(Error::param(
+            "decode_nodes: parent_sig must hold nodes * channels masks",
+        ));
+    }
+    let (slots_ok, sig_ok) = shape.allowed();
+    let mut m = NodeCoder::new();
+    let mut dec = Decoder::new(data);
+    let mut out = NodeRecords {
+        masks: Vec::with_capacity(count),
+        sig: Vec::with_capacity(count.saturating_mul(ch)),
+        vals: Vec::new(),
+    };
+    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
+    let at = |e: Error| match e {
+        Error::Truncated {
+            needed, available, ..
+        } => Error::Truncated {
+            offset,
+            needed,
+            available,
+        },
+        Error::Format { what, .. } => Error::Format { offset, what },
+        e => e,
+    };
+    for i in 0..count {
+        let base = out.sig.len();
+        let mut nsig = 0u32;
+        for c in 0..ch {
+            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
+            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
+            let (mut sg, mut set) = (0u16, 0u32);
+            let mut bits = sig_ok;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let ctx = sig_ctx(
+                    c,
+                    s,
+                    prev_sig[c] >> s & 1 != 0,
+                    cross >> s & 1 != 0,
+                    parent >> s & 1 != 0,
+                    set,
+                );
+                if dec.decode_bit(&mut m.sig[ctx]) {
+                    sg |= 1 << s;
+                    set += 1;
+                }
+            }
+            nsig += set;
+            out.sig.push(sg);
+        }
+        let (mut mask, mut set) = (0u16, 0u32);
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            if dec.decode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)]) {
+                mask |= 1 << k;
+                set += 1;
+            }
+        }
+        out.masks.push(mask);
+        for c in 0..ch {
+            let sg = out.sig[base + c];
+            let nset = sg.count_ones();
+            let mut bits = sg;
+            while bits != 0 {
+                let s = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let a = m.mag[mag_ctx(c, s, nset)].decode(&mut dec).map_err(at)?;
+                // |v| = a + 1 <= 2^32; only -2^31..=2^31-1 are i32s.
+                let mag = i64::from(a) + 1;
+                let v = if dec.decode_bit_bypass() { -mag } else { mag };
+                out.vals.push(
+                    i32::try_from(v)
+                        .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?,
+                );
+            }
+        }
+        prev_mask = mask;
+        prev_sig.copy_from_slice(&out.sig[base..]);
+        dec.check().map_err(at)?;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
