@@ -1,5 +1,6 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod render;
 mod synth;
 mod util;
 mod view;
@@ -20,6 +21,13 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render an image through an optical bench (paper eqs. 17-19), e.g.
+    /// `lfw render ../shared/data/hci-antinous --bench formats/benches/perspective.toml -o view.png --json`
+    Render(render::Args),
+    /// Render numbered frames while sweeping one bench parameter (an orbit,
+    /// a focus sweep), e.g. `lfw sequence synth:planes --bench
+    /// formats/benches/orbit.toml --sweep 2.degrees=-15:15 --frames 31 -o frames/`
+    Sequence(render::SequenceArgs),
     /// Make a synthetic light field by exact ray casting (or a numerics test case).
     ///
     /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
@@ -38,6 +46,8 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: lfw::Result<()> = match cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Sequence(a) => render::run_sequence(a),
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
