@@ -307,7 +307,7 @@ fn enc_n(
         sig: sig.to_vec(),
         vals: vals.to_vec(),
     };
-    encode_nodes(&shape(level, channels, split, root), &r, None)
+    encode_nodes(&shape(level, channels, split, root), &r)
 }
 
 /// Random but structured records of `count` nodes: the allowed subbands of
@@ -377,7 +377,7 @@ fn node_records_round_trip() {
             (level, channels, split, root)
         };
         let bytes = enc_n(lv, ch, sp, rt, &r.masks, &r.sig, &r.vals).unwrap();
-        let back = decode_nodes(&bytes, &shape(lv, ch, sp, rt), r.masks.len(), None, 0).unwrap();
+        let back = decode_nodes(&bytes, &shape(lv, ch, sp, rt), r.masks.len(), 0).unwrap();
         assert_eq!(back, r, "trial {trial}");
     }
 }
@@ -401,7 +401,7 @@ fn truncated_node_payloads_are_errors() {
     let bytes = enc_n(4, 3, 0xf, false, &r.masks, &r.sig, &r.vals).unwrap();
     assert!(bytes.len() > 500);
     for cut in (0..bytes.len() - MAX_TAIL_ZEROS).step_by(53) {
-        let e = decode_nodes(&bytes[..cut], &shape(4, 3, 0xf, false), 2000, None, 1234);
+        let e = decode_nodes(&bytes[..cut], &shape(4, 3, 0xf, false), 2000, 1234);
         assert!(
             matches!(
                 e,
@@ -445,7 +445,7 @@ fn sparse_structured_records_cost_far_less_than_their_raw_size() {
     eprintln!("{} bytes, raw {raw}, {ratio:.3} x information", bytes.len());
     assert!(ratio < 1.08, "{ratio}");
     assert_eq!(
-        decode_nodes(&bytes, &shape(3, 3, 0xf, false), n, None, 0).unwrap(),
+        decode_nodes(&bytes, &shape(3, 3, 0xf, false), n, 0).unwrap(),
         r
     );
 }
@@ -457,7 +457,7 @@ proptest! {
     fn arbitrary_node_payloads_never_panic(data in proptest::collection::vec(any::<u8>(), 0..400),
                                            count in 0usize..300, channels in 1usize..4,
                                            split in 0u8..16, root in any::<bool>(), level in 0usize..5) {
-        if let Ok(r) = decode_nodes(&data, &shape(level, channels, split, root), count, None, 0) {
+        if let Ok(r) = decode_nodes(&data, &shape(level, channels, split, root), count, 0) {
             // Whatever decodes is a consistent record set.
             prop_assert_eq!(r.masks.len(), count);
             prop_assert_eq!(r.sig.len(), count * channels);
@@ -466,49 +466,4 @@ proptest! {
             prop_assert!(r.vals.iter().all(|&v| v != 0));
         }
     }
-}
-
-#[test]
-fn parent_significance_context_round_trips_and_pays_when_correlated() {
-    // Children mostly significant where their parent is (the zerotree
-    // property): conditioning on the parent must cost fewer bytes.
-    let mut rng = Rng(11);
-    let (n, ch) = (3000, 3);
-    let mut r = NodeRecords::default();
-    let mut parents = Vec::new();
-    for _ in 0..n {
-        r.masks.push(0);
-        for _ in 0..ch {
-            let p = (rng.next() as u16) & 0xfffe;
-            let mut sg = 0u16;
-            for s in 1..16 {
-                let on = if p >> s & 1 != 0 {
-                    rng.unit() < 0.9
-                } else {
-                    rng.unit() < 0.1
-                };
-                if on {
-                    sg |= 1 << s;
-                    r.vals.push(1);
-                }
-            }
-            parents.push(p);
-            r.sig.push(sg);
-        }
-    }
-    let sh = shape(1, ch, 0xf, false);
-    let with = encode_nodes(&sh, &r, Some(&parents)).unwrap();
-    let without = encode_nodes(&sh, &r, None).unwrap();
-    assert_eq!(decode_nodes(&with, &sh, n, Some(&parents), 0).unwrap(), r);
-    // Each of the 15 bits per mask costs H(0.1) = 0.469 bits given the
-    // parent and H(0.5) = 1 bit without; every value adds its bypass sign bit.
-    let h = |p: f64| -(p * p.log2() + (1.0 - p) * (1.0 - p).log2());
-    let bits = (n * ch * 15) as f64;
-    let signs = r.vals.len() as f64;
-    let (w, wo) = (with.len() as f64 * 8.0, without.len() as f64 * 8.0);
-    assert!(w < 1.05 * (bits * h(0.1) + signs), "{w} bits with parents");
-    assert!(wo > 0.98 * (bits + signs), "{wo} bits without");
-    // Lengths must match.
-    assert!(encode_nodes(&sh, &r, Some(&parents[1..])).is_err());
-    assert!(decode_nodes(&with, &sh, n, Some(&parents[1..]), 0).is_err());
 }

@@ -417,66 +417,112 @@ impl UIntModel {
     }
 }
 
-/// Context-modelled coding of one chunk's node records (lfw §5.2): the
-/// child masks, per-channel significance masks and nonzero quantised values
-/// of `count` nodes of one level, in node order.
-///
-/// Every model is reset at the start of the chunk, so a chunk decodes on its
-/// own (given, optionally, its nodes' parents' significance masks, which a
-/// tree walk has decoded before it). Per node, it codes the significance
-/// bits of every channel, then the child mask, then the values:
-///
-/// - significance bit of subband `s`, channel `c`: context (channel class
-///   `min(c, 2)`, `s`, the same bit of the previous node in the chunk (its
-///   neighbour in breadth-first order), the same bit of channel `c - 1` of
-///   this node, the same bit of the parent's channel `c` when parents are
-///   given, how many bits of this mask are already set: 0, 1, 2+);
-/// - child-mask bit of slot `k`: context (significant coefficients of the
-///   node: 0, 1-2, 3+; the same slot of the previous node; bits already set:
-///   0, 1, 2+);
-/// - value: `|v| - 1` with a [`UIntModel`] per (channel class, number of
-///   high-pass axes of the subband, significant subbands in this mask: 1, 2,
-///   3+), the sign bypass-coded.
+// Context-modelled coding of one chunk's node records (lfw §5.2): the child
+// masks, per-channel significance masks and nonzero quantised values of the
+// nodes of one level, in node order. Every model is reset at the start of
+// the chunk, so a chunk decodes on its own. Per node it codes, for each
+// channel, a "mask is nonzero" flag and then the mask's bits; then the child
+// mask; then the values. Contexts (measured on hci-antinous and
+// lytro-flowers1 trees, docs/rd-results.md):
+//
+// - nonzero flag of channel c: (channel class min(c, 2); the previous node's
+//   mask of channel c: empty, 1-2 bits, 3+; for c > 0 whether channel c - 1
+//   of this node is empty);
+// - significance bit of subband s: (channel class, s, the same bit of the
+//   previous node in the chunk (its neighbour in breadth-first order), the
+//   same bit of channel c - 1 of this node, bits of this mask already set:
+//   0, 1, 2+);
+// - child-mask bit: (significant coefficients of the node: 0, 1-2, 3+; the
+//   same slot of the previous node; bits already set: 0, 1, 2+);
+// - value: |v| - 1 with a UIntModel per (channel class, number of high-pass
+//   axes of the subband, significant subbands in this mask: 1, 2, 3+, the
+//   mean magnitude of the same subband in the previous node and in channel
+//   c - 1: 0, 1, 2+); the sign bypass-coded.
+//
+// Conditioning the significance bits on the parent's significance as well
+// was measured and gained under 1%: the pruned tree's child masks already
+// carry that information, so chunks need nothing from other chunks.
+
+const ZERO_CTX: usize = 3 * 3 * 3;
+const SIG_CTX: usize = 3 * 16 * 2 * 2 * 3;
+const MASK_CTX: usize = 3 * 2 * 3;
+const MAG_CTX: usize = 3 * 5 * 3 * 3;
+
 struct NodeCoder {
+    zero: Vec<Context>,
     sig: Vec<Context>,
     mask: Vec<Context>,
     mag: Vec<UIntModel>,
-}
-
-const SIG_CTX: usize = 3 * 16 * 2 * 2 * 2 * 3;
-const MASK_CTX: usize = 3 * 2 * 3;
-const MAG_CTX: usize = 3 * 5 * 3;
-
-#[inline]
-fn sig_ctx(c: usize, s: usize, prev: bool, cross: bool, parent: bool, set: u32) -> usize {
-    ((((c.min(2) * 16 + s) * 2 + usize::from(prev)) * 2 + usize::from(cross)) * 2
-        + usize::from(parent))
-        * 3
-        + set.min(2) as usize
-}
-
-#[inline]
-fn mask_ctx(nsig: u32, prev: bool, set: u32) -> usize {
-    let n = match nsig {
-        0 => 0,
-        1 | 2 => 1,
-        _ => 2,
-    };
-    (n * 2 + usize::from(prev)) * 3 + set.min(2) as usize
-}
-
-#[inline]
-fn mag_ctx(c: usize, s: usize, nset: u32) -> usize {
-    (c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize
+    /// Per channel: the previous node's significance mask and magnitudes.
+    prev_sig: Vec<u16>,
+    prev_mag: Vec<[u32; 16]>,
+    /// Per channel: this node's magnitudes, as far as coded.
+    cur_mag: Vec<[u32; 16]>,
+    prev_mask: u16,
 }
 
 impl NodeCoder {
-    fn new() -> Self {
+    fn new(channels: usize) -> Self {
         NodeCoder {
+            zero: vec![Context::new(); ZERO_CTX],
             sig: vec![Context::new(); SIG_CTX],
             mask: vec![Context::new(); MASK_CTX],
             mag: vec![UIntModel::new(); MAG_CTX],
+            prev_sig: vec![0; channels],
+            prev_mag: vec![[0; 16]; channels],
+            cur_mag: vec![[0; 16]; channels],
+            prev_mask: 0,
         }
+    }
+
+    #[inline]
+    fn zero_ctx(&self, c: usize, cross_empty: bool) -> usize {
+        let p = match self.prev_sig[c].count_ones() {
+            0 => 0,
+            1 | 2 => 1,
+            _ => 2,
+        };
+        let x = if c == 0 {
+            0
+        } else {
+            1 + usize::from(!cross_empty)
+        };
+        (c.min(2) * 3 + p) * 3 + x
+    }
+
+    #[inline]
+    fn sig_ctx(&self, c: usize, s: usize, cross: u16, set: u32) -> usize {
+        (((c.min(2) * 16 + s) * 2 + usize::from(self.prev_sig[c] >> s & 1 != 0)) * 2
+            + usize::from(cross >> s & 1 != 0))
+            * 3
+            + set.min(2) as usize
+    }
+
+    #[inline]
+    fn mask_ctx(&self, nsig: u32, k: u32, set: u32) -> usize {
+        let n = match nsig {
+            0 => 0,
+            1 | 2 => 1,
+            _ => 2,
+        };
+        (n * 2 + usize::from(self.prev_mask >> k & 1 != 0)) * 3 + set.min(2) as usize
+    }
+
+    #[inline]
+    fn mag_ctx(&self, c: usize, s: usize, nset: u32) -> usize {
+        let a = self.prev_mag[c][s];
+        let b = if c > 0 { self.cur_mag[c - 1][s] } else { a };
+        let nb = (a.saturating_add(b).saturating_add(1) / 2).min(2) as usize;
+        ((c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize)
+            * 3
+            + nb
+    }
+
+    /// Moves this node's state into "previous node".
+    fn next_node(&mut self, sig: &[u16], mask: u16) {
+        self.prev_sig.copy_from_slice(sig);
+        std::mem::swap(&mut self.prev_mag, &mut self.cur_mag);
+        self.prev_mask = mask;
     }
 }
 
@@ -516,32 +562,27 @@ pub struct NodeRecords {
     pub vals: Vec<i32>,
 }
 
-/// Codes the records of one chunk. `parent_sig`, when given, holds for each
-/// node the significance masks of its parent (`nodes * channels`); the
-/// decoder must be given the same. Errs when the records are inconsistent: a
-/// bit outside the allowed slots or subbands, a zero value, a value count
-/// that does not match the significance masks, wrong lengths.
-pub fn encode_nodes(
-    shape: &ChunkShape,
-    r: &NodeRecords,
-    parent_sig: Option<&[u16]>,
-) -> Result<Vec<u8>> {
+/// Codes the records of one chunk with the adaptive range coder. Errs when
+/// the records are inconsistent: a bit outside the allowed slots or
+/// subbands, a zero value, a value count that does not match the
+/// significance masks, wrong lengths.
+pub fn encode_nodes(shape: &ChunkShape, r: &NodeRecords) -> Result<Vec<u8>> {
     let (count, ch) = (r.masks.len(), shape.channels);
     if ch == 0 || r.sig.len() != count * ch {
         return Err(Error::param(
             "encode_nodes: sig must hold nodes * channels masks",
         ));
     }
-    if parent_sig.is_some_and(|p| p.len() != count * ch) {
+    let nvals: usize = r.sig.iter().map(|s| s.count_ones() as usize).sum();
+    if nvals != r.vals.len() {
         return Err(Error::param(
-            "encode_nodes: parent_sig must hold nodes * channels masks",
+            "encode_nodes: value count does not match the significance masks",
         ));
     }
     let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new();
+    let mut m = NodeCoder::new(ch);
     let mut enc = Encoder::new();
     let mut vi = 0usize;
-    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
     for i in 0..count {
         let node_sig = &r.sig[i * ch..(i + 1) * ch];
         let mut nsig = 0u32;
@@ -552,21 +593,18 @@ pub fn encode_nodes(
                 ));
             }
             let cross = if c > 0 { node_sig[c - 1] } else { 0 };
-            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
+            let z = m.zero_ctx(c, cross == 0);
+            enc.encode_bit(&mut m.zero[z], sg != 0);
+            if sg == 0 {
+                continue;
+            }
             let mut set = 0u32;
             let mut bits = sig_ok;
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
                 let b = sg >> s & 1 != 0;
-                let ctx = sig_ctx(
-                    c,
-                    s,
-                    prev_sig[c] >> s & 1 != 0,
-                    cross >> s & 1 != 0,
-                    parent >> s & 1 != 0,
-                    set,
-                );
+                let ctx = m.sig_ctx(c, s, cross, set);
                 enc.encode_bit(&mut m.sig[ctx], b);
                 set += u32::from(b);
             }
@@ -584,66 +622,52 @@ pub fn encode_nodes(
             let k = bits.trailing_zeros();
             bits &= bits - 1;
             let b = mask >> k & 1 != 0;
-            enc.encode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)], b);
+            let ctx = m.mask_ctx(nsig, k, set);
+            enc.encode_bit(&mut m.mask[ctx], b);
             set += u32::from(b);
         }
         for (c, &sg) in node_sig.iter().enumerate() {
+            m.cur_mag[c] = [0; 16];
             let nset = sg.count_ones();
             let mut bits = sg;
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let Some(&v) = r.vals.get(vi) else {
-                    return Err(Error::param(
-                        "encode_nodes: fewer values than significance bits",
-                    ));
-                };
+                let v = r.vals[vi];
                 vi += 1;
                 if v == 0 {
                     return Err(Error::param("encode_nodes: a significant value is zero"));
                 }
-                m.mag[mag_ctx(c, s, nset)].encode(&mut enc, v.unsigned_abs() - 1);
+                let ctx = m.mag_ctx(c, s, nset);
+                m.mag[ctx].encode(&mut enc, v.unsigned_abs() - 1);
                 enc.encode_bit_bypass(v < 0);
+                m.cur_mag[c][s] = v.unsigned_abs();
             }
         }
-        prev_mask = mask;
-        prev_sig.copy_from_slice(node_sig);
-    }
-    if vi != r.vals.len() {
-        return Err(Error::param(
-            "encode_nodes: more values than significance bits",
-        ));
+        m.next_node(node_sig, mask);
     }
     Ok(enc.finish())
 }
 
 /// Decodes `count` nodes coded by [`encode_nodes`] from `data` (one chunk's
-/// payload), with the same `parent_sig` the encoder had. Never panics; a
-/// payload too short for `count` nodes, or a value no encoder writes, is an
-/// error at `offset` (the chunk's offset). The caller bounds
-/// `count * channels` by its limits before calling.
+/// payload). Never panics; a payload too short for `count` nodes, or a value
+/// no encoder writes, is an error at `offset` (the chunk's offset). The
+/// caller bounds `count * channels` by its limits before calling.
 pub fn decode_nodes(
     data: &[u8],
     shape: &ChunkShape,
     count: usize,
-    parent_sig: Option<&[u16]>,
     offset: u64,
 ) -> Result<NodeRecords> {
     let ch = shape.channels;
-    if parent_sig.is_some_and(|p| p.len() != count.saturating_mul(ch)) {
-        return Err(Error::param(
-            "decode_nodes: parent_sig must hold nodes * channels masks",
-        ));
-    }
     let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new();
+    let mut m = NodeCoder::new(ch);
     let mut dec = Decoder::new(data);
     let mut out = NodeRecords {
         masks: Vec::with_capacity(count),
         sig: Vec::with_capacity(count.saturating_mul(ch)),
         vals: Vec::new(),
     };
-    let (mut prev_mask, mut prev_sig) = (0u16, vec![0u16; ch]);
     let at = |e: Error| match e {
         Error::Truncated {
             needed, available, ..
@@ -655,28 +679,29 @@ pub fn decode_nodes(
         Error::Format { what, .. } => Error::Format { offset, what },
         e => e,
     };
-    for i in 0..count {
+    for _ in 0..count {
         let base = out.sig.len();
         let mut nsig = 0u32;
         for c in 0..ch {
             let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
-            let parent = parent_sig.map_or(0, |p| p[i * ch + c]);
+            let z = m.zero_ctx(c, cross == 0);
             let (mut sg, mut set) = (0u16, 0u32);
-            let mut bits = sig_ok;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let ctx = sig_ctx(
-                    c,
-                    s,
-                    prev_sig[c] >> s & 1 != 0,
-                    cross >> s & 1 != 0,
-                    parent >> s & 1 != 0,
-                    set,
-                );
-                if dec.decode_bit(&mut m.sig[ctx]) {
-                    sg |= 1 << s;
-                    set += 1;
+            if dec.decode_bit(&mut m.zero[z]) {
+                let mut bits = sig_ok;
+                while bits != 0 {
+                    let s = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let ctx = m.sig_ctx(c, s, cross, set);
+                    if dec.decode_bit(&mut m.sig[ctx]) {
+                        sg |= 1 << s;
+                        set += 1;
+                    }
+                }
+                if sg == 0 {
+                    return Err(Error::format(
+                        offset,
+                        "chunk payload: empty mask flagged nonzero",
+                    ));
                 }
             }
             nsig += set;
@@ -687,31 +712,33 @@ pub fn decode_nodes(
         while bits != 0 {
             let k = bits.trailing_zeros();
             bits &= bits - 1;
-            if dec.decode_bit(&mut m.mask[mask_ctx(nsig, prev_mask >> k & 1 != 0, set)]) {
+            let ctx = m.mask_ctx(nsig, k, set);
+            if dec.decode_bit(&mut m.mask[ctx]) {
                 mask |= 1 << k;
                 set += 1;
             }
         }
         out.masks.push(mask);
         for c in 0..ch {
+            m.cur_mag[c] = [0; 16];
             let sg = out.sig[base + c];
             let nset = sg.count_ones();
             let mut bits = sg;
             while bits != 0 {
                 let s = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                let a = m.mag[mag_ctx(c, s, nset)].decode(&mut dec).map_err(at)?;
+                let ctx = m.mag_ctx(c, s, nset);
+                let a = m.mag[ctx].decode(&mut dec).map_err(at)?;
                 // |v| = a + 1 <= 2^32; only -2^31..=2^31-1 are i32s.
                 let mag = i64::from(a) + 1;
                 let v = if dec.decode_bit_bypass() { -mag } else { mag };
-                out.vals.push(
-                    i32::try_from(v)
-                        .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?,
-                );
+                let v = i32::try_from(v)
+                    .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?;
+                out.vals.push(v);
+                m.cur_mag[c][s] = v.unsigned_abs();
             }
         }
-        prev_mask = mask;
-        prev_sig.copy_from_slice(&out.sig[base..]);
+        m.next_node(&out.sig[base..], mask);
         dec.check().map_err(at)?;
     }
     Ok(out)
