@@ -100,7 +100,7 @@ impl Decoder {
         let layout = header.layout();
         let c = header.channels;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
+        let mut decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
             .chunks
             .par_iter()
             .map(|info| {
@@ -116,10 +116,24 @@ impl Decoder {
                 Ok((nodes, vals))
             })
             .collect();
+        // Fail (strict) before sizing the node array, and size it by the
+        // chunks whose payloads decoded: chunk headers alone may claim
+        // 2^30 nodes of 24 bytes each (lfw §7).
+        if !opts.salvage {
+            if let Some(i) = decoded.iter().position(Result::is_err) {
+                if let Err(e) = decoded.swap_remove(i) {
+                    return Err(e);
+                }
+            }
+        }
         let end = index
             .chunks
-            .last()
-            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
+            .iter()
+            .zip(&decoded)
+            .filter(|(_, d)| d.is_ok())
+            .map(|(ch, _)| ch.header.first_node + ch.header.nodes)
+            .max()
+            .unwrap_or(0);
         let mut nodes = vec![Node::default(); end as usize];
         let mut coefs = if lossless {
             Coefs::I32(Vec::new())
