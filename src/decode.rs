@@ -204,6 +204,9 @@ impl Decoder {
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
+        // Chunks behind a damaged header are lost too (lfw §6.4).
+        usage.lost_chunks.extend_from_slice(&index.damaged_headers);
+        usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
