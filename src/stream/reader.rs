@@ -155,9 +155,12 @@ pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<C
     // Streamed, so memory follows the bytes actually produced: a frame
     // whose header claims `raw_len` bytes but holds a few costs a few
     // (zstd::bulk would reserve `raw_len` up front).
-    let mut raw = Vec::with_capacity((h.raw_len as usize).min(payload.len().saturating_mul(8) + 4096));
+    let mut raw =
+        Vec::with_capacity((h.raw_len as usize).min(payload.len().saturating_mul(8) + 4096));
     zstd::stream::read::Decoder::with_buffer(payload)
-        .and_then(|d| std::io::Read::read_to_end(&mut std::io::Read::take(d, h.raw_len + 1), &mut raw))
+        .and_then(|d| {
+            std::io::Read::read_to_end(&mut std::io::Read::take(d, h.raw_len + 1), &mut raw)
+        })
         .map_err(|e| Error::format(info.offset, format!("chunk payload: zstd: {e}")))?;
     if raw.len() as u64 != h.raw_len {
         return Err(Error::format(info.offset, "chunk payload: wrong decompressed length"));
