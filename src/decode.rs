@@ -121,9 +121,7 @@ impl Decoder {
         // 2^30 nodes of 24 bytes each (lfw §7).
         if !opts.salvage {
             if let Some(i) = decoded.iter().position(Result::is_err) {
-                if let Err(e) = decoded.swap_remove(i) {
-                    return Err(e);
-                }
+                decoded.swap_remove(i)?;
             }
         }
         let end = index

@@ -1,0 +1,395 @@
+//! Conformance streams in `formats/vectors/`: small `.lfw` files and a
+//! manifest of what a decoder must make of each (formats/vectors/README.md).
+//!
+//! `cargo test --test conformance` decodes every file and compares it with
+//! the manifest. `LFW_BLESS=1 cargo test --test conformance` regenerates the
+//! files and the manifest from the deterministic fields below; do that only
+//! on purpose (a format change), since a later lfw must keep decoding the
+//! committed files exactly as recorded.
+
+mod hostile_common;
+
+use hostile_common::{field_u8, opts};
+use lfw::decode::{DecodeOptions, Decoder};
+use lfw::field::{LightField, Samples};
+use lfw::stream::reader::scan;
+use lfw::stream::{encode, Limits, Rate};
+use lfw::transform::Wavelet;
+use lfw::Error;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("formats/vectors")
+}
+
+/// The decoded samples as bytes: u8 as they are, u16 and f32 little-endian.
+fn sample_bytes(lf: &LightField) -> Vec<u8> {
+    match lf.samples() {
+        Samples::U8(v) => v.clone(),
+        Samples::U16(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+        Samples::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    }
+}
+
+/// CRC-32 (ISO-HDLC, as in lfw §1.3) of the decoded samples, as 8 hex digits.
+fn decoded_crc(lf: &LightField) -> String {
+    format!("{:08x}", crc32fast::hash(&sample_bytes(lf)))
+}
+
+fn error_kind(e: &Error) -> (&'static str, Option<u64>) {
+    match e {
+        Error::Truncated { offset, .. } => ("truncated", Some(*offset)),
+        Error::Format { offset, .. } => ("format", Some(*offset)),
+        Error::Checksum { offset, .. } => ("checksum", Some(*offset)),
+        Error::Limit { .. } => ("limit", None),
+        _ => ("other", None),
+    }
+}
+
+fn wavelet_name(w: Wavelet) -> &'static str {
+    match w {
+        Wavelet::Haar => "haar",
+        Wavelet::Cdf53 => "cdf53",
+        Wavelet::Cdf97 => "cdf97",
+    }
+}
+
+/// A field that is zero but for a small bright box, so pruning (lfw §5.3)
+/// removes most of the tree.
+fn sparse_field() -> LightField {
+    let dims = [4, 4, 8, 8];
+    let n: usize = dims.iter().product();
+    let v: Vec<u8> = (0..n)
+        .map(|i| {
+            let (d2, d1) = (i % 8, (i / 8) % 8);
+            if (2..4).contains(&d1) && (5..7).contains(&d2) && i / 64 == 5 {
+                250
+            } else {
+                128
+            }
+        })
+        .collect();
+    LightField::new(dims, 1, Samples::U8(v)).unwrap()
+}
+
+fn u16_field() -> LightField {
+    let f = field_u8([2, 4, 8, 6], 1, 4);
+    let Samples::U8(v) = f.samples() else {
+        unreachable!()
+    };
+    let w = v
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| (x as u16) << 8 | (i as u16 * 37) & 0xff)
+        .collect();
+    LightField::new(f.dims(), 1, Samples::U16(w)).unwrap()
+}
+
+/// What each vector is made of: name, description, field, rate, wavelets.
+fn sources() -> Vec<(&'static str, &'static str, LightField, Rate, [Wavelet; 2])> {
+    use Wavelet::*;
+    vec![
+        (
+            "haar-lossy",
+            "u8 RGB 4x4x8x8, Haar, quality 60",
+            field_u8([4, 4, 8, 8], 3, 1),
+            Rate::Quality(60),
+            [Haar, Haar],
+        ),
+        (
+            "cdf53-lossy",
+            "u8 grey 4x4x8x8, CDF 5/3 float, quality 60",
+            field_u8([4, 4, 8, 8], 1, 7),
+            Rate::Quality(60),
+            [Cdf53, Cdf53],
+        ),
+        (
+            "cdf97-lossy",
+            "u8 grey 4x4x8x8, CDF 9/7, quality 60",
+            field_u8([4, 4, 8, 8], 1, 5),
+            Rate::Quality(60),
+            [Cdf97, Cdf97],
+        ),
+        (
+            "mixed-lossy",
+            "u8 grey 3x3x8x8, Haar on x1x2, CDF 9/7 on d1d2, quality 70",
+            field_u8([3, 3, 8, 8], 1, 11),
+            Rate::Quality(70),
+            [Haar, Cdf97],
+        ),
+        (
+            "haar-lossless",
+            "u8 RGB 4x4x4x8, S-transform, YCoCg-R",
+            field_u8([4, 4, 4, 8], 3, 2),
+            Rate::Lossless,
+            [Haar, Haar],
+        ),
+        (
+            "cdf53-lossless",
+            "u16 grey 2x4x8x6, reversible 5/3",
+            u16_field(),
+            Rate::Lossless,
+            [Cdf53, Cdf53],
+        ),
+        (
+            "odd-sized",
+            "u8 grey 3x5x7x9 (odd on every axis), Haar, quality 70",
+            field_u8([3, 5, 7, 9], 1, 3),
+            Rate::Quality(70),
+            [Haar, Haar],
+        ),
+        (
+            "pruned",
+            "u8 grey 4x4x8x8, flat but for a 2x2 box in one view: most nodes pruned",
+            sparse_field(),
+            Rate::Quality(80),
+            [Haar, Haar],
+        ),
+    ]
+}
+
+/// Writes every vector and the manifest.
+fn bless() {
+    let d = dir();
+    std::fs::create_dir_all(&d).unwrap();
+    let mut entries = Vec::new();
+    let mut haar_lossy = Vec::new();
+    for (name, what, field, rate, w) in sources() {
+        let bytes = encode(&field, &opts(rate, w)).unwrap().bytes;
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        let file = format!("{name}.lfw");
+        std::fs::write(d.join(&file), &bytes).unwrap();
+        entries.push(json!({
+            "file": file,
+            "what": what,
+            "bytes": bytes.len(),
+            "file_crc32": format!("{:08x}", crc32fast::hash(&bytes)),
+            "dims": h.dims,
+            "channels": h.channels,
+            "wavelets": w.map(wavelet_name),
+            "mode": if rate == Rate::Lossless { "lossless" } else { "lossy" },
+            "nodes": h.total_nodes,
+            "full_nodes": h.layout().full_nodes(),
+            "chunks": h.total_chunks,
+            "complete": true,
+            "source_crc32": decoded_crc(&field),
+            "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+        }));
+        if name == "haar-lossy" {
+            haar_lossy = bytes;
+        }
+    }
+    let chunks = scan(&haar_lossy, &Limits::default(), false).unwrap().chunks;
+    // Truncated: cut in the middle of a chunk's payload, past half the stream.
+    let cut = chunks
+        .iter()
+        .find(|c| c.offset as usize > haar_lossy.len() / 2)
+        .unwrap();
+    let t = &haar_lossy[..cut.offset as usize + 44 + cut.header.payload_len as usize / 2];
+    let dec = Decoder::new(t).unwrap();
+    std::fs::write(d.join("truncated.lfw"), t).unwrap();
+    entries.push(json!({
+        "file": "truncated.lfw",
+        "what": format!("haar-lossy.lfw cut inside chunk {} ({} of {} bytes): a prefix decodes to the complete chunks before the cut", cut.index, t.len(), haar_lossy.len()),
+        "bytes": t.len(),
+        "file_crc32": format!("{:08x}", crc32fast::hash(t)),
+        "complete": false,
+        "chunks_used": dec.usage().chunks,
+        "bytes_used": dec.usage().bytes,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    }));
+    // Corrupt payload: one bit of a middle chunk's payload.
+    let mid = &chunks[chunks.len() / 2];
+    let mut c = haar_lossy.clone();
+    c[mid.payload_range().start + 3] ^= 0x08;
+    let salv = Decoder::with_options(
+        &c,
+        DecodeOptions {
+            salvage: true,
+            ..DecodeOptions::default()
+        },
+    )
+    .unwrap();
+    std::fs::write(d.join("corrupt-payload.lfw"), &c).unwrap();
+    entries.push(json!({
+        "file": "corrupt-payload.lfw",
+        "what": format!("haar-lossy.lfw with bit 3 of payload byte 3 of chunk {} flipped", mid.index),
+        "bytes": c.len(),
+        "file_crc32": format!("{:08x}", crc32fast::hash(&c)),
+        "error": "checksum",
+        "error_offset": mid.offset,
+        "salvage": {
+            "lost_chunks": salv.usage().lost_chunks,
+            "decoded_crc32": decoded_crc(&salv.decode_field().unwrap()),
+        },
+    }));
+    // Corrupt header: one bit of the dims.
+    let mut c = haar_lossy.clone();
+    c[20] ^= 0x01;
+    std::fs::write(d.join("corrupt-header.lfw"), &c).unwrap();
+    entries.push(json!({
+        "file": "corrupt-header.lfw",
+        "what": "haar-lossy.lfw with bit 0 of header byte 20 (N2) flipped: the header CRC fails, in salvage mode too",
+        "bytes": c.len(),
+        "file_crc32": format!("{:08x}", crc32fast::hash(&c)),
+        "error": "format",
+        "error_offset": 140,
+    }));
+    let manifest = json!({
+        "format": "lfw 1.0 (formats/lfw.md)",
+        "decoded_crc32": "CRC-32 (ISO-HDLC, lfw §1.3) of the decoded samples in the stream's sample type: u8 as bytes, u16 little-endian, in the layout of src/lib.rs; lossy values rounded to nearest as lfw::decode::Decoder::decode_field does",
+        "source_crc32": "the same CRC of the field that was encoded (equal to decoded_crc32 for lossless vectors)",
+        "error": "kind of the strict decoder's error (truncated, format, checksum, limit) and error_offset, the byte offset it reports",
+        "vectors": entries,
+    });
+    std::fs::write(
+        d.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
+    )
+    .unwrap();
+}
+
+#[test]
+fn conformance_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS").is_some() {
+        bless();
+        eprintln!("LFW_BLESS: regenerated {}", dir().display());
+    }
+    let text = std::fs::read_to_string(dir().join("manifest.json"))
+        .expect("formats/vectors/manifest.json");
+    let m: Value = serde_json::from_str(&text).unwrap();
+    let vectors = m["vectors"].as_array().unwrap();
+    assert!(vectors.len() >= 11, "{} vectors", vectors.len());
+    let s = |v: &Value, k: &str| {
+        v[k].as_str()
+            .unwrap_or_else(|| panic!("{k}: {v}"))
+            .to_string()
+    };
+    let u = |v: &Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k}: {v}"));
+    for v in vectors {
+        let file = s(v, "file");
+        let bytes = std::fs::read(dir().join(&file)).unwrap();
+        assert_eq!(bytes.len() as u64, u(v, "bytes"), "{file}");
+        assert!(bytes.len() <= 8192, "{file}: keep vectors small");
+        assert_eq!(
+            format!("{:08x}", crc32fast::hash(&bytes)),
+            s(v, "file_crc32"),
+            "{file}: the file itself changed"
+        );
+        if let Some(kind) = v["error"].as_str() {
+            let e = Decoder::new(&bytes)
+                .err()
+                .unwrap_or_else(|| panic!("{file}: decoded, expected a {kind} error"));
+            let (k, off) = error_kind(&e);
+            assert_eq!(k, kind, "{file}: {e}");
+            assert_eq!(off, v["error_offset"].as_u64(), "{file}: {e}");
+            let salv = Decoder::with_options(
+                &bytes,
+                DecodeOptions {
+                    salvage: true,
+                    ..DecodeOptions::default()
+                },
+            );
+            match v.get("salvage") {
+                Some(sv) => {
+                    let d = salv.unwrap_or_else(|e| panic!("{file}: salvage: {e}"));
+                    let lost: Vec<u64> = sv["lost_chunks"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|x| x.as_u64().unwrap())
+                        .collect();
+                    assert_eq!(d.usage().lost_chunks, lost, "{file}");
+                    assert_eq!(
+                        lost,
+                        vec![u(v, "error_offset")],
+                        "{file}: the damaged chunk is the one reported"
+                    );
+                    assert_eq!(
+                        decoded_crc(&d.decode_field().unwrap()),
+                        s(sv, "decoded_crc32"),
+                        "{file}: salvaged decode"
+                    );
+                }
+                None => assert!(salv.is_err(), "{file}: salvage must fail too"),
+            }
+            eprintln!("conformance {file}: {kind} error at byte {off:?} as recorded");
+            continue;
+        }
+        let dec = Decoder::new(&bytes).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let complete = v["complete"].as_bool().unwrap();
+        assert_eq!(dec.usage().complete, complete, "{file}");
+        if complete {
+            let h = dec.header();
+            assert_eq!(
+                h.dims.to_vec(),
+                v["dims"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_u64().unwrap() as usize)
+                    .collect::<Vec<_>>(),
+                "{file}"
+            );
+            assert_eq!(h.channels as u64, u(v, "channels"), "{file}");
+            assert_eq!(
+                h.wavelets.map(wavelet_name).to_vec(),
+                v["wavelets"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_str().unwrap())
+                    .collect::<Vec<_>>(),
+                "{file}"
+            );
+            assert_eq!(h.total_nodes, u(v, "nodes"), "{file}");
+            assert_eq!(h.layout().full_nodes(), u(v, "full_nodes"), "{file}");
+            if s(v, "mode") == "lossless" {
+                assert_eq!(
+                    s(v, "decoded_crc32"),
+                    s(v, "source_crc32"),
+                    "{file}: lossless manifest entry"
+                );
+            }
+        } else {
+            assert_eq!(dec.usage().chunks, u(v, "chunks_used"), "{file}");
+            assert_eq!(dec.usage().bytes, u(v, "bytes_used"), "{file}");
+        }
+        let got = decoded_crc(&dec.decode_field().unwrap());
+        assert_eq!(
+            got,
+            s(v, "decoded_crc32"),
+            "{file}: decoded samples differ from the recorded ones"
+        );
+        eprintln!(
+            "conformance {file}: {} bytes, decoded CRC {got} as recorded",
+            bytes.len()
+        );
+    }
+    // The set covers what the format promises.
+    let names: Vec<String> = vectors.iter().map(|v| s(v, "file")).collect();
+    for want in [
+        "haar-lossy",
+        "cdf53-lossy",
+        "cdf97-lossy",
+        "haar-lossless",
+        "cdf53-lossless",
+        "odd-sized",
+        "pruned",
+        "truncated",
+        "corrupt-payload",
+        "corrupt-header",
+    ] {
+        assert!(
+            names.contains(&format!("{want}.lfw")),
+            "missing vector {want}"
+        );
+    }
+    let pruned = vectors.iter().find(|v| v["file"] == "pruned.lfw").unwrap();
+    assert!(
+        u(pruned, "nodes") * 4 < u(pruned, "full_nodes"),
+        "pruned.lfw keeps under a quarter of the tree"
+    );
+}

@@ -1,0 +1,177 @@
+//! Replays, in plain `cargo test`, every input the fuzzers found a bug with
+//! (`tests/regressions/<target>/*`) and the committed seeds
+//! (`fuzz/seeds/<target>/*`), through the same target bodies the fuzzers
+//! run (`fuzz/bodies/`). A panic here is a regression.
+
+#[path = "../fuzz/bodies/bench_file.rs"]
+mod bench_file;
+#[path = "../fuzz/bodies/decode.rs"]
+mod decode;
+#[path = "../fuzz/bodies/roundtrip.rs"]
+mod roundtrip;
+#[path = "../fuzz/bodies/transform.rs"]
+mod transform;
+
+use std::path::Path;
+
+/// Runs `body` on every file of `tests/regressions/<target>` and
+/// `fuzz/seeds/<target>`; returns how many there were.
+fn replay(target: &str, body: fn(&[u8])) -> usize {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut n = 0;
+    for dir in [
+        root.join("tests/regressions").join(target),
+        root.join("fuzz/seeds").join(target),
+    ] {
+        let Ok(rd) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut files: Vec<_> = rd
+            .filter_map(|e| e.ok())
+            .map(|e| e.path())
+            .filter(|p| p.is_file())
+            .collect();
+        files.sort();
+        for f in files {
+            let data = std::fs::read(&f).unwrap();
+            let r = std::panic::catch_unwind(|| body(&data));
+            assert!(r.is_ok(), "fuzz target {target} panics on {}", f.display());
+            n += 1;
+        }
+    }
+    eprintln!("fuzz regressions: {target}: {n} inputs replayed");
+    n
+}
+
+#[test]
+fn decode_inputs() {
+    assert!(replay("decode", decode::run) > 0);
+}
+
+#[test]
+fn roundtrip_inputs() {
+    assert!(replay("roundtrip", roundtrip::run) > 0);
+}
+
+#[test]
+fn transform_inputs() {
+    assert!(replay("transform", transform::run) > 0);
+}
+
+#[test]
+fn bench_file_inputs() {
+    assert!(replay("bench_file", bench_file::run) > 0);
+}
+
+/// Writes the committed seeds (`fuzz/seeds/<target>/`) from real small
+/// streams and hand-written benches. Run on purpose:
+/// `cargo test --test fuzz_regressions -- --ignored generate_seeds`.
+#[test]
+#[ignore = "writes fuzz/seeds/; run on purpose"]
+fn generate_seeds() {
+    use lfw::field::{LightField, Samples};
+    use lfw::stream::{encode, EncodeOptions, Rate};
+    use lfw::transform::Wavelet;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds");
+    let write = |target: &str, name: &str, data: &[u8]| {
+        let d = root.join(target);
+        std::fs::create_dir_all(&d).unwrap();
+        std::fs::write(d.join(name), data).unwrap();
+    };
+    // decode: mode byte (strict / salvage) + a real stream, incl. a 1-sample one.
+    type Spec = (&'static str, [usize; 4], usize, Rate, [Wavelet; 2]);
+    let fields: [Spec; 5] = [
+        (
+            "haar-q50",
+            [2, 2, 4, 4],
+            3,
+            Rate::Quality(50),
+            [Wavelet::Haar; 2],
+        ),
+        (
+            "lossless",
+            [2, 3, 4, 5],
+            1,
+            Rate::Lossless,
+            [Wavelet::Haar; 2],
+        ),
+        (
+            "cdf53",
+            [2, 2, 4, 6],
+            1,
+            Rate::Quality(70),
+            [Wavelet::Cdf53; 2],
+        ),
+        (
+            "cdf97",
+            [2, 2, 4, 4],
+            2,
+            Rate::Quality(70),
+            [Wavelet::Cdf97; 2],
+        ),
+        (
+            "one-sample",
+            [1, 1, 1, 1],
+            4,
+            Rate::Lossless,
+            [Wavelet::Haar; 2],
+        ),
+    ];
+    for (i, (name, dims, c, rate, wavelets)) in fields.into_iter().enumerate() {
+        let n = dims.iter().product::<usize>() * c;
+        let v: Vec<u8> = (0..n).map(|j| ((j * 37 + i * 11) % 251) as u8).collect();
+        let lf = LightField::new(dims, c, Samples::U8(v)).unwrap();
+        let opts = EncodeOptions {
+            rate,
+            wavelets,
+            chunk_nodes: 3,
+            ..EncodeOptions::default()
+        };
+        let bytes = encode(&lf, &opts).unwrap().bytes;
+        for mode in [0u8, 1] {
+            write(
+                "decode",
+                &format!("{name}-{mode}.bin"),
+                &[&[mode][..], &bytes].concat(),
+            );
+        }
+    }
+    // roundtrip: 6 setting bytes (dims, channels, wavelets/mode), then samples.
+    for (name, head) in [
+        ("haar-lossless", [1u8, 2, 3, 3, 2, 0x87]),
+        ("cdf53-lossless-u16", [2, 1, 3, 5, 0, 0xca]),
+        ("haar-lossy", [3, 3, 1, 1, 2, 0x00]),
+        ("cdf97-lossy", [1, 1, 5, 5, 0, 0x08]),
+    ] {
+        let body: Vec<u8> = (0..300u32).map(|j| (j * 89 % 256) as u8).collect();
+        write(
+            "roundtrip",
+            &format!("{name}.bin"),
+            &[&head[..], &body].concat(),
+        );
+    }
+    // transform: dims, 4 wavelets, then samples.
+    for (name, head) in [
+        ("haar", [3u8, 4, 5, 6, 0, 0, 0, 0]),
+        ("mixed", [7, 1, 8, 2, 0, 1, 2, 1]),
+        ("odd97", [4, 6, 10, 2, 2, 2, 2, 2]),
+    ] {
+        let body: Vec<u8> = (0..200u32).map(|j| (j * 131 % 256) as u8).collect();
+        write(
+            "transform",
+            &format!("{name}.bin"),
+            &[&head[..], &body].concat(),
+        );
+    }
+    // bench_file: benches in the format of src/optics/bench.rs.
+    write(
+        "bench_file",
+        "perspective.toml",
+        b"[camera]\npixels = [64, 48]\nheight = 1.0\n\n[[element]]\ntype = \"lens\"\nf = 1.0\n\n[[element]]\ntype = \"transport\"\nv = [0, 0, 3.0]\n",
+    );
+    write(
+        "bench_file",
+        "everything.toml",
+        b"[camera]\npixels = [8, 8]\nheight = 0.5\n\n[sampling]\naa = \"bilinear\"\naperture = 0.1\naperture_samples = 4\nbackground = [0, 0.5, 1]\n\n[field]\nlo = [-1, -1, -1, -1]\nhi = [1, 1, 1, 1]\n\n[[element]]\ntype = \"rotate\"\naxis = 1\ndegrees = 10.0\n\n[[element]]\ntype = \"planar\"\nn1 = 1.0\nn2 = 1.5\n\n[[element]]\ntype = \"curved\"\nn1 = 1.5\nn2 = 1.0\nr = -2.0\n\n[[element]]\ntype = \"transport\"\nv = [0.1, 0, 1.0]\n",
+    );
+}

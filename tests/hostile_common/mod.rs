@@ -1,0 +1,156 @@
+//! Small deterministic fields and streams shared by the hostile-input tests
+//! (`tests/hostile.rs`, `tests/conformance.rs`, `tests/fuzz_regressions.rs`).
+#![allow(dead_code)]
+
+use lfw::field::{LightField, Samples};
+use lfw::stream::{encode, EncodeOptions, Rate};
+use lfw::transform::Wavelet;
+
+/// xorshift64: deterministic, no crate needed.
+pub struct Rng(pub u64);
+impl Rng {
+    /// Next 64 random bits.
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    /// Uniform in `0..n`.
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// A smooth pattern plus a little noise, in `[0, 1]`, channel-interleaved.
+pub fn pattern(dims: [usize; 4], c: usize, seed: u64) -> Vec<f64> {
+    let mut rng = Rng(seed | 1);
+    let n: usize = dims.iter().product();
+    let mut v = Vec::with_capacity(n * c);
+    for i in 0..n {
+        let t3 = i % dims[3];
+        let t2 = (i / dims[3]) % dims[2];
+        let t1 = (i / (dims[3] * dims[2])) % dims[1];
+        let t0 = i / (dims[3] * dims[2] * dims[1]);
+        for ch in 0..c {
+            let s = 0.5
+                + 0.3
+                    * ((t2 as f64 * 0.7 + ch as f64).sin()
+                        * (t3 as f64 * 0.5 + t0 as f64 * 0.3).cos())
+                + 0.05 * (t1 as f64 * 0.9).sin();
+            let noise = (rng.next() % 1000) as f64 / 1000.0 - 0.5;
+            v.push((s + 0.1 * noise).clamp(0.0, 1.0));
+        }
+    }
+    v
+}
+
+/// An 8-bit field of [`pattern`].
+pub fn field_u8(dims: [usize; 4], c: usize, seed: u64) -> LightField {
+    let v = pattern(dims, c, seed);
+    LightField::new(
+        dims,
+        c,
+        Samples::U8(v.iter().map(|x| (x * 255.0).round() as u8).collect()),
+    )
+    .unwrap()
+}
+
+/// A float field of [`pattern`] (lossy f32 streams are not clamped: decoding is linear).
+pub fn field_f32(dims: [usize; 4], c: usize, seed: u64) -> LightField {
+    let v = pattern(dims, c, seed);
+    LightField::new(dims, c, Samples::F32(v.iter().map(|&x| x as f32).collect())).unwrap()
+}
+
+/// Encoder options with small chunks, so that small streams have many.
+pub fn opts(rate: Rate, wavelets: [Wavelet; 2]) -> EncodeOptions {
+    EncodeOptions {
+        rate,
+        wavelets,
+        chunk_nodes: 6,
+        ..EncodeOptions::default()
+    }
+}
+
+/// One named small stream and the field it was made from.
+pub struct Case {
+    /// Short name.
+    pub name: &'static str,
+    /// The source field.
+    pub field: LightField,
+    /// The encoded `.lfw` bytes.
+    pub bytes: Vec<u8>,
+    /// Lossless stream (decode must be exact).
+    pub lossless: bool,
+    /// Haar on both axis pairs (point queries defined, lfw §6.2).
+    pub haar: bool,
+}
+
+fn case(name: &'static str, field: LightField, rate: Rate, w: [Wavelet; 2]) -> Case {
+    let bytes = encode(&field, &opts(rate, w)).unwrap().bytes;
+    Case {
+        name,
+        field,
+        bytes,
+        lossless: rate == Rate::Lossless,
+        haar: w == [Wavelet::Haar; 2],
+    }
+}
+
+/// The small streams every sweep runs over: Haar lossy, lossless (Haar and
+/// 5/3), odd-sized, CDF 5/3 and 9/7 lossy, and a 16-bit-free f32 one.
+pub fn cases() -> Vec<Case> {
+    use Wavelet::*;
+    vec![
+        case(
+            "haar-lossy",
+            field_u8([4, 4, 8, 8], 3, 1),
+            Rate::Quality(60),
+            [Haar, Haar],
+        ),
+        case(
+            "haar-lossless",
+            field_u8([4, 4, 4, 8], 3, 2),
+            Rate::Lossless,
+            [Haar, Haar],
+        ),
+        case(
+            "odd-lossy",
+            field_u8([3, 5, 7, 9], 1, 3),
+            Rate::Quality(70),
+            [Haar, Haar],
+        ),
+        case(
+            "cdf53-lossless",
+            field_u8([2, 4, 8, 6], 1, 4),
+            Rate::Lossless,
+            [Cdf53, Cdf53],
+        ),
+        case(
+            "cdf97-lossy",
+            field_u8([4, 4, 8, 8], 1, 5),
+            Rate::Quality(60),
+            [Cdf97, Cdf97],
+        ),
+        case(
+            "haar-f32",
+            field_f32([4, 4, 8, 8], 1, 6),
+            Rate::Step(0.02),
+            [Haar, Haar],
+        ),
+    ]
+}
+
+/// Mean squared error between decoded values and the source field.
+pub fn mse(values: &[f32], field: &LightField) -> f64 {
+    assert_eq!(values.len(), field.samples().len());
+    let s: f64 = values
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let e = x as f64 - field.samples().get(i) as f64;
+            e * e
+        })
+        .sum();
+    s / values.len() as f64
+}
