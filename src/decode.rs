@@ -204,7 +204,7 @@ impl Decoder {
         let c = header.channels;
         let hw = 1 + c / 2;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
+        let mut decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
             .chunks
             .par_iter()
             .map(|info| {
@@ -213,6 +213,22 @@ impl Decoder {
                 Ok((nodes, vals))
             })
             .collect();
+        // Fail (strict) before sizing the node array, and size it by the
+        // chunks whose payloads decoded: chunk headers alone may claim
+        // 2^30 nodes (lfw §7).
+        if !opts.salvage {
+            if let Some(i) = decoded.iter().position(Result::is_err) {
+                decoded.swap_remove(i)?;
+            }
+        }
+        let end = index
+            .chunks
+            .iter()
+            .zip(&decoded)
+            .filter(|(_, d)| d.is_ok())
+            .map(|(ch, _)| ch.header.first_node + ch.header.nodes)
+            .max()
+            .unwrap_or(0);
         let mut usage = Usage {
             bytes: index.bytes_used,
             ..Usage::default()
@@ -224,10 +240,6 @@ impl Decoder {
         let mut spans = Vec::new();
         let mut parts = Vec::new();
         let mut words = 0usize;
-        let end = index
-            .chunks
-            .last()
-            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
         let mut node_off = vec![NONE; end as usize];
         for (info, d) in index.chunks.iter().zip(decoded) {
             let h = &info.header;
@@ -336,6 +348,9 @@ impl Decoder {
                 }
             });
         let root = node_off.first().copied().unwrap_or(NONE);
+        // Chunks behind a damaged header are lost too (lfw §6.4).
+        usage.lost_chunks.extend_from_slice(&index.damaged_headers);
+        usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
