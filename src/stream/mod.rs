@@ -11,6 +11,9 @@ pub mod chunk;
 pub mod colour;
 pub mod entropy;
 pub mod header;
+pub mod incremental;
+pub mod lazy;
+pub mod mmap;
 pub mod reader;
 pub mod writer;
 

@@ -1,0 +1,733 @@
+//! Chunk-lazy random access: a decoder that parses only the chunk index
+//! when it opens and decodes a chunk the first time a query's chain needs
+//! it, keeping decompressed chunks in a cache bounded by a byte budget.
+//!
+//! Opening costs time proportional to the number of chunks (lfw §4: the
+//! chunk headers are read, payloads are not). A point query walks the
+//! single chain of nodes whose support holds the sample (paper eqs. 21-22,
+//! the same walk as [`crate::decode::Decoder`]) and touches only the chunks
+//! those nodes live in. The bytes come from any [`ByteSource`]: a slice, a
+//! memory map ([`crate::stream::mmap`]) or a `Read + Seek` ([`SeekSource`]).
+//!
+//! ## Cache
+//!
+//! Decompressed chunks are counted in bytes (nodes and values). The coarse
+//! levels, from the root down while their chunks together need at most an
+//! eighth of the budget, are *pinned*: decoded once, never evicted, read
+//! without locks. Finer chunks sit in per-chunk slots behind a `RwLock`
+//! (uncontended reads are one atomic operation) and are evicted with the
+//! CLOCK (second chance) policy whenever the resident total exceeds the
+//! budget. A chunk larger than the whole budget is decoded, used by the
+//! query that needed it, and dropped. Between queries the resident bytes
+//! ([`LazyDecoder::resident_bytes`]) never exceed the budget; during queries
+//! each thread may hold one more chunk.
+//!
+//! ## Damage
+//!
+//! A chunk that fails its CRC or does not parse is treated as missing (its
+//! nodes contribute zero, lfw §6.3): [`LazyDecoder::query`] returns the
+//! error, [`RaySource::sample`] (which cannot fail) returns the salvaged
+//! value, and [`LazyDecoder::damaged`] lists the chunks seen so far.
+
+use crate::decode::{chunk_values, link_chunk, Chain, Coefs, Node, NodeStore};
+use crate::error::{Error, Result};
+use crate::field::{Geometry, LightField, RaySource, Samples};
+use crate::stream::chunk::{ChunkHeader, CHUNK_HEADER_LEN};
+use crate::stream::reader::{self, ChunkInfo, StreamIndex};
+use crate::stream::{Header, Limits};
+use crate::transform::Wavelet;
+use rayon::prelude::*;
+use std::cell::RefCell;
+use std::io::{Read, Seek, SeekFrom};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock, PoisonError, RwLock};
+
+/// Default cache budget: 256 MiB of decompressed chunks.
+pub const DEFAULT_CACHE_BYTES: usize = 256 << 20;
+
+/// Where a [`LazyDecoder`] reads stream bytes from.
+pub trait ByteSource: Send + Sync {
+    /// Length in bytes.
+    fn len(&self) -> u64;
+    /// True when the source holds no bytes.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Fills `buf` with the bytes at `offset..offset + buf.len()`.
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> Result<()>;
+    /// The whole source as one slice, when it is in memory or mapped, so
+    /// chunks are decoded without a copy.
+    fn as_slice(&self) -> Option<&[u8]> {
+        None
+    }
+}
+
+fn slice_read(b: &[u8], offset: u64, buf: &mut [u8]) -> Result<()> {
+    let end = offset.checked_add(buf.len() as u64);
+    match end.and_then(|e| b.get(offset as usize..e as usize)) {
+        Some(s) => {
+            buf.copy_from_slice(s);
+            Ok(())
+        }
+        None => Err(Error::Truncated {
+            offset,
+            needed: buf.len() as u64,
+            available: (b.len() as u64).saturating_sub(offset),
+        }),
+    }
+}
+
+impl ByteSource for [u8] {
+    fn len(&self) -> u64 {
+        <[u8]>::len(self) as u64
+    }
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> Result<()> {
+        slice_read(self, offset, buf)
+    }
+    fn as_slice(&self) -> Option<&[u8]> {
+        Some(self)
+    }
+}
+
+impl<B: ByteSource + ?Sized> ByteSource for &B {
+    fn len(&self) -> u64 {
+        (**self).len()
+    }
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> Result<()> {
+        (**self).read_exact_at(offset, buf)
+    }
+    fn as_slice(&self) -> Option<&[u8]> {
+        (**self).as_slice()
+    }
+}
+
+impl ByteSource for Vec<u8> {
+    fn len(&self) -> u64 {
+        self.as_slice().len() as u64
+    }
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> Result<()> {
+        slice_read(self, offset, buf)
+    }
+    fn as_slice(&self) -> Option<&[u8]> {
+        Some(self)
+    }
+}
+
+/// A `Read + Seek` (a file on storage where mapping is unsafe, a network
+/// file system, a decompressing reader) as a [`ByteSource`]: reads seek and
+/// copy under a mutex, so concurrent queries that miss the cache serialise.
+#[derive(Debug)]
+pub struct SeekSource<R> {
+    inner: Mutex<R>,
+    len: u64,
+}
+
+impl<R: Read + Seek + Send> SeekSource<R> {
+    /// Wraps `reader`; its length is found by seeking to the end.
+    pub fn new(mut reader: R) -> Result<Self> {
+        let len = reader.seek(SeekFrom::End(0))?;
+        Ok(SeekSource {
+            inner: Mutex::new(reader),
+            len,
+        })
+    }
+}
+
+impl<R: Read + Seek + Send> ByteSource for SeekSource<R> {
+    fn len(&self) -> u64 {
+        self.len
+    }
+    fn read_exact_at(&self, offset: u64, buf: &mut [u8]) -> Result<()> {
+        if offset.saturating_add(buf.len() as u64) > self.len {
+            return Err(Error::Truncated {
+                offset,
+                needed: buf.len() as u64,
+                available: self.len.saturating_sub(offset),
+            });
+        }
+        let mut r = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
+        r.seek(SeekFrom::Start(offset))?;
+        r.read_exact(buf)?;
+        Ok(())
+    }
+}
+
+/// Settings of a [`LazyDecoder`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LazyOptions {
+    /// Bounds on sizes read from the stream.
+    pub limits: Limits,
+    /// Most bytes of decompressed chunks kept between queries.
+    pub cache_bytes: usize,
+}
+
+impl Default for LazyOptions {
+    fn default() -> Self {
+        LazyOptions {
+            limits: Limits::default(),
+            cache_bytes: DEFAULT_CACHE_BYTES,
+        }
+    }
+}
+
+/// One decoded chunk: its linked nodes (values indexed from the chunk's
+/// own first value) and values.
+#[derive(Debug)]
+pub(crate) struct Chunk {
+    level: usize,
+    first: u64,
+    nodes: Vec<Node>,
+    vals: Coefs,
+    bytes: usize,
+}
+
+impl Chunk {
+    /// Decodes chunk `info` from a slice that holds it at `info.offset`.
+    pub(crate) fn decode(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<Chunk> {
+        let cn = reader::decode_chunk(bytes, header, info)?;
+        let vals = chunk_values(&cn, header, info.offset)?;
+        let (nodes, _) = link_chunk(&cn, &info.header, header.channels, 0);
+        let nv = match &vals {
+            Coefs::F32(v) => v.len(),
+            Coefs::I32(v) => v.len(),
+        };
+        Ok(Chunk {
+            level: info.header.level,
+            first: info.header.first_node,
+            bytes: nodes.len() * std::mem::size_of::<Node>() + nv * 4 + std::mem::size_of::<Chunk>(),
+            nodes,
+            vals,
+        })
+    }
+}
+
+impl Chunk {
+    /// Decodes chunk `info` from `buf`, which holds just that chunk (its
+    /// header at `buf[0]`); errors name offsets in the whole stream.
+    pub(crate) fn decode_alone(buf: &[u8], header: &Header, info: &ChunkInfo) -> Result<Chunk> {
+        let local = ChunkInfo { offset: 0, ..*info };
+        Chunk::decode(buf, header, &local).map_err(|e| match e {
+            Error::Format { offset, what } => Error::Format {
+                offset: offset + info.offset,
+                what,
+            },
+            Error::Checksum { chunk, .. } => Error::Checksum {
+                chunk,
+                offset: info.offset,
+            },
+            Error::Truncated { needed, available, .. } => Error::Truncated {
+                offset: info.offset,
+                needed,
+                available,
+            },
+            e => e,
+        })
+    }
+}
+
+/// An upper bound of a chunk's decoded size from its header alone: every
+/// value takes at least one raw byte (lfw §5.2).
+fn cost_bound(h: &ChunkHeader) -> u64 {
+    h.nodes * std::mem::size_of::<Node>() as u64 + h.raw_len * 4
+}
+
+/// Chunk lookup shared by the lazy and the incremental decoder.
+pub(crate) trait Chunks {
+    /// `first_node` of every chunk, ascending.
+    fn starts(&self) -> &[u64];
+    /// Calls `f` with chunk `k`; `None` when it cannot be had (damage noted in `err`).
+    fn with_chunk<R>(&self, k: usize, err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R>;
+}
+
+/// A [`NodeStore`] over chunks: finds the chunk of a node by binary search.
+pub(crate) struct Store<'a, C> {
+    pub(crate) chunks: &'a C,
+    pub(crate) err: RefCell<Option<Error>>,
+}
+
+impl<'a, C> Store<'a, C> {
+    pub(crate) fn new(chunks: &'a C) -> Self {
+        Store {
+            chunks,
+            err: RefCell::new(None),
+        }
+    }
+}
+
+macro_rules! store_impl {
+    ($t:ty, $variant:ident) => {
+        impl<C: Chunks> NodeStore<$t> for Store<'_, C> {
+            #[inline]
+            fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[$t]) -> R) -> Option<R> {
+                let starts = self.chunks.starts();
+                let k = starts.partition_point(|&s| s <= i as u64).checked_sub(1)?;
+                self.chunks
+                    .with_chunk(k, &self.err, |ch| {
+                        if ch.level != level {
+                            return None; // a hostile link to another level: treat as missing
+                        }
+                        let nd = ch.nodes.get(i - ch.first as usize)?;
+                        let Coefs::$variant(v) = &ch.vals else { return None };
+                        Some(f(nd, v.get(nd.coef as usize..)?))
+                    })
+                    .flatten()
+            }
+        }
+    };
+}
+store_impl!(f32, F32);
+store_impl!(i32, I32);
+
+/// The query engine shared by the chunk stores: range checks, one walk, colour.
+pub(crate) fn query_chunks<C: Chunks>(chain: &Chain, header: &Header, chunks: &C, idx: [usize; 4], out: &mut [f32]) -> Option<Error> {
+    let store = Store::new(chunks);
+    if header.mode == crate::stream::Mode::Lossless {
+        let s = chain.walk_i32(&store, idx);
+        chain.finish_i32(s, out);
+    } else {
+        let s = chain.walk_f32(&store, idx);
+        chain.finish_f32(s, out);
+    }
+    store.err.into_inner()
+}
+
+pub(crate) fn check_query(header: &Header, idx: [usize; 4], out: &[f32]) -> Result<()> {
+    let d = header.dims;
+    if (0..4).any(|k| idx[k] >= d[k]) {
+        return Err(Error::param(format!("sample {idx:?} outside dims {d:?}")));
+    }
+    if out.len() < header.channels {
+        return Err(Error::param("output shorter than the channel count"));
+    }
+    Ok(())
+}
+
+pub(crate) fn check_haar(header: &Header) -> Result<()> {
+    if header.wavelets != [Wavelet::Haar; 2] {
+        return Err(Error::param("random access (point queries) needs a Haar stream"));
+    }
+    Ok(())
+}
+
+/// The box `lo..hi` as a field of its own, by point queries in parallel
+/// (one row of `d2` per task), with the geometry of those samples.
+pub(crate) fn region_by_queries(
+    header: &Header,
+    lo: [usize; 4],
+    hi: [usize; 4],
+    query: impl Fn([usize; 4], &mut [f32]) + Sync,
+) -> Result<LightField> {
+    let d = header.dims;
+    if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
+        return Err(Error::param(format!("bad region {lo:?}..{hi:?} for dims {d:?}")));
+    }
+    let c = header.channels;
+    let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
+    let count = crate::field::checked_len(rd, c)? as usize;
+    let mut out = vec![0f32; count];
+    out.par_chunks_mut(rd[3] * c).enumerate().for_each(|(r, o)| {
+        let i2 = r % rd[2];
+        let i1 = (r / rd[2]) % rd[1];
+        let i0 = r / (rd[2] * rd[1]);
+        for (j, oo) in o.chunks_mut(c).enumerate() {
+            query([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
+        }
+    });
+    let lf = LightField::new(rd, c, Samples::from_f32(header.sample_type, &out))?;
+    let g = header.geometry;
+    let mut sub = Geometry { lo: [0.0; 4], hi: [0.0; 4] };
+    for k in 0..4 {
+        sub.lo[k] = g.coord(d, k, lo[k] as f64);
+        sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
+    }
+    lf.with_geometry(sub)
+}
+
+/// The order rules of lfw §4.3 for chunks read one by one (what
+/// [`reader::scan`] checks over a slice, without salvage), for sources
+/// that are not one slice: a `Read + Seek`, or bytes that arrive in pieces.
+#[derive(Clone, Debug)]
+pub(crate) struct ChunkOrder {
+    next_node: u64,
+    level: usize,
+    children: u64,
+    count: u64,
+}
+
+impl ChunkOrder {
+    pub(crate) fn new(header: &Header) -> Self {
+        ChunkOrder {
+            next_node: 0,
+            level: header.levels,
+            children: 0,
+            count: 0,
+        }
+    }
+
+    /// Checks the chunk header found at byte `at` and advances.
+    pub(crate) fn accept(&mut self, h: &ChunkHeader, header: &Header, limits: &Limits, at: u64) -> Result<()> {
+        h.check(header.channels, limits, at)?;
+        let levels = header.levels;
+        let ok = h.first_node == self.next_node
+            && h.level <= self.level
+            && (h.level >= 1 || levels == 0)
+            && (h.level == levels) == (h.first_node == 0)
+            && (h.level != levels || h.nodes == 1)
+            && h.children_before >= self.children
+            && h.first_node + h.nodes <= header.total_nodes;
+        if !ok {
+            return Err(Error::format(at, "chunk out of order or beyond the announced nodes"));
+        }
+        if self.count >= limits.max_chunks.min(header.total_chunks) {
+            return Err(Error::format(at, "more chunks than the header announces"));
+        }
+        self.next_node = h.first_node + h.nodes;
+        self.level = h.level;
+        self.children = h.children_before;
+        self.count += 1;
+        Ok(())
+    }
+
+    /// True when every announced chunk and node has been accepted.
+    pub(crate) fn complete(&self, header: &Header) -> bool {
+        self.count == header.total_chunks && self.next_node == header.total_nodes
+    }
+}
+
+/// The chunk index of a source that is not one slice: the header, then each
+/// chunk header in turn, seeking over the payloads.
+fn scan_source(src: &dyn ByteSource, limits: &Limits) -> Result<StreamIndex> {
+    let len = src.len();
+    let mut head = vec![0u8; len.min(limits.max_header_bytes) as usize];
+    src.read_exact_at(0, &mut head)?;
+    let header = Header::parse(&head, limits)?;
+    let mut order = ChunkOrder::new(&header);
+    let mut chunks = Vec::new();
+    let mut off = header.len as u64;
+    let mut hb = [0u8; CHUNK_HEADER_LEN];
+    while len - off >= CHUNK_HEADER_LEN as u64 {
+        src.read_exact_at(off, &mut hb)?;
+        let h = ChunkHeader::parse(&hb).ok_or(Error::Checksum {
+            chunk: chunks.len() as u64,
+            offset: off,
+        })?;
+        order.accept(&h, &header, limits, off)?;
+        if len - off - (CHUNK_HEADER_LEN as u64) < h.payload_len {
+            break;
+        }
+        let info = ChunkInfo {
+            index: chunks.len() as u64,
+            offset: off,
+            header: h,
+        };
+        off = info.end();
+        chunks.push(info);
+    }
+    Ok(StreamIndex {
+        complete: order.complete(&header),
+        bytes_used: chunks.last().map_or(header.len as u64, |c: &ChunkInfo| c.end()),
+        header,
+        chunks,
+        damaged_headers: Vec::new(),
+    })
+}
+
+struct Slot {
+    pinned: bool,
+    fixed: OnceLock<Arc<Chunk>>,
+    cached: RwLock<Option<Arc<Chunk>>>,
+    used: AtomicBool,
+}
+
+/// A random-access decoder over a [`ByteSource`] that decodes chunks on
+/// demand into a bounded cache (module docs). `Send + Sync`: share it
+/// between threads by reference. Needs a Haar stream (point queries).
+pub struct LazyDecoder<B> {
+    src: B,
+    index: StreamIndex,
+    chain: Chain,
+    starts: Vec<u64>,
+    slots: Vec<Slot>,
+    budget: usize,
+    resident: AtomicUsize,
+    hand: Mutex<usize>,
+    damaged: Mutex<Vec<u64>>,
+    decodes: AtomicU64,
+}
+
+impl<B> std::fmt::Debug for LazyDecoder<B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LazyDecoder")
+            .field("header", &self.index.header)
+            .field("chunks", &self.index.chunks.len())
+            .field("budget", &self.budget)
+            .field("resident", &self.resident.load(Ordering::Relaxed))
+            .finish_non_exhaustive()
+    }
+}
+
+impl<B: ByteSource> LazyDecoder<B> {
+    /// Opens a stream, or any prefix of one that holds the header, with the
+    /// default limits and a [`DEFAULT_CACHE_BYTES`] cache.
+    pub fn new(src: B) -> Result<Self> {
+        Self::with_options(src, LazyOptions::default())
+    }
+
+    /// Opens with explicit limits and cache budget. Reads the header and
+    /// every chunk header, no payload.
+    pub fn with_options(src: B, opts: LazyOptions) -> Result<Self> {
+        let index = match src.as_slice() {
+            Some(b) => reader::scan(b, &opts.limits, false)?,
+            None => scan_source(&src, &opts.limits)?,
+        };
+        check_haar(&index.header)?;
+        // Pin the coarse levels while they need at most budget / 8.
+        let levels = index.header.levels;
+        let mut cost = vec![0u64; levels + 1];
+        for ch in &index.chunks {
+            if let Some(c) = cost.get_mut(ch.header.level) {
+                *c += cost_bound(&ch.header);
+            }
+        }
+        let mut pin_level = levels + 1;
+        let mut pinned_cost = 0u64;
+        for l in (0..=levels).rev() {
+            pinned_cost += cost[l];
+            if pinned_cost > (opts.cache_bytes / 8) as u64 {
+                break;
+            }
+            pin_level = l;
+        }
+        let slots = index
+            .chunks
+            .iter()
+            .map(|ch| Slot {
+                pinned: ch.header.level >= pin_level,
+                fixed: OnceLock::new(),
+                cached: RwLock::new(None),
+                used: AtomicBool::new(false),
+            })
+            .collect();
+        Ok(LazyDecoder {
+            chain: Chain::new(&index.header),
+            starts: index.chunks.iter().map(|c| c.header.first_node).collect(),
+            slots,
+            budget: opts.cache_bytes,
+            resident: AtomicUsize::new(0),
+            hand: Mutex::new(0),
+            damaged: Mutex::new(Vec::new()),
+            decodes: AtomicU64::new(0),
+            index,
+            src,
+        })
+    }
+
+    /// The stream header.
+    pub fn header(&self) -> &Header {
+        &self.index.header
+    }
+
+    /// The chunk index (what was read when opening).
+    pub fn index(&self) -> &StreamIndex {
+        &self.index
+    }
+
+    /// The byte source.
+    pub fn source(&self) -> &B {
+        &self.src
+    }
+
+    /// Decompressed bytes held in the cache now.
+    pub fn resident_bytes(&self) -> usize {
+        self.resident.load(Ordering::Relaxed)
+    }
+
+    /// The cache budget in bytes.
+    pub fn cache_budget(&self) -> usize {
+        self.budget
+    }
+
+    /// Chunks decoded so far (misses, counting re-decodes after eviction).
+    pub fn chunks_decoded(&self) -> u64 {
+        self.decodes.load(Ordering::Relaxed)
+    }
+
+    /// Chunks that failed to decode (CRC or format), by chunk index.
+    pub fn damaged(&self) -> Vec<u64> {
+        self.damaged.lock().unwrap_or_else(PoisonError::into_inner).clone()
+    }
+
+    /// Drops every cached chunk that is not pinned.
+    pub fn clear_cache(&self) {
+        for s in &self.slots {
+            if let Some(c) = s.cached.write().unwrap_or_else(PoisonError::into_inner).take() {
+                self.resident.fetch_sub(c.bytes, Ordering::Relaxed);
+            }
+        }
+    }
+
+    fn load(&self, k: usize) -> Result<Arc<Chunk>> {
+        let info = &self.index.chunks[k];
+        let header = &self.index.header;
+        self.decodes.fetch_add(1, Ordering::Relaxed);
+        let chunk = match self.src.as_slice() {
+            Some(b) => Chunk::decode(b, header, info),
+            None => {
+                // lfw §4.1: the header and payload of one chunk, read at once.
+                let mut buf = vec![0u8; (info.end() - info.offset) as usize];
+                self.src.read_exact_at(info.offset, &mut buf)?;
+                Chunk::decode_alone(&buf, header, info)
+            }
+        }?;
+        Ok(Arc::new(chunk))
+    }
+
+    fn load_noting(&self, k: usize, err: &RefCell<Option<Error>>) -> Option<Arc<Chunk>> {
+        match self.load(k) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                let mut d = self.damaged.lock().unwrap_or_else(PoisonError::into_inner);
+                if !d.contains(&(k as u64)) {
+                    d.push(k as u64);
+                }
+                err.borrow_mut().get_or_insert(e);
+                None
+            }
+        }
+    }
+
+    fn insert(&self, k: usize, c: Arc<Chunk>) {
+        let bytes = c.bytes;
+        {
+            let mut g = self.slots[k].cached.write().unwrap_or_else(PoisonError::into_inner);
+            if g.is_some() {
+                return; // another thread was first
+            }
+            *g = Some(c);
+        }
+        self.slots[k].used.store(true, Ordering::Relaxed);
+        if self.resident.fetch_add(bytes, Ordering::Relaxed) + bytes > self.budget {
+            self.evict();
+        }
+    }
+
+    /// CLOCK sweep until the cache fits the budget (at most two turns).
+    fn evict(&self) {
+        let mut hand = self.hand.lock().unwrap_or_else(PoisonError::into_inner);
+        let n = self.slots.len();
+        let mut steps = 0;
+        while self.resident.load(Ordering::Relaxed) > self.budget && steps < 2 * n {
+            let k = *hand;
+            *hand = (k + 1) % n;
+            steps += 1;
+            let s = &self.slots[k];
+            if s.pinned {
+                continue;
+            }
+            if s.used.load(Ordering::Relaxed) {
+                s.used.store(false, Ordering::Relaxed);
+                continue;
+            }
+            if let Some(c) = s.cached.write().unwrap_or_else(PoisonError::into_inner).take() {
+                self.resident.fetch_sub(c.bytes, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// The values of the `channels` channels of sample `idx`, as
+    /// [`Decoder::query`](crate::decode::Decoder::query) returns them.
+    /// Fails on a chunk on the chain that is damaged (the chain is then
+    /// cut there, as in salvage mode, for [`RaySource::sample`]).
+    pub fn query(&self, idx: [usize; 4], out: &mut [f32]) -> Result<()> {
+        check_query(&self.index.header, idx, out)?;
+        match query_chunks(&self.chain, &self.index.header, self, idx, out) {
+            None => Ok(()),
+            Some(e) => Err(e),
+        }
+    }
+
+    /// [`query`](Self::query) for many samples in parallel: `out` holds `channels` values per index.
+    pub fn query_batch(&self, idx: &[[usize; 4]], out: &mut [f32]) -> Result<()> {
+        let c = self.index.header.channels;
+        if out.len() != idx.len() * c {
+            return Err(Error::param("output length must be indices * channels"));
+        }
+        out.par_chunks_mut(c * 1024)
+            .zip(idx.par_chunks(1024))
+            .try_for_each(|(o, ix)| ix.iter().zip(o.chunks_mut(c)).try_for_each(|(&i, oo)| self.query(i, oo)))
+    }
+
+    /// The box `lo..hi` (half-open per axis) as a field of its own, with
+    /// the geometry of those samples, by point queries in parallel.
+    pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
+        let lf = region_by_queries(&self.index.header, lo, hi, |i, o| {
+            let _ = query_chunks(&self.chain, &self.index.header, self, i, o);
+        })?;
+        match self.damaged().first() {
+            Some(&k) => Err(Error::Checksum {
+                chunk: k,
+                offset: self.index.chunks[k as usize].offset,
+            }),
+            None => Ok(lf),
+        }
+    }
+
+    /// One view `(x1, x2)` as a `1 x 1 x N3 x N4` field.
+    pub fn decode_view(&self, x1: usize, x2: usize) -> Result<LightField> {
+        let d = self.index.header.dims;
+        self.decode_region([x1, x2, 0, 0], [x1 + 1, x2 + 1, d[2], d[3]])
+    }
+}
+
+impl<B: ByteSource> Chunks for LazyDecoder<B> {
+    fn starts(&self) -> &[u64] {
+        &self.starts
+    }
+
+    #[inline]
+    fn with_chunk<R>(&self, k: usize, err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R> {
+        let slot = self.slots.get(k)?;
+        if slot.pinned {
+            if let Some(c) = slot.fixed.get() {
+                return Some(f(c));
+            }
+            let c = self.load_noting(k, err)?;
+            let bytes = c.bytes;
+            if slot.fixed.set(c).is_ok() {
+                self.resident.fetch_add(bytes, Ordering::Relaxed);
+            }
+            return slot.fixed.get().map(|c| f(c));
+        }
+        {
+            let g = slot.cached.read().unwrap_or_else(PoisonError::into_inner);
+            if let Some(c) = g.as_ref() {
+                // Read before writing so hot chunks stay in shared cache lines.
+                if !slot.used.load(Ordering::Relaxed) {
+                    slot.used.store(true, Ordering::Relaxed);
+                }
+                return Some(f(c));
+            }
+        }
+        let c = self.load_noting(k, err)?;
+        let r = f(&c);
+        self.insert(k, c);
+        Some(r)
+    }
+}
+
+impl<B: ByteSource> RaySource for LazyDecoder<B> {
+    fn dims(&self) -> [usize; 4] {
+        self.index.header.dims
+    }
+    fn channels(&self) -> usize {
+        self.index.header.channels
+    }
+    fn geometry(&self) -> Geometry {
+        self.index.header.geometry
+    }
+    fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
+        let d = self.index.header.dims;
+        let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
+        let _ = query_chunks(&self.chain, &self.index.header, self, i, out);
+    }
+}
