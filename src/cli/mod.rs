@@ -1,5 +1,6 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod progressive;
 mod synth;
 mod util;
 mod view;
@@ -32,6 +33,10 @@ enum Command {
     ///
     /// Example: lfw view planes.npy --centre -o centre.png
     View(view::Args),
+    /// Render one view from growing prefixes (1% .. 100%) of a stream, with PSNR and time per frame.
+    ///
+    /// Example: lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper
+    Progressive(progressive::Args),
 }
 
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
@@ -41,6 +46,7 @@ pub fn main() -> ExitCode {
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
+        Command::Progressive(a) => progressive::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,253 @@
+//! `lfw progressive`: the same view rendered from growing prefixes of a
+//! stream, with the quality and time of each; and the `--bytes N` /
+//! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
+use super::util;
+use lfw::field::{self, LightField, RaySource, Samples};
+use lfw::optics::Bench;
+use lfw::render::{render_f32, Frame};
+use lfw::stream::incremental::{self, IncrementalDecoder};
+use lfw::stream::lazy::LazyDecoder;
+use lfw::stream::mmap::MappedFile;
+use lfw::stream::Limits;
+use lfw::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Render one view from prefixes of a stream.
+#[derive(clap::Args)]
+#[command(after_help = "\
+Writes DIR/prefix_PPPpct.png for prefixes of 1, 2, 5, 10, 25, 50 and 100 %
+of SOURCE (each cut at that many bytes: the decoder uses every complete
+chunk in it), and prints per frame the bytes used, PSNR against the
+full-stream render, PSNR against the render of the original field (with
+--original) and the time to open, decode and render the prefix.
+
+Example:
+  lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper")]
+pub struct Args {
+    /// The .lfw stream.
+    source: PathBuf,
+    /// Optical bench (TOML) giving the camera and the optics.
+    #[arg(long)]
+    bench: PathBuf,
+    /// Output folder for the frames.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// The original light field (.npy, folder of views, synth:SCENE) to compare against.
+    #[arg(long)]
+    original: Option<String>,
+    /// Overwrite existing frames.
+    #[arg(long)]
+    force: bool,
+    /// Print the table as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Prefix fractions of the series.
+const FRACTIONS: [f64; 7] = [0.01, 0.02, 0.05, 0.10, 0.25, 0.50, 1.0];
+
+#[derive(serde::Serialize)]
+struct Row {
+    /// Requested fraction of the stream.
+    fraction: f64,
+    /// Prefix length in bytes.
+    bytes: u64,
+    /// Bytes the decoder could use (up to the last complete chunk).
+    bytes_used: u64,
+    /// Complete chunks in the prefix.
+    chunks: usize,
+    /// PSNR (all channels) against the full-stream render, dB.
+    psnr_full: f64,
+    /// PSNR against the render of the original field, dB.
+    psnr_original: Option<f64>,
+    /// Open + render time, milliseconds.
+    ms: f64,
+    /// The frame written.
+    file: PathBuf,
+}
+
+#[derive(serde::Serialize)]
+struct Report {
+    source: PathBuf,
+    stream_bytes: u64,
+    width: usize,
+    height: usize,
+    frames: Vec<Row>,
+}
+
+fn psnr(a: &[f32], b: &[f32], peak: f64) -> f64 {
+    let sse: f64 = a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum();
+    lfw::metrics::psnr(sse / a.len().max(1) as f64, peak)
+}
+
+/// Renders `frame` from `src` as f32 values (native range), failing when no ray hits.
+fn render(src: &dyn RaySource, frame: &Frame) -> Result<Vec<f32>> {
+    let mut img = vec![0f32; frame.width * frame.height * src.channels()];
+    render_f32(src, frame, &mut img)?.require_hits()?;
+    Ok(img)
+}
+
+/// Writes an image of `c` channels in the sample type `ty` as PNG.
+fn write_png(path: &Path, img: &[f32], frame: &Frame, c: usize, ty: lfw::SampleType, force: bool) -> Result<()> {
+    let lf = LightField::new([1, 1, frame.height, frame.width], c, Samples::from_f32(ty, img))?;
+    util::write_atomic(path, force, |w| field::views::encode_view(&lf, 0, 0, w))
+}
+
+/// Runs `lfw progressive`.
+pub fn run(args: Args) -> Result<()> {
+    let bench = Bench::from_path(&args.bench)?;
+    let frame = bench.frame()?;
+    let map = MappedFile::open(&args.source)?;
+    let total = map.len() as u64;
+    let full_dec = LazyDecoder::new(&map[..])?;
+    let header = full_dec.header().clone();
+    let (c, ty, peak) = (header.channels, header.sample_type, header.sample_type.peak());
+    let full = render(&full_dec, &frame)?;
+    drop(full_dec);
+    let original = match &args.original {
+        Some(spec) => {
+            let lf = field::open(spec)?;
+            if lf.dims() != header.dims || lf.channels() != c {
+                return Err(Error::param(format!(
+                    "--original has dims {:?} x {}, the stream {:?} x {c}",
+                    lf.dims(),
+                    lf.channels(),
+                    header.dims
+                )));
+            }
+            Some(render(&lf, &frame)?)
+        }
+        None => None,
+    };
+    std::fs::create_dir_all(&args.output).map_err(|e| Error::io(&args.output, e))?;
+    let paths: Vec<PathBuf> = FRACTIONS
+        .iter()
+        .map(|f| args.output.join(format!("prefix_{:03}pct.png", (f * 100.0).round() as u32)))
+        .collect();
+    for p in &paths {
+        util::check_output(p, args.force)?;
+    }
+    let pb = util::progress(FRACTIONS.len() as u64, "prefixes");
+    let mut rows = Vec::new();
+    for (&f, path) in FRACTIONS.iter().zip(paths) {
+        let n = ((total as f64 * f).ceil() as u64).min(total);
+        let t = Instant::now();
+        let (img, used, chunks) = match LazyDecoder::new(&map[..n as usize]) {
+            Ok(dec) => {
+                let mut img = vec![0f32; frame.width * frame.height * c];
+                render_f32(&dec, &frame, &mut img)?;
+                (img, dec.index().bytes_used, dec.index().chunks.len())
+            }
+            // A prefix shorter than the header renders nothing: skip it.
+            Err(Error::Truncated { .. }) => {
+                pb.inc(1);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        write_png(&path, &img, &frame, c, ty, args.force)?;
+        rows.push(Row {
+            fraction: f,
+            bytes: n,
+            bytes_used: used,
+            chunks,
+            psnr_full: psnr(&img, &full, peak),
+            psnr_original: original.as_ref().map(|o| psnr(&img, o, peak)),
+            ms,
+            file: path,
+        });
+        pb.inc(1);
+    }
+    pb.finish_and_clear();
+    if args.json {
+        return util::print_json(&Report {
+            source: args.source,
+            stream_bytes: total,
+            width: frame.width,
+            height: frame.height,
+            frames: rows,
+        });
+    }
+    println!("{:>8} {:>12} {:>12} {:>7} {:>10} {:>10} {:>9}", "prefix", "bytes", "used", "chunks", "PSNR full", "PSNR orig", "ms");
+    for r in &rows {
+        let orig = r.psnr_original.map_or("-".into(), |p| format!("{p:.2}"));
+        println!(
+            "{:>7.0}% {:>12} {:>12} {:>7} {:>10.2} {:>10} {:>9.1}",
+            r.fraction * 100.0,
+            r.bytes,
+            r.bytes_used,
+            r.chunks,
+            r.psnr_full,
+            orig,
+            r.ms
+        );
+    }
+    Ok(())
+}
+
+// Used by `render` and `decode` (issue 6) once those commands land.
+#[allow(dead_code)]
+/// `--bytes N` / `--fraction F`: use only a prefix of the stream (flatten
+/// into a command's `Args` with `#[command(flatten)]`).
+#[derive(clap::Args, Clone, Copy, Debug, Default)]
+pub struct PrefixArgs {
+    /// Use only the first N bytes of the stream (a progressive preview).
+    #[arg(long, value_name = "N", conflicts_with = "fraction")]
+    pub bytes: Option<u64>,
+    /// Use only this fraction (0 < F <= 1) of the stream's bytes.
+    #[arg(long, value_name = "F")]
+    pub fraction: Option<f64>,
+}
+
+#[allow(dead_code)]
+impl PrefixArgs {
+    /// The prefix length for a stream of `total` bytes (`None`: unknown, stdin).
+    pub fn limit(&self, total: Option<u64>) -> Result<Option<u64>> {
+        match (self.bytes, self.fraction) {
+            (Some(n), _) => Ok(Some(total.map_or(n, |t| n.min(t)))),
+            (None, Some(f)) => {
+                if !(f > 0.0 && f <= 1.0) {
+                    return Err(Error::param(format!("--fraction {f} must be in (0, 1]")));
+                }
+                let t = total.ok_or_else(|| Error::param("--fraction needs a file (the length of stdin is unknown); use --bytes"))?;
+                Ok(Some((t as f64 * f).ceil() as u64))
+            }
+            (None, None) => Ok(None),
+        }
+    }
+}
+
+#[allow(dead_code)]
+/// A stream opened for reading by `render` / `decode`: a mapped file (cut
+/// to the prefix) or standard input decoded while it arrives.
+pub enum Input {
+    /// A file, memory-mapped, and the prefix length to use.
+    Mapped(MappedFile, usize),
+    /// Standard input, fed through the incremental decoder.
+    Stdin(IncrementalDecoder),
+}
+
+#[allow(dead_code)]
+impl Input {
+    /// Opens `path` (`-` for stdin) with the prefix options.
+    pub fn open(path: &Path, prefix: &PrefixArgs) -> Result<Input> {
+        if path.as_os_str() == "-" {
+            let n = prefix.limit(None)?;
+            let dec = incremental::read_from(std::io::stdin().lock(), n, Limits::default())?;
+            return Ok(Input::Stdin(dec));
+        }
+        let map = MappedFile::open(path)?;
+        let n = prefix.limit(Some(map.len() as u64))?.unwrap_or(map.len() as u64) as usize;
+        Ok(Input::Mapped(map, n))
+    }
+
+    /// Calls `f` with a random-access source over the (prefix of the) stream.
+    pub fn with_source<R>(&self, f: impl FnOnce(&dyn RaySource) -> Result<R>) -> Result<R> {
+        match self {
+            Input::Mapped(map, n) => f(&LazyDecoder::new(&map[..*n])?),
+            Input::Stdin(dec) => f(&dec.view()?),
+        }
+    }
+}

@@ -1,0 +1,251 @@
+//! Streaming input and progressive prefixes: the incremental decoder fed in
+//! pieces of any size equals the whole-buffer decoder, every chunk-boundary
+//! prefix renders, and short or bad input gives clear errors.
+use glam::{DMat4, DVec4};
+use lfw::decode::Decoder;
+use lfw::field::{LightField, Samples};
+use lfw::optics::RayOp;
+use lfw::render::{render_f32, Frame};
+use lfw::stream::incremental::{read_from, IncrementalDecoder, Status};
+use lfw::stream::{encode, EncodeOptions, Limits, Rate};
+use lfw::Error;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+fn field(dims: [usize; 4], c: usize) -> LightField {
+    let mut rng = Rng(0xfeed);
+    let n: usize = dims.iter().product();
+    let mut v = Vec::with_capacity(n * c);
+    for i in 0..n {
+        let t3 = i % dims[3];
+        let t2 = (i / dims[3]) % dims[2];
+        let t0 = i / (dims[3] * dims[2] * dims[1]);
+        for ch in 0..c {
+            let s = 128.0
+                + 70.0 * ((t2 as f64 + 0.5 * t0 as f64) * 0.5 + ch as f64).sin()
+                + 30.0 * (t3 as f64 * 0.35).cos()
+                + (rng.below(15) as f64 - 7.0);
+            v.push(s.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    LightField::new(dims, c, Samples::U8(v)).unwrap()
+}
+
+fn opts(rate: Rate) -> EncodeOptions {
+    EncodeOptions {
+        rate,
+        chunk_nodes: 5,
+        ..EncodeOptions::default()
+    }
+}
+
+/// A pinhole at the centre of the sampling plane looking along +z: pixel
+/// `u` on the image plane reads the ray through the plane's origin with
+/// slope `u` (x' = 0, d' = u): the centre view of the field.
+fn pinhole(w: usize, h: usize) -> Frame {
+    let mut lin = DMat4::ZERO;
+    lin.x_axis = DVec4::new(0.0, 0.0, 1.0, 0.0);
+    lin.y_axis = DVec4::new(0.0, 0.0, 0.0, 1.0);
+    let op = RayOp { lin, off: DVec4::ZERO };
+    Frame::new(op, w, h, 2.0 / h as f64)
+}
+
+fn all_queries(dims: [usize; 4], c: usize, mut q: impl FnMut([usize; 4], &mut [f32])) -> Vec<f32> {
+    let mut out = Vec::new();
+    let mut v = [0f32; 4];
+    for a in 0..dims[0] {
+        for b in 0..dims[1] {
+            for x in 0..dims[2] {
+                for y in 0..dims[3] {
+                    q([a, b, x, y], &mut v);
+                    out.extend_from_slice(&v[..c]);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn feed_in(bytes: &[u8], mut sizes: impl FnMut() -> usize) -> IncrementalDecoder {
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    let mut p = 0;
+    while p < bytes.len() {
+        let n = sizes().clamp(1, bytes.len() - p);
+        dec.feed(&bytes[p..p + n]).unwrap();
+        p += n;
+    }
+    dec
+}
+
+#[test]
+fn split_feeding_equals_the_whole_buffer() {
+    for (rate, c, what) in [(Rate::Step(5.0), 3, "lossy rgb"), (Rate::Lossless, 3, "lossless rgb"), (Rate::Step(2.0), 1, "grey")] {
+        let lf = field([3, 4, 8, 6], c);
+        let enc = encode(&lf, &opts(rate)).unwrap();
+        let whole = Decoder::new(&enc.bytes).unwrap();
+        let d = lf.dims();
+        let want = all_queries(d, c, |i, o| whole.query(i, o).unwrap());
+        let idx = lfw::stream::reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
+        let chunk = (idx.bytes_used as usize - idx.header.len) / idx.chunks.len();
+        let mut rng = Rng(9);
+        let ways: Vec<(&str, IncrementalDecoder)> = vec![
+            ("1-byte", feed_in(&enc.bytes, || 1)),
+            ("random", feed_in(&enc.bytes, || 1 + rng.below(200))),
+            ("chunk-sized", feed_in(&enc.bytes, || chunk)),
+            ("whole", feed_in(&enc.bytes, || usize::MAX)),
+            ("reader", read_from(&enc.bytes[..], None, Limits::default()).unwrap()),
+        ];
+        for (how, dec) in ways {
+            assert_eq!(dec.status(), Status::Complete, "{what} {how}");
+            assert_eq!(dec.chunks(), idx.chunks.len(), "{what} {how}");
+            assert_eq!(dec.bytes_used(), enc.bytes.len() as u64);
+            let v = dec.view().unwrap();
+            let got = all_queries(d, c, |i, o| v.query(i, o).unwrap());
+            assert_eq!(
+                got.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                "{what}: {how}"
+            );
+            let f = v.decode_field().unwrap();
+            assert_eq!(f.samples(), whole.decode_region([0; 4], d).unwrap().samples(), "{what}: {how}");
+            if rate == Rate::Lossless {
+                assert_eq!(f.samples(), lf.samples(), "{what}: {how} lossless");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_chunk_boundary_prefix_renders() {
+    let lf = field([3, 3, 16, 16], 3);
+    let enc = encode(&lf, &opts(Rate::Step(3.0))).unwrap();
+    let idx = lfw::stream::reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
+    let frame = pinhole(16, 16);
+    let mut full = vec![0f32; 16 * 16 * 3];
+    let stats = render_f32(&lf, &frame, &mut full).unwrap();
+    assert_eq!(stats.hits, 256, "the frame sees the whole centre view");
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    let mut fed = 0usize;
+    let mut last_err = f64::INFINITY;
+    let mut errors = Vec::new();
+    for (k, ch) in idx.chunks.iter().enumerate() {
+        let end = ch.end() as usize;
+        let done = dec.feed(&enc.bytes[fed..end]).unwrap();
+        fed = end;
+        assert_eq!(done, if k == 0 { 1 } else { 1 }, "one chunk completes per boundary");
+        let view = dec.view().unwrap();
+        let mut img = vec![0f32; 16 * 16 * 3];
+        render_f32(&view, &frame, &mut img).unwrap();
+        // The same prefix through the whole-buffer decoder renders the same image.
+        let mem = Decoder::new(&enc.bytes[..end]).unwrap();
+        let mut img2 = vec![0f32; 16 * 16 * 3];
+        render_f32(&mem, &frame, &mut img2).unwrap();
+        assert_eq!(img, img2, "prefix {end}");
+        let mse = img.iter().zip(&full).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() / img.len() as f64;
+        errors.push((ch.header.level, mse));
+        last_err = mse;
+    }
+    // Once every chunk is in, the render is the lossy full-stream one.
+    assert!(dec.is_complete());
+    assert!(last_err < 4.0, "mse of the full stream {last_err}");
+    // At level boundaries the error shrinks (breadth-first order, lfw §4.3).
+    let mut by_level: Vec<(usize, f64)> = Vec::new();
+    for (k, &(l, e)) in errors.iter().enumerate() {
+        if errors.get(k + 1).is_none_or(|&(nl, _)| nl != l) {
+            by_level.push((l, e));
+        }
+    }
+    for w in by_level.windows(2) {
+        assert!(w[1].1 <= w[0].1 + 1e-9, "level ends {by_level:?}");
+    }
+    assert!(by_level.first().unwrap().1 > 10.0 * by_level.last().unwrap().1.max(0.1));
+}
+
+#[test]
+fn short_and_bad_input_gives_clear_errors() {
+    let lf = field([2, 3, 4, 4], 3);
+    let enc = encode(&lf, &opts(Rate::Step(4.0))).unwrap();
+    let idx = lfw::stream::reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
+    let hlen = idx.header.len;
+    // The header alone, byte by byte: no error while it arrives, and a
+    // clear truncation error from view() until it is complete.
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    for k in 0..hlen {
+        assert!(matches!(dec.status(), Status::NeedHeader(_)));
+        match dec.view() {
+            Err(Error::Truncated { needed, available, .. }) => {
+                assert_eq!(available, k as u64);
+                assert!(needed > k as u64);
+            }
+            other => panic!("prefix {k}: {other:?}"),
+        }
+        dec.feed(&enc.bytes[k..k + 1]).unwrap();
+    }
+    assert_eq!(dec.status(), Status::Partial { chunks: 0 });
+    // Header only: queries answer the mid-grey nothing-decoded value.
+    let mut v = [0f32; 3];
+    dec.view().unwrap().query([0, 0, 0, 0], &mut v).unwrap();
+    let mem = Decoder::new(&enc.bytes[..hlen]).unwrap();
+    let mut w = [0f32; 3];
+    mem.query([0, 0, 0, 0], &mut w).unwrap();
+    assert_eq!(v, w);
+    // Not a stream at all.
+    let mut junk = IncrementalDecoder::new(Limits::default());
+    assert!(matches!(junk.feed(b"GIF89a, not an lfw stream"), Err(Error::Format { .. })));
+    assert!(junk.feed(b"more").is_err(), "a failed decoder stays failed");
+    // A damaged payload fails at the chunk, keeping what came before.
+    let mut bad = enc.bytes.clone();
+    let second = idx.chunks[1];
+    bad[second.payload_range().start] ^= 0x10;
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    let r = dec.feed(&bad);
+    assert!(matches!(r, Err(Error::Checksum { offset, .. }) if offset == second.offset), "{r:?}");
+    assert_eq!(dec.chunks(), 1);
+    assert!(dec.view().is_ok());
+    // Bytes after the end of the stream.
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    dec.feed(&enc.bytes).unwrap();
+    assert!(matches!(dec.feed(b"x"), Err(Error::Format { .. })));
+    let mut long = enc.bytes.clone();
+    long.extend_from_slice(&[0u8; 100]);
+    assert!(IncrementalDecoder::new(Limits::default()).feed(&long).is_err());
+    // A reader stopped at N bytes reads no further.
+    let n = idx.chunks[2].end();
+    let dec = read_from(&enc.bytes[..], Some(n), Limits::default()).unwrap();
+    assert_eq!(dec.received(), n);
+    assert_eq!(dec.chunks(), 3);
+    // Random garbage in random pieces never panics.
+    let mut rng = Rng(77);
+    for _ in 0..200 {
+        let mut b = enc.bytes.clone();
+        for _ in 0..1 + rng.below(4) {
+            let i = rng.below(b.len());
+            b[i] ^= 1 << rng.below(8);
+        }
+        let cut = rng.below(b.len() + 1);
+        let mut dec = IncrementalDecoder::new(Limits::tight());
+        let mut p = 0;
+        while p < cut {
+            let n = (1 + rng.below(64)).min(cut - p);
+            if dec.feed(&b[p..p + n]).is_err() {
+                break;
+            }
+            p += n;
+        }
+        if let Ok(v) = dec.view() {
+            let mut o = [0f32; 4];
+            let _ = v.query([1, 2, 3, 3], &mut o);
+        }
+    }
+}
