@@ -27,8 +27,8 @@ use std::path::PathBuf;
 pub struct Results {
     /// Machine, commit, command.
     pub machine: measure::Machine,
-    /// Table 1 and other frame sizes.
-    pub render: sections::RenderSection,
+    /// Table 1 and other frame sizes (absent when not run).
+    pub render: Option<sections::RenderSection>,
     /// Codec throughput.
     pub codec: Vec<sections::CodecRow>,
     /// Point queries.
@@ -44,6 +44,7 @@ pub struct Results {
 const USAGE: &str = "usage: lfw-bench [--quick] [--tiny] [--out DIR]
   --quick   about a minute: fewer steps, sizes and repetitions
   --tiny    the smallest sizes (for the test; numbers are not meaningful)
+  --only S  run one section: render, codec, queries, progressive or scaling
   --out DIR where results.json, RESULTS.md and the SVG plots go (default: docs/)";
 
 fn main() -> std::process::ExitCode {
@@ -60,6 +61,7 @@ fn run() -> lfw::Result<()> {
     let mut quick = false;
     let mut tiny = false;
     let mut out = PathBuf::from("docs");
+    let mut only: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -71,11 +73,16 @@ fn run() -> lfw::Result<()> {
                     .map(PathBuf::from)
                     .ok_or_else(|| lfw::Error::param("--out needs a folder"))?
             }
+            "--only" => only = args.next(),
             "-h" | "--help" => {
                 println!("{USAGE}");
                 return Ok(());
             }
-            _ => return Err(lfw::Error::param(format!("unknown argument '{a}'\n{USAGE}"))),
+            _ => {
+                return Err(lfw::Error::param(format!(
+                    "unknown argument '{a}'\n{USAGE}"
+                )))
+            }
         }
     }
     let mode = if tiny {
@@ -94,11 +101,39 @@ fn run() -> lfw::Result<()> {
         machine.cpu, machine.cores, machine.commit
     ));
     std::fs::create_dir_all(&out).map_err(|e| lfw::Error::io(&out, e))?;
-    let render = sections::render(&plan, &log)?;
-    let codec = sections::codec(&plan, &log)?;
-    let queries = sections::queries(&plan, &log)?;
-    let progressive = sections::progressive(&plan, &log)?;
-    let scaling = sections::scaling(&plan, &log)?;
+    let want = |name: &str| only.as_deref().is_none_or(|o| o == name);
+    if let Some(o) = only.as_deref() {
+        if !["render", "codec", "queries", "progressive", "scaling"].contains(&o) {
+            return Err(lfw::Error::param(format!(
+                "--only {o}: no such section\n{USAGE}"
+            )));
+        }
+    }
+    let render = if want("render") {
+        Some(sections::render(&plan, &log)?)
+    } else {
+        None
+    };
+    let codec = if want("codec") {
+        sections::codec(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let queries = if want("queries") {
+        sections::queries(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let progressive = if want("progressive") {
+        sections::progressive(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let scaling = if want("scaling") {
+        sections::scaling(&plan, &log)?
+    } else {
+        vec![]
+    };
     let results = Results {
         machine,
         render,

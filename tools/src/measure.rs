@@ -23,6 +23,10 @@ pub struct Timing {
     pub max_s: f64,
     /// Timed runs.
     pub reps: usize,
+    /// Median CPU seconds per run, summed over the process' threads
+    /// (/proc/self/task/*/schedstat): on a loaded machine `cpu_s / median_s`
+    /// shows how many cores the run actually got.
+    pub cpu_median_s: f64,
 }
 
 impl Timing {
@@ -47,30 +51,56 @@ pub struct Rate {
     pub max: f64,
 }
 
+/// CPU seconds this process has run, over all its threads (0 where
+/// /proc is unavailable).
+pub fn cpu_seconds() -> f64 {
+    let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+        return 0.0;
+    };
+    let mut ns = 0u64;
+    for e in dir.flatten() {
+        if let Ok(s) = std::fs::read_to_string(e.path().join("schedstat")) {
+            ns += s
+                .split_whitespace()
+                .next()
+                .and_then(|x| x.parse::<u64>().ok())
+                .unwrap_or(0);
+        }
+    }
+    ns as f64 * 1e-9
+}
+
+fn median(t: &mut [f64]) -> f64 {
+    t.sort_by(f64::total_cmp);
+    let n = t.len();
+    if n % 2 == 1 {
+        t[n / 2]
+    } else {
+        0.5 * (t[n / 2 - 1] + t[n / 2])
+    }
+}
+
 /// Times `f` after `r.warmup` untimed calls, `r.reps` times.
 pub fn time<T>(r: Reps, mut f: impl FnMut() -> T) -> Timing {
     for _ in 0..r.warmup {
         std::hint::black_box(f());
     }
-    let mut t: Vec<f64> = (0..r.reps.max(1))
+    let (mut t, mut cpu): (Vec<f64>, Vec<f64>) = (0..r.reps.max(1))
         .map(|_| {
+            let c = cpu_seconds();
             let s = Instant::now();
             std::hint::black_box(f());
-            s.elapsed().as_secs_f64()
+            let w = s.elapsed().as_secs_f64();
+            (w, cpu_seconds() - c)
         })
-        .collect();
-    t.sort_by(f64::total_cmp);
-    let n = t.len();
-    let median = if n % 2 == 1 {
-        t[n / 2]
-    } else {
-        0.5 * (t[n / 2 - 1] + t[n / 2])
-    };
+        .unzip();
+    let m = median(&mut t);
     Timing {
-        median_s: median,
+        median_s: m,
         min_s: t[0],
-        max_s: t[n - 1],
-        reps: n,
+        max_s: t[t.len() - 1],
+        reps: t.len(),
+        cpu_median_s: median(&mut cpu),
     }
 }
 

@@ -14,7 +14,12 @@ const EXACT_DB: f64 = 99.0;
 const PAPER: [(f64, f64); 2] = [(417.0, 79.0), (228.0, 21.0)];
 
 fn ms(t: &Timing) -> String {
-    format!("{:.3} ({:.3}-{:.3})", t.median_s * 1e3, t.min_s * 1e3, t.max_s * 1e3)
+    format!(
+        "{:.3} ({:.3}-{:.3})",
+        t.median_s * 1e3,
+        t.min_s * 1e3,
+        t.max_s * 1e3
+    )
 }
 
 fn rate(r: &Rate, scale: f64, prec: usize) -> String {
@@ -90,45 +95,52 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
                 .collect(),
         },
     ));
-    let side = res.render.rows.first().map_or(0, |r| r.side);
-    let mut fps = Vec::new();
-    for src in ["direct", "stream-walk", "stream-cache", "stream-cache-first"] {
-        for aa in ["none", "bilinear"] {
-            let pts: Vec<(f64, f64)> = res
-                .render
-                .rows
-                .iter()
-                .filter(|r| r.source == src && r.aa == aa && r.side == side)
-                .map(|r| (r.error.psnr_or(EXACT_DB), r.fps.median))
-                .chain(
-                    res.render
-                        .prefix_rows
-                        .iter()
-                        .filter(|r| r.row.source == src && r.row.aa == aa)
-                        .map(|r| (r.row.error.psnr_or(EXACT_DB), r.row.fps.median)),
-                )
-                .collect();
-            if !pts.is_empty() {
-                let mut pts = pts;
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                fps.push(Series {
-                    name: format!("{src}, aa {aa}"),
-                    points: pts,
-                });
+    if let Some(r) = &res.render {
+        let side = r.rows.first().map_or(0, |x| x.side);
+        let mut fps = Vec::new();
+        for src in [
+            "direct",
+            "stream-walk",
+            "stream-cache",
+            "stream-cache-first",
+        ] {
+            for aa in ["none", "bilinear"] {
+                let pts: Vec<(f64, f64)> = r
+                    .rows
+                    .iter()
+                    .filter(|x| x.source == src && x.aa == aa && x.side == side)
+                    .map(|x| (x.error.psnr_or(EXACT_DB), x.fps.median))
+                    .chain(
+                        r.prefix_rows
+                            .iter()
+                            .filter(|x| x.row.source == src && x.row.aa == aa)
+                            .map(|x| (x.row.error.psnr_or(EXACT_DB), x.row.fps.median)),
+                    )
+                    .collect();
+                if !pts.is_empty() {
+                    let mut pts = pts;
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    fps.push(Series {
+                        name: format!("{src}, aa {aa}"),
+                        points: pts,
+                    });
+                }
             }
         }
+        out.push((
+            "fps_vs_psnr.svg",
+            Plot {
+                title: format!(
+                    "Rendering {side}x{side}, paper scene (exact drawn at {EXACT_DB} dB)"
+                ),
+                x_label: "PSNR vs direct bilinear render, dB".into(),
+                y_label: "frames per second (log)".into(),
+                x_log: false,
+                y_log: true,
+                series: fps,
+            },
+        ));
     }
-    out.push((
-        "fps_vs_psnr.svg",
-        Plot {
-            title: format!("Rendering {side}x{side}, paper scene (exact drawn at {EXACT_DB} dB)"),
-            x_label: "PSNR vs direct bilinear render, dB".into(),
-            y_label: "frames per second (log)".into(),
-            x_log: false,
-            y_log: true,
-            series: fps,
-        },
-    ));
     let mut qs = Vec::new();
     for access in ["random", "coherent"] {
         for threads in [1, all] {
@@ -171,19 +183,31 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
             series: vec![
                 Series {
                     name: "encode".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.encode.median_s)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.encode.median_s))
+                        .collect(),
                 },
                 Series {
                     name: "decode".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.decode.median_s)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.decode.median_s))
+                        .collect(),
                 },
                 Series {
                     name: "1e5 queries, 1 thr".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.query_ns * 1e-4)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.query_ns * 1e-4))
+                        .collect(),
                 },
                 Series {
                     name: "MB written / 100".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.bytes as f64 / 1e8)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.bytes as f64 / 1e8))
+                        .collect(),
                 },
             ],
         },
@@ -221,10 +245,144 @@ fn markdown(res: &Results) -> String {
     );
     let _ = writeln!(s, "- **Machine**: {} cores, {} (rayon pool of {} threads); shared with other jobs, so the ranges matter", m.cores, m.cpu, m.rayon_threads);
     let _ = writeln!(s, "- **Commit**: `{}`", m.commit);
-    let _ = writeln!(s, "- **Command**: `{}` (mode: {}, {:.0} s in all)", m.command, m.mode, res.total_s);
+    let _ = writeln!(
+        s,
+        "- **Command**: `{}` (mode: {}, {:.0} s in all)",
+        m.command, m.mode, res.total_s
+    );
     let _ = writeln!(s, "- **Raw data**: `results.json` beside this file\n");
 
-    let r = &res.render;
+    if let Some(r) = &res.render {
+        render_md(&mut s, r);
+    }
+    let _ = writeln!(s, "## Codec throughput\n");
+    if let Some(c) = res.codec.first() {
+        let _ = writeln!(
+            s,
+            "`planes` scene {:?} (u8 RGB, {:.1} MB of raw samples). MB/s are of raw samples. \
+             Decode = `Decoder::new` (entropy decode of every chunk) + `decode_field` (inverse \
+             transform). PSNR-RGB of the decoded field against the original.\n",
+            c.dims, c.raw_mb
+        );
+    }
+    let _ = writeln!(
+        s,
+        "| wavelet | step | threads | bpp | PSNR | encode MB/s | decode MB/s |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for c in &res.codec {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {:.3} | {} | {} | {} |",
+            c.wavelet,
+            c.step,
+            c.threads,
+            c.bpp,
+            err(&c.error),
+            rate(&c.encode_mb_s, 1.0, 1),
+            rate(&c.decode_mb_s, 1.0, 1)
+        );
+    }
+    let _ = writeln!(s, "\n![PSNR vs bpp](psnr_vs_bpp.svg)\n");
+
+    let _ = writeln!(s, "## Point queries\n");
+    let _ = writeln!(
+        s,
+        "Streams of the codec scene at quality 75; *prefix* is the fraction of the stream's \
+         bytes given to the decoder. Random: uniform indices; coherent: runs along d2 (one \
+         view row). 1 thread: `Decoder::sample` in a loop on a 1-thread pool; all cores: \
+         `query_batch`. PSNR is of the queried values against the original samples at the same \
+         indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for q in &res.queries {
+        let _ = writeln!(
+            s,
+            "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
+            q.wavelet,
+            q.prefix * 100.0,
+            q.bpp,
+            q.access,
+            q.threads,
+            rate(&q.qps, 1e6, 2),
+            1e9 / q.qps.median,
+            err(&q.error)
+        );
+    }
+    let _ = writeln!(s, "\n![queries vs PSNR](queries_vs_psnr.svg)\n");
+
+    let _ = writeln!(s, "## Progressive decoding\n");
+    let _ = writeln!(
+        s,
+        "Prefixes of one stream (codec scene, Haar, quality 75).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| prefix | bytes used | bpp | levels complete | open ms | decode_field ms | PSNR |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    for p in &res.progressive {
+        let _ = writeln!(
+            s,
+            "| {:.0}% | {} | {:.3} | {} | {} | {} | {} |",
+            p.prefix * 100.0,
+            p.bytes,
+            p.bpp,
+            p.levels_complete,
+            ms(&p.open),
+            ms(&p.decode),
+            err(&p.error)
+        );
+    }
+    let _ = writeln!(s, "\n![progressive](progressive.svg)\n");
+
+    let _ = writeln!(s, "## Scaling with field size\n");
+    let _ = writeln!(s, "`planes` scene, Haar, quality 75; encode and decode on all cores, queries on one thread.\n");
+    let _ = writeln!(
+        s,
+        "| dims | 4D samples | encode s | decode s | bytes | bpp | ns/query | PSNR |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    for x in &res.scaling {
+        let _ = writeln!(
+            s,
+            "| {:?} | {} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {} | {:.3} | {:.0} | {} |",
+            x.dims,
+            x.rays,
+            x.encode.median_s,
+            x.encode.min_s,
+            x.encode.max_s,
+            x.decode.median_s,
+            x.decode.min_s,
+            x.decode.max_s,
+            x.bytes,
+            x.bpp,
+            x.query_ns,
+            err(&x.error)
+        );
+    }
+    if let (Some(a), Some(b)) = (res.scaling.first(), res.scaling.last()) {
+        let g = (b.rays as f64 / a.rays as f64).ln();
+        let _ = writeln!(
+            s,
+            "\nOver {:.0}x in samples: encode time grows as samples^{:.2}, decode as samples^{:.2}, bytes as samples^{:.2}, query time as samples^{:.2}.",
+            b.rays as f64 / a.rays as f64,
+            (b.encode.median_s / a.encode.median_s).ln() / g,
+            (b.decode.median_s / a.decode.median_s).ln() / g,
+            (b.bytes as f64 / a.bytes as f64).ln() / g,
+            (b.query_ns / a.query_ns).ln() / g,
+        );
+    }
+    let _ = writeln!(s, "\n![scaling](scaling.svg)\n");
+    let _ = writeln!(s, "## Profiles\n\nSee [PROFILE.md](PROFILE.md) for where the stream renderer spends its time.");
+    s
+}
+
+fn render_md(s: &mut String, r: &crate::sections::RenderSection) {
     let side = r.rows.first().map_or(0, |x| x.side);
     let _ = writeln!(s, "## Table 1 of the paper, reproduced\n");
     let _ = writeln!(
@@ -248,10 +406,15 @@ fn markdown(res: &Results) -> String {
          {} of the {} blocks.\n",
         r.cache_blocks.0, r.cache_blocks.1
     );
-    let _ = writeln!(s, "| | AA | paper fps (2006 Xeon) | lfw fps | lfw ms/frame | x direct (paper) | x direct (lfw) | PSNR vs reference |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| | AA | paper fps (2006 Xeon) | lfw fps | lfw ms/frame | CPU ms/frame | x direct (paper) | x direct (lfw) | PSNR vs reference |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for (k, aa) in ["none", "bilinear"].iter().enumerate() {
-        for src in ["direct", "stream-walk", "stream-cache", "stream-cache-first"] {
+        for src in [
+            "direct",
+            "stream-walk",
+            "stream-cache",
+            "stream-cache-first",
+        ] {
             if let Some(row) = find(&r.rows, side, src, aa) {
                 let (pfps, pratio) = match src {
                     "direct" => (format!("{:.0}", PAPER[k].0), "1".to_string()),
@@ -263,9 +426,10 @@ fn markdown(res: &Results) -> String {
                 };
                 let _ = writeln!(
                     s,
-                    "| {src} | {aa} | {pfps} | {} | {} | {pratio} | {:.2} | {} |",
+                    "| {src} | {aa} | {pfps} | {} | {} | {:.3} | {pratio} | {:.2} | {} |",
                     rate(&row.fps, 1.0, 0),
                     ms(&row.time),
+                    row.time.cpu_median_s * 1e3,
                     row.ratio_vs_direct,
                     err(&row.error)
                 );
@@ -274,9 +438,22 @@ fn markdown(res: &Results) -> String {
     }
     let _ = writeln!(s, "\n### Floors (issue 7)\n");
     let floor = |ok: bool| if ok { "met" } else { "**not met**" };
-    if let (Some(dn), Some(db)) = (find(&r.rows, side, "direct", "none"), find(&r.rows, side, "direct", "bilinear")) {
-        let _ = writeln!(s, "- direct, no AA >= 417 fps: {:.0} fps, {}", dn.fps.median, floor(dn.fps.median >= 417.0));
-        let _ = writeln!(s, "- direct, bilinear >= 228 fps: {:.0} fps, {}", db.fps.median, floor(db.fps.median >= 228.0));
+    if let (Some(dn), Some(db)) = (
+        find(&r.rows, side, "direct", "none"),
+        find(&r.rows, side, "direct", "bilinear"),
+    ) {
+        let _ = writeln!(
+            s,
+            "- direct, no AA >= 417 fps: {:.0} fps, {}",
+            dn.fps.median,
+            floor(dn.fps.median >= 417.0)
+        );
+        let _ = writeln!(
+            s,
+            "- direct, bilinear >= 228 fps: {:.0} fps, {}",
+            db.fps.median,
+            floor(db.fps.median >= 228.0)
+        );
     }
     for src in ["stream-walk", "stream-cache", "stream-cache-first"] {
         for (aa, lim) in [("none", 2.0), ("bilinear", 3.0)] {
@@ -293,20 +470,34 @@ fn markdown(res: &Results) -> String {
         }
     }
     if !r.prefix_rows.is_empty() {
-        let _ = writeln!(s, "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n");
-        let _ = writeln!(s, "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |");
+        let _ = writeln!(
+            s,
+            "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |"
+        );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|");
         for p in &r.prefix_rows {
             let _ = writeln!(
                 s,
                 "| {:.0}% | {:.3} | {} | {} | {} | {:.2} | {} |",
-                p.prefix * 100.0, p.bpp, p.row.source, p.row.aa,
-                rate(&p.row.fps, 1.0, 0), p.row.ratio_vs_direct, err(&p.row.error)
+                p.prefix * 100.0,
+                p.bpp,
+                p.row.source,
+                p.row.aa,
+                rate(&p.row.fps, 1.0, 0),
+                p.row.ratio_vs_direct,
+                err(&p.row.error)
             );
         }
     }
     let _ = writeln!(s, "\n### Cost per pixel at other frame sizes\n");
-    let _ = writeln!(s, "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |");
+    let _ = writeln!(
+        s,
+        "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     let mut sides: Vec<usize> = r.rows.iter().map(|x| x.side).collect();
     sides.sort();
@@ -316,93 +507,15 @@ fn markdown(res: &Results) -> String {
             let _ = writeln!(
                 s,
                 "| {sd} | {} | {} | {} | {} | {:.1} | {:.2} | {} |",
-                row.source, row.aa, rate(&row.fps, 1.0, 0), ms(&row.time), row.ns_per_pixel,
-                row.ratio_vs_direct, err(&row.error)
+                row.source,
+                row.aa,
+                rate(&row.fps, 1.0, 0),
+                ms(&row.time),
+                row.ns_per_pixel,
+                row.ratio_vs_direct,
+                err(&row.error)
             );
         }
     }
     let _ = writeln!(s, "\n![fps vs PSNR](fps_vs_psnr.svg)\n");
-
-    let _ = writeln!(s, "## Codec throughput\n");
-    if let Some(c) = res.codec.first() {
-        let _ = writeln!(
-            s,
-            "`planes` scene {:?} (u8 RGB, {:.1} MB of raw samples). MB/s are of raw samples. \
-             Decode = `Decoder::new` (entropy decode of every chunk) + `decode_field` (inverse \
-             transform). PSNR-RGB of the decoded field against the original.\n",
-            c.dims, c.raw_mb
-        );
-    }
-    let _ = writeln!(s, "| wavelet | step | threads | bpp | PSNR | encode MB/s | decode MB/s |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for c in &res.codec {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {:.3} | {} | {} | {} |",
-            c.wavelet, c.step, c.threads, c.bpp, err(&c.error), rate(&c.encode_mb_s, 1.0, 1), rate(&c.decode_mb_s, 1.0, 1)
-        );
-    }
-    let _ = writeln!(s, "\n![PSNR vs bpp](psnr_vs_bpp.svg)\n");
-
-    let _ = writeln!(s, "## Point queries\n");
-    let _ = writeln!(
-        s,
-        "Streams of the codec scene at quality 75; *prefix* is the fraction of the stream's \
-         bytes given to the decoder. Random: uniform indices; coherent: runs along d2 (one \
-         view row). 1 thread: `Decoder::sample` in a loop on a 1-thread pool; all cores: \
-         `query_batch`. PSNR is of the queried values against the original samples at the same \
-         indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
-    );
-    let _ = writeln!(s, "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for q in &res.queries {
-        let _ = writeln!(
-            s,
-            "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
-            q.wavelet, q.prefix * 100.0, q.bpp, q.access, q.threads, rate(&q.qps, 1e6, 2),
-            1e9 / q.qps.median, err(&q.error)
-        );
-    }
-    let _ = writeln!(s, "\n![queries vs PSNR](queries_vs_psnr.svg)\n");
-
-    let _ = writeln!(s, "## Progressive decoding\n");
-    let _ = writeln!(s, "Prefixes of one stream (codec scene, Haar, quality 75).\n");
-    let _ = writeln!(s, "| prefix | bytes used | bpp | levels complete | open ms | decode_field ms | PSNR |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    for p in &res.progressive {
-        let _ = writeln!(
-            s,
-            "| {:.0}% | {} | {:.3} | {} | {} | {} | {} |",
-            p.prefix * 100.0, p.bytes, p.bpp, p.levels_complete, ms(&p.open), ms(&p.decode), err(&p.error)
-        );
-    }
-    let _ = writeln!(s, "\n![progressive](progressive.svg)\n");
-
-    let _ = writeln!(s, "## Scaling with field size\n");
-    let _ = writeln!(s, "`planes` scene, Haar, quality 75; encode and decode on all cores, queries on one thread.\n");
-    let _ = writeln!(s, "| dims | 4D samples | encode s | decode s | bytes | bpp | ns/query | PSNR |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for x in &res.scaling {
-        let _ = writeln!(
-            s,
-            "| {:?} | {} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {} | {:.3} | {:.0} | {} |",
-            x.dims, x.rays, x.encode.median_s, x.encode.min_s, x.encode.max_s,
-            x.decode.median_s, x.decode.min_s, x.decode.max_s, x.bytes, x.bpp, x.query_ns, err(&x.error)
-        );
-    }
-    if let (Some(a), Some(b)) = (res.scaling.first(), res.scaling.last()) {
-        let g = (b.rays as f64 / a.rays as f64).ln();
-        let _ = writeln!(
-            s,
-            "\nOver {:.0}x in samples: encode time grows as samples^{:.2}, decode as samples^{:.2}, bytes as samples^{:.2}, query time as samples^{:.2}.",
-            b.rays as f64 / a.rays as f64,
-            (b.encode.median_s / a.encode.median_s).ln() / g,
-            (b.decode.median_s / a.decode.median_s).ln() / g,
-            (b.bytes as f64 / a.bytes as f64).ln() / g,
-            (b.query_ns / a.query_ns).ln() / g,
-        );
-    }
-    let _ = writeln!(s, "\n![scaling](scaling.svg)\n");
-    let _ = writeln!(s, "## Profiles\n\nSee [PROFILE.md](PROFILE.md) for where the stream renderer spends its time.");
-    s
 }
