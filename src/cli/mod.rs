@@ -1,5 +1,6 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod demo;
 mod synth;
 mod util;
 mod view;
@@ -20,6 +21,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Start here: encode a light field, render it from the stream and from a
+    /// small prefix through the paper's perspective camera, print speed against error.
+    ///
+    /// Example: lfw demo            (synthetic planes; files in lfw-demo/)
+    Demo(demo::Args),
     /// Make a synthetic light field by exact ray casting (or a numerics test case).
     ///
     /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
@@ -38,6 +44,7 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: lfw::Result<()> = match cli.command {
+        Command::Demo(a) => demo::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
