@@ -39,6 +39,8 @@ pub struct Results {
     pub scaling: Vec<sections::ScalingRow>,
     /// Seconds the whole run took.
     pub total_s: f64,
+    /// CPU seconds of the whole run, over all threads.
+    pub cpu_s: f64,
 }
 
 const USAGE: &str = "usage: lfw-bench [--quick] [--tiny] [--out DIR]
@@ -95,6 +97,7 @@ fn run() -> lfw::Result<()> {
     let plan = sections::Plan::new(quick, tiny);
     let machine = measure::Machine::detect(mode);
     let t0 = std::time::Instant::now();
+    let cpu0 = measure::cpu_seconds();
     let log = |s: &str| eprintln!("[{:6.1} s] {s}", t0.elapsed().as_secs_f64());
     log(&format!(
         "lfw-bench {mode} on {} ({} cores), commit {}",
@@ -142,6 +145,7 @@ fn run() -> lfw::Result<()> {
         progressive,
         scaling,
         total_s: t0.elapsed().as_secs_f64(),
+        cpu_s: measure::cpu_seconds() - cpu0,
     };
     let written = report::write(&results, &out)?;
     log(&format!("done in {:.1} s", results.total_s));

@@ -250,10 +250,16 @@ fn markdown(res: &Results) -> String {
         "- **Command**: `{}` (mode: {}, {:.0} s in all)",
         m.command, m.mode, res.total_s
     );
-    let _ = writeln!(s, "- **Raw data**: `results.json` beside this file\n");
+    let _ = writeln!(s, "- **Raw data**: `results.json` beside this file");
+    let _ = writeln!(
+        s,
+        "- **Load**: the run got {:.2} cores on average (CPU time / wall time of the whole run; \
+         other jobs share the machine). *CPU ms* columns give the CPU time per run summed over threads.\n",
+        res.cpu_s / res.total_s
+    );
 
     if let Some(r) = &res.render {
-        render_md(&mut s, r);
+        render_md(&mut s, r, m.cores);
     }
     let _ = writeln!(s, "## Codec throughput\n");
     if let Some(c) = res.codec.first() {
@@ -382,7 +388,7 @@ fn markdown(res: &Results) -> String {
     s
 }
 
-fn render_md(s: &mut String, r: &crate::sections::RenderSection) {
+fn render_md(s: &mut String, r: &crate::sections::RenderSection, cores: usize) {
     let side = r.rows.first().map_or(0, |x| x.side);
     let _ = writeln!(s, "## Table 1 of the paper, reproduced\n");
     let _ = writeln!(
@@ -442,18 +448,18 @@ fn render_md(s: &mut String, r: &crate::sections::RenderSection) {
         find(&r.rows, side, "direct", "none"),
         find(&r.rows, side, "direct", "bilinear"),
     ) {
-        let _ = writeln!(
-            s,
-            "- direct, no AA >= 417 fps: {:.0} fps, {}",
-            dn.fps.median,
-            floor(dn.fps.median >= 417.0)
-        );
-        let _ = writeln!(
-            s,
-            "- direct, bilinear >= 228 fps: {:.0} fps, {}",
-            db.fps.median,
-            floor(db.fps.median >= 228.0)
-        );
+        for (row, lim, what) in [(dn, 417.0, "no AA"), (db, 228.0, "bilinear")] {
+            let cpu_fps = cores as f64 / row.time.cpu_median_s;
+            let _ = writeln!(
+                s,
+                "- direct, {what} >= {lim:.0} fps: {:.0} fps wall-clock, {}. CPU time {:.2} ms/frame, \
+                 i.e. {cpu_fps:.0} fps if the {cores} cores were free and scaled perfectly ({})",
+                row.fps.median,
+                floor(row.fps.median >= lim),
+                row.time.cpu_median_s * 1e3,
+                if cpu_fps >= lim { "would meet it" } else { "would not meet it either" }
+            );
+        }
     }
     for src in ["stream-walk", "stream-cache", "stream-cache-first"] {
         for (aa, lim) in [("none", 2.0), ("bilinear", 3.0)] {

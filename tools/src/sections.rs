@@ -60,24 +60,21 @@ impl Plan {
         }
         if quick {
             return Plan {
-                paper_dims: [128, 128, 64, 64],
+                paper_dims: [64, 64, 64, 64],
                 table_side: 512,
-                other_sides: vec![128, 256, 1024],
-                render_prefixes: vec![0.05, 0.2],
-                frames: Reps {
-                    warmup: 3,
-                    reps: 15,
-                },
-                slow_frames: Reps { warmup: 1, reps: 3 },
-                codec_dims: [9, 9, 128, 128],
-                steps: vec![1.0, 4.0, 16.0],
-                codec_reps: Reps { warmup: 1, reps: 3 },
-                queries: 200_000,
+                other_sides: vec![128],
+                render_prefixes: vec![0.05],
+                frames: Reps { warmup: 2, reps: 9 },
+                slow_frames: Reps { warmup: 0, reps: 2 },
+                codec_dims: [9, 9, 64, 64],
+                steps: vec![2.0, 8.0],
+                codec_reps: Reps { warmup: 0, reps: 2 },
+                queries: 100_000,
                 prefixes: vec![0.02, 0.1, 0.3, 1.0],
                 scaling_dims: vec![
-                    [4, 4, 32, 32],
+                    [4, 4, 16, 16],
+                    [8, 8, 16, 16],
                     [8, 8, 32, 32],
-                    [8, 8, 64, 64],
                     [16, 16, 64, 64],
                 ],
             };
@@ -88,14 +85,14 @@ impl Plan {
             other_sides: vec![128, 256, 1024],
             render_prefixes: vec![0.02, 0.05, 0.1, 0.2, 0.5],
             frames: Reps {
-                warmup: 5,
-                reps: 41,
+                warmup: 3,
+                reps: 25,
             },
-            slow_frames: Reps { warmup: 1, reps: 5 },
-            codec_dims: [9, 9, 256, 256],
-            steps: vec![0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0],
-            codec_reps: Reps { warmup: 1, reps: 5 },
-            queries: 1_000_000,
+            slow_frames: Reps { warmup: 1, reps: 3 },
+            codec_dims: [9, 9, 128, 128],
+            steps: vec![1.0, 2.0, 4.0, 8.0, 16.0],
+            codec_reps: Reps { warmup: 1, reps: 3 },
+            queries: 300_000,
             prefixes: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0],
             scaling_dims: vec![
                 [4, 4, 32, 32],
@@ -103,7 +100,6 @@ impl Plan {
                 [8, 8, 64, 64],
                 [16, 16, 64, 64],
                 [16, 16, 128, 128],
-                [32, 32, 128, 128],
             ],
         }
     }
