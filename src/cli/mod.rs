@@ -1,5 +1,6 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod demo;
 mod progressive;
 mod render;
 mod synth;
@@ -29,6 +30,11 @@ enum Command {
     /// a focus sweep), e.g. `lfw sequence synth:planes --bench
     /// formats/benches/orbit.toml --sweep 2.degrees=-15:15 --frames 31 -o frames/`
     Sequence(render::SequenceArgs),
+    /// Start here: encode a light field, render it from the stream and from a
+    /// small prefix through the paper's perspective camera, print speed against error.
+    ///
+    /// Example: lfw demo            (synthetic planes; files in lfw-demo/)
+    Demo(demo::Args),
     /// Make a synthetic light field by exact ray casting (or a numerics test case).
     ///
     /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
@@ -53,6 +59,7 @@ pub fn main() -> ExitCode {
     let result: lfw::Result<()> = match cli.command {
         Command::Render(a) => render::run(a),
         Command::Sequence(a) => render::run_sequence(a),
+        Command::Demo(a) => demo::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
