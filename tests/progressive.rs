@@ -57,7 +57,10 @@ fn pinhole(w: usize, h: usize) -> Frame {
     let mut lin = DMat4::ZERO;
     lin.x_axis = DVec4::new(0.0, 0.0, 1.0, 0.0);
     lin.y_axis = DVec4::new(0.0, 0.0, 0.0, 1.0);
-    let op = RayOp { lin, off: DVec4::ZERO };
+    let op = RayOp {
+        lin,
+        off: DVec4::ZERO,
+    };
     Frame::new(op, w, h, 2.0 / h as f64)
 }
 
@@ -90,7 +93,11 @@ fn feed_in(bytes: &[u8], mut sizes: impl FnMut() -> usize) -> IncrementalDecoder
 
 #[test]
 fn split_feeding_equals_the_whole_buffer() {
-    for (rate, c, what) in [(Rate::Step(5.0), 3, "lossy rgb"), (Rate::Lossless, 3, "lossless rgb"), (Rate::Step(2.0), 1, "grey")] {
+    for (rate, c, what) in [
+        (Rate::Step(5.0), 3, "lossy rgb"),
+        (Rate::Lossless, 3, "lossless rgb"),
+        (Rate::Step(2.0), 1, "grey"),
+    ] {
         let lf = field([3, 4, 8, 6], c);
         let enc = encode(&lf, &opts(rate)).unwrap();
         let whole = Decoder::new(&enc.bytes).unwrap();
@@ -104,7 +111,10 @@ fn split_feeding_equals_the_whole_buffer() {
             ("random", feed_in(&enc.bytes, || 1 + rng.below(200))),
             ("chunk-sized", feed_in(&enc.bytes, || chunk)),
             ("whole", feed_in(&enc.bytes, || usize::MAX)),
-            ("reader", read_from(&enc.bytes[..], None, Limits::default()).unwrap()),
+            (
+                "reader",
+                read_from(&enc.bytes[..], None, Limits::default()).unwrap(),
+            ),
         ];
         for (how, dec) in ways {
             assert_eq!(dec.status(), Status::Complete, "{what} {how}");
@@ -118,7 +128,11 @@ fn split_feeding_equals_the_whole_buffer() {
                 "{what}: {how}"
             );
             let f = v.decode_field().unwrap();
-            assert_eq!(f.samples(), whole.decode_region([0; 4], d).unwrap().samples(), "{what}: {how}");
+            assert_eq!(
+                f.samples(),
+                whole.decode_region([0; 4], d).unwrap().samples(),
+                "{what}: {how}"
+            );
             if rate == Rate::Lossless {
                 assert_eq!(f.samples(), lf.samples(), "{what}: {how} lossless");
             }
@@ -143,7 +157,11 @@ fn every_chunk_boundary_prefix_renders() {
         let end = ch.end() as usize;
         let done = dec.feed(&enc.bytes[fed..end]).unwrap();
         fed = end;
-        assert_eq!(done, if k == 0 { 1 } else { 1 }, "one chunk completes per boundary");
+        assert_eq!(
+            done,
+            if k == 0 { 1 } else { 1 },
+            "one chunk completes per boundary"
+        );
         let view = dec.view().unwrap();
         let mut img = vec![0f32; 16 * 16 * 3];
         render_f32(&view, &frame, &mut img).unwrap();
@@ -152,7 +170,12 @@ fn every_chunk_boundary_prefix_renders() {
         let mut img2 = vec![0f32; 16 * 16 * 3];
         render_f32(&mem, &frame, &mut img2).unwrap();
         assert_eq!(img, img2, "prefix {end}");
-        let mse = img.iter().zip(&full).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() / img.len() as f64;
+        let mse = img
+            .iter()
+            .zip(&full)
+            .map(|(a, b)| ((a - b) as f64).powi(2))
+            .sum::<f64>()
+            / img.len() as f64;
         errors.push((ch.header.level, mse));
         last_err = mse;
     }
@@ -184,7 +207,9 @@ fn short_and_bad_input_gives_clear_errors() {
     for k in 0..hlen {
         assert!(matches!(dec.status(), Status::NeedHeader(_)));
         match dec.view() {
-            Err(Error::Truncated { needed, available, .. }) => {
+            Err(Error::Truncated {
+                needed, available, ..
+            }) => {
                 assert_eq!(available, k as u64);
                 assert!(needed > k as u64);
             }
@@ -202,7 +227,10 @@ fn short_and_bad_input_gives_clear_errors() {
     assert_eq!(v, w);
     // Not a stream at all.
     let mut junk = IncrementalDecoder::new(Limits::default());
-    assert!(matches!(junk.feed(b"GIF89a, not an lfw stream"), Err(Error::Format { .. })));
+    assert!(matches!(
+        junk.feed(b"GIF89a, not an lfw stream"),
+        Err(Error::Format { .. })
+    ));
     assert!(junk.feed(b"more").is_err(), "a failed decoder stays failed");
     // A damaged payload fails at the chunk, keeping what came before.
     let mut bad = enc.bytes.clone();
@@ -210,7 +238,10 @@ fn short_and_bad_input_gives_clear_errors() {
     bad[second.payload_range().start] ^= 0x10;
     let mut dec = IncrementalDecoder::new(Limits::default());
     let r = dec.feed(&bad);
-    assert!(matches!(r, Err(Error::Checksum { offset, .. }) if offset == second.offset), "{r:?}");
+    assert!(
+        matches!(r, Err(Error::Checksum { offset, .. }) if offset == second.offset),
+        "{r:?}"
+    );
     assert_eq!(dec.chunks(), 1);
     assert!(dec.view().is_ok());
     // Bytes after the end of the stream.
@@ -219,7 +250,9 @@ fn short_and_bad_input_gives_clear_errors() {
     assert!(matches!(dec.feed(b"x"), Err(Error::Format { .. })));
     let mut long = enc.bytes.clone();
     long.extend_from_slice(&[0u8; 100]);
-    assert!(IncrementalDecoder::new(Limits::default()).feed(&long).is_err());
+    assert!(IncrementalDecoder::new(Limits::default())
+        .feed(&long)
+        .is_err());
     // A reader stopped at N bytes reads no further.
     let n = idx.chunks[2].end();
     let dec = read_from(&enc.bytes[..], Some(n), Limits::default()).unwrap();
