@@ -306,6 +306,27 @@ fn bad_npy_and_specs_give_errors() {
     std::fs::write(&p, &z).unwrap();
     let e = field::open(p.to_str().unwrap()).unwrap_err().to_string();
     assert!(e.contains("zero"), "{e}");
+    // A NaN sample in a float file.
+    let h = "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 1, 1, 2), }";
+    let mut f = b"\x93NUMPY\x01\x00".to_vec();
+    f.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    f.extend_from_slice(h.as_bytes());
+    f.extend_from_slice(&1.0f32.to_le_bytes());
+    f.extend_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&p, &f).unwrap();
+    let e = field::open(p.to_str().unwrap()).unwrap_err().to_string();
+    assert!(e.contains("not finite"), "{e}");
+    // A hostile geometry sidecar.
+    field::save_npy(&lf, &p, true).unwrap();
+    std::fs::write(
+        npy::geometry_sidecar(&p),
+        r#"{"lo":[0,0,0,0],"hi":[0,0,0,0]}"#,
+    )
+    .unwrap();
+    assert!(field::open(p.to_str().unwrap()).is_err());
+    std::fs::write(npy::geometry_sidecar(&p), "{").unwrap();
+    assert!(field::open(p.to_str().unwrap()).is_err());
+    std::fs::remove_file(npy::geometry_sidecar(&p)).unwrap();
     // Not a light field at all, or not there.
     std::fs::write(&p, b"hello").unwrap();
     assert!(field::open(p.to_str().unwrap()).is_err());
