@@ -141,7 +141,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     if opts.chunk_nodes == 0 || opts.chunk_nodes > u32::MAX as usize {
         return Err(Error::param("chunk_nodes must be in 1..2^32"));
     }
-    if !(0.0..1.0).contains(&opts.offset) || !(opts.chroma.is_finite() && opts.chroma > 0.0) {
+    if !((0.0..1.0).contains(&opts.offset) && opts.chroma.is_finite() && opts.chroma > 0.0) {
         return Err(Error::param("offset must be in [0, 1) and chroma > 0"));
     }
     let lossless = opts.rate == Rate::Lossless;
