@@ -443,3 +443,142 @@ fn aperture_keeps_the_focal_plane_sharp_and_blurs_others() {
         ap_b / pin_b
     );
 }
+
+// ---------- against exact ray casting of the scene (lfw::synth) ----------
+
+use lfw::render::pixel_ray;
+use lfw::synth::{planes, sample_field, Scene};
+
+/// The image ray-cast straight from the scene through the frame's camera
+/// (no light field in between), u8 as synth stores samples.
+fn ray_cast(scene: &impl Scene, fr: &Frame) -> Vec<u8> {
+    let mut out = Vec::with_capacity(fr.width * fr.height * 3);
+    let mut v = [0f32; 3];
+    for i in 0..fr.height {
+        for j in 0..fr.width {
+            let r = pixel_ray(fr, i, j, [0.0, 0.0]);
+            scene.radiance([r.x, r.y, 0.0], [r.z, r.w, 1.0], &mut v);
+            out.extend(
+                v.iter()
+                    .map(|&x| (x * 255.0).round().clamp(0.0, 255.0) as u8),
+            );
+        }
+    }
+    out
+}
+
+fn psnr_u8(a: &[u8], b: &[u8]) -> f64 {
+    let mse = a
+        .iter()
+        .zip(b)
+        .map(|(&x, &y)| (x as f64 - y as f64).powi(2))
+        .sum::<f64>()
+        / a.len() as f64;
+    lfw::metrics::psnr(mse, 255.0)
+}
+
+fn perspective(w: usize, h: usize) -> Bench {
+    Bench::from_path(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/formats/benches/perspective.toml"
+    )))
+    .unwrap()
+    .with_pixels(w, h)
+    .unwrap()
+}
+
+#[test]
+fn planes_scene_renders_match_ray_casting() {
+    // Camera array layout: 9x9 positions (sparse), 256x256 directions.
+    let dims = [9, 9, 256, 256];
+    let lf = sample_field(&planes(), dims, Geometry::default_for(dims)).unwrap();
+
+    // At the centre camera (pixel centres on sample centres) the render is
+    // the ray cast itself, and the interpolation cannot matter.
+    let mut fr = frame(
+        &[
+            Element::Lens { f: 1.0 },
+            Element::Transport { v: [0.0, 0.0, 1.0] },
+        ],
+        256,
+        256,
+        2.0 / 255.0,
+    );
+    fr.flip = true;
+    let cast = ray_cast(&planes(), &fr);
+    let nn = render_image_u8(&lf, &fr);
+    fr.aa = Aa::Bilinear;
+    let bl = render_image_u8(&lf, &fr);
+    assert!(nn == bl, "weights are 0 on sample centres");
+    let differ = nn.iter().zip(&cast).filter(|(a, b)| a != b).count();
+    eprintln!(
+        "planes, centre camera: {differ} of {} values differ from the ray cast",
+        nn.len()
+    );
+    assert!(differ * 1000 < nn.len(), "{differ}");
+
+    // A novel view 2 units behind the array (eq. 19): every pixel's ray
+    // crosses the sampling plane between cameras, so bilinear blending
+    // across cameras beats picking the nearest one.
+    let b = perspective(256, 256);
+    let mut fr = b.frame().unwrap();
+    let cast = ray_cast(&planes(), &fr);
+    fr.aa = Aa::None;
+    let p_nn = psnr_u8(&render_image_u8(&lf, &fr), &cast);
+    fr.aa = Aa::Bilinear;
+    let p_bl = psnr_u8(&render_image_u8(&lf, &fr), &cast);
+    eprintln!("planes 9x9x256x256, perspective.toml vs ray cast: PSNR NN {p_nn:.2} dB, bilinear(x) {p_bl:.2} dB");
+    assert!(p_bl > p_nn + 0.5, "{p_bl} vs {p_nn}");
+    assert!(p_nn > 10.0, "{p_nn}");
+
+    // The other balance (directions sparse, as the paper's 128^2 x 64^2):
+    // 64x64 positions, 16x16 directions; bilinear now acts on d.
+    let dims = [64, 64, 16, 16];
+    let lf = sample_field(&planes(), dims, Geometry::default_for(dims)).unwrap();
+    fr.aa = Aa::None;
+    let p_nn2 = psnr_u8(&render_image_u8(&lf, &fr), &cast);
+    fr.aa = Aa::Bilinear;
+    let mut out = vec![0u8; 256 * 256 * 3];
+    let st = render_u8(&lf, &fr, &mut out).unwrap();
+    assert_eq!(st.sparse, Pair::Directions);
+    let p_bl2 = psnr_u8(&out, &cast);
+    eprintln!("planes 64x64x16x16, perspective.toml vs ray cast: PSNR NN {p_nn2:.2} dB, bilinear(d) {p_bl2:.2} dB");
+    assert!(p_bl2 > p_nn2 + 0.5, "{p_bl2} vs {p_nn2}");
+}
+
+fn data_dir(name: &str) -> Option<std::path::PathBuf> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    // ../shared/data from the project root; ../../shared/data from a worktree.
+    [root.join("../shared/data"), root.join("../../shared/data")]
+        .into_iter()
+        .map(|d| d.join(name))
+        .find(|p| p.is_dir())
+}
+
+#[test]
+fn hci_antinous_centre_camera_is_reproduced_exactly() {
+    let Some(dir) = data_dir("hci-antinous") else {
+        eprintln!("SKIP: ../shared/data/hci-antinous not found");
+        return;
+    };
+    let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
+    assert_eq!(lf.dims(), [9, 9, 512, 512]);
+    let mut fr = frame(
+        &[
+            Element::Lens { f: 1.0 },
+            Element::Transport { v: [0.0, 0.0, 1.0] },
+        ],
+        512,
+        512,
+        2.0 / 511.0,
+    );
+    fr.flip = true;
+    let centre: Vec<u8> = (0..512)
+        .flat_map(|y| (0..512).flat_map(move |x| (0..3).map(move |c| (y, x, c))))
+        .map(|(y, x, c)| lf.get([4, 4, y, x], c) as u8)
+        .collect();
+    for aa in [Aa::None, Aa::Bilinear] {
+        fr.aa = aa;
+        assert!(render_image_u8(&lf, &fr) == centre, "{aa:?}");
+    }
+}

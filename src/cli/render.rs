@@ -1,16 +1,17 @@
 //! `lfw render` and `lfw sequence`: images through an optical bench (paper eqs. 17-19).
 use super::util;
+use lfw::decode::Decoder;
 use lfw::field::{LightField, SampleType};
 use lfw::optics::Bench;
 use lfw::render::{render_f32, render_u8, Aa, Frame, RenderStats};
-use lfw::{Error, Result};
+use lfw::{Error, RaySource, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Options shared by `render` and `sequence`.
 #[derive(clap::Args)]
 pub struct Common {
-    /// Light field: a `.npy` file, a folder of `view_RR_CC.png`, or `synth:SCENE[@N1,N2,N3,N4]`.
+    /// Light field: a `.lfw` stream, a `.npy` file, a folder of `view_RR_CC.png`, or `synth:SCENE[@N1,N2,N3,N4]`.
     pub source: String,
     /// Optical bench file (TOML), e.g. formats/benches/perspective.toml.
     #[arg(long)]
@@ -91,16 +92,47 @@ struct Report {
     value: Option<f64>,
 }
 
-fn open_source(c: &Common) -> Result<LightField> {
+/// What a frame is rendered from: a field in memory (direct) or a `.lfw`
+/// stream (or a prefix of one) through the decoder's point queries.
+enum Source {
+    Field(LightField),
+    Stream(Box<Decoder>),
+}
+
+impl Source {
+    fn rays(&self) -> &dyn RaySource {
+        match self {
+            Source::Field(lf) => lf,
+            Source::Stream(d) => d.as_ref(),
+        }
+    }
+    fn sample_type(&self) -> SampleType {
+        match self {
+            Source::Field(lf) => lf.sample_type(),
+            Source::Stream(d) => d.header().sample_type,
+        }
+    }
+    fn bytes_used(&self) -> Option<u64> {
+        match self {
+            Source::Field(_) => None,
+            Source::Stream(d) => Some(d.usage().bytes),
+        }
+    }
+}
+
+fn open_source(c: &Common) -> Result<Source> {
     if c.source.ends_with(".lfw") {
-        return Err(Error::param(
-            "rendering from a .lfw stream needs the decoder, which is not on this branch yet",
-        ));
+        let path = Path::new(&c.source);
+        let mut bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        if let Some(n) = c.bytes {
+            bytes.truncate(n.min(bytes.len() as u64) as usize);
+        }
+        return Ok(Source::Stream(Box::new(Decoder::new(&bytes)?)));
     }
     if c.bytes.is_some() {
         return Err(Error::param("--bytes applies to a .lfw source only"));
     }
-    lfw::field::open(&c.source)
+    Ok(Source::Field(lfw::field::open(&c.source)?))
 }
 
 fn parse_size(s: &str) -> Result<(usize, usize)> {
@@ -134,18 +166,19 @@ fn load_bench(c: &Common) -> Result<Bench> {
     Ok(b)
 }
 
-/// Renders one frame to 8-bit pixels: u8 fields directly, others scaled by 255 / peak.
-fn render_png_pixels(lf: &LightField, fr: &Frame) -> Result<(Vec<u8>, RenderStats, f64)> {
+/// Renders one frame to 8-bit pixels: u8 data directly, others scaled by 255 / peak.
+fn render_png_pixels(src: &Source, fr: &Frame) -> Result<(Vec<u8>, RenderStats, f64)> {
+    let lf = src.rays();
     let n = fr.width * fr.height * lf.channels();
     let t = Instant::now();
-    let (px, st) = if lf.sample_type() == SampleType::U8 {
+    let (px, st) = if src.sample_type() == SampleType::U8 {
         let mut out = vec![0u8; n];
         let st = render_u8(lf, fr, &mut out)?;
         (out, st)
     } else {
         let mut out = vec![0f32; n];
         let st = render_f32(lf, fr, &mut out)?;
-        let k = 255.0 / lf.sample_type().peak() as f32;
+        let k = 255.0 / src.sample_type().peak() as f32;
         (
             out.iter()
                 .map(|&v| (v * k).round().clamp(0.0, 255.0) as u8)
@@ -171,7 +204,14 @@ fn write_png(path: &Path, force: bool, px: &[u8], w: usize, h: usize, ch: usize)
     })
 }
 
-fn report(out: &Path, fr: &Frame, st: &RenderStats, ms: f64, value: Option<f64>) -> Report {
+fn report(
+    out: &Path,
+    fr: &Frame,
+    st: &RenderStats,
+    ms: f64,
+    bytes_used: Option<u64>,
+    value: Option<f64>,
+) -> Report {
     Report {
         output: out.display().to_string(),
         width: fr.width,
@@ -183,7 +223,7 @@ fn report(out: &Path, fr: &Frame, st: &RenderStats, ms: f64, value: Option<f64>)
         flipped: st.flipped,
         sparse: st.sparse,
         rays_per_pixel: st.rays_per_pixel,
-        bytes_used: None,
+        bytes_used,
         value,
     }
 }
@@ -202,9 +242,9 @@ pub fn run(args: Args) -> Result<()> {
         &px,
         fr.width,
         fr.height,
-        lf.channels(),
+        lf.rays().channels(),
     )?;
-    let r = report(&args.output, &fr, &st, ms, None);
+    let r = report(&args.output, &fr, &st, ms, lf.bytes_used(), None);
     if args.common.json {
         util::print_json(&r)?;
     } else {
@@ -275,9 +315,9 @@ pub fn run_sequence(args: SequenceArgs) -> Result<()> {
             &px,
             fr.width,
             fr.height,
-            lf.channels(),
+            lf.rays().channels(),
         )?;
-        reports.push(report(path, &fr, &st, ms, Some(value(k))));
+        reports.push(report(path, &fr, &st, ms, lf.bytes_used(), Some(value(k))));
         pb.inc(1);
     }
     pb.finish_and_clear();
