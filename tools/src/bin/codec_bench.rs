@@ -54,6 +54,37 @@ fn main() {
         }
         i += 1;
     }
+    if args.first().map(String::as_str) == Some("rd") {
+        // rd SPEC STEP CHROMA: one rate-distortion point with a chroma step factor.
+        let lf = lfw::field::open(&args[1]).expect("open");
+        let step: f32 = args[2].parse().expect("step");
+        let chroma: f32 = args[3].parse().expect("chroma");
+        let opts = EncodeOptions { rate: Rate::Step(step), chroma, ..EncodeOptions::default() };
+        let enc = encode(&lf, &opts).expect("encode");
+        let back = Decoder::new(&enc.bytes).expect("open").decode_field().expect("decode");
+        let m = lfw::metrics::compare_with(&lf, &back, false).expect("compare");
+        println!(
+            "{} step {step} chroma {chroma}: bpp {:.4} psnr_y {:.2} psnr_yuv {:.2} psnr_rgb {:.2}",
+            args[1],
+            enc.stats.bpp,
+            m.psnr_y.unwrap_or(f64::NAN),
+            m.psnr_yuv.unwrap_or(f64::NAN),
+            m.psnr_rgb
+        );
+        return;
+    }
+    if let Some(path) = args.iter().find(|a| a.ends_with(".lfw")) {
+        let bytes = std::fs::read(path).expect("read .lfw");
+        let t = Instant::now();
+        let dec = Decoder::new(&bytes).expect("open");
+        println!(
+            "open {:.3} s, {} MB of records",
+            t.elapsed().as_secs_f64(),
+            dec.memory_bytes() >> 20
+        );
+        queries(&dec);
+        return;
+    }
     let dims = [128, 128, 64, 64];
     let t = Instant::now();
     let lf = smooth(dims);
@@ -84,6 +115,25 @@ fn main() {
     let f = dec.decode_field().expect("decode");
     let td = t.elapsed().as_secs_f64();
     println!("open (all chunks) {:.3} s, decode_field {:.3} s", to, td);
+    queries(&dec);
+    let mse: f64 = f
+        .samples()
+        .to_f32()
+        .iter()
+        .zip(lf.samples().to_f32())
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum::<f64>()
+        / (lf.num_rays() * 3) as f64;
+    println!(
+        "mse {:.4} psnr {:.2} dB",
+        mse,
+        10.0 * (255f64.powi(2) / mse).log10()
+    );
+}
+
+/// Single-thread random point queries: wall and thread-CPU nanoseconds each.
+fn queries(dec: &Decoder) {
+    let dims = dec.header().dims;
     let mut s = 0u64;
     let mut idx = Vec::with_capacity(1 << 20);
     for _ in 0..(1 << 20) {
@@ -108,18 +158,5 @@ fn main() {
         tq * 1e9 / idx.len() as f64,
         cq * 1e9 / idx.len() as f64,
         idx.len()
-    );
-    let mse: f64 = f
-        .samples()
-        .to_f32()
-        .iter()
-        .zip(lf.samples().to_f32())
-        .map(|(a, b)| ((a - b) as f64).powi(2))
-        .sum::<f64>()
-        / (lf.num_rays() * 3) as f64;
-    println!(
-        "mse {:.4} psnr {:.2} dB",
-        mse,
-        10.0 * (255f64.powi(2) / mse).log10()
     );
 }
