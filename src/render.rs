@@ -376,8 +376,8 @@ impl Plan {
     ) -> Option<u64> {
         let w = row.len() / CH;
         let (mut lo, mut hi) = (0.0f64, w as f64);
-        for k in 0..4 {
-            let (a, b, n) = (base[k] + 0.5, self.b[k], self.n[k]);
+        for ((&c, &b), &n) in base.iter().zip(&self.b).zip(&self.n) {
+            let a = c + 0.5;
             if !(a.is_finite() && b.abs() <= (1 << 20) as f64) {
                 return None;
             }
@@ -407,7 +407,8 @@ impl Plan {
         let mut st = [0i64; 4];
         for k in 0..4 {
             let v = base[k] + j0.min(w) as f64 * self.b[k];
-            if !(v.abs() <= (1 << 28) as f64) && j0 < j1 {
+            let small = v.abs() <= (1 << 28) as f64; // false for NaN
+            if !small && j0 < j1 {
                 return None;
             }
             fx[k] = (v * FIX_ONE) as i64;
@@ -495,6 +496,7 @@ impl Plan {
             }
         }
         let mut hits = 0u64;
+        let w = row.len() / CH;
         let pixels = row.chunks_exact_mut(CH).enumerate();
         match (self.taps.is_empty(), self.aa) {
             (true, Aa::None) => {
@@ -520,31 +522,42 @@ impl Plan {
                 }
             }
             (false, aa) => {
-                for (j, px) in pixels {
-                    let v0 = self.at(&base, j as f64);
-                    let mut acc = [0f32; CH];
-                    let mut count = 0u32;
-                    for t in &self.taps {
-                        let v = [v0[0] + t[0], v0[1] + t[1], v0[2] + t[2], v0[3] + t[3]];
+                // Taps outer, pixels inner: for one tap neighbouring pixels
+                // read neighbouring samples, which keeps the cache warm
+                // (per pixel the taps spread over many views). The sum of
+                // each pixel still runs over the taps in order.
+                let mut acc = vec![[0f32; CH]; w];
+                let mut count = vec![0u32; w];
+                for t in &self.taps {
+                    let bt = [
+                        base[0] + t[0],
+                        base[1] + t[1],
+                        base[2] + t[2],
+                        base[3] + t[3],
+                    ];
+                    for (j, (a, n)) in acc.iter_mut().zip(count.iter_mut()).enumerate() {
+                        let v = self.at(&bt, j as f64);
                         let hit = match aa {
                             Aa::None => match self.nearest(&v) {
                                 Some(idx) => {
                                     let val = f.get::<CH>(idx);
                                     for c in 0..CH {
-                                        acc[c] += val[c];
+                                        a[c] += val[c];
                                     }
                                     true
                                 }
                                 None => false,
                             },
-                            Aa::Bilinear => self.bilinear(f, &v, &mut acc),
+                            Aa::Bilinear => self.bilinear(f, &v, a),
                         };
-                        count += hit as u32;
+                        *n += hit as u32;
                     }
-                    if count > 0 {
-                        let inv = 1.0 / count as f32;
-                        for (o, a) in px.iter_mut().zip(acc) {
-                            *o = O::from_f32(a * inv);
+                }
+                for ((px, a), &n) in row.chunks_exact_mut(CH).zip(&acc).zip(&count) {
+                    if n > 0 {
+                        let inv = 1.0 / n as f32;
+                        for (o, &x) in px.iter_mut().zip(a) {
+                            *o = O::from_f32(x * inv);
                         }
                         hits += 1;
                     } else {
