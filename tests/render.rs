@@ -582,3 +582,41 @@ fn hci_antinous_centre_camera_is_reproduced_exactly() {
         assert!(render_image_u8(&lf, &fr) == centre, "{aa:?}");
     }
 }
+
+#[test]
+fn stream_source_renders_like_the_field_and_prefixes_degrade() {
+    use lfw::decode::Decoder;
+    use lfw::stream::{encode, EncodeOptions, Rate};
+    let dims = [8, 8, 16, 16];
+    let lf = sample_field(&planes(), dims, Geometry::default_for(dims)).unwrap();
+    let opts = EncodeOptions {
+        rate: Rate::Lossless,
+        chunk_nodes: 16,
+        ..EncodeOptions::default()
+    };
+    let enc = encode(&lf, &opts).unwrap();
+    let mut fr = perspective(48, 48).frame().unwrap();
+    for aa in [Aa::None, Aa::Bilinear] {
+        fr.aa = aa;
+        let direct = render_image_f32(&lf, &fr);
+        let dec = Decoder::new(&enc.bytes).unwrap();
+        let streamed = render_image_f32(&dec, &fr);
+        let worst = direct
+            .iter()
+            .zip(&streamed)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(
+            worst < 1e-3,
+            "{aa:?}: lossless stream render differs by {worst}"
+        );
+    }
+    // A prefix renders (missing nodes contribute zero) and is further from the field.
+    fr.aa = Aa::None;
+    let direct = render_image_u8(&lf, &fr);
+    let half = Decoder::new(&enc.bytes[..enc.bytes.len() / 2]).unwrap();
+    assert!(half.usage().bytes < enc.bytes.len() as u64);
+    let p_half = psnr_u8(&render_image_u8(&half, &fr), &direct);
+    eprintln!("lossless stream: full render exact; half-prefix render PSNR {p_half:.2} dB");
+    assert!(p_half.is_finite() && p_half > 5.0);
+}
