@@ -65,6 +65,11 @@ pub(crate) trait NodeStore<T> {
     /// and the store's values from the node's first one on; `None` when the
     /// node is not available (pruned, beyond a prefix, lost, or at another level).
     fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R>;
+    /// Starts loading node `i` (the next on the chain) into the cache while
+    /// the current node's values are summed: random queries are bound by
+    /// memory latency, one miss per level.
+    #[inline]
+    fn prefetch(&self, _i: usize, _level: usize) {}
 }
 
 /// Links the records of one chunk (lfw §5): node `j` gets its first value at
@@ -339,6 +344,14 @@ impl<T> NodeStore<T> for Arrays<'_, T> {
         let nd = self.nodes.get(i)?;
         Some(f(nd, self.vals.get(nd.coef as usize..)?))
     }
+    #[inline]
+    fn prefetch(&self, i: usize, _level: usize) {
+        if let Some(nd) = self.nodes.get(i) {
+            // A load whose result nobody waits for: out-of-order execution
+            // overlaps its miss with the current node's arithmetic.
+            std::hint::black_box(nd.coef);
+        }
+    }
 }
 
 impl Chain {
@@ -397,6 +410,10 @@ impl Chain {
             let slot = slot_of(idx, l);
             let scale = self.scale[l];
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 let mut p = 0;
                 for (ch, sc) in s.iter_mut().enumerate().take(c) {
                     let mut acc = *sc;
@@ -406,15 +423,13 @@ impl Chain {
                         m &= m - 1;
                         let v = vals.get(p).copied().unwrap_or(0.0);
                         p += 1;
-                        if (b & slot).count_ones() & 1 == 0 {
-                            acc += v;
-                        } else {
-                            acc -= v;
-                        }
+                        // Sign of the Haar basis function at `slot`: flip the sign bit, no branch.
+                        let neg = ((b & slot).count_ones() & 1) << 31;
+                        acc += f32::from_bits(v.to_bits() ^ neg);
                     }
                     *sc = acc * scale;
                 }
-                child(nd, slot)
+                next
             });
             let Some(next) = next else { break };
             node = next;
@@ -448,6 +463,10 @@ impl Chain {
             let slot = slot_of(idx, l) as u8;
             let split = self.split[l];
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot as u32);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 let mut p = 0;
                 for (ch, sc) in s.iter_mut().enumerate().take(c) {
                     let mut blk = [0i32; 16];
@@ -482,7 +501,7 @@ impl Chain {
                     }
                     *sc = blk[0];
                 }
-                child(nd, slot as u32)
+                next
             });
             let Some(next) = next else { break };
             node = next;

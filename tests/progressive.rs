@@ -143,7 +143,7 @@ fn every_chunk_boundary_prefix_renders() {
         let end = ch.end() as usize;
         let done = dec.feed(&enc.bytes[fed..end]).unwrap();
         fed = end;
-        assert_eq!(done, if k == 0 { 1 } else { 1 }, "one chunk completes per boundary");
+        assert_eq!(done, 1, "chunk {k}: one chunk completes per boundary");
         let view = dec.view().unwrap();
         let mut img = vec![0f32; 16 * 16 * 3];
         render_f32(&view, &frame, &mut img).unwrap();
@@ -162,7 +162,7 @@ fn every_chunk_boundary_prefix_renders() {
     // At level boundaries the error shrinks (breadth-first order, lfw §4.3).
     let mut by_level: Vec<(usize, f64)> = Vec::new();
     for (k, &(l, e)) in errors.iter().enumerate() {
-        if errors.get(k + 1).is_none_or(|&(nl, _)| nl != l) {
+        if !matches!(errors.get(k + 1), Some(&(nl, _)) if nl == l) {
             by_level.push((l, e));
         }
     }
@@ -246,6 +246,45 @@ fn short_and_bad_input_gives_clear_errors() {
         if let Ok(v) = dec.view() {
             let mut o = [0f32; 4];
             let _ = v.query([1, 2, 3, 3], &mut o);
+        }
+    }
+}
+
+/// The real-data figure of issue 6: PSNR of a prefix of N bytes against a
+/// separate encode of the same field whose whole stream is at most N bytes.
+/// Prints the table; run with
+/// `cargo test --release --test progressive -- --ignored --nocapture prefix_quality`.
+#[test]
+#[ignore]
+fn prefix_quality_against_reencodes_on_hci_antinous() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let Some(dir) = ["../shared/data/hci-antinous", "../../shared/data/hci-antinous"]
+        .iter()
+        .map(|p| root.join(p))
+        .find(|p| p.is_dir())
+    else {
+        eprintln!("skipping: ../shared/data/hci-antinous is absent");
+        return;
+    };
+    let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
+    let step: f32 = std::env::var("LFW_STEP").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
+    let full = encode(&lf, &EncodeOptions { rate: Rate::Step(step), ..EncodeOptions::default() }).unwrap();
+    let total = full.bytes.len();
+    let samples: usize = lf.dims().iter().product();
+    println!("hci-antinous {:?}, full stream step {step}: {total} bytes, {:.4} bpp", lf.dims(), 8.0 * total as f64 / samples as f64);
+    println!("| prefix | bytes | bpp | PSNR prefix (dB) | re-encode bytes | re-encode step | PSNR re-encode (dB) | gap (dB) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for f in [0.01, 0.02, 0.05, 0.10, 0.25, 0.50, 1.0] {
+        let n = ((total as f64 * f).ceil() as usize).min(total);
+        let dec = Decoder::new(&full.bytes[..n]).unwrap();
+        let p = lfw::metrics::compare(&lf, &dec.decode_field().unwrap()).unwrap().psnr_rgb;
+        let bpp = 8.0 * n as f64 / samples as f64;
+        let re = encode(&lf, &EncodeOptions { rate: Rate::Bpp(bpp), ..EncodeOptions::default() }).unwrap();
+        let q = lfw::metrics::compare(&lf, &Decoder::new(&re.bytes).unwrap().decode_field().unwrap()).unwrap().psnr_rgb;
+        println!("| {:.0}% | {n} | {bpp:.4} | {p:.2} | {} | {:.2} | {q:.2} | {:.2} |", f * 100.0, re.bytes.len(), re.stats.step, q - p);
+        if f == 1.0 {
+            // The whole stream and a re-encode to its own size are the same encode, near enough.
+            assert!((q - p).abs() < 0.5, "full stream {p} dB vs re-encode {q} dB");
         }
     }
 }

@@ -16,7 +16,7 @@ use crate::decode::Chain;
 use crate::error::{Error, Result};
 use crate::field::{Geometry, LightField, RaySource};
 use crate::stream::chunk::{ChunkHeader, CHUNK_HEADER_LEN};
-use crate::stream::lazy::{check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkOrder, Chunks};
+use crate::stream::lazy::{check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkMap, ChunkOrder, Chunks};
 use crate::stream::reader::ChunkInfo;
 use crate::stream::{Header, Limits};
 use std::cell::RefCell;
@@ -48,7 +48,7 @@ pub struct IncrementalDecoder {
     /// The parsed header of the chunk whose payload is arriving.
     next: Option<ChunkHeader>,
     chunks: Vec<Chunk>,
-    starts: Vec<u64>,
+    map: ChunkMap,
     failed: Option<String>,
     complete: bool,
 }
@@ -70,7 +70,7 @@ impl IncrementalDecoder {
             header: None,
             next: None,
             chunks: Vec::new(),
-            starts: Vec::new(),
+            map: ChunkMap::default(),
             failed: None,
             complete: false,
         }
@@ -141,7 +141,7 @@ impl IncrementalDecoder {
                 header: h,
             };
             let chunk = Chunk::decode_alone(&self.pending[pos..pos + len], header, &info)?;
-            self.starts.push(h.first_node);
+            self.map.push(h.first_node, h.nodes);
             self.chunks.push(chunk);
             self.next = None;
             pos += len;
@@ -227,12 +227,18 @@ pub struct View<'a> {
 }
 
 impl Chunks for IncrementalDecoder {
-    fn starts(&self) -> &[u64] {
-        &self.starts
+    fn map(&self) -> &ChunkMap {
+        &self.map
     }
     #[inline]
     fn with_chunk<R>(&self, k: usize, _err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R> {
         self.chunks.get(k).map(f)
+    }
+    #[inline]
+    fn peek(&self, k: usize, f: impl FnOnce(&Chunk)) {
+        if let Some(c) = self.chunks.get(k) {
+            f(c);
+        }
     }
 }
 

@@ -11,10 +11,12 @@
 //!
 //! ## Cache
 //!
-//! Decompressed chunks are counted in bytes (nodes and values). The coarse
-//! levels, from the root down while their chunks together need at most an
-//! eighth of the budget, are *pinned*: decoded once, never evicted, read
-//! without locks. Finer chunks sit in per-chunk slots behind a `RwLock`
+//! Decompressed chunks are counted in bytes (nodes and values). When the
+//! whole stream fits the budget (bounded from the chunk headers: a value
+//! takes at least one raw byte), every chunk is *pinned*: decoded once,
+//! never evicted, read without locks (one atomic load). Otherwise the
+//! coarse levels, from the root down while they need at most an eighth of
+//! the budget, are pinned. Finer chunks sit in per-chunk slots behind a `RwLock`
 //! (uncontended reads are one atomic operation) and are evicted with the
 //! CLOCK (second chance) policy whenever the resident total exceeds the
 //! budget. A chunk larger than the whole budget is decoded, used by the
@@ -231,12 +233,53 @@ fn cost_bound(h: &ChunkHeader) -> u64 {
     h.nodes * std::mem::size_of::<Node>() as u64 + h.raw_len * 4
 }
 
+/// Which chunk holds a node: a table with the chunk of every 1024th node,
+/// then a short forward scan (chunks of consecutive nodes, lfw §4.3), in
+/// place of a binary search per level of every query.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ChunkMap {
+    starts: Vec<u64>,
+    /// `block[b]`: the chunk that holds node `b << BLOCK_SHIFT`.
+    block: Vec<u32>,
+    end: u64,
+}
+
+const BLOCK_SHIFT: u32 = 10;
+
+impl ChunkMap {
+    /// Appends the next chunk: `nodes` nodes from `first` (= the previous end).
+    pub(crate) fn push(&mut self, first: u64, nodes: u64) {
+        let k = self.starts.len() as u32;
+        self.starts.push(first);
+        self.end = first + nodes;
+        while ((self.block.len() as u64) << BLOCK_SHIFT) < self.end {
+            self.block.push(k);
+        }
+    }
+
+    /// The chunk holding node `i`, if the map reaches it.
+    #[inline]
+    pub(crate) fn find(&self, i: usize) -> Option<usize> {
+        let i = i as u64;
+        if i >= self.end {
+            return None;
+        }
+        let mut k = *self.block.get((i >> BLOCK_SHIFT) as usize)? as usize;
+        while self.starts.get(k + 1).is_some_and(|&s| s <= i) {
+            k += 1;
+        }
+        Some(k)
+    }
+}
+
 /// Chunk lookup shared by the lazy and the incremental decoder.
 pub(crate) trait Chunks {
-    /// `first_node` of every chunk, ascending.
-    fn starts(&self) -> &[u64];
+    /// Where the chunks are.
+    fn map(&self) -> &ChunkMap;
     /// Calls `f` with chunk `k`; `None` when it cannot be had (damage noted in `err`).
     fn with_chunk<R>(&self, k: usize, err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R>;
+    /// Calls `f` with chunk `k` if it is at hand without waiting or decoding.
+    fn peek(&self, k: usize, f: impl FnOnce(&Chunk));
 }
 
 /// A [`NodeStore`] over chunks: finds the chunk of a node by binary search.
@@ -259,8 +302,7 @@ macro_rules! store_impl {
         impl<C: Chunks> NodeStore<$t> for Store<'_, C> {
             #[inline]
             fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[$t]) -> R) -> Option<R> {
-                let starts = self.chunks.starts();
-                let k = starts.partition_point(|&s| s <= i as u64).checked_sub(1)?;
+                let k = self.chunks.map().find(i)?;
                 self.chunks
                     .with_chunk(k, &self.err, |ch| {
                         if ch.level != level {
@@ -271,6 +313,16 @@ macro_rules! store_impl {
                         Some(f(nd, v.get(nd.coef as usize..)?))
                     })
                     .flatten()
+            }
+
+            #[inline]
+            fn prefetch(&self, i: usize, _level: usize) {
+                let Some(k) = self.chunks.map().find(i) else { return };
+                self.chunks.peek(k, |ch| {
+                    if let Some(nd) = ch.nodes.get(i - ch.first as usize) {
+                        std::hint::black_box(nd.coef);
+                    }
+                });
             }
         }
     };
@@ -432,6 +484,8 @@ fn scan_source(src: &dyn ByteSource, limits: &Limits) -> Result<StreamIndex> {
     })
 }
 
+/// One cache line per slot, so threads reading neighbouring chunks do not share a line.
+#[repr(align(64))]
 struct Slot {
     pinned: bool,
     fixed: OnceLock<Arc<Chunk>>,
@@ -446,7 +500,7 @@ pub struct LazyDecoder<B> {
     src: B,
     index: StreamIndex,
     chain: Chain,
-    starts: Vec<u64>,
+    map: ChunkMap,
     slots: Vec<Slot>,
     budget: usize,
     resident: AtomicUsize,
@@ -481,7 +535,8 @@ impl<B: ByteSource> LazyDecoder<B> {
             None => scan_source(&src, &opts.limits)?,
         };
         check_haar(&index.header)?;
-        // Pin the coarse levels while they need at most budget / 8.
+        // Pin the coarse levels while they need at most budget / 8 (an upper bound
+        // from the chunk headers).
         let levels = index.header.levels;
         let mut cost = vec![0u64; levels + 1];
         for ch in &index.chunks {
@@ -489,14 +544,22 @@ impl<B: ByteSource> LazyDecoder<B> {
                 *c += cost_bound(&ch.header);
             }
         }
+        // When the whole stream fits the budget nothing is ever evicted: pin
+        // every level, and every read is lock-free.
+        let total: u64 = cost.iter().sum();
+        let pin_budget = if total <= opts.cache_bytes as u64 { total } else { (opts.cache_bytes / 8) as u64 };
         let mut pin_level = levels + 1;
         let mut pinned_cost = 0u64;
         for l in (0..=levels).rev() {
             pinned_cost += cost[l];
-            if pinned_cost > (opts.cache_bytes / 8) as u64 {
+            if pinned_cost > pin_budget {
                 break;
             }
             pin_level = l;
+        }
+        let mut map = ChunkMap::default();
+        for c in &index.chunks {
+            map.push(c.header.first_node, c.header.nodes);
         }
         let slots = index
             .chunks
@@ -510,7 +573,7 @@ impl<B: ByteSource> LazyDecoder<B> {
             .collect();
         Ok(LazyDecoder {
             chain: Chain::new(&index.header),
-            starts: index.chunks.iter().map(|c| c.header.first_node).collect(),
+            map,
             slots,
             budget: opts.cache_bytes,
             resident: AtomicUsize::new(0),
@@ -680,8 +743,8 @@ impl<B: ByteSource> LazyDecoder<B> {
 }
 
 impl<B: ByteSource> Chunks for LazyDecoder<B> {
-    fn starts(&self) -> &[u64] {
-        &self.starts
+    fn map(&self) -> &ChunkMap {
+        &self.map
     }
 
     #[inline]
@@ -712,6 +775,20 @@ impl<B: ByteSource> Chunks for LazyDecoder<B> {
         let r = f(&c);
         self.insert(k, c);
         Some(r)
+    }
+
+    #[inline]
+    fn peek(&self, k: usize, f: impl FnOnce(&Chunk)) {
+        let Some(slot) = self.slots.get(k) else { return };
+        if slot.pinned {
+            if let Some(c) = slot.fixed.get() {
+                f(c);
+            }
+        } else if let Ok(g) = slot.cached.try_read() {
+            if let Some(c) = g.as_ref() {
+                f(c);
+            }
+        }
     }
 }
 
