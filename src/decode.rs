@@ -71,6 +71,11 @@ pub(crate) trait NodeStore<T> {
     /// and the store's values from the node's first one on; `None` when the
     /// node is not available (pruned, beyond a prefix, lost, or at another level).
     fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R>;
+    /// Starts loading node `i` (the next on the chain) into the cache while
+    /// the current node's values are summed: random queries are bound by
+    /// memory latency, one miss per level.
+    #[inline]
+    fn prefetch(&self, _i: usize, _level: usize) {}
 }
 
 // The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
@@ -837,6 +842,14 @@ impl<T> NodeStore<T> for Arrays<'_, T> {
         let nd = self.nodes.get(i)?;
         Some(f(nd, self.vals.get(nd.coef as usize..)?))
     }
+    #[inline]
+    fn prefetch(&self, i: usize, _level: usize) {
+        if let Some(nd) = self.nodes.get(i) {
+            // A load whose result nobody waits for: out-of-order execution
+            // overlaps its miss with the current node's arithmetic.
+            std::hint::black_box(nd.coef);
+        }
+    }
 }
 
 impl Chain {
@@ -985,6 +998,10 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 self.step_f32(
                     l,
                     slot,
@@ -992,7 +1009,7 @@ impl Chain {
                     |p| vals.get(p).copied().unwrap_or(0.0),
                     &mut s,
                 );
-                child(nd, slot)
+                next
             });
             let Some(next) = next else { break };
             node = next;
@@ -1016,6 +1033,10 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 self.step_i32(
                     l,
                     slot,
@@ -1023,7 +1044,7 @@ impl Chain {
                     |p| vals.get(p).copied().unwrap_or(0),
                     &mut s,
                 );
-                child(nd, slot)
+                next
             });
             let Some(next) = next else { break };
             node = next;

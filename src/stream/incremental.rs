@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::field::{Geometry, LightField, RaySource};
 use crate::stream::chunk::{ChunkHeader, CHUNK_HEADER_LEN};
 use crate::stream::lazy::{
-    check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkOrder, Chunks,
+    check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkMap, ChunkOrder, Chunks,
 };
 use crate::stream::reader::ChunkInfo;
 use crate::stream::{Header, Limits};
@@ -50,7 +50,7 @@ pub struct IncrementalDecoder {
     /// The parsed header of the chunk whose payload is arriving.
     next: Option<ChunkHeader>,
     chunks: Vec<Chunk>,
-    starts: Vec<u64>,
+    map: ChunkMap,
     failed: Option<String>,
     complete: bool,
 }
@@ -72,7 +72,7 @@ impl IncrementalDecoder {
             header: None,
             next: None,
             chunks: Vec::new(),
-            starts: Vec::new(),
+            map: ChunkMap::default(),
             failed: None,
             complete: false,
         }
@@ -151,7 +151,7 @@ impl IncrementalDecoder {
                 header: h,
             };
             let chunk = Chunk::decode_alone(&self.pending[pos..pos + len], header, &info)?;
-            self.starts.push(h.first_node);
+            self.map.push(h.first_node, h.nodes);
             self.chunks.push(chunk);
             self.next = None;
             pos += len;
@@ -244,8 +244,8 @@ pub struct View<'a> {
 }
 
 impl Chunks for IncrementalDecoder {
-    fn starts(&self) -> &[u64] {
-        &self.starts
+    fn map(&self) -> &ChunkMap {
+        &self.map
     }
     #[inline]
     fn with_chunk<R>(
@@ -255,6 +255,12 @@ impl Chunks for IncrementalDecoder {
         f: impl FnOnce(&Chunk) -> R,
     ) -> Option<R> {
         self.chunks.get(k).map(f)
+    }
+    #[inline]
+    fn peek(&self, k: usize, f: impl FnOnce(&Chunk)) {
+        if let Some(c) = self.chunks.get(k) {
+            f(c);
+        }
     }
 }
 
