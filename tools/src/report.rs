@@ -142,22 +142,26 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
         ));
     }
     let mut qs = Vec::new();
-    for access in ["random", "coherent"] {
+    for (from, access) in [
+        ("memory", "random"),
+        ("memory", "coherent"),
+        ("mmap", "random"),
+        ("mmap", "coherent"),
+    ] {
         for threads in [1, all] {
             let mut pts: Vec<(f64, f64)> = res
                 .queries
                 .iter()
-                .filter(|q| q.access == access && q.threads == threads)
+                .filter(|q| q.from == from && q.access == access && q.threads == threads)
                 .map(|q| (q.error.psnr_or(EXACT_DB), q.qps.median))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            qs.push(Series {
-                name: format!("{access}, {threads} thr"),
-                points: pts,
-            });
-        }
-        if all == 1 {
-            qs.pop();
+            if !pts.is_empty() && !(all == 1 && threads == all && qs.len() % 2 == 1) {
+                qs.push(Series {
+                    name: format!("{from} {access} {threads}t"),
+                    points: pts,
+                });
+            }
         }
     }
     out.push((
@@ -298,20 +302,27 @@ fn markdown(res: &Results) -> String {
          bytes given to the decoder. Random: uniform indices; coherent: runs along d2 (one \
          view row). 1 thread: `Decoder::sample` in a loop on a 1-thread pool; all cores: \
          `query_batch`. PSNR is of the queried values against the original samples at the same \
-         indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
+         indices. *memory*: `Decoder` over the bytes in memory (every chunk entropy-decoded when \
+         opened); *mmap*: `lfw::stream::mmap::open`, a `LazyDecoder` over the mapped file that \
+         decodes chunks on demand into a bounded cache (warm after the warm-up run). Point \
+         queries walk a single Haar chain (eqs. 21-22): the mmap reader refuses CDF 5/3 and 9/7 \
+         streams, while `Decoder` answers them without an error but with values that are not \
+         the field's (the PSNR column shows it); render those through the block cache, which \
+         decodes them whole.\n"
     );
     let _ = writeln!(
         s,
-        "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |"
+        "| wavelet | prefix | bpp | from | access | threads | Mqueries/s | ns/query | PSNR |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for q in &res.queries {
         let _ = writeln!(
             s,
-            "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
+            "| {} | {:.0}% | {:.3} | {} | {} | {} | {} | {:.0} | {} |",
             q.wavelet,
             q.prefix * 100.0,
             q.bpp,
+            q.from,
             q.access,
             q.threads,
             rate(&q.qps, 1e6, 2),

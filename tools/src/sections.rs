@@ -463,7 +463,7 @@ pub struct QueryRow {
     pub bpp: f64,
     /// `random` (uniform over the field) or `coherent` (consecutive along d2).
     pub access: String,
-    /// `memory` (a byte slice).
+    /// `memory` (`Decoder` over a byte slice) or `mmap` (`LazyDecoder` over a mapped file).
     pub from: String,
     /// 1, or all cores (`Decoder::query_batch`).
     pub threads: usize,
@@ -513,6 +513,35 @@ pub fn query_indices(dims: [usize; 4], n: usize, coherent: bool, seed: u64) -> V
     v
 }
 
+/// Where queries read the stream from.
+enum Src<'a> {
+    /// A [`Decoder`] over the bytes in memory (every chunk decoded on open).
+    Memory(&'a Decoder),
+    /// A lazy decoder over a memory-mapped file (chunks decoded on demand, cached).
+    Mmap(&'a lfw::stream::lazy::LazyDecoder<lfw::stream::mmap::MappedFile>),
+}
+
+impl Src<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Src::Memory(_) => "memory",
+            Src::Mmap(_) => "mmap",
+        }
+    }
+    fn ray(&self) -> &dyn RaySource {
+        match self {
+            Src::Memory(d) => *d,
+            Src::Mmap(d) => *d,
+        }
+    }
+    fn batch(&self, idx: &[[usize; 4]], out: &mut [f32]) -> Result<()> {
+        match self {
+            Src::Memory(d) => d.query_batch(idx, out),
+            Src::Mmap(d) => d.query_batch(idx, out),
+        }
+    }
+}
+
 fn query_rows(
     plan: &Plan,
     field: &LightField,
@@ -523,56 +552,75 @@ fn query_rows(
 ) -> Result<Vec<QueryRow>> {
     let n = ((bytes.len() as f64 * prefix) as usize).min(bytes.len());
     let dec = Decoder::new(&bytes[..n])?;
+    let path = std::env::temp_dir().join(format!(
+        "lfw-bench-{}-{}-{}.lfw",
+        std::process::id(),
+        wname(w),
+        (prefix * 1000.0) as u32
+    ));
+    std::fs::write(&path, &bytes[..n]).map_err(|e| lfw::Error::io(&path, e))?;
+    let mapped = lfw::stream::mmap::open(&path);
     let dims = field.dims();
     let c = field.channels();
     let bpp = 8.0 * dec.usage().bytes as f64 / field.num_rays() as f64;
     let mut rows = Vec::new();
-    for coherent in [false, true] {
-        let idx = query_indices(dims, plan.queries, coherent, 7);
-        let mut out = vec![0f32; idx.len() * c];
-        dec.query_batch(&idx, &mut out)?;
-        let truth: Vec<f32> = idx
-            .iter()
-            .flat_map(|&i| (0..c).map(move |ch| (i, ch)))
-            .map(|(i, ch)| field.get(i, ch))
-            .collect();
-        let error = compare(&out, &truth, peak(field));
-        for single in [true, false] {
-            let mut run = || {
-                let mut o = vec![0f32; idx.len() * c];
-                if single {
-                    let mut v = [0f32; 4];
-                    for (k, &i) in idx.iter().enumerate() {
-                        dec.sample(i, &mut v[..c]);
-                        o[k * c..(k + 1) * c].copy_from_slice(&v[..c]);
+    let mut sources = vec![Src::Memory(&dec)];
+    match &mapped {
+        Ok(m) => sources.push(Src::Mmap(m)),
+        Err(e) => eprintln!("  (no mmap queries for {}: {e})", wname(w)),
+    }
+    for src in &sources {
+        for coherent in [false, true] {
+            let idx = query_indices(dims, plan.queries, coherent, 7);
+            let mut out = vec![0f32; idx.len() * c];
+            src.batch(&idx, &mut out)?;
+            let truth: Vec<f32> = idx
+                .iter()
+                .flat_map(|&i| (0..c).map(move |ch| (i, ch)))
+                .map(|(i, ch)| field.get(i, ch))
+                .collect();
+            let error = compare(&out, &truth, peak(field));
+            for single in [true, false] {
+                let mut run = || {
+                    let mut o = vec![0f32; idx.len() * c];
+                    if single {
+                        let r = src.ray();
+                        let mut v = [0f32; 4];
+                        for (k, &i) in idx.iter().enumerate() {
+                            r.sample(i, &mut v[..c]);
+                            o[k * c..(k + 1) * c].copy_from_slice(&v[..c]);
+                        }
+                    } else {
+                        let _ = src.batch(&idx, &mut o);
                     }
+                    o
+                };
+                let t = if single {
+                    one.install(|| time(plan.codec_reps, &mut run))
                 } else {
-                    let _ = dec.query_batch(&idx, &mut o);
-                }
-                o
-            };
-            let t = if single {
-                one.install(|| time(plan.codec_reps, &mut run))
-            } else {
-                time(plan.codec_reps, &mut run)
-            };
-            rows.push(QueryRow {
-                wavelet: wname(w).into(),
-                prefix,
-                bpp,
-                access: if coherent { "coherent" } else { "random" }.into(),
-                from: "memory".into(),
-                threads: if single {
-                    1
-                } else {
-                    rayon::current_num_threads()
-                },
-                qps: t.rate(idx.len() as f64),
-                time: t,
-                error,
-            });
+                    time(plan.codec_reps, &mut run)
+                };
+                rows.push(QueryRow {
+                    wavelet: wname(w).into(),
+                    prefix,
+                    bpp,
+                    access: if coherent { "coherent" } else { "random" }.into(),
+                    from: src.name().into(),
+                    threads: if single {
+                        1
+                    } else {
+                        rayon::current_num_threads()
+                    },
+                    qps: t.rate(idx.len() as f64),
+                    time: t,
+                    error,
+                });
+            }
         }
     }
+    drop(sources);
+    drop(mapped);
+    let _ = std::fs::remove_file(&path);
     Ok(rows)
 }
 
@@ -591,9 +639,10 @@ pub fn queries(plan: &Plan, log: &dyn Fn(&str)) -> Result<Vec<QueryRow>> {
             let r = query_rows(plan, &field, w, &enc.bytes, prefix, &one)?;
             for q in &r {
                 log(&format!(
-                    "queries {} prefix {} {} threads {}: {:.2} M/s, {}",
+                    "queries {} prefix {} from {} {} threads {}: {:.2} M/s, {}",
                     q.wavelet,
                     q.prefix,
+                    q.from,
                     q.access,
                     q.threads,
                     q.qps.median / 1e6,
