@@ -148,7 +148,7 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
         ("mmap", "random"),
         ("mmap", "coherent"),
     ] {
-        for threads in [1, all] {
+        for &threads in if all == 1 { &[1][..] } else { &[1, all][..] } {
             let mut pts: Vec<(f64, f64)> = res
                 .queries
                 .iter()
@@ -156,7 +156,7 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
                 .map(|q| (q.error.psnr_or(EXACT_DB), q.qps.median))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            if !pts.is_empty() && !(all == 1 && threads == all && qs.len() % 2 == 1) {
+            if !pts.is_empty() {
                 qs.push(Series {
                     name: format!("{from} {access} {threads}t"),
                     points: pts,
@@ -417,9 +417,12 @@ fn render_md(s: &mut String, r: &crate::sections::RenderSection, cores: usize) {
         "PSNR is against the reference frame: the direct render with bilinear AA from the \
          original samples. *stream-walk* renders straight from `Decoder` (every ray walks the \
          tree, eqs. 21-22); *stream-cache* goes through the decoded-block cache \
-         (tools/src/cache.rs: 8^4-sample blocks decoded by point queries on first touch), \
-         steady state (cache warm); *stream-cache-first* is a fresh cache per frame (the first \
-         frame, or the worst case of a camera that never revisits a block). The frame touched \
+         (tools/src/cache.rs): before each frame it finds the 8^4-sample blocks the frame's rays \
+         can read (a strided pass over the affine pixel-to-sample map), decodes the missing ones \
+         by point queries into a field-sized buffer, and the renderer reads that buffer through \
+         its in-memory path; steady state = a repeated frame with the cache warm, the touch pass \
+         included. *stream-cache-first* is a fresh cache per frame (the first frame, or a camera \
+         that never revisits a block). The frame touched \
          {} of the {} blocks.\n",
         r.cache_blocks.0, r.cache_blocks.1
     );

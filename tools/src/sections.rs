@@ -265,16 +265,18 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
             cells.push(("stream-walk".into(), t, frame_of(&dec, &fr)?));
             // First frame: a fresh cache each time.
             let t = time(plan.slow_frames, || -> Result<Vec<u8>> {
-                let c = BlockCache::new(&dec)?;
-                frame_of(&c, &fr)
+                let mut c = BlockCache::new(&dec)?;
+                frame_of(c.prepare(&fr)?, &fr)
             });
-            let cache = BlockCache::new(&dec)?;
-            let img = frame_of(&cache, &fr)?;
+            let mut cache = BlockCache::new(&dec)?;
+            let img = frame_of(cache.prepare(&fr)?, &fr)?;
             if side == plan.table_side && aa == Aa::Bilinear {
                 cache_blocks = cache.filled();
             }
             cells.push(("stream-cache-first".into(), t, img.clone()));
-            let t = time(plan.frames, || frame_of(&cache, &fr));
+            let t = time(plan.frames, || -> Result<Vec<u8>> {
+                frame_of(cache.prepare(&fr)?, &fr)
+            });
             cells.push(("stream-cache".into(), t, img));
             let direct_t = cells[0].1.median_s;
             for (source, t, img) in cells {
@@ -315,9 +317,11 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
                 .iter()
                 .find(|r: &&RenderRow| r.side == side && r.source == "direct" && r.aa == aa_name)
                 .map_or(f64::NAN, |r| r.time.median_s);
-            let cache = BlockCache::new(&pdec)?;
-            let img = frame_of(&cache, &fr)?;
-            let t = time(plan.frames, || frame_of(&cache, &fr));
+            let mut cache = BlockCache::new(&pdec)?;
+            let img = frame_of(cache.prepare(&fr)?, &fr)?;
+            let t = time(plan.frames, || -> Result<Vec<u8>> {
+                frame_of(cache.prepare(&fr)?, &fr)
+            });
             prefix_rows.push(PrefixRenderRow {
                 prefix: p,
                 bpp,
