@@ -148,7 +148,8 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
         ("mmap", "random"),
         ("mmap", "coherent"),
     ] {
-        for &threads in if all == 1 { &[1][..] } else { &[1, all][..] } {
+        let thread_counts: Vec<usize> = if all == 1 { vec![1] } else { vec![1, all] };
+        for &threads in &thread_counts {
             let mut pts: Vec<(f64, f64)> = res
                 .queries
                 .iter()
