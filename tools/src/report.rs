@@ -142,22 +142,27 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
         ));
     }
     let mut qs = Vec::new();
-    for access in ["random", "coherent"] {
-        for threads in [1, all] {
+    for (from, access) in [
+        ("memory", "random"),
+        ("memory", "coherent"),
+        ("mmap", "random"),
+        ("mmap", "coherent"),
+    ] {
+        let thread_counts: Vec<usize> = if all == 1 { vec![1] } else { vec![1, all] };
+        for &threads in &thread_counts {
             let mut pts: Vec<(f64, f64)> = res
                 .queries
                 .iter()
-                .filter(|q| q.access == access && q.threads == threads)
+                .filter(|q| q.from == from && q.access == access && q.threads == threads)
                 .map(|q| (q.error.psnr_or(EXACT_DB), q.qps.median))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            qs.push(Series {
-                name: format!("{access}, {threads} thr"),
-                points: pts,
-            });
-        }
-        if all == 1 {
-            qs.pop();
+            if !pts.is_empty() {
+                qs.push(Series {
+                    name: format!("{from} {access} {threads}t"),
+                    points: pts,
+                });
+            }
         }
     }
     out.push((
@@ -298,20 +303,27 @@ fn markdown(res: &Results) -> String {
          bytes given to the decoder. Random: uniform indices; coherent: runs along d2 (one \
          view row). 1 thread: `Decoder::sample` in a loop on a 1-thread pool; all cores: \
          `query_batch`. PSNR is of the queried values against the original samples at the same \
-         indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
+         indices. *memory*: `Decoder` over the bytes in memory (every chunk entropy-decoded when \
+         opened); *mmap*: `lfw::stream::mmap::open`, a `LazyDecoder` over the mapped file that \
+         decodes chunks on demand into a bounded cache (warm after the warm-up run). Point \
+         queries walk a single Haar chain (eqs. 21-22): the mmap reader refuses CDF 5/3 and 9/7 \
+         streams, while `Decoder` answers them without an error but with values that are not \
+         the field's (the PSNR column shows it); render those through the block cache, which \
+         decodes them whole.\n"
     );
     let _ = writeln!(
         s,
-        "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |"
+        "| wavelet | prefix | bpp | from | access | threads | Mqueries/s | ns/query | PSNR |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for q in &res.queries {
         let _ = writeln!(
             s,
-            "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
+            "| {} | {:.0}% | {:.3} | {} | {} | {} | {} | {:.0} | {} |",
             q.wavelet,
             q.prefix * 100.0,
             q.bpp,
+            q.from,
             q.access,
             q.threads,
             rate(&q.qps, 1e6, 2),
@@ -406,9 +418,12 @@ fn render_md(s: &mut String, r: &crate::sections::RenderSection, cores: usize) {
         "PSNR is against the reference frame: the direct render with bilinear AA from the \
          original samples. *stream-walk* renders straight from `Decoder` (every ray walks the \
          tree, eqs. 21-22); *stream-cache* goes through the decoded-block cache \
-         (tools/src/cache.rs: 8^4-sample blocks decoded by point queries on first touch), \
-         steady state (cache warm); *stream-cache-first* is a fresh cache per frame (the first \
-         frame, or the worst case of a camera that never revisits a block). The frame touched \
+         (tools/src/cache.rs): before each frame it finds the 8^4-sample blocks the frame's rays \
+         can read (a strided pass over the affine pixel-to-sample map), decodes the missing ones \
+         by point queries into a field-sized buffer, and the renderer reads that buffer through \
+         its in-memory path; steady state = a repeated frame with the cache warm, the touch pass \
+         included. *stream-cache-first* is a fresh cache per frame (the first frame, or a camera \
+         that never revisits a block). The frame touched \
          {} of the {} blocks.\n",
         r.cache_blocks.0, r.cache_blocks.1
     );
