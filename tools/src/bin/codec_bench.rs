@@ -59,9 +59,16 @@ fn main() {
         let lf = lfw::field::open(&args[1]).expect("open");
         let step: f32 = args[2].parse().expect("step");
         let chroma: f32 = args[3].parse().expect("chroma");
-        let opts = EncodeOptions { rate: Rate::Step(step), chroma, ..EncodeOptions::default() };
+        let opts = EncodeOptions {
+            rate: Rate::Step(step),
+            chroma,
+            ..EncodeOptions::default()
+        };
         let enc = encode(&lf, &opts).expect("encode");
-        let back = Decoder::new(&enc.bytes).expect("open").decode_field().expect("decode");
+        let back = Decoder::new(&enc.bytes)
+            .expect("open")
+            .decode_field()
+            .expect("decode");
         let m = lfw::metrics::compare_with(&lf, &back, false).expect("compare");
         println!(
             "{} step {step} chroma {chroma}: bpp {:.4} psnr_y {:.2} psnr_yuv {:.2} psnr_rgb {:.2}",
