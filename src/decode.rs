@@ -71,6 +71,11 @@ pub(crate) trait NodeStore<T> {
     /// and the store's values from the node's first one on; `None` when the
     /// node is not available (pruned, beyond a prefix, lost, or at another level).
     fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R>;
+    /// Starts loading node `i` (the next on the chain) into the cache while
+    /// the current node's values are summed: random queries are bound by
+    /// memory latency, one miss per level.
+    #[inline]
+    fn prefetch(&self, _i: usize, _level: usize) {}
 }
 
 // The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
@@ -204,7 +209,7 @@ impl Decoder {
         let c = header.channels;
         let hw = 1 + c / 2;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
+        let mut decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
             .chunks
             .par_iter()
             .map(|info| {
@@ -224,6 +229,12 @@ impl Decoder {
         let mut spans = Vec::new();
         let mut parts = Vec::new();
         let mut words = 0usize;
+        // Fail (strict) before building anything.
+        if !opts.salvage {
+            if let Some(i) = decoded.iter().position(Result::is_err) {
+                decoded.swap_remove(i)?;
+            }
+        }
         // Record offsets per decoded chunk: memory follows the data present,
         // never a node count read from the stream.
         let mut span_offs: Vec<Vec<u32>> = Vec::new();
@@ -349,6 +360,9 @@ impl Decoder {
                 }
             });
         let root = locate(&spans, 0).map_or(NONE, |(k, j)| span_offs[k][j]);
+        // Chunks behind a damaged header are lost too (lfw §6.4).
+        usage.lost_chunks.extend_from_slice(&index.damaged_headers);
+        usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
@@ -483,13 +497,17 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain
-                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
                 NONE
             };
+            if off != NONE {
+                // Start the child's cache miss before summing this node.
+                std::hint::black_box(a.get(off as usize).copied());
+            }
+            self.chain
+                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             l -= 1;
         }
         self.chain.missing_below(l, &mut s);
@@ -517,13 +535,17 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain
-                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
                 NONE
             };
+            if off != NONE {
+                // Start the child's cache miss before summing this node.
+                std::hint::black_box(a.get(off as usize).copied());
+            }
+            self.chain
+                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
         }
         s
     }
@@ -828,6 +850,14 @@ impl<T> NodeStore<T> for Arrays<'_, T> {
         let nd = self.nodes.get(i)?;
         Some(f(nd, self.vals.get(nd.coef as usize..)?))
     }
+    #[inline]
+    fn prefetch(&self, i: usize, _level: usize) {
+        if let Some(nd) = self.nodes.get(i) {
+            // A load whose result nobody waits for: out-of-order execution
+            // overlaps its miss with the current node's arithmetic.
+            std::hint::black_box(nd.coef);
+        }
+    }
 }
 
 impl Chain {
@@ -976,6 +1006,10 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 self.step_f32(
                     l,
                     slot,
@@ -983,7 +1017,7 @@ impl Chain {
                     |p| vals.get(p).copied().unwrap_or(0.0),
                     &mut s,
                 );
-                child(nd, slot)
+                next
             });
             let Some(next) = next else { break };
             node = next;
@@ -1007,6 +1041,10 @@ impl Chain {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
+                let next = child(nd, slot);
+                if let Some(n) = next {
+                    store.prefetch(n, l - 1);
+                }
                 self.step_i32(
                     l,
                     slot,
@@ -1014,7 +1052,7 @@ impl Chain {
                     |p| vals.get(p).copied().unwrap_or(0),
                     &mut s,
                 );
-                child(nd, slot)
+                next
             });
             let Some(next) = next else { break };
             node = next;

@@ -1,8 +1,11 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
 mod decode;
+mod demo;
 mod encode;
 mod info;
+mod progressive;
+mod render;
 mod synth;
 mod util;
 mod view;
@@ -23,6 +26,18 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render an image through an optical bench (paper eqs. 17-19), e.g.
+    /// `lfw render ../shared/data/hci-antinous --bench formats/benches/perspective.toml -o view.png --json`
+    Render(render::Args),
+    /// Render numbered frames while sweeping one bench parameter (an orbit,
+    /// a focus sweep), e.g. `lfw sequence synth:planes --bench
+    /// formats/benches/orbit.toml --sweep 2.degrees=-15:15 --frames 31 -o frames/`
+    Sequence(render::SequenceArgs),
+    /// Start here: encode a light field, render it from the stream and from a
+    /// small prefix through the paper's perspective camera, print speed against error.
+    ///
+    /// Example: lfw demo            (synthetic planes; files in lfw-demo/)
+    Demo(demo::Args),
     /// Make a synthetic light field by exact ray casting (or a numerics test case).
     ///
     /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
@@ -47,15 +62,23 @@ enum Command {
     ///
     /// Example: lfw view planes.npy --centre -o centre.png
     View(view::Args),
+    /// Render one view from growing prefixes (1% .. 100%) of a stream, with PSNR and time per frame.
+    ///
+    /// Example: lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper
+    Progressive(progressive::Args),
 }
 
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: lfw::Result<()> = match cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Sequence(a) => render::run_sequence(a),
+        Command::Demo(a) => demo::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
+        Command::Progressive(a) => progressive::run(a),
         Command::Encode(a) => encode::run(a),
         Command::Decode(a) => decode::run(a),
         Command::Info(a) => info::run(a),
