@@ -670,12 +670,18 @@ impl Fetch for SliceFetch<'_, u8> {
         let round = 1u64 << (FIX_BITS - WBITS - 1);
         let wa = ((q.w[0] + round) >> (FIX_BITS - WBITS)) as u32;
         let wb = ((q.w[1] + round) >> (FIX_BITS - WBITS)) as u32;
+        let (s00, s10, s01, s11) = (
+            &d[..CH],
+            &d[da..da + CH],
+            &d[db..db + CH],
+            &d[da + db..da + db + CH],
+        );
         let mut out = [0u8; CH];
         for c in 0..CH {
-            let v00 = d[c] as u32;
-            let v10 = d[da + c] as u32;
-            let v01 = d[db + c] as u32;
-            let v11 = d[da + db + c] as u32;
+            let v00 = s00[c] as u32;
+            let v10 = s10[c] as u32;
+            let v01 = s01[c] as u32;
+            let v11 = s11[c] as u32;
             let lo = v00 * (one - wa) + v10 * wa;
             let hi = v01 * (one - wa) + v11 * wa;
             out[c] = ((lo * (one - wb) + hi * wb + (1 << (2 * WBITS - 1))) >> (2 * WBITS)) as u8;
