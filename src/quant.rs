@@ -39,7 +39,25 @@ impl Quantiser {
     #[inline]
     pub fn quantise(&self, c: f32) -> i32 {
         let q = (c.abs() / self.step).floor();
-        let q = if q >= MAX_INDEX as f32 { MAX_INDEX } else { q as i32 };
+        let q = if q >= MAX_INDEX as f32 {
+            MAX_INDEX
+        } else {
+            q as i32
+        };
+        if c < 0.0 {
+            -q
+        } else {
+            q
+        }
+    }
+
+    /// [`quantise`](Self::quantise) with `inv = 1 / step` precomputed: a
+    /// multiply instead of a divide (it may differ from the divide by one
+    /// bin for values within an ulp of a bin edge; only the encoder uses it).
+    #[inline]
+    pub fn quantise_with_inverse(&self, c: f32, inv: f32) -> i32 {
+        // Truncation of a non-negative value is the floor; `as` saturates.
+        let q = ((c.abs() * inv) as i32).min(MAX_INDEX);
         if c < 0.0 {
             -q
         } else {

@@ -97,8 +97,40 @@ pub struct Encoded {
     pub stats: EncodeStats,
 }
 
+/// Prints the wall time of an encoder/decoder phase to stderr when the
+/// environment variable `LFW_TIMING` is set (for benchmarks).
+/// Also prints the process CPU seconds since the last call where Linux's
+/// `/proc/self/stat` is readable.
+pub(crate) fn phase(what: &str, since: &mut std::time::Instant) {
+    if std::env::var_os("LFW_TIMING").is_some() {
+        static LAST_CPU: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let cpu = process_cpu_ticks();
+        let prev = LAST_CPU.swap(cpu, std::sync::atomic::Ordering::Relaxed);
+        eprintln!(
+            "lfw timing: {what} {:.3} s wall, {:.2} s cpu",
+            since.elapsed().as_secs_f64(),
+            cpu.saturating_sub(prev) as f64 / 100.0
+        );
+    }
+    *since = std::time::Instant::now();
+}
+
+/// utime + stime of this process in clock ticks (0 where unknown).
+pub fn process_cpu_ticks() -> u64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = &s[s.rfind(')')? + 2..];
+            let f: Vec<&str> = rest.split(' ').collect();
+            Some(f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?)
+        })
+        .unwrap_or(0)
+}
+
 /// Encodes a light field into a `.lfw` stream (formats/lfw.md).
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
+    let mut clock = std::time::Instant::now();
+    phase("start", &mut clock);
     let dims = field.dims();
     let c = field.channels();
     let n = field.num_rays();
@@ -109,7 +141,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     if opts.chunk_nodes == 0 || opts.chunk_nodes > u32::MAX as usize {
         return Err(Error::param("chunk_nodes must be in 1..2^32"));
     }
-    if !(0.0..1.0).contains(&opts.offset) || !(opts.chroma.is_finite() && opts.chroma > 0.0) {
+    if !((0.0..1.0).contains(&opts.offset) && opts.chroma.is_finite() && opts.chroma > 0.0) {
         return Err(Error::param("offset must be in [0, 1) and chroma > 0"));
     }
     let lossless = opts.rate == Rate::Lossless;
@@ -124,7 +156,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         channels: c,
         sample_type: ty,
         colour,
-        mode: if lossless { Mode::Lossless } else { Mode::Lossy },
+        mode: if lossless {
+            Mode::Lossless
+        } else {
+            Mode::Lossy
+        },
         wavelets: w,
         coder: 0,
         levels: layout.levels(),
@@ -141,24 +177,31 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             return Err(Error::param("--lossless needs integer samples (u8 or u16)"));
         }
         if w.contains(&Wavelet::Cdf97) {
-            return Err(Error::param("--lossless needs a reversible wavelet (haar or cdf53)"));
+            return Err(Error::param(
+                "--lossless needs a reversible wavelet (haar or cdf53)",
+            ));
         }
         let mut planes = vec![0i32; n * c];
         fill_planes_i32(field, colour, centre as i32, &mut planes);
+        phase("colour", &mut clock);
         planes
             .par_chunks_mut(n)
             .try_for_each(|p| transform::forward_i32(p, dims, axis_w))?;
+        phase("transform", &mut clock);
         header.steps = [1.0; 4];
-        let (bytes, mut stats) = serialise(&layout, &planes, &mut header, opts)?;
+        let views: Vec<&[i32]> = planes.chunks(n).collect();
+        let (bytes, mut stats) = serialise(&layout, &views[..], &mut header, opts)?;
         stats.step = 1.0;
         stats.steps = vec![1.0; c];
         return Ok(Encoded { bytes, stats });
     }
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
+    phase("colour", &mut clock);
     planes
         .par_chunks_mut(n)
         .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?;
+    phase("transform", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
     let steps_for = |step: f32| -> [f32; 4] {
@@ -190,24 +233,28 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             10.0 * (peak * peak / mse).log10()
         }
     };
-    let mut q = vec![0i32; n * c];
     let mut trials = 1;
     let step = match opts.rate {
         Rate::Step(s) if s.is_finite() && s > 0.0 => s,
         Rate::Step(s) => return Err(Error::param(format!("step must be > 0, got {s}"))),
         Rate::Quality(qv) if (1..=100).contains(&qv) => quant::quality_to_step(qv, peak),
-        Rate::Quality(qv) => return Err(Error::param(format!("quality must be 1..=100, got {qv}"))),
+        Rate::Quality(qv) => {
+            return Err(Error::param(format!("quality must be 1..=100, got {qv}")))
+        }
         Rate::Psnr(p) if p.is_finite() && p > 0.0 => {
-            quant::search_step(unit / 16.0, unit * 4096.0, 24, p, true, |s| Ok(psnr_of(&steps_for(s))))?.0
+            quant::search_step(unit / 16.0, unit * 4096.0, 24, p, true, |s| {
+                Ok(psnr_of(&steps_for(s)))
+            })?
+            .0
         }
         Rate::Psnr(p) => return Err(Error::param(format!("psnr target must be > 0, got {p}"))),
         Rate::Bpp(b) if b.is_finite() && b > 0.0 => {
             let mut tries = 0;
             let (s, _) = quant::search_step(unit / 16.0, unit * 4096.0, 12, b, false, |s| {
                 tries += 1;
-                quantise_into(&planes, n, &steps_for(s), opts.offset, &mut q);
                 header.steps = steps_for(s);
-                let (bytes, _) = serialise(&layout, &q, &mut header, opts)?;
+                let src = Quantised::new(&planes, n, &header.steps, opts.offset);
+                let (bytes, _) = serialise(&layout, &src, &mut header, opts)?;
                 Ok(8.0 * bytes.len() as f64 / n as f64)
             })?;
             trials = tries + 1;
@@ -217,33 +264,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         Rate::Lossless => unreachable!("handled above"),
     };
     let steps = steps_for(step);
-    quantise_into(&planes, n, &steps, opts.offset, &mut q);
+    phase("step search", &mut clock);
     header.steps = steps;
-    let (bytes, mut stats) = serialise(&layout, &q, &mut header, opts)?;
+    let src = Quantised::new(&planes, n, &steps, opts.offset);
+    let (bytes, mut stats) = serialise(&layout, &src, &mut header, opts)?;
     stats.step = step;
     stats.steps = steps[..c].to_vec();
     stats.psnr_estimate = Some(psnr_of(&steps));
     stats.trials = trials;
     Ok(Encoded { bytes, stats })
-}
-
-fn quantise_into(planes: &[f32], n: usize, steps: &[f32; 4], offset: f32, q: &mut [i32]) {
-    q.par_chunks_mut(n)
-        .zip(planes.par_chunks(n))
-        .enumerate()
-        .for_each(|(ch, (qo, p))| {
-            let qz = Quantiser {
-                step: steps[ch],
-                offset,
-            };
-            qo.par_chunks_mut(1 << 16)
-                .zip(p.par_chunks(1 << 16))
-                .for_each(|(a, b)| {
-                    for (x, &y) in a.iter_mut().zip(b) {
-                        *x = qz.quantise(y);
-                    }
-                });
-        });
 }
 
 /// The sample values of a field as f32, channel by channel through `f`.
@@ -266,25 +295,51 @@ impl Sample for f32 {
     }
 }
 
-/// Centred, colour-transformed, planar f32 samples (lfw §3.2).
+/// Rays per parallel block of the colour pass.
+const COLOUR_BLOCK: usize = 1 << 14;
+
+/// Splits `C` planes of `n` values into per-block rows of mutable slices:
+/// `out[b][ch]` is block `b` of plane `ch`.
+fn plane_blocks<T>(planes: &mut [T], n: usize) -> Vec<Vec<&mut [T]>> {
+    let mut cols: Vec<Vec<&mut [T]>> = (0..n.div_ceil(COLOUR_BLOCK)).map(|_| Vec::new()).collect();
+    for plane in planes.chunks_mut(n) {
+        for (bi, blk) in plane.chunks_mut(COLOUR_BLOCK).enumerate() {
+            cols[bi].push(blk);
+        }
+    }
+    cols
+}
+
+/// Centred, colour-transformed, planar f32 samples (lfw §3.2), in one pass.
 fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut [f32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: f32, planes: &mut [f32]) {
         let n = src.len() / c;
-        planes.par_chunks_mut(n).enumerate().for_each(|(ch, plane)| {
-            plane.par_chunks_mut(1 << 14).enumerate().for_each(|(bi, blk)| {
-                let base = bi << 14;
-                for (j, out) in blk.iter_mut().enumerate() {
-                    let s = &src[(base + j) * c..(base + j + 1) * c];
-                    *out = if colour == Colour::Orthonormal && ch < 3 {
-                        let rgb = [s[0].f() - centre, s[1].f() - centre, s[2].f() - centre];
-                        let m = &colour::ORTHO[ch];
-                        m[0] * rgb[0] + m[1] * rgb[1] + m[2] * rgb[2]
-                    } else {
-                        s[ch].f() - centre
-                    };
+        let m = &colour::ORTHO;
+        plane_blocks(planes, n)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(bi, mut outs)| {
+                let base = bi * COLOUR_BLOCK;
+                let len = outs[0].len();
+                let px = src[base * c..(base + len) * c].chunks_exact(c);
+                if colour == Colour::Orthonormal {
+                    for (j, p) in px.enumerate() {
+                        let (r, g, b) = (p[0].f() - centre, p[1].f() - centre, p[2].f() - centre);
+                        for (i, row) in m.iter().enumerate() {
+                            outs[i][j] = row[0] * r + row[1] * g + row[2] * b;
+                        }
+                        if c == 4 {
+                            outs[3][j] = p[3].f() - centre;
+                        }
+                    }
+                } else {
+                    for (j, p) in px.enumerate() {
+                        for (o, x) in outs.iter_mut().zip(p) {
+                            o[j] = x.f() - centre;
+                        }
+                    }
                 }
             });
-        });
     }
     let c = field.channels();
     match field.samples() {
@@ -294,24 +349,36 @@ fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut
     }
 }
 
-/// Centred, colour-transformed, planar integer samples (lfw §3.2).
+/// Centred, colour-transformed, planar integer samples (lfw §3.2), in one pass.
 fn fill_planes_i32(field: &LightField, colour: Colour, centre: i32, planes: &mut [i32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: i32, planes: &mut [i32]) {
         let n = src.len() / c;
-        planes.par_chunks_mut(n).enumerate().for_each(|(ch, plane)| {
-            plane.par_chunks_mut(1 << 14).enumerate().for_each(|(bi, blk)| {
-                let base = bi << 14;
-                for (j, out) in blk.iter_mut().enumerate() {
-                    let s = &src[(base + j) * c..(base + j + 1) * c];
-                    let v = |k: usize| s[k].f() as i32 - centre;
-                    *out = if colour == Colour::YcocgR && ch < 3 {
-                        colour::ycocg_forward([v(0), v(1), v(2)])[ch]
-                    } else {
-                        v(ch)
-                    };
+        plane_blocks(planes, n)
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(bi, mut outs)| {
+                let base = bi * COLOUR_BLOCK;
+                let len = outs[0].len();
+                let px = src[base * c..(base + len) * c].chunks_exact(c);
+                let v = |x: T| x.f() as i32 - centre;
+                if colour == Colour::YcocgR {
+                    for (j, p) in px.enumerate() {
+                        let y = colour::ycocg_forward([v(p[0]), v(p[1]), v(p[2])]);
+                        for (i, yi) in y.into_iter().enumerate() {
+                            outs[i][j] = yi;
+                        }
+                        if c == 4 {
+                            outs[3][j] = v(p[3]);
+                        }
+                    }
+                } else {
+                    for (j, p) in px.enumerate() {
+                        for (o, &x) in outs.iter_mut().zip(p) {
+                            o[j] = v(x);
+                        }
+                    }
                 }
             });
-        });
     }
     let c = field.channels();
     match field.samples() {
@@ -321,18 +388,47 @@ fn fill_planes_i32(field: &LightField, colour: Colour, centre: i32, planes: &mut
     }
 }
 
-/// Builds the pruned tree of the quantised planes and writes header and
-/// chunks (lfw §4, §5). Sets `header.total_nodes` and `total_chunks`.
-fn serialise(
+/// Float planes quantised on the fly (one quantiser per plane).
+struct Quantised<'a> {
+    planes: &'a [f32],
+    n: usize,
+    q: [Quantiser; 4],
+    inv: [f32; 4],
+}
+
+impl<'a> Quantised<'a> {
+    fn new(planes: &'a [f32], n: usize, steps: &[f32; 4], offset: f32) -> Self {
+        Quantised {
+            planes,
+            n,
+            q: steps.map(|step| Quantiser { step, offset }),
+            inv: steps.map(|s| 1.0 / s),
+        }
+    }
+}
+
+impl tree::Source for Quantised<'_> {
+    fn channels(&self) -> usize {
+        self.planes.len() / self.n
+    }
+    #[inline]
+    fn value(&self, ch: usize, i: usize) -> i32 {
+        self.q[ch].quantise_with_inverse(self.planes[ch * self.n + i], self.inv[ch])
+    }
+}
+
+/// Builds the pruned tree of the coefficients and writes header and chunks
+/// (lfw §4, §5). Sets `header.total_nodes` and `total_chunks`.
+fn serialise<S: tree::Source + ?Sized>(
     layout: &Layout,
-    q: &[i32],
+    src: &S,
     header: &mut Header,
     opts: &EncodeOptions,
 ) -> Result<(Vec<u8>, EncodeStats)> {
-    let c = header.channels;
     let n: usize = layout.dims().iter().product();
-    let planes: Vec<&[i32]> = q.chunks(n).collect();
-    let pruned = tree::build(layout, &planes);
+    let mut clock = std::time::Instant::now();
+    let pruned = tree::build(layout, src);
+    phase("tree build", &mut clock);
     // Stream index of each level's first node.
     let mut level_start = Vec::with_capacity(pruned.levels.len());
     let mut s = 0u64;
@@ -341,39 +437,35 @@ fn serialise(
         s += lv.nodes.len() as u64;
     }
     // Pieces of <= chunk_nodes nodes, encoded in parallel.
-    struct Piece<'a> {
-        level: usize,
-        first: u64,
-        children_before: u64,
-        nodes: &'a [u64],
-        masks: &'a [u16],
-    }
     let mut pieces = Vec::new();
     for (li, lv) in pruned.levels.iter().enumerate() {
         let next_start = level_start.get(li + 1).copied().unwrap_or(s);
         let mut cb = next_start.max(1) - 1;
-        for (pi, (nodes, masks)) in lv
-            .nodes
-            .chunks(opts.chunk_nodes)
-            .zip(lv.masks.chunks(opts.chunk_nodes))
-            .enumerate()
-        {
+        let mut lo = 0;
+        while lo < lv.nodes.len() {
+            let hi = (lo + opts.chunk_nodes).min(lv.nodes.len());
             pieces.push(Piece {
-                level: lv.level,
-                first: level_start[li] + (pi * opts.chunk_nodes) as u64,
+                lv,
+                lo,
+                hi,
+                first: level_start[li] + lo as u64,
                 children_before: cb,
-                nodes,
-                masks,
             });
-            cb += masks.iter().map(|m| m.count_ones() as u64).sum::<u64>();
+            cb += lv.masks[lo..hi]
+                .iter()
+                .map(|m| m.count_ones() as u64)
+                .sum::<u64>();
+            lo = hi;
         }
     }
-    let encoded: Vec<(Vec<u8>, u64, u64)> = pieces
+    let c = header.channels;
+    let encoded: Vec<(Vec<u8>, u64)> = pieces
         .par_iter()
-        .map(|p| encode_piece(layout, &planes, c, p.level, p.first, p.children_before, p.nodes, p.masks, opts))
+        .map(|p| encode_piece(p, c, opts))
         .collect::<Result<_>>()?;
+    phase("chunks", &mut clock);
     let chunks: u64 = encoded.iter().map(|e| e.1).sum();
-    let coefficients: u64 = encoded.iter().map(|e| e.2).sum();
+    let coefficients: u64 = pruned.levels.iter().map(|l| l.vals.len() as u64).sum();
     header.total_nodes = pruned.kept_nodes;
     header.total_chunks = chunks;
     let mut out = header.to_bytes();
@@ -397,42 +489,48 @@ fn serialise(
     Ok((out, stats))
 }
 
-/// Encodes a run of nodes of one level into one or more chunks (closing a
-/// chunk when its raw records reach `opts.chunk_bytes`). Returns the bytes,
-/// the number of chunks and of nonzero coefficients.
-#[allow(clippy::too_many_arguments)]
-fn encode_piece(
-    layout: &Layout,
-    planes: &[&[i32]],
-    c: usize,
-    level: usize,
+/// A run of nodes of one level, to be written as one or more chunks.
+struct Piece<'a> {
+    lv: &'a tree::LevelNodes,
+    lo: usize,
+    hi: usize,
     first: u64,
     children_before: u64,
-    nodes: &[u64],
-    masks: &[u16],
-    opts: &EncodeOptions,
-) -> Result<(Vec<u8>, u64, u64)> {
-    let g = layout.grid(level);
-    let root = level == layout.levels();
+}
+
+/// Encodes a piece into chunks, closing a chunk when its raw records reach
+/// `opts.chunk_bytes`. Returns the bytes and the number of chunks.
+fn encode_piece(p: &Piece, c: usize, opts: &EncodeOptions) -> Result<(Vec<u8>, u64)> {
+    let lv = p.lv;
+    let level = lv.level;
     let mut out = Vec::new();
     let mut count = 0u64;
-    let mut coefs = 0u64;
-    let mut cur = ChunkNodes::default();
-    let mut cur_first = first;
-    let mut cur_cb = children_before;
-    let mut raw_bytes = 0usize;
-    let mut run_children = 0u64;
     let mut raw = Vec::new();
-    let mut flush = |cur: &mut ChunkNodes, cur_first: u64, cur_cb: u64| -> Result<()> {
+    let mut start = p.lo;
+    let mut cb = p.children_before;
+    let mut raw_bytes = 0usize;
+    let per_node = if level >= 2 { 2 } else { 0 } + 2 * c;
+    for j in p.lo..p.hi {
+        let (a, b) = (lv.val_start[j] as usize, lv.val_start[j + 1] as usize);
+        raw_bytes += per_node + lv.vals[a..b].iter().map(|&v| varint_len(v)).sum::<usize>();
+        if raw_bytes < opts.chunk_bytes && j + 1 < p.hi {
+            continue;
+        }
+        // Close the chunk [start, j].
+        let nodes = ChunkNodes {
+            masks: lv.masks[start..=j].to_vec(),
+            sig: lv.sig[start * c..(j + 1) * c].to_vec(),
+            vals: lv.vals[lv.val_start[start] as usize..b].to_vec(),
+        };
         raw.clear();
-        chunk::encode_raw(level, cur, &mut raw);
+        chunk::encode_raw(level, &nodes, &mut raw);
         let payload = zstd::bulk::compress(&raw, opts.zstd_level)
             .map_err(|e| Error::param(format!("zstd: {e}")))?;
         let h = ChunkHeader {
             level,
-            first_node: cur_first,
-            nodes: cur.sig.len() as u64 / c as u64,
-            children_before: cur_cb,
+            first_node: p.first + (start - p.lo) as u64,
+            nodes: (j + 1 - start) as u64,
+            children_before: cb,
             payload_len: payload.len() as u64,
             raw_len: raw.len() as u64,
             payload_crc: crc32fast::hash(&payload),
@@ -441,42 +539,19 @@ fn encode_piece(
         out.extend_from_slice(&h.to_bytes());
         out.extend_from_slice(&payload);
         count += 1;
-        cur.masks.clear();
-        cur.sig.clear();
-        cur.vals.clear();
-        Ok(())
-    };
-    for (j, (&node, &mask)) in nodes.iter().zip(masks).enumerate() {
-        let t = tree::unravel(node, g);
-        let hx = layout.high_mask(level, t);
-        cur.masks.push(mask);
-        run_children += mask.count_ones() as u64;
-        raw_bytes += if level >= 2 { 2 } else { 0 } + 2 * c;
-        for plane in planes {
-            let mut sig = 0u16;
-            let lo = if root { 0 } else { 1 };
-            for s in lo..16u8 {
-                if s & !hx != 0 {
-                    continue;
-                }
-                let v = plane[layout.coef_index(level, t, s)];
-                if v != 0 {
-                    sig |= 1 << s;
-                    cur.vals.push(v);
-                    let z = ((v << 1) ^ (v >> 31)) as u32;
-                    raw_bytes += (32 - z.leading_zeros() as usize).div_ceil(7).max(1);
-                    coefs += 1;
-                }
-            }
-            cur.sig.push(sig);
-        }
-        let last = j + 1 == nodes.len();
-        if raw_bytes >= opts.chunk_bytes || last {
-            flush(&mut cur, cur_first, cur_cb)?;
-            cur_first = first + j as u64 + 1;
-            cur_cb = children_before + run_children;
-            raw_bytes = 0;
-        }
+        cb += nodes
+            .masks
+            .iter()
+            .map(|m| m.count_ones() as u64)
+            .sum::<u64>();
+        start = j + 1;
+        raw_bytes = 0;
     }
-    Ok((out, count, coefs))
+    Ok((out, count))
+}
+
+#[inline]
+fn varint_len(v: i32) -> usize {
+    let z = ((v << 1) ^ (v >> 31)) as u32;
+    (32 - z.leading_zeros() as usize).div_ceil(7).max(1)
 }

@@ -27,8 +27,8 @@ use std::path::PathBuf;
 pub struct Results {
     /// Machine, commit, command.
     pub machine: measure::Machine,
-    /// Table 1 and other frame sizes.
-    pub render: sections::RenderSection,
+    /// Table 1 and other frame sizes (absent when not run).
+    pub render: Option<sections::RenderSection>,
     /// Codec throughput.
     pub codec: Vec<sections::CodecRow>,
     /// Point queries.
@@ -39,11 +39,14 @@ pub struct Results {
     pub scaling: Vec<sections::ScalingRow>,
     /// Seconds the whole run took.
     pub total_s: f64,
+    /// CPU seconds of the whole run, over all threads.
+    pub cpu_s: f64,
 }
 
 const USAGE: &str = "usage: lfw-bench [--quick] [--tiny] [--out DIR]
   --quick   about a minute: fewer steps, sizes and repetitions
   --tiny    the smallest sizes (for the test; numbers are not meaningful)
+  --only S  run one section: render, codec, queries, progressive or scaling
   --out DIR where results.json, RESULTS.md and the SVG plots go (default: docs/)";
 
 fn main() -> std::process::ExitCode {
@@ -60,6 +63,7 @@ fn run() -> lfw::Result<()> {
     let mut quick = false;
     let mut tiny = false;
     let mut out = PathBuf::from("docs");
+    let mut only: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -71,11 +75,16 @@ fn run() -> lfw::Result<()> {
                     .map(PathBuf::from)
                     .ok_or_else(|| lfw::Error::param("--out needs a folder"))?
             }
+            "--only" => only = args.next(),
             "-h" | "--help" => {
                 println!("{USAGE}");
                 return Ok(());
             }
-            _ => return Err(lfw::Error::param(format!("unknown argument '{a}'\n{USAGE}"))),
+            _ => {
+                return Err(lfw::Error::param(format!(
+                    "unknown argument '{a}'\n{USAGE}"
+                )))
+            }
         }
     }
     let mode = if tiny {
@@ -88,17 +97,46 @@ fn run() -> lfw::Result<()> {
     let plan = sections::Plan::new(quick, tiny);
     let machine = measure::Machine::detect(mode);
     let t0 = std::time::Instant::now();
+    let cpu0 = measure::cpu_seconds();
     let log = |s: &str| eprintln!("[{:6.1} s] {s}", t0.elapsed().as_secs_f64());
     log(&format!(
         "lfw-bench {mode} on {} ({} cores), commit {}",
         machine.cpu, machine.cores, machine.commit
     ));
     std::fs::create_dir_all(&out).map_err(|e| lfw::Error::io(&out, e))?;
-    let render = sections::render(&plan, &log)?;
-    let codec = sections::codec(&plan, &log)?;
-    let queries = sections::queries(&plan, &log)?;
-    let progressive = sections::progressive(&plan, &log)?;
-    let scaling = sections::scaling(&plan, &log)?;
+    let want = |name: &str| only.as_deref().is_none_or(|o| o == name);
+    if let Some(o) = only.as_deref() {
+        if !["render", "codec", "queries", "progressive", "scaling"].contains(&o) {
+            return Err(lfw::Error::param(format!(
+                "--only {o}: no such section\n{USAGE}"
+            )));
+        }
+    }
+    let render = if want("render") {
+        Some(sections::render(&plan, &log)?)
+    } else {
+        None
+    };
+    let codec = if want("codec") {
+        sections::codec(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let queries = if want("queries") {
+        sections::queries(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let progressive = if want("progressive") {
+        sections::progressive(&plan, &log)?
+    } else {
+        vec![]
+    };
+    let scaling = if want("scaling") {
+        sections::scaling(&plan, &log)?
+    } else {
+        vec![]
+    };
     let results = Results {
         machine,
         render,
@@ -107,6 +145,7 @@ fn run() -> lfw::Result<()> {
         progressive,
         scaling,
         total_s: t0.elapsed().as_secs_f64(),
+        cpu_s: measure::cpu_seconds() - cpu0,
     };
     let written = report::write(&results, &out)?;
     log(&format!("done in {:.1} s", results.total_s));

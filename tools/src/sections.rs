@@ -60,18 +60,23 @@ impl Plan {
         }
         if quick {
             return Plan {
-                paper_dims: [128, 128, 64, 64],
+                paper_dims: [64, 64, 64, 64],
                 table_side: 512,
-                other_sides: vec![128, 256, 1024],
-                render_prefixes: vec![0.05, 0.2],
-                frames: Reps { warmup: 3, reps: 15 },
-                slow_frames: Reps { warmup: 1, reps: 3 },
-                codec_dims: [9, 9, 128, 128],
-                steps: vec![1.0, 4.0, 16.0],
-                codec_reps: Reps { warmup: 1, reps: 3 },
-                queries: 200_000,
+                other_sides: vec![128],
+                render_prefixes: vec![0.05],
+                frames: Reps { warmup: 2, reps: 9 },
+                slow_frames: Reps { warmup: 0, reps: 2 },
+                codec_dims: [9, 9, 64, 64],
+                steps: vec![2.0, 8.0],
+                codec_reps: Reps { warmup: 0, reps: 2 },
+                queries: 100_000,
                 prefixes: vec![0.02, 0.1, 0.3, 1.0],
-                scaling_dims: vec![[4, 4, 32, 32], [8, 8, 32, 32], [8, 8, 64, 64], [16, 16, 64, 64]],
+                scaling_dims: vec![
+                    [4, 4, 16, 16],
+                    [8, 8, 16, 16],
+                    [8, 8, 32, 32],
+                    [16, 16, 64, 64],
+                ],
             };
         }
         Plan {
@@ -79,12 +84,15 @@ impl Plan {
             table_side: 512,
             other_sides: vec![128, 256, 1024],
             render_prefixes: vec![0.02, 0.05, 0.1, 0.2, 0.5],
-            frames: Reps { warmup: 5, reps: 41 },
-            slow_frames: Reps { warmup: 1, reps: 5 },
-            codec_dims: [9, 9, 256, 256],
-            steps: vec![0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0],
-            codec_reps: Reps { warmup: 1, reps: 5 },
-            queries: 1_000_000,
+            frames: Reps {
+                warmup: 3,
+                reps: 25,
+            },
+            slow_frames: Reps { warmup: 1, reps: 3 },
+            codec_dims: [9, 9, 128, 128],
+            steps: vec![1.0, 2.0, 4.0, 8.0, 16.0],
+            codec_reps: Reps { warmup: 1, reps: 3 },
+            queries: 300_000,
             prefixes: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0],
             scaling_dims: vec![
                 [4, 4, 32, 32],
@@ -92,7 +100,6 @@ impl Plan {
                 [8, 8, 64, 64],
                 [16, 16, 64, 64],
                 [16, 16, 128, 128],
-                [32, 32, 128, 128],
             ],
         }
     }
@@ -137,7 +144,10 @@ pub const WAVELETS: [Wavelet; 3] = [Wavelet::Haar, Wavelet::Cdf53, Wavelet::Cdf9
 /// on the image plane, the light field plane `t = 3` beyond it, an image
 /// plane 1 unit high (formats/benches/perspective.toml).
 pub fn perspective(side: usize, aa: Aa) -> Result<Frame> {
-    let op = compose(&[Element::Lens { f: 1.0 }, Element::Transport { v: [0.0, 0.0, 3.0] }])?;
+    let op = compose(&[
+        Element::Lens { f: 1.0 },
+        Element::Transport { v: [0.0, 0.0, 3.0] },
+    ])?;
     let mut f = Frame::new(op, side, side, 1.0 / side as f64);
     f.aa = aa;
     Ok(f)
@@ -213,7 +223,10 @@ fn frame_of(src: &dyn RaySource, frame: &Frame) -> Result<Vec<u8>> {
 pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
     let (field, scene_s) = once(|| lfw::synth::by_name("paper", Some(plan.paper_dims), 0));
     let field = field?;
-    log(&format!("paper scene {:?} ray cast in {scene_s:.2} s", plan.paper_dims));
+    log(&format!(
+        "paper scene {:?} ray cast in {scene_s:.2} s",
+        plan.paper_dims
+    ));
     let (enc, encode_s) = once(|| encode(&field, &EncodeOptions::default()));
     let enc = enc?;
     let (dec, open_s) = once(|| Decoder::new(&enc.bytes));
@@ -233,7 +246,12 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
     let mut rows = Vec::new();
     let mut cache_blocks = (0, 0);
     let mut sides = vec![plan.table_side];
-    sides.extend(plan.other_sides.iter().copied().filter(|&s| s != plan.table_side));
+    sides.extend(
+        plan.other_sides
+            .iter()
+            .copied()
+            .filter(|&s| s != plan.table_side),
+    );
     for &side in &sides {
         let reference = frame_of(&field, &perspective(side, Aa::Bilinear)?)?;
         for aa in [Aa::None, Aa::Bilinear] {
@@ -247,16 +265,18 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
             cells.push(("stream-walk".into(), t, frame_of(&dec, &fr)?));
             // First frame: a fresh cache each time.
             let t = time(plan.slow_frames, || -> Result<Vec<u8>> {
-                let c = BlockCache::new(&dec)?;
-                frame_of(&c, &fr)
+                let mut c = BlockCache::new(&dec)?;
+                frame_of(c.prepare(&fr)?, &fr)
             });
-            let cache = BlockCache::new(&dec)?;
-            let img = frame_of(&cache, &fr)?;
+            let mut cache = BlockCache::new(&dec)?;
+            let img = frame_of(cache.prepare(&fr)?, &fr)?;
             if side == plan.table_side && aa == Aa::Bilinear {
                 cache_blocks = cache.filled();
             }
             cells.push(("stream-cache-first".into(), t, img.clone()));
-            let t = time(plan.frames, || frame_of(&cache, &fr));
+            let t = time(plan.frames, || -> Result<Vec<u8>> {
+                frame_of(cache.prepare(&fr)?, &fr)
+            });
             cells.push(("stream-cache".into(), t, img));
             let direct_t = cells[0].1.median_s;
             for (source, t, img) in cells {
@@ -297,9 +317,11 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
                 .iter()
                 .find(|r: &&RenderRow| r.side == side && r.source == "direct" && r.aa == aa_name)
                 .map_or(f64::NAN, |r| r.time.median_s);
-            let cache = BlockCache::new(&pdec)?;
-            let img = frame_of(&cache, &fr)?;
-            let t = time(plan.frames, || frame_of(&cache, &fr));
+            let mut cache = BlockCache::new(&pdec)?;
+            let img = frame_of(cache.prepare(&fr)?, &fr)?;
+            let t = time(plan.frames, || -> Result<Vec<u8>> {
+                frame_of(cache.prepare(&fr)?, &fr)
+            });
             prefix_rows.push(PrefixRenderRow {
                 prefix: p,
                 bpp,
@@ -316,7 +338,10 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
                 },
             });
         }
-        log(&format!("render from a {:.0}% prefix ({bpp:.3} bpp) done", p * 100.0));
+        log(&format!(
+            "render from a {:.0}% prefix ({bpp:.3} bpp) done",
+            p * 100.0
+        ));
     }
     Ok(RenderSection {
         prefix_rows,
@@ -377,7 +402,9 @@ fn codec_point(field: &LightField, w: Wavelet, step: f32, reps: Reps) -> Result<
     let error = field_error(field, &dec);
     let mb = raw_mb(field);
     let te = time(reps, || encode(field, &o));
-    let td = time(reps, || Decoder::new(&enc.bytes).and_then(|d| d.decode_field()));
+    let td = time(reps, || {
+        Decoder::new(&enc.bytes).and_then(|d| d.decode_field())
+    });
     Ok(CodecRow {
         dims: field.dims(),
         raw_mb: mb,
@@ -440,7 +467,7 @@ pub struct QueryRow {
     pub bpp: f64,
     /// `random` (uniform over the field) or `coherent` (consecutive along d2).
     pub access: String,
-    /// `memory` (a byte slice).
+    /// `memory` (`Decoder` over a byte slice) or `mmap` (`LazyDecoder` over a mapped file).
     pub from: String,
     /// 1, or all cores (`Decoder::query_batch`).
     pub threads: usize,
@@ -490,6 +517,35 @@ pub fn query_indices(dims: [usize; 4], n: usize, coherent: bool, seed: u64) -> V
     v
 }
 
+/// Where queries read the stream from.
+enum Src<'a> {
+    /// A [`Decoder`] over the bytes in memory (every chunk decoded on open).
+    Memory(&'a Decoder),
+    /// A lazy decoder over a memory-mapped file (chunks decoded on demand, cached).
+    Mmap(&'a lfw::stream::lazy::LazyDecoder<lfw::stream::mmap::MappedFile>),
+}
+
+impl Src<'_> {
+    fn name(&self) -> &'static str {
+        match self {
+            Src::Memory(_) => "memory",
+            Src::Mmap(_) => "mmap",
+        }
+    }
+    fn ray(&self) -> &dyn RaySource {
+        match self {
+            Src::Memory(d) => *d,
+            Src::Mmap(d) => *d,
+        }
+    }
+    fn batch(&self, idx: &[[usize; 4]], out: &mut [f32]) -> Result<()> {
+        match self {
+            Src::Memory(d) => d.query_batch(idx, out),
+            Src::Mmap(d) => d.query_batch(idx, out),
+        }
+    }
+}
+
 fn query_rows(
     plan: &Plan,
     field: &LightField,
@@ -500,52 +556,75 @@ fn query_rows(
 ) -> Result<Vec<QueryRow>> {
     let n = ((bytes.len() as f64 * prefix) as usize).min(bytes.len());
     let dec = Decoder::new(&bytes[..n])?;
+    let path = std::env::temp_dir().join(format!(
+        "lfw-bench-{}-{}-{}.lfw",
+        std::process::id(),
+        wname(w),
+        (prefix * 1000.0) as u32
+    ));
+    std::fs::write(&path, &bytes[..n]).map_err(|e| lfw::Error::io(&path, e))?;
+    let mapped = lfw::stream::mmap::open(&path);
     let dims = field.dims();
     let c = field.channels();
     let bpp = 8.0 * dec.usage().bytes as f64 / field.num_rays() as f64;
     let mut rows = Vec::new();
-    for coherent in [false, true] {
-        let idx = query_indices(dims, plan.queries, coherent, 7);
-        let mut out = vec![0f32; idx.len() * c];
-        dec.query_batch(&idx, &mut out)?;
-        let truth: Vec<f32> = idx
-            .iter()
-            .flat_map(|&i| (0..c).map(move |ch| (i, ch)))
-            .map(|(i, ch)| field.get(i, ch))
-            .collect();
-        let error = compare(&out, &truth, peak(field));
-        for single in [true, false] {
-            let mut run = || {
-                let mut o = vec![0f32; idx.len() * c];
-                if single {
-                    let mut v = [0f32; 4];
-                    for (k, &i) in idx.iter().enumerate() {
-                        dec.sample(i, &mut v[..c]);
-                        o[k * c..(k + 1) * c].copy_from_slice(&v[..c]);
+    let mut sources = vec![Src::Memory(&dec)];
+    match &mapped {
+        Ok(m) => sources.push(Src::Mmap(m)),
+        Err(e) => eprintln!("  (no mmap queries for {}: {e})", wname(w)),
+    }
+    for src in &sources {
+        for coherent in [false, true] {
+            let idx = query_indices(dims, plan.queries, coherent, 7);
+            let mut out = vec![0f32; idx.len() * c];
+            src.batch(&idx, &mut out)?;
+            let truth: Vec<f32> = idx
+                .iter()
+                .flat_map(|&i| (0..c).map(move |ch| (i, ch)))
+                .map(|(i, ch)| field.get(i, ch))
+                .collect();
+            let error = compare(&out, &truth, peak(field));
+            for single in [true, false] {
+                let mut run = || {
+                    let mut o = vec![0f32; idx.len() * c];
+                    if single {
+                        let r = src.ray();
+                        let mut v = [0f32; 4];
+                        for (k, &i) in idx.iter().enumerate() {
+                            r.sample(i, &mut v[..c]);
+                            o[k * c..(k + 1) * c].copy_from_slice(&v[..c]);
+                        }
+                    } else {
+                        let _ = src.batch(&idx, &mut o);
                     }
+                    o
+                };
+                let t = if single {
+                    one.install(|| time(plan.codec_reps, &mut run))
                 } else {
-                    let _ = dec.query_batch(&idx, &mut o);
-                }
-                o
-            };
-            let t = if single {
-                one.install(|| time(plan.codec_reps, &mut run))
-            } else {
-                time(plan.codec_reps, &mut run)
-            };
-            rows.push(QueryRow {
-                wavelet: wname(w).into(),
-                prefix,
-                bpp,
-                access: if coherent { "coherent" } else { "random" }.into(),
-                from: "memory".into(),
-                threads: if single { 1 } else { rayon::current_num_threads() },
-                qps: t.rate(idx.len() as f64),
-                time: t,
-                error,
-            });
+                    time(plan.codec_reps, &mut run)
+                };
+                rows.push(QueryRow {
+                    wavelet: wname(w).into(),
+                    prefix,
+                    bpp,
+                    access: if coherent { "coherent" } else { "random" }.into(),
+                    from: src.name().into(),
+                    threads: if single {
+                        1
+                    } else {
+                        rayon::current_num_threads()
+                    },
+                    qps: t.rate(idx.len() as f64),
+                    time: t,
+                    error,
+                });
+            }
         }
     }
+    drop(sources);
+    drop(mapped);
+    let _ = std::fs::remove_file(&path);
     Ok(rows)
 }
 
@@ -564,9 +643,10 @@ pub fn queries(plan: &Plan, log: &dyn Fn(&str)) -> Result<Vec<QueryRow>> {
             let r = query_rows(plan, &field, w, &enc.bytes, prefix, &one)?;
             for q in &r {
                 log(&format!(
-                    "queries {} prefix {} {} threads {}: {:.2} M/s, {}",
+                    "queries {} prefix {} from {} {} threads {}: {:.2} M/s, {}",
                     q.wavelet,
                     q.prefix,
+                    q.from,
                     q.access,
                     q.threads,
                     q.qps.median / 1e6,
@@ -676,7 +756,9 @@ pub fn scaling(plan: &Plan, log: &dyn Fn(&str)) -> Result<Vec<ScalingRow>> {
         let dec = Decoder::new(&enc.bytes)?;
         let error = field_error(&field, &dec.decode_field()?);
         let encode_t = time(plan.codec_reps, || encode(&field, &o));
-        let decode_t = time(plan.codec_reps, || Decoder::new(&enc.bytes).and_then(|d| d.decode_field()));
+        let decode_t = time(plan.codec_reps, || {
+            Decoder::new(&enc.bytes).and_then(|d| d.decode_field())
+        });
         let nq = plan.queries.min(200_000);
         let idx = query_indices(dims, nq, false, 11);
         let c = field.channels();
