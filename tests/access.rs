@@ -82,7 +82,11 @@ fn lazy_sources_equal_the_in_memory_decoder_on_random_queries() {
         let cache = small_cache(4096);
         let slice = LazyDecoder::with_options(&enc.bytes[..], cache).unwrap();
         let mapped = mmap::open_with(&path, cache).unwrap();
-        let seek = LazyDecoder::with_options(SeekSource::new(Cursor::new(enc.bytes.clone())).unwrap(), cache).unwrap();
+        let seek = LazyDecoder::with_options(
+            SeekSource::new(Cursor::new(enc.bytes.clone())).unwrap(),
+            cache,
+        )
+        .unwrap();
         let file = mmap::open_read(&path, LazyOptions::default()).unwrap();
         let d = lf.dims();
         let mut rng = Rng(11);
@@ -101,12 +105,15 @@ fn lazy_sources_equal_the_in_memory_decoder_on_random_queries() {
             mapped.sample(i, &mut b);
             assert_same(&a, &b, what);
             if rate == Rate::Lossless {
-                for ch in 0..c {
-                    assert_eq!(b[ch], lf.get(i, ch), "{what}: lossless query {i:?}");
+                for (ch, &v) in b.iter().enumerate().take(c) {
+                    assert_eq!(v, lf.get(i, ch), "{what}: lossless query {i:?}");
                 }
             }
         }
-        assert!(slice.chunks_decoded() > enc.stats.chunks, "{what}: the small cache must have evicted");
+        assert!(
+            slice.chunks_decoded() > enc.stats.chunks,
+            "{what}: the small cache must have evicted"
+        );
         // Regions and views agree too.
         let (lo, hi) = ([1, 2, 3, 0], [4, 5, 11, 7]);
         let r1 = mem.decode_region(lo, hi).unwrap();
@@ -117,7 +124,10 @@ fn lazy_sources_equal_the_in_memory_decoder_on_random_queries() {
         let v1 = mem.decode_region([4, 5, 0, 0], [5, 6, 12, 10]).unwrap();
         assert_eq!(v.samples(), v1.samples(), "{what}: view");
         // Out-of-range queries are errors, not panics.
-        assert!(matches!(mapped.query([5, 0, 0, 0], &mut b), Err(Error::Param(_))));
+        assert!(matches!(
+            mapped.query([5, 0, 0, 0], &mut b),
+            Err(Error::Param(_))
+        ));
         assert!(mapped.decode_region([0; 4], [6, 6, 12, 10]).is_err());
     }
 }
@@ -131,7 +141,11 @@ fn the_cache_stays_inside_its_budget() {
     let full = all.decode_region([0; 4], lf.dims()).unwrap();
     let total = all.resident_bytes();
     assert!(total > 0);
-    assert_eq!(all.chunks_decoded(), enc.stats.chunks, "a big cache decodes each chunk once");
+    assert_eq!(
+        all.chunks_decoded(),
+        enc.stats.chunks,
+        "a big cache decodes each chunk once"
+    );
     for budget in [total / 10, total / 3, total / 2] {
         let dec = LazyDecoder::with_options(&enc.bytes[..], small_cache(budget)).unwrap();
         let d = lf.dims();
@@ -142,7 +156,11 @@ fn the_cache_stays_inside_its_budget() {
             let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));
             dec.query(i, &mut out).unwrap();
             peak = peak.max(dec.resident_bytes());
-            assert!(dec.resident_bytes() <= budget, "resident {} > budget {budget}", dec.resident_bytes());
+            assert!(
+                dec.resident_bytes() <= budget,
+                "resident {} > budget {budget}",
+                dec.resident_bytes()
+            );
         }
         // The cache is used (not trivially empty) and had to evict.
         assert!(peak > budget / 2, "peak {peak} of budget {budget}");
@@ -152,7 +170,10 @@ fn the_cache_stays_inside_its_budget() {
         assert_eq!(again.samples(), full.samples());
         assert!(dec.resident_bytes() <= budget);
         dec.clear_cache();
-        assert!(dec.resident_bytes() <= budget / 8 + 1, "only pinned levels stay");
+        assert!(
+            dec.resident_bytes() <= budget / 8 + 1,
+            "only pinned levels stay"
+        );
     }
 }
 
@@ -173,7 +194,10 @@ fn opening_reads_no_payload() {
     assert_eq!(dec.chunks_decoded(), 0);
     assert_eq!(dec.index().chunks.len() as u64, enc.stats.chunks);
     let mut out = [0f32; 3];
-    assert!(matches!(dec.query([0, 0, 0, 0], &mut out), Err(Error::Checksum { .. })));
+    assert!(matches!(
+        dec.query([0, 0, 0, 0], &mut out),
+        Err(Error::Checksum { .. })
+    ));
     assert!(!dec.damaged().is_empty());
     // A render through it (RaySource cannot fail) does not panic either.
     let mut v = [0f32; 3];
@@ -223,12 +247,20 @@ fn prefixes_open_and_match_the_in_memory_decoder() {
     // Shorter than the header: a clear truncation error from every front door.
     for k in [0, 1, 15, 16, hlen - 1] {
         let p = &enc.bytes[..k];
-        assert!(matches!(LazyDecoder::new(p), Err(Error::Truncated { .. })), "prefix {k}");
+        assert!(
+            matches!(LazyDecoder::new(p), Err(Error::Truncated { .. })),
+            "prefix {k}"
+        );
         let s = SeekSource::new(Cursor::new(p.to_vec())).unwrap();
-        assert!(matches!(LazyDecoder::new(s), Err(Error::Truncated { .. })), "seek prefix {k}");
+        assert!(
+            matches!(LazyDecoder::new(s), Err(Error::Truncated { .. })),
+            "seek prefix {k}"
+        );
     }
     let d = lf.dims();
-    let ends: Vec<usize> = std::iter::once(hlen).chain(idx.chunks.iter().map(|c| c.end() as usize)).collect();
+    let ends: Vec<usize> = std::iter::once(hlen)
+        .chain(idx.chunks.iter().map(|c| c.end() as usize))
+        .collect();
     for &end in &ends {
         // A chunk boundary, and one byte into the next chunk.
         for cut in [end, (end + 1).min(enc.bytes.len())] {
@@ -237,7 +269,11 @@ fn prefixes_open_and_match_the_in_memory_decoder() {
             let lazy = LazyDecoder::new(p).unwrap();
             let seek = LazyDecoder::new(SeekSource::new(Cursor::new(p.to_vec())).unwrap()).unwrap();
             assert_eq!(lazy.index().bytes_used, mem.usage().bytes);
-            assert_eq!(seek.index(), lazy.index(), "seek scan == slice scan at {cut}");
+            assert_eq!(
+                seek.index(),
+                lazy.index(),
+                "seek scan == slice scan at {cut}"
+            );
             let a = mem.decode_region([0; 4], d).unwrap();
             let b = lazy.decode_region([0; 4], d).unwrap();
             assert_eq!(a.samples(), b.samples(), "prefix {cut}");
@@ -282,14 +318,20 @@ fn hostile_files_are_clean_errors() {
     let junk = dir.path().join("junk.lfw");
     std::fs::write(&junk, vec![0x41u8; 5000]).unwrap();
     assert!(matches!(mmap::open(&junk), Err(Error::Format { .. })));
-    assert!(matches!(mmap::open(&dir.path().join("missing.lfw")), Err(Error::Io { .. })));
+    assert!(matches!(
+        mmap::open(&dir.path().join("missing.lfw")),
+        Err(Error::Io { .. })
+    ));
     // A chunk header with a bad CRC is a checksum error at open.
     let lf = field([2, 2, 4, 4], 1);
     let enc = encode(&lf, &opts(Rate::Lossless)).unwrap();
     let idx = lfw::stream::reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
     let mut bad = enc.bytes.clone();
     bad[idx.chunks[1].offset as usize + 5] ^= 0xff;
-    assert!(matches!(LazyDecoder::new(&bad[..]), Err(Error::Checksum { .. })));
+    assert!(matches!(
+        LazyDecoder::new(&bad[..]),
+        Err(Error::Checksum { .. })
+    ));
     let s = SeekSource::new(Cursor::new(bad)).unwrap();
     assert!(matches!(LazyDecoder::new(s), Err(Error::Checksum { .. })));
 }

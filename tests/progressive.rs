@@ -57,7 +57,10 @@ fn pinhole(w: usize, h: usize) -> Frame {
     let mut lin = DMat4::ZERO;
     lin.x_axis = DVec4::new(0.0, 0.0, 1.0, 0.0);
     lin.y_axis = DVec4::new(0.0, 0.0, 0.0, 1.0);
-    let op = RayOp { lin, off: DVec4::ZERO };
+    let op = RayOp {
+        lin,
+        off: DVec4::ZERO,
+    };
     Frame::new(op, w, h, 2.0 / h as f64)
 }
 
@@ -90,7 +93,11 @@ fn feed_in(bytes: &[u8], mut sizes: impl FnMut() -> usize) -> IncrementalDecoder
 
 #[test]
 fn split_feeding_equals_the_whole_buffer() {
-    for (rate, c, what) in [(Rate::Step(5.0), 3, "lossy rgb"), (Rate::Lossless, 3, "lossless rgb"), (Rate::Step(2.0), 1, "grey")] {
+    for (rate, c, what) in [
+        (Rate::Step(5.0), 3, "lossy rgb"),
+        (Rate::Lossless, 3, "lossless rgb"),
+        (Rate::Step(2.0), 1, "grey"),
+    ] {
         let lf = field([3, 4, 8, 6], c);
         let enc = encode(&lf, &opts(rate)).unwrap();
         let whole = Decoder::new(&enc.bytes).unwrap();
@@ -104,7 +111,10 @@ fn split_feeding_equals_the_whole_buffer() {
             ("random", feed_in(&enc.bytes, || 1 + rng.below(200))),
             ("chunk-sized", feed_in(&enc.bytes, || chunk)),
             ("whole", feed_in(&enc.bytes, || usize::MAX)),
-            ("reader", read_from(&enc.bytes[..], None, Limits::default()).unwrap()),
+            (
+                "reader",
+                read_from(&enc.bytes[..], None, Limits::default()).unwrap(),
+            ),
         ];
         for (how, dec) in ways {
             assert_eq!(dec.status(), Status::Complete, "{what} {how}");
@@ -118,7 +128,11 @@ fn split_feeding_equals_the_whole_buffer() {
                 "{what}: {how}"
             );
             let f = v.decode_field().unwrap();
-            assert_eq!(f.samples(), whole.decode_region([0; 4], d).unwrap().samples(), "{what}: {how}");
+            assert_eq!(
+                f.samples(),
+                whole.decode_region([0; 4], d).unwrap().samples(),
+                "{what}: {how}"
+            );
             if rate == Rate::Lossless {
                 assert_eq!(f.samples(), lf.samples(), "{what}: {how} lossless");
             }
@@ -152,7 +166,12 @@ fn every_chunk_boundary_prefix_renders() {
         let mut img2 = vec![0f32; 16 * 16 * 3];
         render_f32(&mem, &frame, &mut img2).unwrap();
         assert_eq!(img, img2, "prefix {end}");
-        let mse = img.iter().zip(&full).map(|(a, b)| ((a - b) as f64).powi(2)).sum::<f64>() / img.len() as f64;
+        let mse = img
+            .iter()
+            .zip(&full)
+            .map(|(a, b)| ((a - b) as f64).powi(2))
+            .sum::<f64>()
+            / img.len() as f64;
         errors.push((ch.header.level, mse));
         last_err = mse;
     }
@@ -184,7 +203,9 @@ fn short_and_bad_input_gives_clear_errors() {
     for k in 0..hlen {
         assert!(matches!(dec.status(), Status::NeedHeader(_)));
         match dec.view() {
-            Err(Error::Truncated { needed, available, .. }) => {
+            Err(Error::Truncated {
+                needed, available, ..
+            }) => {
                 assert_eq!(available, k as u64);
                 assert!(needed > k as u64);
             }
@@ -202,7 +223,10 @@ fn short_and_bad_input_gives_clear_errors() {
     assert_eq!(v, w);
     // Not a stream at all.
     let mut junk = IncrementalDecoder::new(Limits::default());
-    assert!(matches!(junk.feed(b"GIF89a, not an lfw stream"), Err(Error::Format { .. })));
+    assert!(matches!(
+        junk.feed(b"GIF89a, not an lfw stream"),
+        Err(Error::Format { .. })
+    ));
     assert!(junk.feed(b"more").is_err(), "a failed decoder stays failed");
     // A damaged payload fails at the chunk, keeping what came before.
     let mut bad = enc.bytes.clone();
@@ -210,7 +234,10 @@ fn short_and_bad_input_gives_clear_errors() {
     bad[second.payload_range().start] ^= 0x10;
     let mut dec = IncrementalDecoder::new(Limits::default());
     let r = dec.feed(&bad);
-    assert!(matches!(r, Err(Error::Checksum { offset, .. }) if offset == second.offset), "{r:?}");
+    assert!(
+        matches!(r, Err(Error::Checksum { offset, .. }) if offset == second.offset),
+        "{r:?}"
+    );
     assert_eq!(dec.chunks(), 1);
     assert!(dec.view().is_ok());
     // Bytes after the end of the stream.
@@ -219,7 +246,9 @@ fn short_and_bad_input_gives_clear_errors() {
     assert!(matches!(dec.feed(b"x"), Err(Error::Format { .. })));
     let mut long = enc.bytes.clone();
     long.extend_from_slice(&[0u8; 100]);
-    assert!(IncrementalDecoder::new(Limits::default()).feed(&long).is_err());
+    assert!(IncrementalDecoder::new(Limits::default())
+        .feed(&long)
+        .is_err());
     // A reader stopped at N bytes reads no further.
     let n = idx.chunks[2].end();
     let dec = read_from(&enc.bytes[..], Some(n), Limits::default()).unwrap();
@@ -258,33 +287,72 @@ fn short_and_bad_input_gives_clear_errors() {
 #[ignore]
 fn prefix_quality_against_reencodes_on_hci_antinous() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let Some(dir) = ["../shared/data/hci-antinous", "../../shared/data/hci-antinous"]
-        .iter()
-        .map(|p| root.join(p))
-        .find(|p| p.is_dir())
-    else {
+    let Some(dir) = [
+        "../shared/data/hci-antinous",
+        "../../shared/data/hci-antinous",
+    ]
+    .iter()
+    .map(|p| root.join(p))
+    .find(|p| p.is_dir()) else {
         eprintln!("skipping: ../shared/data/hci-antinous is absent");
         return;
     };
     let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
-    let step: f32 = std::env::var("LFW_STEP").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
-    let full = encode(&lf, &EncodeOptions { rate: Rate::Step(step), ..EncodeOptions::default() }).unwrap();
+    let step: f32 = std::env::var("LFW_STEP")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2.0);
+    let full = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Step(step),
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
     let total = full.bytes.len();
     let samples: usize = lf.dims().iter().product();
-    println!("hci-antinous {:?}, full stream step {step}: {total} bytes, {:.4} bpp", lf.dims(), 8.0 * total as f64 / samples as f64);
+    println!(
+        "hci-antinous {:?}, full stream step {step}: {total} bytes, {:.4} bpp",
+        lf.dims(),
+        8.0 * total as f64 / samples as f64
+    );
     println!("| prefix | bytes | bpp | PSNR prefix (dB) | re-encode bytes | re-encode step | PSNR re-encode (dB) | gap (dB) |");
     println!("|---|---|---|---|---|---|---|---|");
     for f in [0.01, 0.02, 0.05, 0.10, 0.25, 0.50, 1.0] {
         let n = ((total as f64 * f).ceil() as usize).min(total);
         let dec = Decoder::new(&full.bytes[..n]).unwrap();
-        let p = lfw::metrics::compare(&lf, &dec.decode_field().unwrap()).unwrap().psnr_rgb;
+        let p = lfw::metrics::compare(&lf, &dec.decode_field().unwrap())
+            .unwrap()
+            .psnr_rgb;
         let bpp = 8.0 * n as f64 / samples as f64;
-        let re = encode(&lf, &EncodeOptions { rate: Rate::Bpp(bpp), ..EncodeOptions::default() }).unwrap();
-        let q = lfw::metrics::compare(&lf, &Decoder::new(&re.bytes).unwrap().decode_field().unwrap()).unwrap().psnr_rgb;
-        println!("| {:.0}% | {n} | {bpp:.4} | {p:.2} | {} | {:.2} | {q:.2} | {:.2} |", f * 100.0, re.bytes.len(), re.stats.step, q - p);
+        let re = encode(
+            &lf,
+            &EncodeOptions {
+                rate: Rate::Bpp(bpp),
+                ..EncodeOptions::default()
+            },
+        )
+        .unwrap();
+        let q = lfw::metrics::compare(
+            &lf,
+            &Decoder::new(&re.bytes).unwrap().decode_field().unwrap(),
+        )
+        .unwrap()
+        .psnr_rgb;
+        println!(
+            "| {:.0}% | {n} | {bpp:.4} | {p:.2} | {} | {:.2} | {q:.2} | {:.2} |",
+            f * 100.0,
+            re.bytes.len(),
+            re.stats.step,
+            q - p
+        );
         if f == 1.0 {
             // The whole stream and a re-encode to its own size are the same encode, near enough.
-            assert!((q - p).abs() < 0.5, "full stream {p} dB vs re-encode {q} dB");
+            assert!(
+                (q - p).abs() < 0.5,
+                "full stream {p} dB vs re-encode {q} dB"
+            );
         }
     }
 }

@@ -89,8 +89,19 @@ fn render(src: &dyn RaySource, frame: &Frame) -> Result<Vec<f32>> {
 }
 
 /// Writes an image of `c` channels in the sample type `ty` as PNG.
-fn write_png(path: &Path, img: &[f32], frame: &Frame, c: usize, ty: lfw::SampleType, force: bool) -> Result<()> {
-    let lf = LightField::new([1, 1, frame.height, frame.width], c, Samples::from_f32(ty, img))?;
+fn write_png(
+    path: &Path,
+    img: &[f32],
+    frame: &Frame,
+    c: usize,
+    ty: lfw::SampleType,
+    force: bool,
+) -> Result<()> {
+    let lf = LightField::new(
+        [1, 1, frame.height, frame.width],
+        c,
+        Samples::from_f32(ty, img),
+    )?;
     util::write_atomic(path, force, |w| field::views::encode_view(&lf, 0, 0, w))
 }
 
@@ -102,7 +113,11 @@ pub fn run(args: Args) -> Result<()> {
     let total = map.len() as u64;
     let full_dec = LazyDecoder::new(&map[..])?;
     let header = full_dec.header().clone();
-    let (c, ty, peak) = (header.channels, header.sample_type, header.sample_type.peak());
+    let (c, ty, peak) = (
+        header.channels,
+        header.sample_type,
+        header.sample_type.peak(),
+    );
     let full = render(&full_dec, &frame)?;
     drop(full_dec);
     let original = match &args.original {
@@ -123,7 +138,10 @@ pub fn run(args: Args) -> Result<()> {
     std::fs::create_dir_all(&args.output).map_err(|e| Error::io(&args.output, e))?;
     let paths: Vec<PathBuf> = FRACTIONS
         .iter()
-        .map(|f| args.output.join(format!("prefix_{:03}pct.png", (f * 100.0).round() as u32)))
+        .map(|f| {
+            args.output
+                .join(format!("prefix_{:03}pct.png", (f * 100.0).round() as u32))
+        })
         .collect();
     for p in &paths {
         util::check_output(p, args.force)?;
@@ -170,7 +188,10 @@ pub fn run(args: Args) -> Result<()> {
             frames: rows,
         });
     }
-    println!("{:>8} {:>12} {:>12} {:>7} {:>10} {:>10} {:>9}", "prefix", "bytes", "used", "chunks", "PSNR full", "PSNR orig", "ms");
+    println!(
+        "{:>8} {:>12} {:>12} {:>7} {:>10} {:>10} {:>9}",
+        "prefix", "bytes", "used", "chunks", "PSNR full", "PSNR orig", "ms"
+    );
     for r in &rows {
         let orig = r.psnr_original.map_or("-".into(), |p| format!("{p:.2}"));
         println!(
@@ -211,7 +232,11 @@ impl PrefixArgs {
                 if !(f > 0.0 && f <= 1.0) {
                     return Err(Error::param(format!("--fraction {f} must be in (0, 1]")));
                 }
-                let t = total.ok_or_else(|| Error::param("--fraction needs a file (the length of stdin is unknown); use --bytes"))?;
+                let t = total.ok_or_else(|| {
+                    Error::param(
+                        "--fraction needs a file (the length of stdin is unknown); use --bytes",
+                    )
+                })?;
                 Ok(Some((t as f64 * f).ceil() as u64))
             }
             (None, None) => Ok(None),
@@ -226,7 +251,7 @@ pub enum Input {
     /// A file, memory-mapped, and the prefix length to use.
     Mapped(MappedFile, usize),
     /// Standard input, fed through the incremental decoder.
-    Stdin(IncrementalDecoder),
+    Stdin(Box<IncrementalDecoder>),
 }
 
 #[allow(dead_code)]
@@ -236,10 +261,12 @@ impl Input {
         if path.as_os_str() == "-" {
             let n = prefix.limit(None)?;
             let dec = incremental::read_from(std::io::stdin().lock(), n, Limits::default())?;
-            return Ok(Input::Stdin(dec));
+            return Ok(Input::Stdin(Box::new(dec)));
         }
         let map = MappedFile::open(path)?;
-        let n = prefix.limit(Some(map.len() as u64))?.unwrap_or(map.len() as u64) as usize;
+        let n = prefix
+            .limit(Some(map.len() as u64))?
+            .unwrap_or(map.len() as u64) as usize;
         Ok(Input::Mapped(map, n))
     }
 

@@ -16,7 +16,9 @@ use crate::decode::Chain;
 use crate::error::{Error, Result};
 use crate::field::{Geometry, LightField, RaySource};
 use crate::stream::chunk::{ChunkHeader, CHUNK_HEADER_LEN};
-use crate::stream::lazy::{check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkMap, ChunkOrder, Chunks};
+use crate::stream::lazy::{
+    check_haar, check_query, query_chunks, region_by_queries, Chunk, ChunkMap, ChunkOrder, Chunks,
+};
 use crate::stream::reader::ChunkInfo;
 use crate::stream::{Header, Limits};
 use std::cell::RefCell;
@@ -81,7 +83,10 @@ impl IncrementalDecoder {
     /// keeps what it had and refuses further bytes with the same message.
     pub fn feed(&mut self, bytes: &[u8]) -> Result<usize> {
         if let Some(f) = &self.failed {
-            return Err(Error::format(self.received, format!("stream failed earlier: {f}")));
+            return Err(Error::format(
+                self.received,
+                format!("stream failed earlier: {f}"),
+            ));
         }
         let before = self.chunks.len();
         let r = self.consume(bytes);
@@ -93,7 +98,10 @@ impl IncrementalDecoder {
 
     fn consume(&mut self, bytes: &[u8]) -> Result<()> {
         if self.complete && !bytes.is_empty() {
-            return Err(Error::format(self.received, "bytes after the end of the stream"));
+            return Err(Error::format(
+                self.received,
+                "bytes after the end of the stream",
+            ));
         }
         self.received += bytes.len() as u64;
         self.pending.extend_from_slice(bytes);
@@ -121,10 +129,12 @@ impl IncrementalDecoder {
                 Some(h) => h,
                 None if rest >= CHUNK_HEADER_LEN => {
                     let at = self.base + pos as u64;
-                    let h = ChunkHeader::parse(&self.pending[pos..pos + CHUNK_HEADER_LEN]).ok_or(Error::Checksum {
-                        chunk: self.chunks.len() as u64,
-                        offset: at,
-                    })?;
+                    let h = ChunkHeader::parse(&self.pending[pos..pos + CHUNK_HEADER_LEN]).ok_or(
+                        Error::Checksum {
+                            chunk: self.chunks.len() as u64,
+                            offset: at,
+                        },
+                    )?;
                     order.accept(&h, header, &self.limits, at)?;
                     self.next = Some(h);
                     h
@@ -148,7 +158,10 @@ impl IncrementalDecoder {
             if order.complete(header) {
                 self.complete = true;
                 if pos < self.pending.len() {
-                    return Err(Error::format(self.base + pos as u64, "bytes after the end of the stream"));
+                    return Err(Error::format(
+                        self.base + pos as u64,
+                        "bytes after the end of the stream",
+                    ));
                 }
                 break;
             }
@@ -213,7 +226,11 @@ impl IncrementalDecoder {
             });
         };
         check_haar(header)?;
-        Ok(View { dec: self, header, chain })
+        Ok(View {
+            dec: self,
+            header,
+            chain,
+        })
     }
 }
 
@@ -231,7 +248,12 @@ impl Chunks for IncrementalDecoder {
         &self.map
     }
     #[inline]
-    fn with_chunk<R>(&self, k: usize, _err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R> {
+    fn with_chunk<R>(
+        &self,
+        k: usize,
+        _err: &RefCell<Option<Error>>,
+        f: impl FnOnce(&Chunk) -> R,
+    ) -> Option<R> {
         self.chunks.get(k).map(f)
     }
     #[inline]
@@ -287,7 +309,11 @@ impl RaySource for View<'_> {
 /// Feeds `reader` into a new decoder in 64 KiB pieces as they arrive,
 /// until end of input or `max_bytes` (then the rest is left unread: a
 /// prefix render from a pipe stops reading early).
-pub fn read_from(mut reader: impl Read, max_bytes: Option<u64>, limits: Limits) -> Result<IncrementalDecoder> {
+pub fn read_from(
+    mut reader: impl Read,
+    max_bytes: Option<u64>,
+    limits: Limits,
+) -> Result<IncrementalDecoder> {
     let mut dec = IncrementalDecoder::new(limits);
     let mut buf = vec![0u8; 64 << 10];
     let mut left = max_bytes.unwrap_or(u64::MAX);

@@ -196,7 +196,9 @@ impl Chunk {
         Ok(Chunk {
             level: info.header.level,
             first: info.header.first_node,
-            bytes: nodes.len() * std::mem::size_of::<Node>() + nv * 4 + std::mem::size_of::<Chunk>(),
+            bytes: nodes.len() * std::mem::size_of::<Node>()
+                + nv * 4
+                + std::mem::size_of::<Chunk>(),
             nodes,
             vals,
         })
@@ -217,7 +219,9 @@ impl Chunk {
                 chunk,
                 offset: info.offset,
             },
-            Error::Truncated { needed, available, .. } => Error::Truncated {
+            Error::Truncated {
+                needed, available, ..
+            } => Error::Truncated {
                 offset: info.offset,
                 needed,
                 available,
@@ -277,7 +281,12 @@ pub(crate) trait Chunks {
     /// Where the chunks are.
     fn map(&self) -> &ChunkMap;
     /// Calls `f` with chunk `k`; `None` when it cannot be had (damage noted in `err`).
-    fn with_chunk<R>(&self, k: usize, err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R>;
+    fn with_chunk<R>(
+        &self,
+        k: usize,
+        err: &RefCell<Option<Error>>,
+        f: impl FnOnce(&Chunk) -> R,
+    ) -> Option<R>;
     /// Calls `f` with chunk `k` if it is at hand without waiting or decoding.
     fn peek(&self, k: usize, f: impl FnOnce(&Chunk));
 }
@@ -301,7 +310,12 @@ macro_rules! store_impl {
     ($t:ty, $variant:ident) => {
         impl<C: Chunks> NodeStore<$t> for Store<'_, C> {
             #[inline]
-            fn with_node<R>(&self, i: usize, level: usize, f: impl FnOnce(&Node, &[$t]) -> R) -> Option<R> {
+            fn with_node<R>(
+                &self,
+                i: usize,
+                level: usize,
+                f: impl FnOnce(&Node, &[$t]) -> R,
+            ) -> Option<R> {
                 let k = self.chunks.map().find(i)?;
                 self.chunks
                     .with_chunk(k, &self.err, |ch| {
@@ -309,7 +323,9 @@ macro_rules! store_impl {
                             return None; // a hostile link to another level: treat as missing
                         }
                         let nd = ch.nodes.get(i - ch.first as usize)?;
-                        let Coefs::$variant(v) = &ch.vals else { return None };
+                        let Coefs::$variant(v) = &ch.vals else {
+                            return None;
+                        };
                         Some(f(nd, v.get(nd.coef as usize..)?))
                     })
                     .flatten()
@@ -317,7 +333,9 @@ macro_rules! store_impl {
 
             #[inline]
             fn prefetch(&self, i: usize, _level: usize) {
-                let Some(k) = self.chunks.map().find(i) else { return };
+                let Some(k) = self.chunks.map().find(i) else {
+                    return;
+                };
                 self.chunks.peek(k, |ch| {
                     if let Some(nd) = ch.nodes.get(i - ch.first as usize) {
                         std::hint::black_box(nd.coef);
@@ -331,7 +349,13 @@ store_impl!(f32, F32);
 store_impl!(i32, I32);
 
 /// The query engine shared by the chunk stores: range checks, one walk, colour.
-pub(crate) fn query_chunks<C: Chunks>(chain: &Chain, header: &Header, chunks: &C, idx: [usize; 4], out: &mut [f32]) -> Option<Error> {
+pub(crate) fn query_chunks<C: Chunks>(
+    chain: &Chain,
+    header: &Header,
+    chunks: &C,
+    idx: [usize; 4],
+    out: &mut [f32],
+) -> Option<Error> {
     let store = Store::new(chunks);
     if header.mode == crate::stream::Mode::Lossless {
         let s = chain.walk_i32(&store, idx);
@@ -356,7 +380,9 @@ pub(crate) fn check_query(header: &Header, idx: [usize; 4], out: &[f32]) -> Resu
 
 pub(crate) fn check_haar(header: &Header) -> Result<()> {
     if header.wavelets != [Wavelet::Haar; 2] {
-        return Err(Error::param("random access (point queries) needs a Haar stream"));
+        return Err(Error::param(
+            "random access (point queries) needs a Haar stream",
+        ));
     }
     Ok(())
 }
@@ -371,23 +397,30 @@ pub(crate) fn region_by_queries(
 ) -> Result<LightField> {
     let d = header.dims;
     if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
-        return Err(Error::param(format!("bad region {lo:?}..{hi:?} for dims {d:?}")));
+        return Err(Error::param(format!(
+            "bad region {lo:?}..{hi:?} for dims {d:?}"
+        )));
     }
     let c = header.channels;
     let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
     let count = crate::field::checked_len(rd, c)? as usize;
     let mut out = vec![0f32; count];
-    out.par_chunks_mut(rd[3] * c).enumerate().for_each(|(r, o)| {
-        let i2 = r % rd[2];
-        let i1 = (r / rd[2]) % rd[1];
-        let i0 = r / (rd[2] * rd[1]);
-        for (j, oo) in o.chunks_mut(c).enumerate() {
-            query([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
-        }
-    });
+    out.par_chunks_mut(rd[3] * c)
+        .enumerate()
+        .for_each(|(r, o)| {
+            let i2 = r % rd[2];
+            let i1 = (r / rd[2]) % rd[1];
+            let i0 = r / (rd[2] * rd[1]);
+            for (j, oo) in o.chunks_mut(c).enumerate() {
+                query([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
+            }
+        });
     let lf = LightField::new(rd, c, Samples::from_f32(header.sample_type, &out))?;
     let g = header.geometry;
-    let mut sub = Geometry { lo: [0.0; 4], hi: [0.0; 4] };
+    let mut sub = Geometry {
+        lo: [0.0; 4],
+        hi: [0.0; 4],
+    };
     for k in 0..4 {
         sub.lo[k] = g.coord(d, k, lo[k] as f64);
         sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
@@ -417,7 +450,13 @@ impl ChunkOrder {
     }
 
     /// Checks the chunk header found at byte `at` and advances.
-    pub(crate) fn accept(&mut self, h: &ChunkHeader, header: &Header, limits: &Limits, at: u64) -> Result<()> {
+    pub(crate) fn accept(
+        &mut self,
+        h: &ChunkHeader,
+        header: &Header,
+        limits: &Limits,
+        at: u64,
+    ) -> Result<()> {
         h.check(header.channels, limits, at)?;
         let levels = header.levels;
         let ok = h.first_node == self.next_node
@@ -428,7 +467,10 @@ impl ChunkOrder {
             && h.children_before >= self.children
             && h.first_node + h.nodes <= header.total_nodes;
         if !ok {
-            return Err(Error::format(at, "chunk out of order or beyond the announced nodes"));
+            return Err(Error::format(
+                at,
+                "chunk out of order or beyond the announced nodes",
+            ));
         }
         if self.count >= limits.max_chunks.min(header.total_chunks) {
             return Err(Error::format(at, "more chunks than the header announces"));
@@ -477,7 +519,9 @@ fn scan_source(src: &dyn ByteSource, limits: &Limits) -> Result<StreamIndex> {
     }
     Ok(StreamIndex {
         complete: order.complete(&header),
-        bytes_used: chunks.last().map_or(header.len as u64, |c: &ChunkInfo| c.end()),
+        bytes_used: chunks
+            .last()
+            .map_or(header.len as u64, |c: &ChunkInfo| c.end()),
         header,
         chunks,
         damaged_headers: Vec::new(),
@@ -547,7 +591,11 @@ impl<B: ByteSource> LazyDecoder<B> {
         // When the whole stream fits the budget nothing is ever evicted: pin
         // every level, and every read is lock-free.
         let total: u64 = cost.iter().sum();
-        let pin_budget = if total <= opts.cache_bytes as u64 { total } else { (opts.cache_bytes / 8) as u64 };
+        let pin_budget = if total <= opts.cache_bytes as u64 {
+            total
+        } else {
+            (opts.cache_bytes / 8) as u64
+        };
         let mut pin_level = levels + 1;
         let mut pinned_cost = 0u64;
         for l in (0..=levels).rev() {
@@ -617,13 +665,21 @@ impl<B: ByteSource> LazyDecoder<B> {
 
     /// Chunks that failed to decode (CRC or format), by chunk index.
     pub fn damaged(&self) -> Vec<u64> {
-        self.damaged.lock().unwrap_or_else(PoisonError::into_inner).clone()
+        self.damaged
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
     }
 
     /// Drops every cached chunk that is not pinned.
     pub fn clear_cache(&self) {
         for s in &self.slots {
-            if let Some(c) = s.cached.write().unwrap_or_else(PoisonError::into_inner).take() {
+            if let Some(c) = s
+                .cached
+                .write()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take()
+            {
                 self.resident.fetch_sub(c.bytes, Ordering::Relaxed);
             }
         }
@@ -662,7 +718,10 @@ impl<B: ByteSource> LazyDecoder<B> {
     fn insert(&self, k: usize, c: Arc<Chunk>) {
         let bytes = c.bytes;
         {
-            let mut g = self.slots[k].cached.write().unwrap_or_else(PoisonError::into_inner);
+            let mut g = self.slots[k]
+                .cached
+                .write()
+                .unwrap_or_else(PoisonError::into_inner);
             if g.is_some() {
                 return; // another thread was first
             }
@@ -691,7 +750,12 @@ impl<B: ByteSource> LazyDecoder<B> {
                 s.used.store(false, Ordering::Relaxed);
                 continue;
             }
-            if let Some(c) = s.cached.write().unwrap_or_else(PoisonError::into_inner).take() {
+            if let Some(c) = s
+                .cached
+                .write()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take()
+            {
                 self.resident.fetch_sub(c.bytes, Ordering::Relaxed);
             }
         }
@@ -717,7 +781,11 @@ impl<B: ByteSource> LazyDecoder<B> {
         }
         out.par_chunks_mut(c * 1024)
             .zip(idx.par_chunks(1024))
-            .try_for_each(|(o, ix)| ix.iter().zip(o.chunks_mut(c)).try_for_each(|(&i, oo)| self.query(i, oo)))
+            .try_for_each(|(o, ix)| {
+                ix.iter()
+                    .zip(o.chunks_mut(c))
+                    .try_for_each(|(&i, oo)| self.query(i, oo))
+            })
     }
 
     /// The box `lo..hi` (half-open per axis) as a field of its own, with
@@ -748,7 +816,12 @@ impl<B: ByteSource> Chunks for LazyDecoder<B> {
     }
 
     #[inline]
-    fn with_chunk<R>(&self, k: usize, err: &RefCell<Option<Error>>, f: impl FnOnce(&Chunk) -> R) -> Option<R> {
+    fn with_chunk<R>(
+        &self,
+        k: usize,
+        err: &RefCell<Option<Error>>,
+        f: impl FnOnce(&Chunk) -> R,
+    ) -> Option<R> {
         let slot = self.slots.get(k)?;
         if slot.pinned {
             if let Some(c) = slot.fixed.get() {
@@ -779,7 +852,9 @@ impl<B: ByteSource> Chunks for LazyDecoder<B> {
 
     #[inline]
     fn peek(&self, k: usize, f: impl FnOnce(&Chunk)) {
-        let Some(slot) = self.slots.get(k) else { return };
+        let Some(slot) = self.slots.get(k) else {
+            return;
+        };
         if slot.pinned {
             if let Some(c) = slot.fixed.get() {
                 f(c);
