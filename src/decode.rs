@@ -45,6 +45,9 @@ pub struct Usage {
     pub lost_chunks: Vec<u64>,
 }
 
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
 /// One node as the query walks it (lfw §5: links computed from the chunk headers).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Node {
@@ -58,6 +61,9 @@ pub(crate) struct Node {
     pub(crate) sig: [u16; 4],
 }
 
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
 /// Where a chain walk finds its nodes: the arrays of [`Decoder`], or chunks
 /// decoded on demand (`stream::lazy`). One query engine, several stores.
 pub(crate) trait NodeStore<T> {
@@ -72,6 +78,9 @@ pub(crate) trait NodeStore<T> {
     fn prefetch(&self, _i: usize, _level: usize) {}
 }
 
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
 /// Links the records of one chunk (lfw §5): node `j` gets its first value at
 /// `base + ` the values before it, and its first child from the chunk's
 /// `children_before` plus the children of the nodes before it. Returns the
@@ -126,18 +135,6 @@ pub(crate) enum Coefs {
     I32(Vec<i32>),
 }
 
-/// A decoder over a `.lfw` stream (or a prefix of one) held in memory.
-/// `Send + Sync`: share it between threads by reference.
-#[derive(Clone, Debug)]
-pub struct Decoder {
-    header: Header,
-    layout: Layout,
-    nodes: Vec<Node>,
-    coefs: Coefs,
-    usage: Usage,
-    chain: Chain,
-}
-
 /// What a chain walk needs besides the nodes: per-level constants and the
 /// header fields of the final colour transform.
 #[derive(Clone, Debug)]
@@ -150,6 +147,45 @@ pub(crate) struct Chain {
     split: Vec<u8>,
 }
 
+/// Marks a missing record in the arena.
+const NONE: u32 = u32::MAX;
+
+/// A run of consecutive nodes whose records were decoded (one chunk).
+#[derive(Clone, Copy, Debug)]
+struct Span {
+    level: usize,
+    first: u64,
+    count: u64,
+    children_before: u64,
+    /// Arena offset of the first record.
+    off: usize,
+}
+
+/// A decoder over a `.lfw` stream (or a prefix of one) held in memory.
+/// `Send + Sync`: share it between threads by reference.
+///
+/// The nodes live in one arena of 32-bit words, in stream order, one
+/// record per node: `hw` header words (child mask in the low half of word
+/// 0, then the significance masks of the channels, 16 bits each), then the
+/// arena offset of every present child (in slot order, [`NONE`] when the
+/// child is not available), then the values (f32 bits, or i32 in lossless
+/// mode). A point query reads one record per level, so it touches about one
+/// cache line per level.
+#[derive(Clone, Debug)]
+pub struct Decoder {
+    header: Header,
+    layout: Layout,
+    arena: Vec<u32>,
+    spans: Vec<Span>,
+    /// Arena offset of the root record (NONE when the root chunk is missing).
+    root: u32,
+    lossless: bool,
+    /// Header words per record.
+    hw: usize,
+    usage: Usage,
+    chain: Chain,
+}
+
 impl Decoder {
     /// Opens a stream or any prefix of one that holds the header.
     pub fn new(bytes: &[u8]) -> Result<Decoder> {
@@ -158,17 +194,22 @@ impl Decoder {
 
     /// Opens with explicit limits and salvage mode.
     pub fn with_options(bytes: &[u8], opts: DecodeOptions) -> Result<Decoder> {
+        let mut clock = std::time::Instant::now();
         let index = reader::scan(bytes, &opts.limits, opts.salvage)?;
-        Self::from_index(bytes, index, opts)
+        crate::stream::writer::phase("scan", &mut clock);
+        let d = Self::from_index(bytes, index, opts);
+        crate::stream::writer::phase("chunks + link", &mut clock);
+        d
     }
 
-    /// Decodes every chunk of a parsed index and links the nodes.
+    /// Decodes every chunk of a parsed index and links the records.
     fn from_index(bytes: &[u8], index: StreamIndex, opts: DecodeOptions) -> Result<Decoder> {
         let header = index.header.clone();
         let layout = header.layout();
         let c = header.channels;
+        let hw = 1 + c / 2;
         let lossless = header.mode == Mode::Lossless;
-        let decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
+        let mut decoded: Vec<Result<(ChunkNodes, Coefs)>> = index
             .chunks
             .par_iter()
             .map(|info| {
@@ -177,38 +218,56 @@ impl Decoder {
                 Ok((nodes, vals))
             })
             .collect();
+        // Fail (strict) before sizing the node array, and size it by the
+        // chunks whose payloads decoded: chunk headers alone may claim
+        // 2^30 nodes (lfw §7).
+        if !opts.salvage {
+            if let Some(i) = decoded.iter().position(Result::is_err) {
+                decoded.swap_remove(i)?;
+            }
+        }
         let end = index
             .chunks
-            .last()
-            .map_or(0, |ch| ch.header.first_node + ch.header.nodes);
-        let mut nodes = vec![Node::default(); end as usize];
-        let mut coefs = if lossless {
-            Coefs::I32(Vec::new())
-        } else {
-            Coefs::F32(Vec::new())
-        };
+            .iter()
+            .zip(&decoded)
+            .filter(|(_, d)| d.is_ok())
+            .map(|(ch, _)| ch.header.first_node + ch.header.nodes)
+            .max()
+            .unwrap_or(0);
         let mut usage = Usage {
             bytes: index.bytes_used,
             ..Usage::default()
         };
+        // Pass 1: checks, spans and record offsets.
         let mut expect_cb: Option<u64> = None;
         let mut level_first_cb: Option<(usize, u64)> = None;
         let mut min_level = header.levels + 1;
+        let mut spans = Vec::new();
+        let mut parts = Vec::new();
+        let mut words = 0usize;
+        let mut node_off = vec![NONE; end as usize];
         for (info, d) in index.chunks.iter().zip(decoded) {
             let h = &info.header;
             let (cn, vals) = match d {
                 Ok(x) => x,
-                Err(e) if opts.salvage && matches!(e, Error::Checksum { .. } | Error::Format { .. }) => {
+                Err(e)
+                    if opts.salvage
+                        && matches!(e, Error::Checksum { .. } | Error::Format { .. }) =>
+                {
                     usage.lost_chunks.push(info.offset);
                     expect_cb = None;
                     continue;
                 }
                 Err(e) => return Err(e),
             };
+            let children: u64 = cn.masks.iter().map(|m| m.count_ones() as u64).sum();
             if !opts.salvage {
                 // Links must agree with the records (lfw §4.3).
                 if expect_cb.is_some_and(|cb| cb != h.children_before) {
-                    return Err(Error::format(info.offset, "children count disagrees with the previous chunk"));
+                    return Err(Error::format(
+                        info.offset,
+                        "children count disagrees with the previous chunk",
+                    ));
                 }
                 match level_first_cb {
                     Some((l, cb)) if l != h.level && h.first_node != cb + 1 => {
@@ -218,44 +277,119 @@ impl Decoder {
                     _ => level_first_cb = Some((h.level, h.children_before)),
                 }
             }
+            expect_cb = Some(h.children_before + children);
             min_level = min_level.min(h.level);
-            let base = match (&mut coefs, vals) {
-                (Coefs::F32(all), Coefs::F32(v)) => {
-                    let b = all.len() as u64;
-                    all.extend_from_slice(&v);
-                    b
+            let off = words;
+            let mut v = 0usize;
+            for j in 0..h.nodes as usize {
+                node_off[h.first_node as usize + j] = u32::try_from(words).unwrap_or(NONE);
+                let nv: usize = cn.sig[j * c..(j + 1) * c]
+                    .iter()
+                    .map(|s| s.count_ones() as usize)
+                    .sum();
+                words += hw + cn.masks[j].count_ones() as usize + nv;
+                v += nv;
+            }
+            debug_assert_eq!(
+                v,
+                match &vals {
+                    Coefs::F32(x) => x.len(),
+                    Coefs::I32(x) => x.len(),
                 }
-                (Coefs::I32(all), Coefs::I32(v)) => {
-                    let b = all.len() as u64;
-                    all.extend_from_slice(&v);
-                    b
-                }
-                _ => unreachable!("one coefficient type per stream"),
-            };
-            let (linked, children) = link_chunk(&cn, h, c, base);
-            let first = h.first_node as usize;
-            nodes[first..first + linked.len()].copy_from_slice(&linked);
-            expect_cb = Some(children);
+            );
+            let _ = lossless;
+            if words >= NONE as usize {
+                return Err(Error::Limit {
+                    what: "decoded words in memory",
+                    value: words as u64,
+                    limit: NONE as u64 - 1,
+                });
+            }
+            spans.push(Span {
+                level: h.level,
+                first: h.first_node,
+                count: h.nodes,
+                children_before: h.children_before,
+                off,
+            });
+            parts.push((cn, vals));
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
+        // Pass 2: write the records, chunk by chunk in parallel.
+        let mut arena = vec![0u32; words];
+        let mut slices = Vec::with_capacity(spans.len());
+        let mut rest: &mut [u32] = &mut arena;
+        for (k, sp) in spans.iter().enumerate() {
+            let len = spans.get(k + 1).map_or(words, |n| n.off) - sp.off;
+            let (a, b) = rest.split_at_mut(len);
+            slices.push(a);
+            rest = b;
+        }
+        slices
+            .into_par_iter()
+            .zip(spans.par_iter().zip(parts.par_iter()))
+            .for_each(|(out, (sp, (cn, vals)))| {
+                let mut o = 0usize;
+                let mut v = 0usize;
+                let mut child = 1 + sp.children_before;
+                for j in 0..sp.count as usize {
+                    let sig = &cn.sig[j * c..(j + 1) * c];
+                    let mask = cn.masks[j];
+                    out[o] = mask as u32 | (sig[0] as u32) << 16;
+                    for (w, pair) in sig[1..].chunks(2).enumerate() {
+                        out[o + 1 + w] =
+                            pair[0] as u32 | pair.get(1).map_or(0, |&x| (x as u32) << 16);
+                    }
+                    o += hw;
+                    for _ in 0..mask.count_ones() {
+                        out[o] = usize::try_from(child)
+                            .ok()
+                            .and_then(|ci| node_off.get(ci).copied())
+                            .unwrap_or(NONE);
+                        o += 1;
+                        child += 1;
+                    }
+                    let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
+                    let dst = &mut out[o..o + nv];
+                    match vals {
+                        Coefs::F32(x) => {
+                            for (d, y) in dst.iter_mut().zip(&x[v..v + nv]) {
+                                *d = y.to_bits();
+                            }
+                        }
+                        Coefs::I32(x) => {
+                            for (d, y) in dst.iter_mut().zip(&x[v..v + nv]) {
+                                *d = *y as u32;
+                            }
+                        }
+                    }
+                    o += nv;
+                    v += nv;
+                }
+            });
+        let root = node_off.first().copied().unwrap_or(NONE);
+        // Chunks behind a damaged header are lost too (lfw §6.4).
+        usage.lost_chunks.extend_from_slice(&index.damaged_headers);
+        usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
         usage.levels_complete = if usage.complete {
             header.levels
+        } else if usage.lost_chunks.is_empty() && min_level <= header.levels {
+            // Levels strictly above the finest one seen are complete.
+            header.levels - min_level
         } else {
-            // Levels strictly above the finest one seen are complete (when nothing was lost).
-            if usage.lost_chunks.is_empty() && min_level <= header.levels {
-                header.levels - min_level
-            } else {
-                0
-            }
+            0
         };
         Ok(Decoder {
             chain: Chain::new(&header),
             header,
             layout,
-            nodes,
-            coefs,
+            arena,
+            spans,
+            root,
+            lossless,
+            hw,
             usage,
         })
     }
@@ -268,6 +402,11 @@ impl Decoder {
     /// How much of the stream was used.
     pub fn usage(&self) -> &Usage {
         &self.usage
+    }
+
+    /// Bytes of decoded node data held in memory.
+    pub fn memory_bytes(&self) -> usize {
+        4 * self.arena.len()
     }
 
     /// The values of the `channels` channels of sample `idx` (the
@@ -307,37 +446,396 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        match &self.coefs {
-            Coefs::F32(v) => {
-                let s = self.chain.walk_f32(
-                    &Arrays {
-                        nodes: &self.nodes,
-                        vals: v,
-                    },
-                    idx,
-                );
-                self.chain.finish_f32(s, out);
-            }
-            Coefs::I32(v) => {
-                let s = self.chain.walk_i32(
-                    &Arrays {
-                        nodes: &self.nodes,
-                        vals: v,
-                    },
-                    idx,
-                );
-                self.chain.finish_i32(s, out);
+        if self.lossless {
+            let s = self.chain_i32(idx);
+            self.chain.finish_i32(s, out);
+        } else {
+            let s = self.chain_f32(idx);
+            self.chain.finish_f32(s, out);
+        }
+    }
+
+    /// Child mask and significance masks of the record at `o`.
+    #[inline]
+    fn record(&self, o: usize) -> (u16, [u16; 4]) {
+        let a = &self.arena;
+        let w0 = a[o];
+        let mut sig = [(w0 >> 16) as u16, 0, 0, 0];
+        for w in 1..self.hw {
+            let x = a[o + w];
+            sig[2 * w - 1] = x as u16;
+            if w == 1 {
+                sig[2] = (x >> 16) as u16;
             }
         }
+        (w0 as u16, sig)
+    }
+
+    /// The root's DC values (a pyramid of 0 levels).
+    #[inline]
+    fn root_only(&self) -> [u32; 4] {
+        let mut s = [0u32; 4];
+        if self.root != NONE {
+            let o = self.root as usize;
+            let (_, sig) = self.record(o);
+            let mut p = o + self.hw;
+            for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+                if sig[ch] & 1 != 0 {
+                    *sc = self.arena[p];
+                    p += 1;
+                }
+            }
+        }
+        s
+    }
+
+    /// Top-down walk of the arena for the float (orthonormal Haar)
+    /// pyramid: the transformed-domain value of every channel at `idx`
+    /// (lfw §6.2; the arithmetic is [`Chain::step_f32`]).
+    #[inline]
+    fn chain_f32(&self, idx: [usize; 4]) -> [f32; 4] {
+        let a = &self.arena;
+        let mut l = self.header.levels;
+        if l == 0 {
+            return self.root_only().map(f32::from_bits);
+        }
+        let mut s = [0f32; 4];
+        let mut off = self.root;
+        while l >= 1 && off != NONE {
+            let o = off as usize;
+            let (mask, sig) = self.record(o);
+            let slot = slot_of(idx, l);
+            let base = o + self.hw + mask.count_ones() as usize;
+            self.chain
+                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
+            off = if mask & (1 << slot) != 0 {
+                a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
+            } else {
+                NONE
+            };
+            l -= 1;
+        }
+        self.chain.missing_below(l, &mut s);
+        s
+    }
+
+    /// Top-down walk of the arena for the integer S-transform pyramid
+    /// (lfw §6.2; the arithmetic is [`Chain::step_i32`]).
+    #[inline]
+    fn chain_i32(&self, idx: [usize; 4]) -> [i32; 4] {
+        let a = &self.arena;
+        let levels = self.header.levels;
+        if levels == 0 {
+            return self.root_only().map(|w| w as i32);
+        }
+        let mut s = [0i32; 4];
+        let mut off = self.root;
+        for l in (1..=levels).rev() {
+            // A missing node has zero details: the S-transform inverse then
+            // copies the scaling value down unchanged.
+            if off == NONE {
+                break;
+            }
+            let o = off as usize;
+            let (mask, sig) = self.record(o);
+            let slot = slot_of(idx, l);
+            let base = o + self.hw + mask.count_ones() as usize;
+            self.chain
+                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
+            off = if mask & (1 << slot) != 0 {
+                a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
+            } else {
+                NONE
+            };
+        }
+        s
+    }
+
+    /// Calls `f(level, grid position, arena offset)` for every reachable
+    /// node in stream order (lfw §5.3). Fails on a child bit for a child
+    /// that does not exist, or a coefficient that does not exist.
+    fn walk(&self, mut f: impl FnMut(usize, [usize; 4], usize)) -> Result<()> {
+        let nodes = self.spans.last().map_or(0, |s| s.first + s.count) as usize;
+        let mut pos = vec![u64::MAX; nodes];
+        if let Some(p) = pos.first_mut() {
+            *p = 0;
+        }
+        let levels = self.header.levels;
+        for sp in &self.spans {
+            let l = sp.level;
+            let g = self.layout.grid(l);
+            let pg = if l >= 1 { self.layout.grid(l - 1) } else { g };
+            let mut o = sp.off;
+            let mut child = 1 + sp.children_before;
+            for j in 0..sp.count {
+                let i = (sp.first + j) as usize;
+                let (mask, sig) = self.record(o);
+                let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
+                let here = pos[i];
+                if here != u64::MAX {
+                    let t = tree::unravel(here, g);
+                    let allowed =
+                        (tree::subbands(self.layout.high_mask(l, t)) & !1) | u16::from(l == levels);
+                    if sig.iter().any(|&s| s & !allowed != 0) {
+                        return Err(Error::format(
+                            0,
+                            format!("node {i}: coefficient for a subband that does not exist"),
+                        ));
+                    }
+                    if mask & !self.layout.child_slots(l, t) != 0 {
+                        return Err(Error::format(
+                            0,
+                            format!("node {i}: child bit for a child that does not exist"),
+                        ));
+                    }
+                    let mut m = mask;
+                    let mut r = 0u64;
+                    while m != 0 {
+                        let cs = m.trailing_zeros() as u8;
+                        m &= m - 1;
+                        if let Some(p) = usize::try_from(child + r)
+                            .ok()
+                            .and_then(|ci| pos.get_mut(ci))
+                        {
+                            *p = tree::ravel(self.layout.child(l, t, cs), pg);
+                        }
+                        r += 1;
+                    }
+                    f(l, t, o);
+                }
+                child += mask.count_ones() as u64;
+                o += self.hw + mask.count_ones() as usize + nv;
+            }
+        }
+        Ok(())
+    }
+
+    /// The whole field in the transform domain, by placing every available
+    /// coefficient and running the inverse transform (lfw §6.1).
+    fn planes<T: Copy + Default + Send + Sync>(
+        &self,
+        conv: impl Fn(u32) -> T + Sync,
+        inverse: impl Fn(&mut [T], [usize; 4], [Wavelet; 4]) -> Result<()> + Sync,
+    ) -> Result<Vec<T>> {
+        let n: usize = self.header.dims.iter().product();
+        let c = self.header.channels;
+        let mut clock = std::time::Instant::now();
+        let mut nodes = Vec::new();
+        self.walk(|l, t, o| nodes.push((l as u8, t, o)))?;
+        crate::stream::writer::phase("walk", &mut clock);
+        let offs: Vec<[usize; 16]> = (0..=self.header.levels)
+            .map(|l| std::array::from_fn(|s| self.layout.subband_offset(l, s as u8)))
+            .collect();
+        let mut planes = vec![T::default(); n * c];
+        planes
+            .par_chunks_mut(n)
+            .enumerate()
+            .try_for_each(|(ch, plane)| -> Result<()> {
+                for &(l, t, o) in &nodes {
+                    let l = l as usize;
+                    let (mask, sig) = self.record(o);
+                    let mut q = o
+                        + self.hw
+                        + mask.count_ones() as usize
+                        + sig[..ch]
+                            .iter()
+                            .map(|s| s.count_ones() as usize)
+                            .sum::<usize>();
+                    let base = self.layout.coef_index(l, t, 0);
+                    let mut m = sig[ch];
+                    while m != 0 {
+                        let s = m.trailing_zeros() as u8;
+                        m &= m - 1;
+                        plane[base + offs[l][s as usize]] = conv(self.arena[q]);
+                        q += 1;
+                    }
+                }
+                inverse(plane, self.header.dims, self.header.axis_wavelets())
+            })?;
+        crate::stream::writer::phase("place + inverse", &mut clock);
+        Ok(planes)
+    }
+
+    /// The whole field, interleaved, through `emit(value, out)` per sample
+    /// (values clamped to the sample range, not rounded).
+    fn field_with<T: Copy + Default + Send + Sync>(
+        &self,
+        emit: impl Fn(f32) -> T + Sync,
+    ) -> Result<Vec<T>> {
+        let n: usize = self.header.dims.iter().product();
+        let c = self.header.channels;
+        let mut out = vec![T::default(); n * c];
+        let mut clock = std::time::Instant::now();
+        if self.lossless {
+            let planes = self.planes(|w| w as i32, transform::inverse_i32)?;
+            out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
+                let mut f = [0f32; 4];
+                let (lo, len) = (b * 4096, o.len() / c);
+                let ps: [&[i32]; 4] = std::array::from_fn(|ch| {
+                    if ch < c {
+                        &planes[ch * n + lo..ch * n + lo + len]
+                    } else {
+                        &[]
+                    }
+                });
+                for (j, oo) in o.chunks_mut(c).enumerate() {
+                    let mut s = [0i32; 4];
+                    for (x, p) in s.iter_mut().zip(&ps).take(c) {
+                        *x = p[j];
+                    }
+                    self.chain.finish_i32(s, &mut f);
+                    for (x, &y) in oo.iter_mut().zip(&f) {
+                        *x = emit(y);
+                    }
+                }
+            });
+        } else {
+            let planes = self.planes(f32::from_bits, transform::inverse_f32)?;
+            out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
+                let mut f = [0f32; 4];
+                let (lo, len) = (b * 4096, o.len() / c);
+                let ps: [&[f32]; 4] = std::array::from_fn(|ch| {
+                    if ch < c {
+                        &planes[ch * n + lo..ch * n + lo + len]
+                    } else {
+                        &[]
+                    }
+                });
+                for (j, oo) in o.chunks_mut(c).enumerate() {
+                    let mut s = [0f32; 4];
+                    for (x, p) in s.iter_mut().zip(&ps).take(c) {
+                        *x = p[j];
+                    }
+                    self.chain.finish_f32(s, &mut f);
+                    for (x, &y) in oo.iter_mut().zip(&f) {
+                        *x = emit(y);
+                    }
+                }
+            });
+        }
+        crate::stream::writer::phase("finish", &mut clock);
+        Ok(out)
+    }
+
+    /// The whole field as interleaved f32 values, clamped to the sample
+    /// range but not rounded (what [`query`](Self::query) returns per sample).
+    pub fn decode_values(&self) -> Result<Vec<f32>> {
+        self.field_with(|v| v)
+    }
+
+    /// The whole field in its original sample type (rounded to nearest and
+    /// clamped), through the inverse transform.
+    pub fn decode_field(&self) -> Result<LightField> {
+        let (d, c) = (self.header.dims, self.header.channels);
+        // Values are already clamped to [0, peak]: adding 0.5 and truncating rounds.
+        let samples = match self.header.sample_type {
+            SampleType::U8 => Samples::U8(self.field_with(|v| (v + 0.5) as u8)?),
+            SampleType::U16 => Samples::U16(self.field_with(|v| (v + 0.5) as u16)?),
+            SampleType::F32 => Samples::F32(self.field_with(|v| v)?),
+        };
+        LightField::new(d, c, samples)?.with_geometry(self.header.geometry)
+    }
+
+    /// The box `lo..hi` (half-open per axis) as a field of its own, with the
+    /// geometry of those samples, by point queries in parallel (Haar only).
+    pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
+        let d = self.header.dims;
+        if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
+            return Err(Error::param(format!(
+                "bad region {lo:?}..{hi:?} for dims {d:?}"
+            )));
+        }
+        if self.header.wavelets != [Wavelet::Haar; 2] {
+            return Err(Error::param("decode_region needs a Haar stream"));
+        }
+        let c = self.header.channels;
+        let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
+        let count: usize = rd.iter().product();
+        crate::field::checked_len(rd, c)?;
+        let mut out = vec![0f32; count * c];
+        let row = rd[3];
+        out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
+            let i2 = r % rd[2];
+            let i1 = (r / rd[2]) % rd[1];
+            let i0 = r / (rd[2] * rd[1]);
+            for (j, oo) in o.chunks_mut(c).enumerate() {
+                self.query_in_range([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
+            }
+        });
+        let lf = LightField::new(rd, c, Samples::from_f32(self.header.sample_type, &out))?;
+        let g = self.header.geometry;
+        let mut sub = Geometry {
+            lo: [0.0; 4],
+            hi: [0.0; 4],
+        };
+        for k in 0..4 {
+            sub.lo[k] = g.coord(d, k, lo[k] as f64);
+            sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
+        }
+        lf.with_geometry(sub)
     }
 }
 
-/// The in-memory store of [`Decoder`]: all nodes in one array, all values in another.
+/// Child slot of the level-`l` node holding sample `idx`: bit `3 - k` is
+/// bit `l - 1` of `idx[k]` (0 on axes the level does not split, since those
+/// indices are below `2^(l-1)`).
+#[inline]
+fn slot_of(idx: [usize; 4], l: usize) -> u32 {
+    let sh = l - 1;
+    (((idx[0] >> sh) & 1) << 3
+        | ((idx[1] >> sh) & 1) << 2
+        | ((idx[2] >> sh) & 1) << 1
+        | ((idx[3] >> sh) & 1)) as u32
+}
+
+/// Dequantised values of a chunk, with the step of each value's channel.
+fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
+    let c = header.channels;
+    let q: Vec<Quantiser> = (0..c)
+        .map(|ch| Quantiser {
+            step: header.steps[ch],
+            offset: header.offset,
+        })
+        .collect();
+    let mut out = Vec::with_capacity(nodes.vals.len());
+    let mut p = 0usize;
+    for sig in nodes.sig.chunks(c) {
+        for (ch, s) in sig.iter().enumerate() {
+            for _ in 0..s.count_ones() {
+                out.push(q[ch].dequantise(nodes.vals[p]));
+                p += 1;
+            }
+        }
+    }
+    out
+}
+
+impl RaySource for Decoder {
+    fn dims(&self) -> [usize; 4] {
+        self.header.dims
+    }
+    fn channels(&self) -> usize {
+        self.header.channels
+    }
+    fn geometry(&self) -> Geometry {
+        self.header.geometry
+    }
+    fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
+        let d = self.header.dims;
+        let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
+        self.query_in_range(i, out);
+    }
+}
+
+/// A [`NodeStore`] of plain arrays (all nodes in one, all values in another),
+/// used to check the generic walk against the arena walk.
+#[cfg(test)]
 struct Arrays<'a, T> {
     nodes: &'a [Node],
     vals: &'a [T],
 }
 
+#[cfg(test)]
 impl<T> NodeStore<T> for Arrays<'_, T> {
     #[inline]
     fn with_node<R>(&self, i: usize, _level: usize, f: impl FnOnce(&Node, &[T]) -> R) -> Option<R> {
@@ -376,6 +874,7 @@ impl Chain {
     }
 
     /// The root's DC values (a pyramid of 0 levels).
+    #[cfg_attr(not(test), allow(dead_code))]
     #[inline]
     fn root_only<T: Copy + Default>(&self, store: &impl NodeStore<T>) -> [T; 4] {
         let c = self.header.channels;
@@ -394,11 +893,101 @@ impl Chain {
         s
     }
 
-    /// Top-down walk for the float (orthonormal Haar) pyramid: returns the
-    /// transformed-domain value of every channel at `idx`.
+    /// One level of the lossy Haar chain (lfw §6.2): folds the node's values
+    /// (`val(p)` is its `p`-th value, channel by channel, subband by subband)
+    /// into the scaling values `s` of the child in `slot`.
+    #[inline]
+    pub(crate) fn step_f32(
+        &self,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> f32,
+        s: &mut [f32; 4],
+    ) {
+        let mut p = 0;
+        let scale = self.scale[l];
+        for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+            let mut acc = *sc;
+            let mut m = sig[ch];
+            while m != 0 {
+                let b = m.trailing_zeros();
+                m &= m - 1;
+                // (-1)^popcount(b & slot), branch-free: flip the sign bit.
+                let flip = ((b & slot).count_ones() & 1) << 31;
+                acc += f32::from_bits(val(p).to_bits() ^ flip);
+                p += 1;
+            }
+            *sc = acc * scale;
+        }
+    }
+
+    /// Scales `s` through the levels `l..=1` of missing nodes (zero details).
+    #[inline]
+    pub(crate) fn missing_below(&self, l: usize, s: &mut [f32; 4]) {
+        if l >= 1 {
+            for sc in s.iter_mut() {
+                *sc *= self.cum[l];
+            }
+        }
+    }
+
+    /// One level of the lossless Haar chain (lfw §6.2): the inverse of
+    /// every split axis in the order 3, 2, 1, 0 on the node's 2 x .. x 2
+    /// block, keeping the half that holds the child in `slot` (bit-exact
+    /// with the full inverse).
+    #[inline]
+    pub(crate) fn step_i32(
+        &self,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> i32,
+        s: &mut [i32; 4],
+    ) {
+        let mut p = 0;
+        let split = self.split[l];
+        let slot = slot as u8;
+        for (ch, sc) in s.iter_mut().enumerate().take(self.header.channels) {
+            let mut blk = [0i32; 16];
+            blk[0] = *sc;
+            let mut m = sig[ch];
+            while m != 0 {
+                let b = m.trailing_zeros() as usize;
+                m &= m - 1;
+                blk[b] = val(p);
+                p += 1;
+            }
+            let mut done = 0u8;
+            for k in (0..4).rev() {
+                let bit = tree::axis_bit(k);
+                if split & bit == 0 {
+                    continue;
+                }
+                for sb in 0..16u8 {
+                    if sb & (done | bit) != 0 || sb & !split != 0 {
+                        continue;
+                    }
+                    let lo = blk[sb as usize];
+                    let h = blk[(sb | bit) as usize];
+                    let b = lo.wrapping_sub(h >> 1);
+                    blk[sb as usize] = if slot & bit != 0 {
+                        b
+                    } else {
+                        b.wrapping_add(h)
+                    };
+                }
+                done |= bit;
+            }
+            *sc = blk[0];
+        }
+    }
+
+    #[cfg_attr(not(test), allow(dead_code))]
+    /// Top-down walk over any [`NodeStore`] for the float (orthonormal Haar)
+    /// pyramid: returns the transformed-domain value of every channel at `idx`.
     #[inline]
     pub(crate) fn walk_f32(&self, store: &impl NodeStore<f32>, idx: [usize; 4]) -> [f32; 4] {
-        let c = self.header.channels;
         let mut l = self.header.levels;
         if l == 0 {
             return self.root_only(store);
@@ -408,48 +997,32 @@ impl Chain {
         while l >= 1 {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
-            let scale = self.scale[l];
             let next = store.with_node(ni, l, |nd, vals| {
                 let next = child(nd, slot);
                 if let Some(n) = next {
                     store.prefetch(n, l - 1);
                 }
-                let mut p = 0;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    let mut acc = *sc;
-                    let mut m = nd.sig[ch];
-                    while m != 0 {
-                        let b = m.trailing_zeros();
-                        m &= m - 1;
-                        let v = vals.get(p).copied().unwrap_or(0.0);
-                        p += 1;
-                        // Sign of the Haar basis function at `slot`: flip the sign bit, no branch.
-                        let neg = ((b & slot).count_ones() & 1) << 31;
-                        acc += f32::from_bits(v.to_bits() ^ neg);
-                    }
-                    *sc = acc * scale;
-                }
+                self.step_f32(
+                    l,
+                    slot,
+                    &nd.sig,
+                    |p| vals.get(p).copied().unwrap_or(0.0),
+                    &mut s,
+                );
                 next
             });
             let Some(next) = next else { break };
             node = next;
             l -= 1;
         }
-        if l >= 1 {
-            for sc in s.iter_mut() {
-                *sc *= self.cum[l];
-            }
-        }
+        self.missing_below(l, &mut s);
         s
     }
 
-    /// Top-down walk for the integer S-transform pyramid: per level, the
-    /// inverse of every split axis in the order 3, 2, 1, 0 on the node's
-    /// 2 x .. x 2 block, keeping the half that holds `idx` (bit-exact with
-    /// the full inverse).
+    #[cfg_attr(not(test), allow(dead_code))]
+    /// Top-down walk over any [`NodeStore`] for the integer S-transform pyramid.
     #[inline]
     pub(crate) fn walk_i32(&self, store: &impl NodeStore<i32>, idx: [usize; 4]) -> [i32; 4] {
-        let c = self.header.channels;
         let levels = self.header.levels;
         if levels == 0 {
             return self.root_only(store);
@@ -457,50 +1030,20 @@ impl Chain {
         let mut s = [0i32; 4];
         let mut node = Some(0usize);
         for l in (1..=levels).rev() {
-            // A missing node has zero details: the S-transform inverse then
-            // copies the scaling value down unchanged.
             let Some(ni) = node else { break };
-            let slot = slot_of(idx, l) as u8;
-            let split = self.split[l];
+            let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {
-                let next = child(nd, slot as u32);
+                let next = child(nd, slot);
                 if let Some(n) = next {
                     store.prefetch(n, l - 1);
                 }
-                let mut p = 0;
-                for (ch, sc) in s.iter_mut().enumerate().take(c) {
-                    let mut blk = [0i32; 16];
-                    blk[0] = *sc;
-                    let mut m = nd.sig[ch];
-                    while m != 0 {
-                        let b = m.trailing_zeros() as usize;
-                        m &= m - 1;
-                        blk[b] = vals.get(p).copied().unwrap_or(0);
-                        p += 1;
-                    }
-                    let mut done = 0u8;
-                    for k in (0..4).rev() {
-                        let bit = tree::axis_bit(k);
-                        if split & bit == 0 {
-                            continue;
-                        }
-                        for sb in 0..16u8 {
-                            if sb & (done | bit) != 0 || sb & !split != 0 {
-                                continue;
-                            }
-                            let lo = blk[sb as usize];
-                            let h = blk[(sb | bit) as usize];
-                            let b = lo.wrapping_sub(h >> 1);
-                            blk[sb as usize] = if slot & bit != 0 {
-                                b
-                            } else {
-                                b.wrapping_add(h)
-                            };
-                        }
-                        done |= bit;
-                    }
-                    *sc = blk[0];
-                }
+                self.step_i32(
+                    l,
+                    slot,
+                    &nd.sig,
+                    |p| vals.get(p).copied().unwrap_or(0),
+                    &mut s,
+                );
                 next
             });
             let Some(next) = next else { break };
@@ -547,6 +1090,9 @@ impl Chain {
     }
 }
 
+// The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
+// `Decoder` has its own arena walk over the same arithmetic.
+#[cfg_attr(not(test), allow(dead_code))]
 /// Stream index of the child of `nd` in `slot`, if it has one.
 #[inline]
 fn child(nd: &Node, slot: u32) -> Option<usize> {
@@ -556,210 +1102,70 @@ fn child(nd: &Node, slot: u32) -> Option<usize> {
     Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
 }
 
-impl Decoder {
-    /// Positions of the reachable nodes: `(level, grid index)` per stream
-    /// index, `None` where unreachable (lfw §5.3). Fails on a child bit for
-    /// a child that does not exist.
-    fn positions(&self) -> Result<Vec<Option<(u8, u64)>>> {
-        let mut pos: Vec<Option<(u8, u64)>> = vec![None; self.nodes.len()];
-        if let Some(p) = pos.first_mut() {
-            *p = Some((self.header.levels as u8, 0));
-        }
-        for i in 0..self.nodes.len() {
-            let Some((l, g)) = pos[i] else { continue };
-            let nd = self.nodes[i];
-            let l = l as usize;
-            if l < 2 || nd.mask == 0 {
-                continue;
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stream::{encode, EncodeOptions, Rate};
+
+    /// The generic walk over plain arrays (what the lazy stores use) and the
+    /// arena walk of [`Decoder`] give identical values everywhere.
+    #[test]
+    fn store_walk_equals_arena_walk() {
+        let dims = [3, 5, 6, 7];
+        let n: usize = dims.iter().product();
+        let v: Vec<u8> = (0..n * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+        let lf = LightField::new(dims, 3, Samples::U8(v)).unwrap();
+        for rate in [Rate::Step(6.0), Rate::Lossless] {
+            let opts = EncodeOptions {
+                rate,
+                chunk_nodes: 5,
+                ..EncodeOptions::default()
+            };
+            let bytes = encode(&lf, &opts).unwrap().bytes;
+            let dec = Decoder::new(&bytes).unwrap();
+            let index = reader::scan(&bytes, &Limits::default(), false).unwrap();
+            let h = &index.header;
+            let mut nodes = vec![Node::default(); h.total_nodes as usize];
+            let (mut vf, mut vi) = (Vec::new(), Vec::new());
+            for info in &index.chunks {
+                let cn = reader::decode_chunk(&bytes, h, info).unwrap();
+                let base = match chunk_values(&cn, h, info.offset).unwrap() {
+                    Coefs::F32(x) => {
+                        vf.extend_from_slice(&x);
+                        vf.len() - x.len()
+                    }
+                    Coefs::I32(x) => {
+                        vi.extend_from_slice(&x);
+                        vi.len() - x.len()
+                    }
+                };
+                let (linked, _) = link_chunk(&cn, &info.header, h.channels, base as u64);
+                let f = info.header.first_node as usize;
+                nodes[f..f + linked.len()].copy_from_slice(&linked);
             }
-            let t = tree::unravel(g, self.layout.grid(l));
-            if nd.mask & !self.layout.child_slots(l, t) != 0 {
-                return Err(Error::format(0, format!("node {i}: child bit for a child that does not exist")));
-            }
-            let pg = self.layout.grid(l - 1);
-            let mut m = nd.mask;
-            let mut r = 0usize;
-            while m != 0 {
-                let c = m.trailing_zeros() as u8;
-                m &= m - 1;
-                let ci = nd.first_child as usize + r;
-                r += 1;
-                if nd.first_child != u32::MAX && ci < pos.len() && ci > i {
-                    pos[ci] = Some(((l - 1) as u8, tree::ravel(self.layout.child(l, t, c), pg)));
+            let chain = Chain::new(h);
+            for i in 0..n {
+                let t = [i / 210, (i / 42) % 5, (i / 7) % 6, i % 7];
+                if rate == Rate::Lossless {
+                    let a = chain.walk_i32(
+                        &Arrays {
+                            nodes: &nodes,
+                            vals: &vi,
+                        },
+                        t,
+                    );
+                    assert_eq!(a, dec.chain_i32(t), "{t:?}");
+                } else {
+                    let a = chain.walk_f32(
+                        &Arrays {
+                            nodes: &nodes,
+                            vals: &vf,
+                        },
+                        t,
+                    );
+                    assert_eq!(a, dec.chain_f32(t), "{t:?}");
                 }
             }
         }
-        Ok(pos)
-    }
-
-    /// The whole field in the transform domain, by placing every available
-    /// coefficient and running the inverse transform (lfw §6.1).
-    fn planes<T: Copy + Default + Send + Sync>(
-        &self,
-        vals: &[T],
-        inverse: impl Fn(&mut [T], [usize; 4], [Wavelet; 4]) -> Result<()> + Sync,
-    ) -> Result<Vec<T>> {
-        let n: usize = self.header.dims.iter().product();
-        let c = self.header.channels;
-        let pos = self.positions()?;
-        let mut planes = vec![T::default(); n * c];
-        planes
-            .par_chunks_mut(n)
-            .enumerate()
-            .try_for_each(|(ch, plane)| -> Result<()> {
-                for (nd, p) in self.nodes.iter().zip(&pos) {
-                    let Some((l, g)) = *p else { continue };
-                    let l = l as usize;
-                    let t = tree::unravel(g, self.layout.grid(l));
-                    let root = if l == self.header.levels { 1 } else { 0 };
-                    let allowed = (tree::subbands(self.layout.high_mask(l, t)) & !1) | root;
-                    let mut q = nd.coef as usize + nd.sig[..ch].iter().map(|s| s.count_ones() as usize).sum::<usize>();
-                    let mut m = nd.sig[ch];
-                    if m & !allowed != 0 {
-                        return Err(Error::format(0, "coefficient for a subband that does not exist"));
-                    }
-                    while m != 0 {
-                        let s = m.trailing_zeros() as u8;
-                        m &= m - 1;
-                        plane[self.layout.coef_index(l, t, s)] = vals[q];
-                        q += 1;
-                    }
-                }
-                inverse(plane, self.header.dims, self.header.axis_wavelets())
-            })?;
-        Ok(planes)
-    }
-
-    /// The whole field as interleaved f32 values, clamped to the sample
-    /// range but not rounded (what [`query`](Self::query) returns per sample).
-    pub fn decode_values(&self) -> Result<Vec<f32>> {
-        let n: usize = self.header.dims.iter().product();
-        let c = self.header.channels;
-        let mut out = vec![0f32; n * c];
-        match &self.coefs {
-            Coefs::F32(v) => {
-                let planes = self.planes(v, transform::inverse_f32)?;
-                out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
-                    for (j, oo) in o.chunks_mut(c).enumerate() {
-                        let i = b * 4096 + j;
-                        let mut s = [0f32; 4];
-                        for (ch, x) in s.iter_mut().enumerate().take(c) {
-                            *x = planes[ch * n + i];
-                        }
-                        self.chain.finish_f32(s, oo);
-                    }
-                });
-            }
-            Coefs::I32(v) => {
-                let planes = self.planes(v, transform::inverse_i32)?;
-                out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
-                    for (j, oo) in o.chunks_mut(c).enumerate() {
-                        let i = b * 4096 + j;
-                        let mut s = [0i32; 4];
-                        for (ch, x) in s.iter_mut().enumerate().take(c) {
-                            *x = planes[ch * n + i];
-                        }
-                        self.chain.finish_i32(s, oo);
-                    }
-                });
-            }
-        }
-        Ok(out)
-    }
-
-    /// The whole field in its original sample type (rounded and clamped),
-    /// through the inverse transform.
-    pub fn decode_field(&self) -> Result<LightField> {
-        let v = self.decode_values()?;
-        let lf = LightField::new(
-            self.header.dims,
-            self.header.channels,
-            Samples::from_f32(self.header.sample_type, &v),
-        )?;
-        lf.with_geometry(self.header.geometry)
-    }
-
-    /// The box `lo..hi` (half-open per axis) as a field of its own, with the
-    /// geometry of those samples, by point queries in parallel (Haar only).
-    pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
-        let d = self.header.dims;
-        if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
-            return Err(Error::param(format!("bad region {lo:?}..{hi:?} for dims {d:?}")));
-        }
-        if self.header.wavelets != [Wavelet::Haar; 2] {
-            return Err(Error::param("decode_region needs a Haar stream"));
-        }
-        let c = self.header.channels;
-        let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
-        let count: usize = rd.iter().product();
-        crate::field::checked_len(rd, c)?;
-        let mut out = vec![0f32; count * c];
-        // Rows of the box (fixed x1, x2, d1) in parallel; each walks the
-        // chains once per row, sharing the coarse part of the walk.
-        let row = rd[3];
-        out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
-            let i2 = r % rd[2];
-            let i1 = (r / rd[2]) % rd[1];
-            let i0 = r / (rd[2] * rd[1]);
-            for (j, oo) in o.chunks_mut(c).enumerate() {
-                self.query_in_range([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
-            }
-        });
-        let lf = LightField::new(rd, c, Samples::from_f32(self.header.sample_type, &out))?;
-        let g = self.header.geometry;
-        let mut sub = Geometry { lo: [0.0; 4], hi: [0.0; 4] };
-        for k in 0..4 {
-            sub.lo[k] = g.coord(d, k, lo[k] as f64);
-            sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
-        }
-        lf.with_geometry(sub)
-    }
-}
-
-/// Child slot of the level-`l` node holding sample `idx`: bit `3 - k` is
-/// bit `l - 1` of `idx[k]` (0 on axes the level does not split, since those
-/// indices are below `2^(l-1)`).
-#[inline]
-fn slot_of(idx: [usize; 4], l: usize) -> u32 {
-    let sh = l - 1;
-    (((idx[0] >> sh) & 1) << 3 | ((idx[1] >> sh) & 1) << 2 | ((idx[2] >> sh) & 1) << 1 | ((idx[3] >> sh) & 1)) as u32
-}
-
-/// Dequantised values of a chunk, with the step of each value's channel.
-fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
-    let c = header.channels;
-    let q: Vec<Quantiser> = (0..c)
-        .map(|ch| Quantiser {
-            step: header.steps[ch],
-            offset: header.offset,
-        })
-        .collect();
-    let mut out = Vec::with_capacity(nodes.vals.len());
-    let mut p = 0usize;
-    for sig in nodes.sig.chunks(c) {
-        for (ch, s) in sig.iter().enumerate() {
-            for _ in 0..s.count_ones() {
-                out.push(q[ch].dequantise(nodes.vals[p]));
-                p += 1;
-            }
-        }
-    }
-    out
-}
-
-impl RaySource for Decoder {
-    fn dims(&self) -> [usize; 4] {
-        self.header.dims
-    }
-    fn channels(&self) -> usize {
-        self.header.channels
-    }
-    fn geometry(&self) -> Geometry {
-        self.header.geometry
-    }
-    fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
-        let d = self.header.dims;
-        let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
-        self.query_in_range(i, out);
     }
 }

@@ -1,6 +1,11 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod decode;
+mod demo;
+mod encode;
+mod info;
 mod progressive;
+mod render;
 mod synth;
 mod util;
 mod view;
@@ -21,6 +26,18 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Render an image through an optical bench (paper eqs. 17-19), e.g.
+    /// `lfw render ../shared/data/hci-antinous --bench formats/benches/perspective.toml -o view.png --json`
+    Render(render::Args),
+    /// Render numbered frames while sweeping one bench parameter (an orbit,
+    /// a focus sweep), e.g. `lfw sequence synth:planes --bench
+    /// formats/benches/orbit.toml --sweep 2.degrees=-15:15 --frames 31 -o frames/`
+    Sequence(render::SequenceArgs),
+    /// Start here: encode a light field, render it from the stream and from a
+    /// small prefix through the paper's perspective camera, print speed against error.
+    ///
+    /// Example: lfw demo            (synthetic planes; files in lfw-demo/)
+    Demo(demo::Args),
     /// Make a synthetic light field by exact ray casting (or a numerics test case).
     ///
     /// Example: lfw synth planes --dims 9,9,256,256 -o planes.npy
@@ -29,6 +46,18 @@ enum Command {
     ///
     /// Example: lfw compare original.npy decoded.npy --json
     Compare(compare::Args),
+    /// Encode a light field into a progressive .lfw stream (formats/lfw.md).
+    ///
+    /// Example: lfw encode synth:paper@128,128,64,64 -o paper.lfw --quality 60
+    Encode(encode::Args),
+    /// Decode a .lfw stream, or its first N bytes, to a .npy file or a view folder.
+    ///
+    /// Example: lfw decode paper.lfw -o paper.npy --bytes 100000
+    Decode(decode::Args),
+    /// Describe a .lfw stream: header, and nodes, bytes and coefficients per level.
+    ///
+    /// Example: lfw info paper.lfw
+    Info(info::Args),
     /// Export views of a light field as PNG: the whole grid, or one view.
     ///
     /// Example: lfw view planes.npy --centre -o centre.png
@@ -43,10 +72,16 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result: lfw::Result<()> = match cli.command {
+        Command::Render(a) => render::run(a),
+        Command::Sequence(a) => render::run_sequence(a),
+        Command::Demo(a) => demo::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Compare(a) => compare::run(a),
         Command::View(a) => view::run(a),
         Command::Progressive(a) => progressive::run(a),
+        Command::Encode(a) => encode::run(a),
+        Command::Decode(a) => decode::run(a),
+        Command::Info(a) => info::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -88,7 +88,10 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
             && h.children_before >= children
             && h.first_node + h.nodes <= header.total_nodes;
         if !order_ok {
-            return Err(Error::format(at, "chunk out of order or beyond the announced nodes"));
+            return Err(Error::format(
+                at,
+                "chunk out of order or beyond the announced nodes",
+            ));
         }
         if chunks.len() as u64 >= limits.max_chunks.min(header.total_chunks) {
             return Err(Error::format(at, "more chunks than the header announces"));
@@ -152,10 +155,21 @@ pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<C
             offset: info.offset,
         });
     }
-    let raw = zstd::bulk::decompress(payload, h.raw_len as usize)
+    // Streamed, so memory follows the bytes actually produced: a frame
+    // whose header claims `raw_len` bytes but holds a few costs a few
+    // (zstd::bulk would reserve `raw_len` up front).
+    let mut raw =
+        Vec::with_capacity((h.raw_len as usize).min(payload.len().saturating_mul(8) + 4096));
+    zstd::stream::read::Decoder::with_buffer(payload)
+        .and_then(|d| {
+            std::io::Read::read_to_end(&mut std::io::Read::take(d, h.raw_len + 1), &mut raw)
+        })
         .map_err(|e| Error::format(info.offset, format!("chunk payload: zstd: {e}")))?;
     if raw.len() as u64 != h.raw_len {
-        return Err(Error::format(info.offset, "chunk payload: wrong decompressed length"));
+        return Err(Error::format(
+            info.offset,
+            "chunk payload: wrong decompressed length",
+        ));
     }
     let layout = header.layout();
     chunk::decode_raw(
