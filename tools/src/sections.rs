@@ -92,7 +92,7 @@ impl Plan {
             codec_dims: [9, 9, 128, 128],
             steps: vec![1.0, 2.0, 4.0, 8.0, 16.0],
             codec_reps: Reps { warmup: 1, reps: 3 },
-            queries: 300_000,
+            queries: 200_000,
             prefixes: vec![0.01, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0],
             scaling_dims: vec![
                 [4, 4, 32, 32],
