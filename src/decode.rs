@@ -184,6 +184,17 @@ pub struct Decoder {
     hw: usize,
     usage: Usage,
     chain: Chain,
+    /// Placed (not inverted) coefficient planes of a biorthogonal stream,
+    /// built on the first point query: CDF synthesis functions overlap, so
+    /// a query reads the chain plus its neighbours (issue 4, eval_point).
+    placed: std::sync::OnceLock<Placed>,
+}
+
+/// Coefficient planes in the Mallat layout of the transform, one per channel.
+#[derive(Clone, Debug)]
+enum Placed {
+    F32(Vec<f32>),
+    I32(Vec<i32>),
 }
 
 impl Decoder {
@@ -382,6 +393,7 @@ impl Decoder {
             lossless,
             hw,
             usage,
+            placed: std::sync::OnceLock::new(),
         })
     }
 
@@ -437,12 +449,59 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        if self.lossless {
+        if self.header.wavelets != [Wavelet::Haar; 2] {
+            self.query_biorthogonal(idx, out);
+        } else if self.lossless {
             let s = self.chain_i32(idx);
             self.chain.finish_i32(s, out);
         } else {
             let s = self.chain_f32(idx);
             self.chain.finish_f32(s, out);
+        }
+    }
+
+    /// Exact point query of a stream with CDF 5/3 or 9/7 axes: the values
+    /// the full inverse gives at `idx`, reading only the coefficients whose
+    /// synthesis support covers it ([`transform::eval_point`]).
+    #[cold]
+    fn query_biorthogonal(&self, idx: [usize; 4], out: &mut [f32]) {
+        let dims = self.header.dims;
+        let w = self.header.axis_wavelets();
+        let n: usize = dims.iter().product();
+        let st = crate::field::strides(dims, 1);
+        let flat = |p: [usize; 4]| p[0] * st[0] + p[1] * st[1] + p[2] * st[2] + p[3];
+        let placed = self.placed.get_or_init(|| {
+            // Placement cannot fail on a decoded arena; an empty plane reads as zero.
+            if self.lossless {
+                Placed::I32(
+                    self.planes(|v| v as i32, |_, _, _| Ok(()))
+                        .unwrap_or_default(),
+                )
+            } else {
+                Placed::F32(
+                    self.planes(f32::from_bits, |_, _, _| Ok(()))
+                        .unwrap_or_default(),
+                )
+            }
+        });
+        let c = self.header.channels;
+        match placed {
+            Placed::F32(p) => {
+                let mut s = [0f32; 4];
+                for (ch, x) in s.iter_mut().enumerate().take(c) {
+                    let get = |q: [usize; 4]| p.get(ch * n + flat(q)).copied().unwrap_or(0.0);
+                    *x = transform::eval_point(dims, w, get, idx);
+                }
+                self.chain.finish_f32(s, out);
+            }
+            Placed::I32(p) => {
+                let mut s = [0i32; 4];
+                for (ch, x) in s.iter_mut().enumerate().take(c) {
+                    let get = |q: [usize; 4]| p.get(ch * n + flat(q)).copied().unwrap_or(0);
+                    *x = transform::eval_point_i32(dims, w, get, idx).unwrap_or(0);
+                }
+                self.chain.finish_i32(s, out);
+            }
         }
     }
 
