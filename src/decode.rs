@@ -403,7 +403,9 @@ impl Decoder {
     /// The values of the `channels` channels of sample `idx` (the
     /// reconstruction clamped to the sample range, not rounded), by walking
     /// the single chain of nodes whose support holds it (eqs. 21-22).
+    /// Haar streams only (lfw §6.2); other wavelets are a [`Error::Param`].
     pub fn query(&self, idx: [usize; 4], out: &mut [f32]) -> Result<()> {
+        self.check_haar()?;
         let d = self.header.dims;
         if (0..4).any(|k| idx[k] >= d[k]) {
             return Err(Error::param(format!("sample {idx:?} outside dims {d:?}")));
@@ -417,6 +419,7 @@ impl Decoder {
 
     /// [`query`](Self::query) for many samples: `out` holds `channels` values per index.
     pub fn query_batch(&self, idx: &[[usize; 4]], out: &mut [f32]) -> Result<()> {
+        self.check_haar()?;
         let c = self.header.channels;
         if out.len() != idx.len() * c {
             return Err(Error::param("output length must be indices * channels"));
@@ -444,6 +447,16 @@ impl Decoder {
             let s = self.chain_f32(idx);
             self.chain.finish_f32(s, out);
         }
+    }
+
+    /// Point queries walk the Haar synthesis chain (lfw §6.2).
+    fn check_haar(&self) -> Result<()> {
+        if self.header.wavelets != [Wavelet::Haar; 2] {
+            return Err(Error::param(
+                "point queries need a Haar stream (use decode_field for other wavelets)",
+            ));
+        }
+        Ok(())
     }
 
     /// Child mask and significance masks of the record at `o`.
@@ -828,6 +841,8 @@ impl RaySource for Decoder {
     fn geometry(&self) -> Geometry {
         self.header.geometry
     }
+    /// The Haar chain walk of [`Decoder::query`] (meaningful for Haar
+    /// streams only; check with [`Decoder::query`] first for others).
     fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
         let d = self.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
