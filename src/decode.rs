@@ -415,6 +415,7 @@ impl Decoder {
     /// The values of the `channels` channels of sample `idx` (the
     /// reconstruction clamped to the sample range, not rounded), by walking
     /// the single chain of nodes whose support holds it (eqs. 21-22).
+    /// Haar streams only (lfw §6.2); other wavelets are a [`Error::Param`].
     pub fn query(&self, idx: [usize; 4], out: &mut [f32]) -> Result<()> {
         let d = self.header.dims;
         if (0..4).any(|k| idx[k] >= d[k]) {
@@ -887,6 +888,8 @@ impl RaySource for Decoder {
     fn geometry(&self) -> Geometry {
         self.header.geometry
     }
+    /// The Haar chain walk of [`Decoder::query`] (meaningful for Haar
+    /// streams only; check with [`Decoder::query`] first for others).
     fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
         let d = self.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
