@@ -138,14 +138,15 @@ fn the_cache_stays_inside_its_budget() {
     let enc = encode(&lf, &opts(Rate::Step(2.0))).unwrap();
     // Measure one chunk's decoded size: a cache that can hold everything.
     let all = LazyDecoder::with_options(&enc.bytes[..], small_cache(1 << 30)).unwrap();
-    let full = all.decode_region([0; 4], lf.dims()).unwrap();
+    // One thread: parallel queries may race to decode the same chunk, which
+    // would make the count below depend on scheduling.
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let full = one.install(|| all.decode_region([0; 4], lf.dims()).unwrap());
     let total = all.resident_bytes();
     assert!(total > 0);
-    // Parallel queries may race to decode the same chunk (at most once per thread each).
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()) as u64;
     let decoded = all.chunks_decoded();
     assert!(
-        (enc.stats.chunks..=enc.stats.chunks + threads * 4).contains(&decoded),
+        decoded == enc.stats.chunks,
         "a big cache decodes each chunk about once: {decoded} decodes of {} chunks",
         enc.stats.chunks
     );
