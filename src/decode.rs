@@ -193,7 +193,10 @@ impl Decoder {
             let h = &info.header;
             let (cn, vals) = match d {
                 Ok(x) => x,
-                Err(e) if opts.salvage && matches!(e, Error::Checksum { .. } | Error::Format { .. }) => {
+                Err(e)
+                    if opts.salvage
+                        && matches!(e, Error::Checksum { .. } | Error::Format { .. }) =>
+                {
                     usage.lost_chunks.push(info.offset);
                     expect_cb = None;
                     continue;
@@ -203,7 +206,10 @@ impl Decoder {
             if !opts.salvage {
                 // Links must agree with the records (lfw §4.3).
                 if expect_cb.is_some_and(|cb| cb != h.children_before) {
-                    return Err(Error::format(info.offset, "children count disagrees with the previous chunk"));
+                    return Err(Error::format(
+                        info.offset,
+                        "children count disagrees with the previous chunk",
+                    ));
                 }
                 match level_first_cb {
                     Some((l, cb)) if l != h.level && h.first_node != cb + 1 => {
@@ -555,7 +561,10 @@ impl Decoder {
             }
             let t = tree::unravel(g, self.layout.grid(l));
             if nd.mask & !self.layout.child_slots(l, t) != 0 {
-                return Err(Error::format(0, format!("node {i}: child bit for a child that does not exist")));
+                return Err(Error::format(
+                    0,
+                    format!("node {i}: child bit for a child that does not exist"),
+                ));
             }
             let pg = self.layout.grid(l - 1);
             let mut m = nd.mask;
@@ -594,10 +603,17 @@ impl Decoder {
                     let t = tree::unravel(g, self.layout.grid(l));
                     let root = if l == self.header.levels { 1 } else { 0 };
                     let allowed = (tree::subbands(self.layout.high_mask(l, t)) & !1) | root;
-                    let mut q = nd.coef as usize + nd.sig[..ch].iter().map(|s| s.count_ones() as usize).sum::<usize>();
+                    let mut q = nd.coef as usize
+                        + nd.sig[..ch]
+                            .iter()
+                            .map(|s| s.count_ones() as usize)
+                            .sum::<usize>();
                     let mut m = nd.sig[ch];
                     if m & !allowed != 0 {
-                        return Err(Error::format(0, "coefficient for a subband that does not exist"));
+                        return Err(Error::format(
+                            0,
+                            "coefficient for a subband that does not exist",
+                        ));
                     }
                     while m != 0 {
                         let s = m.trailing_zeros() as u8;
@@ -665,7 +681,9 @@ impl Decoder {
     pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
         let d = self.header.dims;
         if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
-            return Err(Error::param(format!("bad region {lo:?}..{hi:?} for dims {d:?}")));
+            return Err(Error::param(format!(
+                "bad region {lo:?}..{hi:?} for dims {d:?}"
+            )));
         }
         if self.header.wavelets != [Wavelet::Haar; 2] {
             return Err(Error::param("decode_region needs a Haar stream"));
@@ -688,7 +706,10 @@ impl Decoder {
         });
         let lf = LightField::new(rd, c, Samples::from_f32(self.header.sample_type, &out))?;
         let g = self.header.geometry;
-        let mut sub = Geometry { lo: [0.0; 4], hi: [0.0; 4] };
+        let mut sub = Geometry {
+            lo: [0.0; 4],
+            hi: [0.0; 4],
+        };
         for k in 0..4 {
             sub.lo[k] = g.coord(d, k, lo[k] as f64);
             sub.hi[k] = g.coord(d, k, (hi[k] - 1) as f64);
@@ -703,7 +724,10 @@ impl Decoder {
 #[inline]
 fn slot_of(idx: [usize; 4], l: usize) -> u32 {
     let sh = l - 1;
-    (((idx[0] >> sh) & 1) << 3 | ((idx[1] >> sh) & 1) << 2 | ((idx[2] >> sh) & 1) << 1 | ((idx[3] >> sh) & 1)) as u32
+    (((idx[0] >> sh) & 1) << 3
+        | ((idx[1] >> sh) & 1) << 2
+        | ((idx[2] >> sh) & 1) << 1
+        | ((idx[3] >> sh) & 1)) as u32
 }
 
 /// Dequantised values of a chunk, with the step of each value's channel.

@@ -39,7 +39,11 @@ impl Quantiser {
     #[inline]
     pub fn quantise(&self, c: f32) -> i32 {
         let q = (c.abs() / self.step).floor();
-        let q = if q >= MAX_INDEX as f32 { MAX_INDEX } else { q as i32 };
+        let q = if q >= MAX_INDEX as f32 {
+            MAX_INDEX
+        } else {
+            q as i32
+        };
         if c < 0.0 {
             -q
         } else {

@@ -65,12 +65,22 @@ fn lfw_unravel(mut i: usize, d: [usize; 4]) -> [usize; 4] {
 
 fn field_u8(name: &str, dims: [usize; 4], c: usize) -> LightField {
     let v = scene(name, dims, c, 255.0);
-    LightField::new(dims, c, Samples::U8(v.iter().map(|x| x.round() as u8).collect())).unwrap()
+    LightField::new(
+        dims,
+        c,
+        Samples::U8(v.iter().map(|x| x.round() as u8).collect()),
+    )
+    .unwrap()
 }
 
 fn field_u16(name: &str, dims: [usize; 4], c: usize) -> LightField {
     let v = scene(name, dims, c, 65535.0);
-    LightField::new(dims, c, Samples::U16(v.iter().map(|x| x.round() as u16).collect())).unwrap()
+    LightField::new(
+        dims,
+        c,
+        Samples::U16(v.iter().map(|x| x.round() as u16).collect()),
+    )
+    .unwrap()
 }
 
 fn opts(rate: Rate) -> EncodeOptions {
@@ -145,7 +155,10 @@ fn lossy_error_is_bounded_by_the_step() {
                 let dec = Decoder::new(&enc.bytes).unwrap();
                 let v = dec.decode_values().unwrap();
                 let m = mse(&v, &lf);
-                assert!(m < (step * step) as f64, "{name} {dims:?} step {step}: mse {m}");
+                assert!(
+                    m < (step * step) as f64,
+                    "{name} {dims:?} step {step}: mse {m}"
+                );
                 // The rounded field adds at most the rounding error 0.5 per sample.
                 let f = dec.decode_field().unwrap();
                 let mr = mse(&f.samples().to_f32(), &lf);
@@ -183,7 +196,9 @@ fn point_query_equals_full_decode() {
         let c = lf.channels();
         let mut rng = Rng(99);
         let mut out = [0f32; 4];
-        let idx: Vec<[usize; 4]> = (0..300).map(|_| [0, 1, 2, 3].map(|k| rng.below(d[k]))).collect();
+        let idx: Vec<[usize; 4]> = (0..300)
+            .map(|_| [0, 1, 2, 3].map(|k| rng.below(d[k])))
+            .collect();
         let mut batch = vec![0f32; idx.len() * c];
         dec.query_batch(&idx, &mut batch).unwrap();
         let tol = 1e-5 * lf.sample_type().peak() as f32;
@@ -191,7 +206,12 @@ fn point_query_equals_full_decode() {
             dec.query(i, &mut out).unwrap();
             let o = ((((i[0] * d[1] + i[1]) * d[2] + i[2]) * d[3]) + i[3]) * c;
             for ch in 0..c {
-                assert!((out[ch] - full[o + ch]).abs() <= tol, "{i:?} {ch}: {} vs {}", out[ch], full[o + ch]);
+                assert!(
+                    (out[ch] - full[o + ch]).abs() <= tol,
+                    "{i:?} {ch}: {} vs {}",
+                    out[ch],
+                    full[o + ch]
+                );
                 assert_eq!(out[ch], batch[j * c + ch]);
             }
         }
@@ -265,20 +285,40 @@ fn damaged_chunks_are_detected_and_salvaged() {
         }
         other => panic!("expected a checksum error, got {other:?}"),
     }
-    let salv = Decoder::with_options(&bad, DecodeOptions { salvage: true, ..Default::default() }).unwrap();
+    let salv = Decoder::with_options(
+        &bad,
+        DecodeOptions {
+            salvage: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(salv.usage().lost_chunks.len(), 1);
     let sv = salv.decode_values().unwrap();
     // Only the samples under the lost leaves differ.
     let differ = sv.iter().zip(&good_v).filter(|(a, b)| a != b).count();
-    assert!(differ > 0 && differ < sv.len() / 4, "{differ} of {}", sv.len());
+    assert!(
+        differ > 0 && differ < sv.len() / 4,
+        "{differ} of {}",
+        sv.len()
+    );
     // A bit flipped in the header is a format error, in a chunk header a checksum error.
     let mut h = enc.bytes.clone();
     h[20] ^= 1;
     assert!(matches!(Decoder::new(&h), Err(Error::Format { .. })));
     let mut ch = enc.bytes.clone();
     ch[header_len + 9] ^= 1;
-    assert!(matches!(Decoder::new(&ch), Err(Error::Checksum { offset, .. }) if offset as usize == header_len));
-    assert!(Decoder::with_options(&ch, DecodeOptions { salvage: true, ..Default::default() }).is_ok());
+    assert!(
+        matches!(Decoder::new(&ch), Err(Error::Checksum { offset, .. }) if offset as usize == header_len)
+    );
+    assert!(Decoder::with_options(
+        &ch,
+        DecodeOptions {
+            salvage: true,
+            ..Default::default()
+        }
+    )
+    .is_ok());
 }
 
 #[test]
@@ -286,9 +326,15 @@ fn short_and_hostile_inputs_are_clean_errors() {
     let lf = field_u8("noise", [2, 3, 4, 5], 3);
     let enc = encode(&lf, &opts(Rate::Step(1.0))).unwrap();
     for len in 0..20 {
-        assert!(matches!(Decoder::new(&enc.bytes[..len]), Err(Error::Truncated { .. })));
+        assert!(matches!(
+            Decoder::new(&enc.bytes[..len]),
+            Err(Error::Truncated { .. })
+        ));
     }
-    assert!(matches!(Decoder::new(b"not an lfw stream at all, clearly not"), Err(Error::Format { .. })));
+    assert!(matches!(
+        Decoder::new(b"not an lfw stream at all, clearly not"),
+        Err(Error::Format { .. })
+    ));
     // A header claiming 2^60 samples (with a valid CRC) is refused before allocating.
     let mut h = enc.bytes[..144].to_vec();
     for k in 0..4 {
@@ -296,5 +342,8 @@ fn short_and_hostile_inputs_are_clean_errors() {
     }
     let crc = crc32fast::hash(&h[..140]);
     h[140..144].copy_from_slice(&crc.to_le_bytes());
-    assert!(matches!(Decoder::new(&h), Err(Error::Format { .. } | Error::Limit { .. })));
+    assert!(matches!(
+        Decoder::new(&h),
+        Err(Error::Format { .. } | Error::Limit { .. })
+    ));
 }

@@ -282,7 +282,8 @@ proptest! {
 
 // ---- node records (encode_nodes / decode_nodes) ----
 
-use lfw::stream::entropy::{decode_nodes, encode_nodes, ChunkShape, NodeRecords};
+use lfw::stream::chunk::ChunkNodes as NodeRecords;
+use lfw::stream::entropy::{decode_nodes, encode_nodes, ChunkShape};
 
 fn shape(level: usize, channels: usize, split: u8, root: bool) -> ChunkShape {
     ChunkShape {

@@ -76,7 +76,10 @@ impl ChunkHeader {
     /// Checks the sizes against the limits and against what `nodes` records
     /// of `channels` channels can occupy (lfw §4.2), before any allocation.
     pub fn check(&self, channels: usize, limits: &Limits, offset: u64) -> Result<()> {
-        for (what, v) in [("chunk payload bytes", self.payload_len), ("chunk raw bytes", self.raw_len)] {
+        for (what, v) in [
+            ("chunk payload bytes", self.payload_len),
+            ("chunk raw bytes", self.raw_len),
+        ] {
             if v > limits.max_chunk_bytes {
                 return Err(Error::Limit {
                     what,
@@ -86,7 +89,10 @@ impl ChunkHeader {
             }
         }
         if self.nodes == 0 || self.nodes > limits.max_nodes {
-            return Err(Error::format(offset + 16, format!("bad chunk node count {}", self.nodes)));
+            return Err(Error::format(
+                offset + 16,
+                format!("bad chunk node count {}", self.nodes),
+            ));
         }
         let mask = if self.level >= 2 { 2 } else { 0 };
         let min = self.nodes * (mask + 2 * channels as u64);
@@ -94,7 +100,10 @@ impl ChunkHeader {
         if self.raw_len < min || self.raw_len > max {
             return Err(Error::format(
                 offset + 32,
-                format!("chunk raw length {} impossible for {} nodes", self.raw_len, self.nodes),
+                format!(
+                    "chunk raw length {} impossible for {} nodes",
+                    self.raw_len, self.nodes
+                ),
             ));
         }
         Ok(())
@@ -156,19 +165,25 @@ pub fn decode_raw(
     let slots_ok: u32 = (0..16u16)
         .filter(|&c| c as u8 & !split == 0)
         .fold(0, |m, c| m | 1 << c);
-    let masks: Vec<u16> = (0..count).map(|i| if level >= 2 { rd(2 * i) } else { 0 }).collect();
+    let masks: Vec<u16> = (0..count)
+        .map(|i| if level >= 2 { rd(2 * i) } else { 0 })
+        .collect();
     if masks.iter().any(|&m| m as u32 & !slots_ok != 0) {
         return Err(bad("child mask outside the level's split axes"));
     }
     let sig_ok = slots_ok as u16 & if root { 0xffff } else { 0xfffe };
-    let sig: Vec<u16> = (0..count * channels).map(|i| rd(mask_len + 2 * i)).collect();
+    let sig: Vec<u16> = (0..count * channels)
+        .map(|i| rd(mask_len + 2 * i))
+        .collect();
     if sig.iter().any(|&s| s & !sig_ok != 0) {
         return Err(bad("significance bit outside the level's subbands"));
     }
     let n: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
     let body = &raw[mask_len + sig_len..];
     if body.len() < n || body.len() > n * MAX_VARINT {
-        return Err(bad("value section length does not match the significance masks"));
+        return Err(bad(
+            "value section length does not match the significance masks",
+        ));
     }
     let mut vals = Vec::with_capacity(n);
     let mut p = 0usize;

@@ -21,7 +21,14 @@
 //! Integers are binarised as a context-coded unary prefix followed by an
 //! adaptive Exp-Golomb code ([`UIntModel`]); signs and Exp-Golomb suffixes
 //! go through the bypass path (`p = 1/2`, no model).
+//!
+//! [`encode_nodes`] / [`decode_nodes`] code one chunk's node records
+//! ([`ChunkNodes`], lfw §5.2) with these, as an alternative to zstd of the
+//! raw records (lfw §4.2): about 25-33% fewer payload bytes on lossy trees
+//! of the shared light fields, 13% on lossless ones, at a slower decode
+//! (measured in docs/rd-results.md).
 
+use crate::stream::chunk::ChunkNodes;
 use crate::{Error, Result};
 
 /// Probability precision: probabilities are in units of `2^-PROB_BITS`.
@@ -551,22 +558,11 @@ impl ChunkShape {
     }
 }
 
-/// The records of one chunk, as [`encode_nodes`] takes and [`decode_nodes`] returns them.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct NodeRecords {
-    /// Child mask per node (0 below level 2).
-    pub masks: Vec<u16>,
-    /// Significance mask per node and channel (node-major).
-    pub sig: Vec<u16>,
-    /// Nonzero values in node, channel, subband order.
-    pub vals: Vec<i32>,
-}
-
-/// Codes the records of one chunk with the adaptive range coder. Errs when
+/// Codes the records of one chunk (lfw §5.2) with the adaptive range coder. Errs when
 /// the records are inconsistent: a bit outside the allowed slots or
 /// subbands, a zero value, a value count that does not match the
 /// significance masks, wrong lengths.
-pub fn encode_nodes(shape: &ChunkShape, r: &NodeRecords) -> Result<Vec<u8>> {
+pub fn encode_nodes(shape: &ChunkShape, r: &ChunkNodes) -> Result<Vec<u8>> {
     let (count, ch) = (r.masks.len(), shape.channels);
     if ch == 0 || r.sig.len() != count * ch {
         return Err(Error::param(
@@ -658,12 +654,12 @@ pub fn decode_nodes(
     shape: &ChunkShape,
     count: usize,
     offset: u64,
-) -> Result<NodeRecords> {
+) -> Result<ChunkNodes> {
     let ch = shape.channels;
     let (slots_ok, sig_ok) = shape.allowed();
     let mut m = NodeCoder::new(ch);
     let mut dec = Decoder::new(data);
-    let mut out = NodeRecords {
+    let mut out = ChunkNodes {
         masks: Vec::with_capacity(count),
         sig: Vec::with_capacity(count.saturating_mul(ch)),
         vals: Vec::new(),

@@ -163,7 +163,9 @@ impl Header {
         if major != VERSION_MAJOR {
             return Err(Error::format(
                 8,
-                format!("unsupported .lfw major version {major} (this reader reads {VERSION_MAJOR})"),
+                format!(
+                    "unsupported .lfw major version {major} (this reader reads {VERSION_MAJOR})"
+                ),
             ));
         }
         let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
@@ -217,12 +219,18 @@ impl Header {
         if levels != layout.levels() {
             return Err(Error::format(
                 39,
-                format!("{levels} levels recorded, dims {dims:?} have {}", layout.levels()),
+                format!(
+                    "{levels} levels recorded, dims {dims:?} have {}",
+                    layout.levels()
+                ),
             ));
         }
         let offset = f32_at(bytes, 40);
         if !(0.0..1.0).contains(&offset) {
-            return Err(Error::format(40, format!("bad reconstruction offset {offset}")));
+            return Err(Error::format(
+                40,
+                format!("bad reconstruction offset {offset}"),
+            ));
         }
         let mut steps = [0f32; 4];
         for (c, s) in steps.iter_mut().enumerate() {
@@ -260,14 +268,20 @@ impl Header {
         }
         let total_chunks = u32_at(bytes, 136) as u64;
         if total_chunks == 0 || total_chunks > total_nodes {
-            return Err(Error::format(136, format!("bad chunk count {total_chunks}")));
+            return Err(Error::format(
+                136,
+                format!("bad chunk count {total_chunks}"),
+            ));
         }
         if mode == Mode::Lossless
             && (sample_type == SampleType::F32
                 || wavelets.contains(&Wavelet::Cdf97)
                 || colour == Colour::Orthonormal)
         {
-            return Err(Error::format(35, "lossless mode with a non-reversible setting"));
+            return Err(Error::format(
+                35,
+                "lossless mode with a non-reversible setting",
+            ));
         }
         if (colour != Colour::None) && channels < 3 {
             return Err(Error::format(34, "colour transform needs 3 channels"));

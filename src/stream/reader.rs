@@ -88,7 +88,10 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
             && h.children_before >= children
             && h.first_node + h.nodes <= header.total_nodes;
         if !order_ok {
-            return Err(Error::format(at, "chunk out of order or beyond the announced nodes"));
+            return Err(Error::format(
+                at,
+                "chunk out of order or beyond the announced nodes",
+            ));
         }
         if chunks.len() as u64 >= limits.max_chunks.min(header.total_chunks) {
             return Err(Error::format(at, "more chunks than the header announces"));
@@ -155,7 +158,10 @@ pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<C
     let raw = zstd::bulk::decompress(payload, h.raw_len as usize)
         .map_err(|e| Error::format(info.offset, format!("chunk payload: zstd: {e}")))?;
     if raw.len() as u64 != h.raw_len {
-        return Err(Error::format(info.offset, "chunk payload: wrong decompressed length"));
+        return Err(Error::format(
+            info.offset,
+            "chunk payload: wrong decompressed length",
+        ));
     }
     let layout = header.layout();
     chunk::decode_raw(

@@ -124,7 +124,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         channels: c,
         sample_type: ty,
         colour,
-        mode: if lossless { Mode::Lossless } else { Mode::Lossy },
+        mode: if lossless {
+            Mode::Lossless
+        } else {
+            Mode::Lossy
+        },
         wavelets: w,
         coder: 0,
         levels: layout.levels(),
@@ -141,7 +145,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             return Err(Error::param("--lossless needs integer samples (u8 or u16)"));
         }
         if w.contains(&Wavelet::Cdf97) {
-            return Err(Error::param("--lossless needs a reversible wavelet (haar or cdf53)"));
+            return Err(Error::param(
+                "--lossless needs a reversible wavelet (haar or cdf53)",
+            ));
         }
         let mut planes = vec![0i32; n * c];
         fill_planes_i32(field, colour, centre as i32, &mut planes);
@@ -196,9 +202,14 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         Rate::Step(s) if s.is_finite() && s > 0.0 => s,
         Rate::Step(s) => return Err(Error::param(format!("step must be > 0, got {s}"))),
         Rate::Quality(qv) if (1..=100).contains(&qv) => quant::quality_to_step(qv, peak),
-        Rate::Quality(qv) => return Err(Error::param(format!("quality must be 1..=100, got {qv}"))),
+        Rate::Quality(qv) => {
+            return Err(Error::param(format!("quality must be 1..=100, got {qv}")))
+        }
         Rate::Psnr(p) if p.is_finite() && p > 0.0 => {
-            quant::search_step(unit / 16.0, unit * 4096.0, 24, p, true, |s| Ok(psnr_of(&steps_for(s))))?.0
+            quant::search_step(unit / 16.0, unit * 4096.0, 24, p, true, |s| {
+                Ok(psnr_of(&steps_for(s)))
+            })?
+            .0
         }
         Rate::Psnr(p) => return Err(Error::param(format!("psnr target must be > 0, got {p}"))),
         Rate::Bpp(b) if b.is_finite() && b > 0.0 => {
@@ -270,21 +281,27 @@ impl Sample for f32 {
 fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut [f32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: f32, planes: &mut [f32]) {
         let n = src.len() / c;
-        planes.par_chunks_mut(n).enumerate().for_each(|(ch, plane)| {
-            plane.par_chunks_mut(1 << 14).enumerate().for_each(|(bi, blk)| {
-                let base = bi << 14;
-                for (j, out) in blk.iter_mut().enumerate() {
-                    let s = &src[(base + j) * c..(base + j + 1) * c];
-                    *out = if colour == Colour::Orthonormal && ch < 3 {
-                        let rgb = [s[0].f() - centre, s[1].f() - centre, s[2].f() - centre];
-                        let m = &colour::ORTHO[ch];
-                        m[0] * rgb[0] + m[1] * rgb[1] + m[2] * rgb[2]
-                    } else {
-                        s[ch].f() - centre
-                    };
-                }
+        planes
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(ch, plane)| {
+                plane
+                    .par_chunks_mut(1 << 14)
+                    .enumerate()
+                    .for_each(|(bi, blk)| {
+                        let base = bi << 14;
+                        for (j, out) in blk.iter_mut().enumerate() {
+                            let s = &src[(base + j) * c..(base + j + 1) * c];
+                            *out = if colour == Colour::Orthonormal && ch < 3 {
+                                let rgb = [s[0].f() - centre, s[1].f() - centre, s[2].f() - centre];
+                                let m = &colour::ORTHO[ch];
+                                m[0] * rgb[0] + m[1] * rgb[1] + m[2] * rgb[2]
+                            } else {
+                                s[ch].f() - centre
+                            };
+                        }
+                    });
             });
-        });
     }
     let c = field.channels();
     match field.samples() {
@@ -298,20 +315,26 @@ fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut
 fn fill_planes_i32(field: &LightField, colour: Colour, centre: i32, planes: &mut [i32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: i32, planes: &mut [i32]) {
         let n = src.len() / c;
-        planes.par_chunks_mut(n).enumerate().for_each(|(ch, plane)| {
-            plane.par_chunks_mut(1 << 14).enumerate().for_each(|(bi, blk)| {
-                let base = bi << 14;
-                for (j, out) in blk.iter_mut().enumerate() {
-                    let s = &src[(base + j) * c..(base + j + 1) * c];
-                    let v = |k: usize| s[k].f() as i32 - centre;
-                    *out = if colour == Colour::YcocgR && ch < 3 {
-                        colour::ycocg_forward([v(0), v(1), v(2)])[ch]
-                    } else {
-                        v(ch)
-                    };
-                }
+        planes
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(ch, plane)| {
+                plane
+                    .par_chunks_mut(1 << 14)
+                    .enumerate()
+                    .for_each(|(bi, blk)| {
+                        let base = bi << 14;
+                        for (j, out) in blk.iter_mut().enumerate() {
+                            let s = &src[(base + j) * c..(base + j + 1) * c];
+                            let v = |k: usize| s[k].f() as i32 - centre;
+                            *out = if colour == Colour::YcocgR && ch < 3 {
+                                colour::ycocg_forward([v(0), v(1), v(2)])[ch]
+                            } else {
+                                v(ch)
+                            };
+                        }
+                    });
             });
-        });
     }
     let c = field.channels();
     match field.samples() {
@@ -370,7 +393,19 @@ fn serialise(
     }
     let encoded: Vec<(Vec<u8>, u64, u64)> = pieces
         .par_iter()
-        .map(|p| encode_piece(layout, &planes, c, p.level, p.first, p.children_before, p.nodes, p.masks, opts))
+        .map(|p| {
+            encode_piece(
+                layout,
+                &planes,
+                c,
+                p.level,
+                p.first,
+                p.children_before,
+                p.nodes,
+                p.masks,
+                opts,
+            )
+        })
         .collect::<Result<_>>()?;
     let chunks: u64 = encoded.iter().map(|e| e.1).sum();
     let coefficients: u64 = encoded.iter().map(|e| e.2).sum();

@@ -75,9 +75,7 @@ impl Layout {
             return 0;
         }
         let p = self.grids[l - 1];
-        (0..4)
-            .filter(|&k| p[k] > 1)
-            .fold(0, |m, k| m | axis_bit(k))
+        (0..4).filter(|&k| p[k] > 1).fold(0, |m, k| m | axis_bit(k))
     }
 
     /// Number of nodes of level `l` in the full (unpruned) tree.
@@ -388,7 +386,10 @@ mod tests {
         assert_eq!(lv, [3, 2, 1]);
         // Root children in slot order: (0,1,1,1) is slot 0b0111, (1,0,0,1) slot 0b1001.
         assert_eq!(p.levels[0].masks, [(1 << 7) | (1 << 9)]);
-        assert_eq!(p.levels[1].nodes, [ravel([0, 1, 1, 1], [2; 4]), ravel([1, 0, 0, 1], [2; 4])]);
+        assert_eq!(
+            p.levels[1].nodes,
+            [ravel([0, 1, 1, 1], [2; 4]), ravel([1, 0, 0, 1], [2; 4])]
+        );
         // (3,0,1,2) = 2*(1,0,0,1) + (1,0,1,0): slot 0b1010 of the second level-2 node.
         assert_eq!(p.levels[1].masks, [0, 1 << 10]);
         assert_eq!(p.levels[2].nodes, [ravel([3, 0, 1, 2], [4; 4])]);

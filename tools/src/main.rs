@@ -75,7 +75,11 @@ fn run() -> lfw::Result<()> {
                 println!("{USAGE}");
                 return Ok(());
             }
-            _ => return Err(lfw::Error::param(format!("unknown argument '{a}'\n{USAGE}"))),
+            _ => {
+                return Err(lfw::Error::param(format!(
+                    "unknown argument '{a}'\n{USAGE}"
+                )))
+            }
         }
     }
     let mode = if tiny {

@@ -14,7 +14,12 @@ const EXACT_DB: f64 = 99.0;
 const PAPER: [(f64, f64); 2] = [(417.0, 79.0), (228.0, 21.0)];
 
 fn ms(t: &Timing) -> String {
-    format!("{:.3} ({:.3}-{:.3})", t.median_s * 1e3, t.min_s * 1e3, t.max_s * 1e3)
+    format!(
+        "{:.3} ({:.3}-{:.3})",
+        t.median_s * 1e3,
+        t.min_s * 1e3,
+        t.max_s * 1e3
+    )
 }
 
 fn rate(r: &Rate, scale: f64, prec: usize) -> String {
@@ -92,7 +97,12 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
     ));
     let side = res.render.rows.first().map_or(0, |r| r.side);
     let mut fps = Vec::new();
-    for src in ["direct", "stream-walk", "stream-cache", "stream-cache-first"] {
+    for src in [
+        "direct",
+        "stream-walk",
+        "stream-cache",
+        "stream-cache-first",
+    ] {
         for aa in ["none", "bilinear"] {
             let pts: Vec<(f64, f64)> = res
                 .render
@@ -171,19 +181,31 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
             series: vec![
                 Series {
                     name: "encode".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.encode.median_s)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.encode.median_s))
+                        .collect(),
                 },
                 Series {
                     name: "decode".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.decode.median_s)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.decode.median_s))
+                        .collect(),
                 },
                 Series {
                     name: "1e5 queries, 1 thr".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.query_ns * 1e-4)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.query_ns * 1e-4))
+                        .collect(),
                 },
                 Series {
                     name: "MB written / 100".into(),
-                    points: sc.iter().map(|r| (r.rays as f64, r.bytes as f64 / 1e8)).collect(),
+                    points: sc
+                        .iter()
+                        .map(|r| (r.rays as f64, r.bytes as f64 / 1e8))
+                        .collect(),
                 },
             ],
         },
@@ -221,7 +243,11 @@ fn markdown(res: &Results) -> String {
     );
     let _ = writeln!(s, "- **Machine**: {} cores, {} (rayon pool of {} threads); shared with other jobs, so the ranges matter", m.cores, m.cpu, m.rayon_threads);
     let _ = writeln!(s, "- **Commit**: `{}`", m.commit);
-    let _ = writeln!(s, "- **Command**: `{}` (mode: {}, {:.0} s in all)", m.command, m.mode, res.total_s);
+    let _ = writeln!(
+        s,
+        "- **Command**: `{}` (mode: {}, {:.0} s in all)",
+        m.command, m.mode, res.total_s
+    );
     let _ = writeln!(s, "- **Raw data**: `results.json` beside this file\n");
 
     let r = &res.render;
@@ -251,7 +277,12 @@ fn markdown(res: &Results) -> String {
     let _ = writeln!(s, "| | AA | paper fps (2006 Xeon) | lfw fps | lfw ms/frame | x direct (paper) | x direct (lfw) | PSNR vs reference |");
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for (k, aa) in ["none", "bilinear"].iter().enumerate() {
-        for src in ["direct", "stream-walk", "stream-cache", "stream-cache-first"] {
+        for src in [
+            "direct",
+            "stream-walk",
+            "stream-cache",
+            "stream-cache-first",
+        ] {
             if let Some(row) = find(&r.rows, side, src, aa) {
                 let (pfps, pratio) = match src {
                     "direct" => (format!("{:.0}", PAPER[k].0), "1".to_string()),
@@ -274,9 +305,22 @@ fn markdown(res: &Results) -> String {
     }
     let _ = writeln!(s, "\n### Floors (issue 7)\n");
     let floor = |ok: bool| if ok { "met" } else { "**not met**" };
-    if let (Some(dn), Some(db)) = (find(&r.rows, side, "direct", "none"), find(&r.rows, side, "direct", "bilinear")) {
-        let _ = writeln!(s, "- direct, no AA >= 417 fps: {:.0} fps, {}", dn.fps.median, floor(dn.fps.median >= 417.0));
-        let _ = writeln!(s, "- direct, bilinear >= 228 fps: {:.0} fps, {}", db.fps.median, floor(db.fps.median >= 228.0));
+    if let (Some(dn), Some(db)) = (
+        find(&r.rows, side, "direct", "none"),
+        find(&r.rows, side, "direct", "bilinear"),
+    ) {
+        let _ = writeln!(
+            s,
+            "- direct, no AA >= 417 fps: {:.0} fps, {}",
+            dn.fps.median,
+            floor(dn.fps.median >= 417.0)
+        );
+        let _ = writeln!(
+            s,
+            "- direct, bilinear >= 228 fps: {:.0} fps, {}",
+            db.fps.median,
+            floor(db.fps.median >= 228.0)
+        );
     }
     for src in ["stream-walk", "stream-cache", "stream-cache-first"] {
         for (aa, lim) in [("none", 2.0), ("bilinear", 3.0)] {
@@ -293,20 +337,34 @@ fn markdown(res: &Results) -> String {
         }
     }
     if !r.prefix_rows.is_empty() {
-        let _ = writeln!(s, "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n");
-        let _ = writeln!(s, "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |");
+        let _ = writeln!(
+            s,
+            "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |"
+        );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|");
         for p in &r.prefix_rows {
             let _ = writeln!(
                 s,
                 "| {:.0}% | {:.3} | {} | {} | {} | {:.2} | {} |",
-                p.prefix * 100.0, p.bpp, p.row.source, p.row.aa,
-                rate(&p.row.fps, 1.0, 0), p.row.ratio_vs_direct, err(&p.row.error)
+                p.prefix * 100.0,
+                p.bpp,
+                p.row.source,
+                p.row.aa,
+                rate(&p.row.fps, 1.0, 0),
+                p.row.ratio_vs_direct,
+                err(&p.row.error)
             );
         }
     }
     let _ = writeln!(s, "\n### Cost per pixel at other frame sizes\n");
-    let _ = writeln!(s, "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |");
+    let _ = writeln!(
+        s,
+        "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     let mut sides: Vec<usize> = r.rows.iter().map(|x| x.side).collect();
     sides.sort();
@@ -316,8 +374,13 @@ fn markdown(res: &Results) -> String {
             let _ = writeln!(
                 s,
                 "| {sd} | {} | {} | {} | {} | {:.1} | {:.2} | {} |",
-                row.source, row.aa, rate(&row.fps, 1.0, 0), ms(&row.time), row.ns_per_pixel,
-                row.ratio_vs_direct, err(&row.error)
+                row.source,
+                row.aa,
+                rate(&row.fps, 1.0, 0),
+                ms(&row.time),
+                row.ns_per_pixel,
+                row.ratio_vs_direct,
+                err(&row.error)
             );
         }
     }
@@ -333,13 +396,22 @@ fn markdown(res: &Results) -> String {
             c.dims, c.raw_mb
         );
     }
-    let _ = writeln!(s, "| wavelet | step | threads | bpp | PSNR | encode MB/s | decode MB/s |");
+    let _ = writeln!(
+        s,
+        "| wavelet | step | threads | bpp | PSNR | encode MB/s | decode MB/s |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for c in &res.codec {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {:.3} | {} | {} | {} |",
-            c.wavelet, c.step, c.threads, c.bpp, err(&c.error), rate(&c.encode_mb_s, 1.0, 1), rate(&c.decode_mb_s, 1.0, 1)
+            c.wavelet,
+            c.step,
+            c.threads,
+            c.bpp,
+            err(&c.error),
+            rate(&c.encode_mb_s, 1.0, 1),
+            rate(&c.decode_mb_s, 1.0, 1)
         );
     }
     let _ = writeln!(s, "\n![PSNR vs bpp](psnr_vs_bpp.svg)\n");
@@ -353,41 +425,75 @@ fn markdown(res: &Results) -> String {
          `query_batch`. PSNR is of the queried values against the original samples at the same \
          indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
     );
-    let _ = writeln!(s, "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |");
+    let _ = writeln!(
+        s,
+        "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for q in &res.queries {
         let _ = writeln!(
             s,
             "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
-            q.wavelet, q.prefix * 100.0, q.bpp, q.access, q.threads, rate(&q.qps, 1e6, 2),
-            1e9 / q.qps.median, err(&q.error)
+            q.wavelet,
+            q.prefix * 100.0,
+            q.bpp,
+            q.access,
+            q.threads,
+            rate(&q.qps, 1e6, 2),
+            1e9 / q.qps.median,
+            err(&q.error)
         );
     }
     let _ = writeln!(s, "\n![queries vs PSNR](queries_vs_psnr.svg)\n");
 
     let _ = writeln!(s, "## Progressive decoding\n");
-    let _ = writeln!(s, "Prefixes of one stream (codec scene, Haar, quality 75).\n");
-    let _ = writeln!(s, "| prefix | bytes used | bpp | levels complete | open ms | decode_field ms | PSNR |");
+    let _ = writeln!(
+        s,
+        "Prefixes of one stream (codec scene, Haar, quality 75).\n"
+    );
+    let _ = writeln!(
+        s,
+        "| prefix | bytes used | bpp | levels complete | open ms | decode_field ms | PSNR |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for p in &res.progressive {
         let _ = writeln!(
             s,
             "| {:.0}% | {} | {:.3} | {} | {} | {} | {} |",
-            p.prefix * 100.0, p.bytes, p.bpp, p.levels_complete, ms(&p.open), ms(&p.decode), err(&p.error)
+            p.prefix * 100.0,
+            p.bytes,
+            p.bpp,
+            p.levels_complete,
+            ms(&p.open),
+            ms(&p.decode),
+            err(&p.error)
         );
     }
     let _ = writeln!(s, "\n![progressive](progressive.svg)\n");
 
     let _ = writeln!(s, "## Scaling with field size\n");
     let _ = writeln!(s, "`planes` scene, Haar, quality 75; encode and decode on all cores, queries on one thread.\n");
-    let _ = writeln!(s, "| dims | 4D samples | encode s | decode s | bytes | bpp | ns/query | PSNR |");
+    let _ = writeln!(
+        s,
+        "| dims | 4D samples | encode s | decode s | bytes | bpp | ns/query | PSNR |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for x in &res.scaling {
         let _ = writeln!(
             s,
             "| {:?} | {} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {} | {:.3} | {:.0} | {} |",
-            x.dims, x.rays, x.encode.median_s, x.encode.min_s, x.encode.max_s,
-            x.decode.median_s, x.decode.min_s, x.decode.max_s, x.bytes, x.bpp, x.query_ns, err(&x.error)
+            x.dims,
+            x.rays,
+            x.encode.median_s,
+            x.encode.min_s,
+            x.encode.max_s,
+            x.decode.median_s,
+            x.decode.min_s,
+            x.decode.max_s,
+            x.bytes,
+            x.bpp,
+            x.query_ns,
+            err(&x.error)
         );
     }
     if let (Some(a), Some(b)) = (res.scaling.first(), res.scaling.last()) {

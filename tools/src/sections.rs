@@ -64,14 +64,22 @@ impl Plan {
                 table_side: 512,
                 other_sides: vec![128, 256, 1024],
                 render_prefixes: vec![0.05, 0.2],
-                frames: Reps { warmup: 3, reps: 15 },
+                frames: Reps {
+                    warmup: 3,
+                    reps: 15,
+                },
                 slow_frames: Reps { warmup: 1, reps: 3 },
                 codec_dims: [9, 9, 128, 128],
                 steps: vec![1.0, 4.0, 16.0],
                 codec_reps: Reps { warmup: 1, reps: 3 },
                 queries: 200_000,
                 prefixes: vec![0.02, 0.1, 0.3, 1.0],
-                scaling_dims: vec![[4, 4, 32, 32], [8, 8, 32, 32], [8, 8, 64, 64], [16, 16, 64, 64]],
+                scaling_dims: vec![
+                    [4, 4, 32, 32],
+                    [8, 8, 32, 32],
+                    [8, 8, 64, 64],
+                    [16, 16, 64, 64],
+                ],
             };
         }
         Plan {
@@ -79,7 +87,10 @@ impl Plan {
             table_side: 512,
             other_sides: vec![128, 256, 1024],
             render_prefixes: vec![0.02, 0.05, 0.1, 0.2, 0.5],
-            frames: Reps { warmup: 5, reps: 41 },
+            frames: Reps {
+                warmup: 5,
+                reps: 41,
+            },
             slow_frames: Reps { warmup: 1, reps: 5 },
             codec_dims: [9, 9, 256, 256],
             steps: vec![0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0],
@@ -137,7 +148,10 @@ pub const WAVELETS: [Wavelet; 3] = [Wavelet::Haar, Wavelet::Cdf53, Wavelet::Cdf9
 /// on the image plane, the light field plane `t = 3` beyond it, an image
 /// plane 1 unit high (formats/benches/perspective.toml).
 pub fn perspective(side: usize, aa: Aa) -> Result<Frame> {
-    let op = compose(&[Element::Lens { f: 1.0 }, Element::Transport { v: [0.0, 0.0, 3.0] }])?;
+    let op = compose(&[
+        Element::Lens { f: 1.0 },
+        Element::Transport { v: [0.0, 0.0, 3.0] },
+    ])?;
     let mut f = Frame::new(op, side, side, 1.0 / side as f64);
     f.aa = aa;
     Ok(f)
@@ -213,7 +227,10 @@ fn frame_of(src: &dyn RaySource, frame: &Frame) -> Result<Vec<u8>> {
 pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
     let (field, scene_s) = once(|| lfw::synth::by_name("paper", Some(plan.paper_dims), 0));
     let field = field?;
-    log(&format!("paper scene {:?} ray cast in {scene_s:.2} s", plan.paper_dims));
+    log(&format!(
+        "paper scene {:?} ray cast in {scene_s:.2} s",
+        plan.paper_dims
+    ));
     let (enc, encode_s) = once(|| encode(&field, &EncodeOptions::default()));
     let enc = enc?;
     let (dec, open_s) = once(|| Decoder::new(&enc.bytes));
@@ -233,7 +250,12 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
     let mut rows = Vec::new();
     let mut cache_blocks = (0, 0);
     let mut sides = vec![plan.table_side];
-    sides.extend(plan.other_sides.iter().copied().filter(|&s| s != plan.table_side));
+    sides.extend(
+        plan.other_sides
+            .iter()
+            .copied()
+            .filter(|&s| s != plan.table_side),
+    );
     for &side in &sides {
         let reference = frame_of(&field, &perspective(side, Aa::Bilinear)?)?;
         for aa in [Aa::None, Aa::Bilinear] {
@@ -316,7 +338,10 @@ pub fn render(plan: &Plan, log: &dyn Fn(&str)) -> Result<RenderSection> {
                 },
             });
         }
-        log(&format!("render from a {:.0}% prefix ({bpp:.3} bpp) done", p * 100.0));
+        log(&format!(
+            "render from a {:.0}% prefix ({bpp:.3} bpp) done",
+            p * 100.0
+        ));
     }
     Ok(RenderSection {
         prefix_rows,
@@ -377,7 +402,9 @@ fn codec_point(field: &LightField, w: Wavelet, step: f32, reps: Reps) -> Result<
     let error = field_error(field, &dec);
     let mb = raw_mb(field);
     let te = time(reps, || encode(field, &o));
-    let td = time(reps, || Decoder::new(&enc.bytes).and_then(|d| d.decode_field()));
+    let td = time(reps, || {
+        Decoder::new(&enc.bytes).and_then(|d| d.decode_field())
+    });
     Ok(CodecRow {
         dims: field.dims(),
         raw_mb: mb,
@@ -539,7 +566,11 @@ fn query_rows(
                 bpp,
                 access: if coherent { "coherent" } else { "random" }.into(),
                 from: "memory".into(),
-                threads: if single { 1 } else { rayon::current_num_threads() },
+                threads: if single {
+                    1
+                } else {
+                    rayon::current_num_threads()
+                },
                 qps: t.rate(idx.len() as f64),
                 time: t,
                 error,
@@ -676,7 +707,9 @@ pub fn scaling(plan: &Plan, log: &dyn Fn(&str)) -> Result<Vec<ScalingRow>> {
         let dec = Decoder::new(&enc.bytes)?;
         let error = field_error(&field, &dec.decode_field()?);
         let encode_t = time(plan.codec_reps, || encode(&field, &o));
-        let decode_t = time(plan.codec_reps, || Decoder::new(&enc.bytes).and_then(|d| d.decode_field()));
+        let decode_t = time(plan.codec_reps, || {
+            Decoder::new(&enc.bytes).and_then(|d| d.decode_field())
+        });
         let nq = plan.queries.min(200_000);
         let idx = query_indices(dims, nq, false, 11);
         let c = field.channels();

@@ -40,7 +40,9 @@ const COLOURS: [&str; 8] = [
 ];
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// A tick label without trailing zeros.
@@ -62,12 +64,17 @@ fn axis(vals: &[f64], log: bool) -> (f64, f64, Vec<f64>) {
     let (mut lo, mut hi) = vals
         .iter()
         .filter(|v| v.is_finite() && (!log || **v > 0.0))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     if !lo.is_finite() {
         (lo, hi) = if log { (1.0, 10.0) } else { (0.0, 1.0) };
     }
     if log {
-        let (a, b) = (lo.log10().floor(), hi.log10().ceil().max(lo.log10().floor() + 1.0));
+        let (a, b) = (
+            lo.log10().floor(),
+            hi.log10().ceil().max(lo.log10().floor() + 1.0),
+        );
         let mut ticks = Vec::new();
         let decades = (b - a) as i32;
         for e in a as i32..=b as i32 {
@@ -106,8 +113,16 @@ fn axis(vals: &[f64], log: bool) -> (f64, f64, Vec<f64>) {
 impl Plot {
     /// The plot as a standalone SVG document.
     pub fn to_svg(&self) -> String {
-        let xs: Vec<f64> = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)).collect();
-        let ys: Vec<f64> = self.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).collect();
+        let xs: Vec<f64> = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .collect();
+        let ys: Vec<f64> = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .collect();
         let (x0, x1, xt) = axis(&xs, self.x_log);
         let (y0, y1, yt) = axis(&ys, self.y_log);
         let f = |v: f64, lo: f64, hi: f64, log: bool| -> f64 {
