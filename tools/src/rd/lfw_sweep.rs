@@ -19,14 +19,24 @@ use lfw::stream::{reader, EncodeOptions, Limits, Rate};
 use lfw::transform::Wavelet;
 use std::time::Instant;
 
-/// The lossy series: name and wavelets on the axis pairs `[x1x2, d1d2]`.
-const SERIES: [(&str, [Wavelet; 2]); 2] = [
-    ("lfw-haar", [Wavelet::Haar, Wavelet::Haar]),
-    ("lfw-53x97", [Wavelet::Cdf53, Wavelet::Cdf97]),
+/// The lossy series: name, wavelets on the axis pairs `[x1x2, d1d2]`, and
+/// quantiser steps, coarse to fine (about 0.002 to 1 bpp on the shared fields).
+const SERIES: [(&str, [Wavelet; 2], &[f32]); 2] = [
+    (
+        "lfw-53x97",
+        [Wavelet::Cdf53, Wavelet::Cdf97],
+        &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0],
+    ),
+    (
+        "lfw-haar",
+        [Wavelet::Haar, Wavelet::Haar],
+        &[512.0, 128.0, 32.0, 8.0],
+    ),
 ];
 
-/// Quantiser steps of the full sweep (about 0.002 to 3 bpp on the shared fields).
-const STEPS: [f32; 8] = [8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0];
+/// A series stops once a point exceeds this rate (finer steps cost the most
+/// time and lie beyond the range compared).
+const MAX_BPP: f64 = 0.7;
 
 /// Encodes and decodes `views` with lfw at a sweep of settings.
 pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
@@ -36,32 +46,30 @@ pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
         Samples::U8(views.rgb.clone()),
     )
     .map_err(|e| e.to_string())?;
-    let steps: &[f32] = if quick { &[64.0] } else { &STEPS };
     let mut out = Vec::new();
-    for (name, wavelets) in SERIES {
+    for (name, wavelets, steps) in SERIES {
+        let steps: &[f32] = if quick { &[64.0] } else { steps };
         for &step in steps {
             let opts = EncodeOptions {
                 wavelets,
                 rate: Rate::Step(step),
                 ..EncodeOptions::default()
             };
-            out.extend(one(views, &field, name, &format!("step={step}"), &opts)?);
+            let pts = one(views, &field, name, &format!("step={step}"), &opts)?;
+            let done = pts[0].bpp > MAX_BPP;
+            out.extend(pts);
+            if done {
+                break;
+            }
         }
     }
-    for (name, wavelets) in [
-        ("lfw-haar", [Wavelet::Haar; 2]),
-        ("lfw-53", [Wavelet::Cdf53; 2]),
-    ] {
-        if quick && name != "lfw-53" {
-            continue;
-        }
-        let opts = EncodeOptions {
-            wavelets,
-            rate: Rate::Lossless,
-            ..EncodeOptions::default()
-        };
-        out.extend(one(views, &field, name, "lossless", &opts)?);
-    }
+    // Lossless: 5/3 with the reversible colour transform (the codec picks it).
+    let opts = EncodeOptions {
+        wavelets: [Wavelet::Cdf53; 2],
+        rate: Rate::Lossless,
+        ..EncodeOptions::default()
+    };
+    out.extend(one(views, &field, "lfw-53", "lossless", &opts)?);
     Ok(out)
 }
 
