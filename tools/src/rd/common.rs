@@ -145,7 +145,7 @@ fn psnr(sse: f64, n: f64) -> f64 {
 /// over all samples of all views, peak 255, Y/U/V by BT.601 full range
 /// (computed from the RGB differences; the 128 offsets cancel).
 pub fn quality(orig: &[u8], dec: &[u8]) -> Res<Quality> {
-    if orig.len() != dec.len() || orig.len() % 3 != 0 {
+    if orig.len() != dec.len() || !orig.len().is_multiple_of(3) {
         return Err(format!(
             "decoded size {} does not match the original {}",
             dec.len(),

@@ -268,27 +268,42 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
     );
     let mut all: Vec<Point> = points.to_vec();
     all.extend(jplm.iter().cloned());
-    for (i, name) in codecs(&all).iter().enumerate() {
+    // A "+rc" series shares its base series' colour, drawn dotted.
+    let bases: Vec<String> = codecs(&all)
+        .iter()
+        .map(|n| n.trim_end_matches("+rc").to_string())
+        .fold(Vec::new(), |mut v, n| {
+            if !v.contains(&n) {
+                v.push(n);
+            }
+            v
+        });
+    let mut drawn = 0usize;
+    for name in codecs(&all).iter() {
         let mut pts: Vec<&Point> = lossy.iter().copied().filter(|p| &p.codec == name).collect();
         if pts.is_empty() {
             continue;
         }
         pts.sort_by(|a, b| a.bpp.total_cmp(&b.bpp));
-        let colour = COLOURS[i % COLOURS.len()];
+        let base = name.trim_end_matches("+rc");
+        let ci = bases.iter().position(|b| b == base).unwrap_or(0);
+        let colour = COLOURS[ci % COLOURS.len()];
         let reference = jplm.iter().any(|p| &p.codec == name);
+        let dash = if reference {
+            r#" stroke-dasharray="6 4""#
+        } else if name.ends_with("+rc") {
+            r#" stroke-dasharray="2 3""#
+        } else {
+            ""
+        };
         let path: Vec<String> = pts
             .iter()
             .map(|p| format!("{:.1},{:.1}", px(p.bpp), py(p.psnr_yuv)))
             .collect();
         let _ = writeln!(
             s,
-            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"{}/>"#,
-            path.join(" "),
-            if reference {
-                r#" stroke-dasharray="6 4""#
-            } else {
-                ""
-            }
+            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"{dash}/>"#,
+            path.join(" ")
         );
         for p in &pts {
             let _ = writeln!(
@@ -302,17 +317,13 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
                 p.psnr_yuv
             );
         }
-        let ly = mt + 16.0 + 18.0 * i as f64;
+        let ly = mt + 16.0 + 18.0 * drawn as f64;
+        drawn += 1;
         let _ = writeln!(
             s,
-            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2"{}/>"#,
+            r#"<line x1="{:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2"{dash}/>"#,
             ml + 12.0,
-            ml + 36.0,
-            if reference {
-                r#" stroke-dasharray="6 4""#
-            } else {
-                ""
-            }
+            ml + 36.0
         );
         let _ = writeln!(
             s,
@@ -322,6 +333,8 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
             esc(name),
             if reference {
                 " (fixed reference points)"
+            } else if name.ends_with("+rc") {
+                " (payloads range-coded)"
             } else {
                 ""
             }
@@ -375,6 +388,6 @@ mod tests {
         let pts = vec![pt("x", 0.1, 30.0), pt("x", 0.2, 33.0), pt("y", 0.05, 28.0)];
         let s = svg("t", &pts, &[pt("jplm", 0.1, 31.0)]);
         assert_eq!(s.matches("<polyline").count(), 3);
-        assert_eq!(s.matches("stroke-dasharray").count(), 2); // jplm line + legend
+        assert_eq!(s.matches("stroke-dasharray=\"6 4\"").count(), 2); // jplm line + legend
     }
 }
