@@ -20,12 +20,12 @@ use lfw::transform::Wavelet;
 use std::time::Instant;
 
 /// The lossy series: name, wavelets on the axis pairs `[x1x2, d1d2]`, and
-/// quantiser steps, coarse to fine (about 0.002 to 1 bpp on the shared fields).
+/// quantiser steps, coarse to fine (about 0.002 to 2 bpp on the shared fields).
 const SERIES: [(&str, [Wavelet; 2], &[f32]); 2] = [
     (
         "lfw-53x97",
         [Wavelet::Cdf53, Wavelet::Cdf97],
-        &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0],
+        &[1024.0, 512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0],
     ),
     (
         "lfw-haar",
@@ -36,7 +36,7 @@ const SERIES: [(&str, [Wavelet; 2], &[f32]); 2] = [
 
 /// A series stops once a point exceeds this rate (finer steps cost the most
 /// time and lie beyond the range compared).
-const MAX_BPP: f64 = 0.7;
+const MAX_BPP: f64 = 1.0;
 
 /// Encodes and decodes `views` with lfw at a sweep of settings.
 pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
