@@ -123,8 +123,8 @@ fn lossless_round_trip_is_bit_exact() {
         for _ in 0..200 {
             let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));
             dec.query(i, &mut out).unwrap();
-            for ch in 0..lf.channels() {
-                assert_eq!(out[ch], lf.get(i, ch), "{what}: query {i:?} ch {ch}");
+            for (ch, &o) in out.iter().enumerate().take(lf.channels()) {
+                assert_eq!(o, lf.get(i, ch), "{what}: query {i:?} ch {ch}");
             }
         }
     }

@@ -95,67 +95,74 @@ fn plots(res: &Results) -> Vec<(&'static str, Plot)> {
                 .collect(),
         },
     ));
-    let side = res.render.rows.first().map_or(0, |r| r.side);
-    let mut fps = Vec::new();
-    for src in [
-        "direct",
-        "stream-walk",
-        "stream-cache",
-        "stream-cache-first",
-    ] {
-        for aa in ["none", "bilinear"] {
-            let pts: Vec<(f64, f64)> = res
-                .render
-                .rows
-                .iter()
-                .filter(|r| r.source == src && r.aa == aa && r.side == side)
-                .map(|r| (r.error.psnr_or(EXACT_DB), r.fps.median))
-                .chain(
-                    res.render
-                        .prefix_rows
-                        .iter()
-                        .filter(|r| r.row.source == src && r.row.aa == aa)
-                        .map(|r| (r.row.error.psnr_or(EXACT_DB), r.row.fps.median)),
-                )
-                .collect();
-            if !pts.is_empty() {
-                let mut pts = pts;
-                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-                fps.push(Series {
-                    name: format!("{src}, aa {aa}"),
-                    points: pts,
-                });
+    if let Some(r) = &res.render {
+        let side = r.rows.first().map_or(0, |x| x.side);
+        let mut fps = Vec::new();
+        for src in [
+            "direct",
+            "stream-walk",
+            "stream-cache",
+            "stream-cache-first",
+        ] {
+            for aa in ["none", "bilinear"] {
+                let pts: Vec<(f64, f64)> = r
+                    .rows
+                    .iter()
+                    .filter(|x| x.source == src && x.aa == aa && x.side == side)
+                    .map(|x| (x.error.psnr_or(EXACT_DB), x.fps.median))
+                    .chain(
+                        r.prefix_rows
+                            .iter()
+                            .filter(|x| x.row.source == src && x.row.aa == aa)
+                            .map(|x| (x.row.error.psnr_or(EXACT_DB), x.row.fps.median)),
+                    )
+                    .collect();
+                if !pts.is_empty() {
+                    let mut pts = pts;
+                    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    fps.push(Series {
+                        name: format!("{src}, aa {aa}"),
+                        points: pts,
+                    });
+                }
             }
         }
+        out.push((
+            "fps_vs_psnr.svg",
+            Plot {
+                title: format!(
+                    "Rendering {side}x{side}, paper scene (exact drawn at {EXACT_DB} dB)"
+                ),
+                x_label: "PSNR vs direct bilinear render, dB".into(),
+                y_label: "frames per second (log)".into(),
+                x_log: false,
+                y_log: true,
+                series: fps,
+            },
+        ));
     }
-    out.push((
-        "fps_vs_psnr.svg",
-        Plot {
-            title: format!("Rendering {side}x{side}, paper scene (exact drawn at {EXACT_DB} dB)"),
-            x_label: "PSNR vs direct bilinear render, dB".into(),
-            y_label: "frames per second (log)".into(),
-            x_log: false,
-            y_log: true,
-            series: fps,
-        },
-    ));
     let mut qs = Vec::new();
-    for access in ["random", "coherent"] {
-        for threads in [1, all] {
+    for (from, access) in [
+        ("memory", "random"),
+        ("memory", "coherent"),
+        ("mmap", "random"),
+        ("mmap", "coherent"),
+    ] {
+        let thread_counts: Vec<usize> = if all == 1 { vec![1] } else { vec![1, all] };
+        for &threads in &thread_counts {
             let mut pts: Vec<(f64, f64)> = res
                 .queries
                 .iter()
-                .filter(|q| q.access == access && q.threads == threads)
+                .filter(|q| q.from == from && q.access == access && q.threads == threads)
                 .map(|q| (q.error.psnr_or(EXACT_DB), q.qps.median))
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            qs.push(Series {
-                name: format!("{access}, {threads} thr"),
-                points: pts,
-            });
-        }
-        if all == 1 {
-            qs.pop();
+            if !pts.is_empty() {
+                qs.push(Series {
+                    name: format!("{from} {access} {threads}t"),
+                    points: pts,
+                });
+            }
         }
     }
     out.push((
@@ -248,144 +255,17 @@ fn markdown(res: &Results) -> String {
         "- **Command**: `{}` (mode: {}, {:.0} s in all)",
         m.command, m.mode, res.total_s
     );
-    let _ = writeln!(s, "- **Raw data**: `results.json` beside this file\n");
+    let _ = writeln!(s, "- **Raw data**: `results.json` beside this file");
+    let _ = writeln!(
+        s,
+        "- **Load**: the run got {:.2} cores on average (CPU time / wall time of the whole run; \
+         other jobs share the machine). *CPU ms* columns give the CPU time per run summed over threads.\n",
+        res.cpu_s / res.total_s
+    );
 
-    let r = &res.render;
-    let side = r.rows.first().map_or(0, |x| x.side);
-    let _ = writeln!(s, "## Table 1 of the paper, reproduced\n");
-    let _ = writeln!(
-        s,
-        "{side}x{side} frames of the `paper` scene ({:?}: {} x {} positions, {} x {} directions over \
-         120 x 120 degrees, u8 RGB) through the paper's perspective camera (eq. 19, \
-         `M = T_v H_f`, f = 1, t = 3; formats/benches/perspective.toml). The stream is the \
-         default encode (Haar, quality 75): {} bytes, {:.3} bpp, whole-field {}. Ray casting the \
-         scene took {:.1} s, encoding {:.1} s, opening the stream {:.2} s.\n",
-        r.dims, r.dims[0], r.dims[1], r.dims[2], r.dims[3], r.stream_bytes, r.stream_bpp,
-        err(&r.stream_field_error), r.scene_s, r.encode_s, r.open_s
-    );
-    let _ = writeln!(
-        s,
-        "PSNR is against the reference frame: the direct render with bilinear AA from the \
-         original samples. *stream-walk* renders straight from `Decoder` (every ray walks the \
-         tree, eqs. 21-22); *stream-cache* goes through the decoded-block cache \
-         (tools/src/cache.rs: 8^4-sample blocks decoded by point queries on first touch), \
-         steady state (cache warm); *stream-cache-first* is a fresh cache per frame (the first \
-         frame, or the worst case of a camera that never revisits a block). The frame touched \
-         {} of the {} blocks.\n",
-        r.cache_blocks.0, r.cache_blocks.1
-    );
-    let _ = writeln!(s, "| | AA | paper fps (2006 Xeon) | lfw fps | lfw ms/frame | x direct (paper) | x direct (lfw) | PSNR vs reference |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    for (k, aa) in ["none", "bilinear"].iter().enumerate() {
-        for src in [
-            "direct",
-            "stream-walk",
-            "stream-cache",
-            "stream-cache-first",
-        ] {
-            if let Some(row) = find(&r.rows, side, src, aa) {
-                let (pfps, pratio) = match src {
-                    "direct" => (format!("{:.0}", PAPER[k].0), "1".to_string()),
-                    "stream-walk" => (
-                        format!("{:.0} (wavelet)", PAPER[k].1),
-                        format!("{:.1}", PAPER[k].0 / PAPER[k].1),
-                    ),
-                    _ => ("".into(), "".into()),
-                };
-                let _ = writeln!(
-                    s,
-                    "| {src} | {aa} | {pfps} | {} | {} | {pratio} | {:.2} | {} |",
-                    rate(&row.fps, 1.0, 0),
-                    ms(&row.time),
-                    row.ratio_vs_direct,
-                    err(&row.error)
-                );
-            }
-        }
+    if let Some(r) = &res.render {
+        render_md(&mut s, r, m.cores);
     }
-    let _ = writeln!(s, "\n### Floors (issue 7)\n");
-    let floor = |ok: bool| if ok { "met" } else { "**not met**" };
-    if let (Some(dn), Some(db)) = (
-        find(&r.rows, side, "direct", "none"),
-        find(&r.rows, side, "direct", "bilinear"),
-    ) {
-        let _ = writeln!(
-            s,
-            "- direct, no AA >= 417 fps: {:.0} fps, {}",
-            dn.fps.median,
-            floor(dn.fps.median >= 417.0)
-        );
-        let _ = writeln!(
-            s,
-            "- direct, bilinear >= 228 fps: {:.0} fps, {}",
-            db.fps.median,
-            floor(db.fps.median >= 228.0)
-        );
-    }
-    for src in ["stream-walk", "stream-cache", "stream-cache-first"] {
-        for (aa, lim) in [("none", 2.0), ("bilinear", 3.0)] {
-            if let Some(row) = find(&r.rows, side, src, aa) {
-                let db = row.error_vs_direct_same_aa.psnr_or(EXACT_DB);
-                let _ = writeln!(
-                    s,
-                    "- {src}, aa {aa}: {:.2}x direct (limit {lim}x), {} vs direct with the same AA (limit > 40 dB): {}",
-                    row.ratio_vs_direct,
-                    row.error_vs_direct_same_aa.label(),
-                    floor(row.ratio_vs_direct <= lim && db > 40.0)
-                );
-            }
-        }
-    }
-    if !r.prefix_rows.is_empty() {
-        let _ = writeln!(
-            s,
-            "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n"
-        );
-        let _ = writeln!(
-            s,
-            "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-        for p in &r.prefix_rows {
-            let _ = writeln!(
-                s,
-                "| {:.0}% | {:.3} | {} | {} | {} | {:.2} | {} |",
-                p.prefix * 100.0,
-                p.bpp,
-                p.row.source,
-                p.row.aa,
-                rate(&p.row.fps, 1.0, 0),
-                p.row.ratio_vs_direct,
-                err(&p.row.error)
-            );
-        }
-    }
-    let _ = writeln!(s, "\n### Cost per pixel at other frame sizes\n");
-    let _ = writeln!(
-        s,
-        "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
-    let mut sides: Vec<usize> = r.rows.iter().map(|x| x.side).collect();
-    sides.sort();
-    sides.dedup();
-    for sd in sides {
-        for row in r.rows.iter().filter(|x| x.side == sd) {
-            let _ = writeln!(
-                s,
-                "| {sd} | {} | {} | {} | {} | {:.1} | {:.2} | {} |",
-                row.source,
-                row.aa,
-                rate(&row.fps, 1.0, 0),
-                ms(&row.time),
-                row.ns_per_pixel,
-                row.ratio_vs_direct,
-                err(&row.error)
-            );
-        }
-    }
-    let _ = writeln!(s, "\n![fps vs PSNR](fps_vs_psnr.svg)\n");
-
     let _ = writeln!(s, "## Codec throughput\n");
     if let Some(c) = res.codec.first() {
         let _ = writeln!(
@@ -423,20 +303,27 @@ fn markdown(res: &Results) -> String {
          bytes given to the decoder. Random: uniform indices; coherent: runs along d2 (one \
          view row). 1 thread: `Decoder::sample` in a loop on a 1-thread pool; all cores: \
          `query_batch`. PSNR is of the queried values against the original samples at the same \
-         indices. From a memory map: not measured (the memory-mapped reader has not landed).\n"
+         indices. *memory*: `Decoder` over the bytes in memory (every chunk entropy-decoded when \
+         opened); *mmap*: `lfw::stream::mmap::open`, a `LazyDecoder` over the mapped file that \
+         decodes chunks on demand into a bounded cache (warm after the warm-up run). Point \
+         queries walk a single Haar chain (eqs. 21-22): the mmap reader refuses CDF 5/3 and 9/7 \
+         streams, while `Decoder` answers them without an error but with values that are not \
+         the field's (the PSNR column shows it); render those through the block cache, which \
+         decodes them whole.\n"
     );
     let _ = writeln!(
         s,
-        "| wavelet | prefix | bpp | access | threads | Mqueries/s | ns/query | PSNR |"
+        "| wavelet | prefix | bpp | from | access | threads | Mqueries/s | ns/query | PSNR |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for q in &res.queries {
         let _ = writeln!(
             s,
-            "| {} | {:.0}% | {:.3} | {} | {} | {} | {:.0} | {} |",
+            "| {} | {:.0}% | {:.3} | {} | {} | {} | {} | {:.0} | {} |",
             q.wavelet,
             q.prefix * 100.0,
             q.bpp,
+            q.from,
             q.access,
             q.threads,
             rate(&q.qps, 1e6, 2),
@@ -511,4 +398,145 @@ fn markdown(res: &Results) -> String {
     let _ = writeln!(s, "\n![scaling](scaling.svg)\n");
     let _ = writeln!(s, "## Profiles\n\nSee [PROFILE.md](PROFILE.md) for where the stream renderer spends its time.");
     s
+}
+
+fn render_md(s: &mut String, r: &crate::sections::RenderSection, cores: usize) {
+    let side = r.rows.first().map_or(0, |x| x.side);
+    let _ = writeln!(s, "## Table 1 of the paper, reproduced\n");
+    let _ = writeln!(
+        s,
+        "{side}x{side} frames of the `paper` scene ({:?}: {} x {} positions, {} x {} directions over \
+         120 x 120 degrees, u8 RGB) through the paper's perspective camera (eq. 19, \
+         `M = T_v H_f`, f = 1, t = 3; formats/benches/perspective.toml). The stream is the \
+         default encode (Haar, quality 75): {} bytes, {:.3} bpp, whole-field {}. Ray casting the \
+         scene took {:.1} s, encoding {:.1} s, opening the stream {:.2} s.\n",
+        r.dims, r.dims[0], r.dims[1], r.dims[2], r.dims[3], r.stream_bytes, r.stream_bpp,
+        err(&r.stream_field_error), r.scene_s, r.encode_s, r.open_s
+    );
+    let _ = writeln!(
+        s,
+        "PSNR is against the reference frame: the direct render with bilinear AA from the \
+         original samples. *stream-walk* renders straight from `Decoder` (every ray walks the \
+         tree, eqs. 21-22); *stream-cache* goes through the decoded-block cache \
+         (tools/src/cache.rs): before each frame it finds the 8^4-sample blocks the frame's rays \
+         can read (a strided pass over the affine pixel-to-sample map), decodes the missing ones \
+         by point queries into a field-sized buffer, and the renderer reads that buffer through \
+         its in-memory path; steady state = a repeated frame with the cache warm, the touch pass \
+         included. *stream-cache-first* is a fresh cache per frame (the first frame, or a camera \
+         that never revisits a block). The frame touched \
+         {} of the {} blocks.\n",
+        r.cache_blocks.0, r.cache_blocks.1
+    );
+    let _ = writeln!(s, "| | AA | paper fps (2006 Xeon) | lfw fps | lfw ms/frame | CPU ms/frame | x direct (paper) | x direct (lfw) | PSNR vs reference |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for (k, aa) in ["none", "bilinear"].iter().enumerate() {
+        for src in [
+            "direct",
+            "stream-walk",
+            "stream-cache",
+            "stream-cache-first",
+        ] {
+            if let Some(row) = find(&r.rows, side, src, aa) {
+                let (pfps, pratio) = match src {
+                    "direct" => (format!("{:.0}", PAPER[k].0), "1".to_string()),
+                    "stream-walk" => (
+                        format!("{:.0} (wavelet)", PAPER[k].1),
+                        format!("{:.1}", PAPER[k].0 / PAPER[k].1),
+                    ),
+                    _ => ("".into(), "".into()),
+                };
+                let _ = writeln!(
+                    s,
+                    "| {src} | {aa} | {pfps} | {} | {} | {:.3} | {pratio} | {:.2} | {} |",
+                    rate(&row.fps, 1.0, 0),
+                    ms(&row.time),
+                    row.time.cpu_median_s * 1e3,
+                    row.ratio_vs_direct,
+                    err(&row.error)
+                );
+            }
+        }
+    }
+    let _ = writeln!(s, "\n### Floors (issue 7)\n");
+    let floor = |ok: bool| if ok { "met" } else { "**not met**" };
+    if let (Some(dn), Some(db)) = (
+        find(&r.rows, side, "direct", "none"),
+        find(&r.rows, side, "direct", "bilinear"),
+    ) {
+        for (row, lim, what) in [(dn, 417.0, "no AA"), (db, 228.0, "bilinear")] {
+            let cpu_fps = cores as f64 / row.time.cpu_median_s;
+            let _ = writeln!(
+                s,
+                "- direct, {what} >= {lim:.0} fps: {:.0} fps wall-clock, {}. CPU time {:.2} ms/frame, \
+                 i.e. {cpu_fps:.0} fps if the {cores} cores were free and scaled perfectly ({})",
+                row.fps.median,
+                floor(row.fps.median >= lim),
+                row.time.cpu_median_s * 1e3,
+                if cpu_fps >= lim { "would meet it" } else { "would not meet it either" }
+            );
+        }
+    }
+    for src in ["stream-walk", "stream-cache", "stream-cache-first"] {
+        for (aa, lim) in [("none", 2.0), ("bilinear", 3.0)] {
+            if let Some(row) = find(&r.rows, side, src, aa) {
+                let db = row.error_vs_direct_same_aa.psnr_or(EXACT_DB);
+                let _ = writeln!(
+                    s,
+                    "- {src}, aa {aa}: {:.2}x direct (limit {lim}x), {} vs direct with the same AA (limit > 40 dB): {}",
+                    row.ratio_vs_direct,
+                    row.error_vs_direct_same_aa.label(),
+                    floor(row.ratio_vs_direct <= lim && db > 40.0)
+                );
+            }
+        }
+    }
+    if !r.prefix_rows.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n### From prefixes of the stream ({side}x{side}, fps vs PSNR)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| prefix | bpp | source | AA | fps | x direct | PSNR vs reference |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+        for p in &r.prefix_rows {
+            let _ = writeln!(
+                s,
+                "| {:.0}% | {:.3} | {} | {} | {} | {:.2} | {} |",
+                p.prefix * 100.0,
+                p.bpp,
+                p.row.source,
+                p.row.aa,
+                rate(&p.row.fps, 1.0, 0),
+                p.row.ratio_vs_direct,
+                err(&p.row.error)
+            );
+        }
+    }
+    let _ = writeln!(s, "\n### Cost per pixel at other frame sizes\n");
+    let _ = writeln!(
+        s,
+        "| side | source | AA | fps | ms/frame | ns/pixel | x direct | PSNR vs reference |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+    let mut sides: Vec<usize> = r.rows.iter().map(|x| x.side).collect();
+    sides.sort();
+    sides.dedup();
+    for sd in sides {
+        for row in r.rows.iter().filter(|x| x.side == sd) {
+            let _ = writeln!(
+                s,
+                "| {sd} | {} | {} | {} | {} | {:.1} | {:.2} | {} |",
+                row.source,
+                row.aa,
+                rate(&row.fps, 1.0, 0),
+                ms(&row.time),
+                row.ns_per_pixel,
+                row.ratio_vs_direct,
+                err(&row.error)
+            );
+        }
+    }
+    let _ = writeln!(s, "\n![fps vs PSNR](fps_vs_psnr.svg)\n");
 }
