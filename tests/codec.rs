@@ -347,3 +347,99 @@ fn short_and_hostile_inputs_are_clean_errors() {
         Err(Error::Format { .. } | Error::Limit { .. })
     ));
 }
+
+/// The range coder (header coder 1, lfw §4.2) codes the same node records
+/// as zstd: every reader decodes both streams to the same samples, and
+/// only the payload bytes differ.
+#[test]
+fn range_coded_streams_decode_like_zstd_ones() {
+    use lfw::stream::incremental::IncrementalDecoder;
+    use lfw::stream::lazy::LazyDecoder;
+    use lfw::stream::{Coder, Limits};
+    let cases = [
+        (field_u8("smooth", [4, 5, 6, 7], 3), Rate::Step(4.0)),
+        (field_u8("noise", [3, 5, 7, 11], 3), Rate::Step(20.0)),
+        (field_u8("checker", [4, 4, 4, 4], 1), Rate::Lossless),
+        (field_u16("noise", [3, 4, 5, 6], 3), Rate::Lossless),
+        (field_u8("ramp", [1, 1, 1, 1], 3), Rate::Lossless),
+    ];
+    for (k, (lf, rate)) in cases.iter().enumerate() {
+        let z = encode(lf, &opts(*rate)).unwrap();
+        let r = encode(
+            lf,
+            &EncodeOptions {
+                coder: Coder::Range,
+                ..opts(*rate)
+            },
+        )
+        .unwrap();
+        // Header byte 38 is the coder id (lfw §4.1).
+        assert_eq!((z.bytes[38], r.bytes[38]), (0, 1), "case {k}");
+        assert_eq!(z.stats.chunks, r.stats.chunks, "case {k}");
+        assert_eq!(z.stats.coefficients, r.stats.coefficients, "case {k}");
+        assert_ne!(z.bytes, r.bytes, "case {k}");
+        let want = Decoder::new(&z.bytes).unwrap().decode_field().unwrap();
+        let dec = Decoder::new(&r.bytes).unwrap();
+        assert!(dec.usage().complete, "case {k}");
+        assert_eq!(dec.header().coder, Coder::Range, "case {k}");
+        let got = dec.decode_field().unwrap();
+        assert_eq!(got.samples(), want.samples(), "case {k}: Decoder");
+        if *rate == Rate::Lossless {
+            assert_eq!(got.samples(), lf.samples(), "case {k}: lossless");
+        }
+        // The lazy and incremental readers go through the same chunk decode.
+        let lazy = LazyDecoder::new(&r.bytes[..]).unwrap();
+        let d = lf.dims();
+        let c = lf.channels();
+        let (mut a, mut b) = (vec![0f32; c], vec![0f32; c]);
+        for idx in [[0, 0, 0, 0], [d[0] - 1, d[1] - 1, d[2] - 1, d[3] - 1]] {
+            lazy.query(idx, &mut a).unwrap();
+            dec.query(idx, &mut b).unwrap();
+            assert_eq!(a, b, "case {k}: lazy query at {idx:?}");
+        }
+        let mut inc = IncrementalDecoder::new(Limits::default());
+        for part in r.bytes.chunks(13) {
+            inc.feed(part).unwrap();
+        }
+        assert!(inc.is_complete(), "case {k}");
+        let field = inc.view().unwrap().decode_field().unwrap();
+        assert_eq!(field.samples(), want.samples(), "case {k}: incremental");
+    }
+}
+
+/// A prefix of a range-coded stream decodes like the same prefix (in
+/// chunks) of the zstd stream; a damaged range payload is caught by its CRC.
+#[test]
+fn range_coded_prefixes_and_damage() {
+    use lfw::stream::Coder;
+    let lf = field_u8("smooth", [4, 4, 8, 8], 3);
+    let z = encode(&lf, &opts(Rate::Step(2.0))).unwrap();
+    let r = encode(
+        &lf,
+        &EncodeOptions {
+            coder: Coder::Range,
+            ..opts(Rate::Step(2.0))
+        },
+    )
+    .unwrap();
+    let zi = lfw::stream::reader::scan(&z.bytes, &Default::default(), false).unwrap();
+    let ri = lfw::stream::reader::scan(&r.bytes, &Default::default(), false).unwrap();
+    assert_eq!(zi.chunks.len(), ri.chunks.len());
+    assert!(ri.chunks.len() > 3, "want several chunks");
+    for k in [1, ri.chunks.len() / 2, ri.chunks.len() - 1] {
+        let end = |ix: &lfw::stream::StreamIndex| {
+            let c = &ix.chunks[k - 1];
+            c.payload_range().end
+        };
+        let a = Decoder::new(&z.bytes[..end(&zi)]).unwrap().decode_field().unwrap();
+        let b = Decoder::new(&r.bytes[..end(&ri)]).unwrap().decode_field().unwrap();
+        assert_eq!(a.samples(), b.samples(), "prefix of {k} chunks");
+    }
+    let mut bad = r.bytes.clone();
+    let at = ri.chunks[1].payload_range().start;
+    bad[at] ^= 0x5a;
+    match Decoder::new(&bad).and_then(|d| d.decode_field()) {
+        Err(Error::Checksum { .. }) => {}
+        other => panic!("expected a checksum error, got {other:?}"),
+    }
+}

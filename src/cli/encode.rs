@@ -1,6 +1,6 @@
 //! `lfw encode`: a light field into a `.lfw` stream.
 use super::{util, view::load};
-use lfw::stream::{encode, EncodeOptions, EncodeStats, Rate};
+use lfw::stream::{encode, Coder, EncodeOptions, EncodeStats, Rate};
 use lfw::transform::Wavelet;
 use lfw::{Error, Result};
 use std::path::PathBuf;
@@ -19,7 +19,8 @@ transform, exact). Default: --quality 75. The format is formats/lfw.md.
 Examples:
   lfw encode synth:paper@128,128,64,64 -o paper.lfw --quality 60
   lfw encode ../shared/data/hci-antinous -o antinous.lfw --bpp 0.1 --json
-  lfw encode planes.npy -o planes.lfw --lossless")]
+  lfw encode planes.npy -o planes.lfw --lossless
+  lfw encode ../shared/data/lytro-flowers1 -o flowers.lfw --step 8 --coder range")]
 pub struct Args {
     /// The light field to encode.
     input: String,
@@ -44,6 +45,10 @@ pub struct Args {
     /// Exact coding (integer transform, reversible colour).
     #[arg(long, group = "rate")]
     lossless: bool,
+    /// Coder of the chunk payloads: `zstd` or `range` (lfw §4.2); default
+    /// that of `EncodeOptions::default()`.
+    #[arg(long)]
+    coder: Option<String>,
     /// Overwrite the output if it exists.
     #[arg(long)]
     force: bool,
@@ -99,6 +104,16 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         Rate::Quality(75)
     };
+    let coder = match a.coder.as_deref() {
+        None => EncodeOptions::default().coder,
+        Some("zstd") => Coder::Zstd,
+        Some("range") => Coder::Range,
+        Some(o) => {
+            return Err(Error::param(format!(
+                "unknown coder '{o}' (zstd, range)"
+            )))
+        }
+    };
     let field = load(&a.input)?;
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("encoding {}", a.input));
@@ -109,6 +124,7 @@ pub fn run(a: Args) -> Result<()> {
         &EncodeOptions {
             wavelets,
             rate,
+            coder,
             ..EncodeOptions::default()
         },
     );

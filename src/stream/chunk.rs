@@ -142,6 +142,20 @@ pub fn encode_raw(level: usize, nodes: &ChunkNodes, out: &mut Vec<u8>) {
     }
 }
 
+/// Length in bytes of the raw records [`encode_raw`] builds (lfw §4.2).
+pub fn raw_len(level: usize, nodes: &ChunkNodes) -> u64 {
+    let masks = if level >= 2 { 2 * nodes.masks.len() } else { 0 };
+    let vals: usize = nodes
+        .vals
+        .iter()
+        .map(|&v| {
+            let z = ((v << 1) ^ (v >> 31)) as u32;
+            (32 - z.leading_zeros() as usize).div_ceil(7).max(1)
+        })
+        .sum();
+    (masks + 2 * nodes.sig.len() + vals) as u64
+}
+
 /// Parses a raw payload of `count` nodes. `split` is the mask of the axes
 /// the level splits (child slots and subbands must lie inside it); `root`
 /// allows the DC bit (subband 0). Every inconsistency is a format error at

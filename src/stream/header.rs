@@ -38,6 +38,28 @@ pub enum Mode {
     Lossless,
 }
 
+/// How chunk payloads code the node records (header byte 38, lfw §4.2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Coder {
+    /// Id 0: one zstd frame of the raw records (lfw §4.2).
+    #[default]
+    Zstd,
+    /// Id 1: the adaptive binary range coder of
+    /// [`crate::stream::entropy::encode_nodes`] (lfw §4.2a).
+    Range,
+}
+
+impl Coder {
+    /// The id stored in the header.
+    pub fn id(self) -> u8 {
+        match self {
+            Coder::Zstd => 0,
+            Coder::Range => 1,
+        }
+    }
+}
+
 /// Everything a decoder needs before the first chunk.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Header {
@@ -55,8 +77,8 @@ pub struct Header {
     pub mode: Mode,
     /// Wavelet on the axis pairs `[x1x2, d1d2]`.
     pub wavelets: [Wavelet; 2],
-    /// Entropy coder id (0: zstd node sections, lfw §4.3).
-    pub coder: u8,
+    /// Coder of the chunk payloads (lfw §4.2).
+    pub coder: Coder,
     /// Levels of the pyramid (the root's level).
     pub levels: usize,
     /// Reconstruction offset of the quantiser.
@@ -122,7 +144,7 @@ impl Header {
         for w in self.wavelets {
             b.push(wavelet_id(w));
         }
-        b.push(self.coder);
+        b.push(self.coder.id());
         b.push(self.levels as u8);
         b.extend_from_slice(&self.offset.to_le_bytes());
         for s in self.steps {
@@ -210,10 +232,11 @@ impl Header {
             v => return Err(Error::format(35, format!("unknown mode {v}"))),
         };
         let wavelets = [wavelet_from(bytes[36], 36)?, wavelet_from(bytes[37], 37)?];
-        let coder = bytes[38];
-        if coder != 0 {
-            return Err(Error::format(38, format!("unknown entropy coder {coder}")));
-        }
+        let coder = match bytes[38] {
+            0 => Coder::Zstd,
+            1 => Coder::Range,
+            v => return Err(Error::format(38, format!("unknown entropy coder {v}"))),
+        };
         let levels = bytes[39] as usize;
         let layout = Layout::new(dims);
         if levels != layout.levels() {

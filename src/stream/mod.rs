@@ -17,7 +17,7 @@ pub mod mmap;
 pub mod reader;
 pub mod writer;
 
-pub use header::{Colour, Header, Mode};
+pub use header::{Coder, Colour, Header, Mode};
 pub use reader::{ChunkInfo, StreamIndex};
 pub use writer::{encode, EncodeOptions, EncodeStats, Encoded, Rate};
 

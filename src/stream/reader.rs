@@ -3,7 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::stream::chunk::{self, ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN, CHUNK_MAGIC};
-use crate::stream::{Header, Limits};
+use crate::stream::entropy::{self, ChunkShape};
+use crate::stream::{Coder, Header, Limits};
 
 /// One chunk found in a stream.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -138,8 +139,9 @@ fn resync(bytes: &[u8], from: usize) -> Option<usize> {
 }
 
 /// Decodes the payload of one chunk on its own: CRC check
-/// ([`Error::Checksum`] on mismatch), bounded zstd decompression, then the
-/// node records (lfw §5.2).
+/// ([`Error::Checksum`] on mismatch), then the node records (lfw §5.2)
+/// through the header's coder: bounded zstd decompression and the raw
+/// records, or the range coder (lfw §4.2).
 pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<ChunkNodes> {
     let h = &info.header;
     let payload = bytes
@@ -154,6 +156,26 @@ pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<C
             chunk: info.index,
             offset: info.offset,
         });
+    }
+    let layout = header.layout();
+    let split = layout.split_mask(h.level);
+    let root = h.first_node == 0;
+    if header.coder == Coder::Range {
+        let shape = ChunkShape {
+            level: h.level,
+            channels: header.channels,
+            split,
+            root,
+        };
+        // `nodes * channels` is bounded by the chunk check (lfw §4.2).
+        let nodes = entropy::decode_nodes(payload, &shape, h.nodes as usize, info.offset)?;
+        if chunk::raw_len(h.level, &nodes) != h.raw_len {
+            return Err(Error::format(
+                info.offset,
+                "chunk payload: records disagree with the raw length",
+            ));
+        }
+        return Ok(nodes);
     }
     // Streamed, so memory follows the bytes actually produced: a frame
     // whose header claims `raw_len` bytes but holds a few costs a few
@@ -171,14 +193,13 @@ pub fn decode_chunk(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<C
             "chunk payload: wrong decompressed length",
         ));
     }
-    let layout = header.layout();
     chunk::decode_raw(
         &raw,
         h.level,
         h.nodes as usize,
         header.channels,
-        layout.split_mask(h.level),
-        h.first_node == 0,
+        split,
+        root,
         info.offset,
     )
 }

@@ -5,7 +5,8 @@ use crate::field::{LightField, SampleType, Samples};
 use crate::quant::{self, Quantiser};
 use crate::stream::chunk::{self, ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN};
 use crate::stream::colour;
-use crate::stream::header::{Colour, Header, Mode};
+use crate::stream::entropy::{self, ChunkShape};
+use crate::stream::header::{Coder, Colour, Header, Mode};
 use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
@@ -41,8 +42,10 @@ pub struct EncodeOptions {
     pub chunk_nodes: usize,
     /// A chunk is closed once its raw records reach this many bytes.
     pub chunk_bytes: usize,
-    /// zstd level of the chunk payloads.
+    /// zstd level of the chunk payloads (with [`Coder::Zstd`]).
     pub zstd_level: i32,
+    /// Coder of the chunk payloads (header byte 38, lfw §4.2).
+    pub coder: Coder,
 }
 
 impl Default for EncodeOptions {
@@ -55,6 +58,7 @@ impl Default for EncodeOptions {
             chunk_nodes: 4096,
             chunk_bytes: 64 << 10,
             zstd_level: 3,
+            coder: Coder::default(),
         }
     }
 }
@@ -162,7 +166,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             Mode::Lossy
         },
         wavelets: w,
-        coder: 0,
+        coder: opts.coder,
         levels: layout.levels(),
         offset: opts.offset,
         steps: [0.0; 4],
@@ -461,7 +465,7 @@ fn serialise<S: tree::Source + ?Sized>(
     let c = header.channels;
     let encoded: Vec<(Vec<u8>, u64)> = pieces
         .par_iter()
-        .map(|p| encode_piece(p, c, opts))
+        .map(|p| encode_piece(p, c, layout.split_mask(p.lv.level), opts))
         .collect::<Result<_>>()?;
     phase("chunks", &mut clock);
     let chunks: u64 = encoded.iter().map(|e| e.1).sum();
@@ -499,8 +503,15 @@ struct Piece<'a> {
 }
 
 /// Encodes a piece into chunks, closing a chunk when its raw records reach
-/// `opts.chunk_bytes`. Returns the bytes and the number of chunks.
-fn encode_piece(p: &Piece, c: usize, opts: &EncodeOptions) -> Result<(Vec<u8>, u64)> {
+/// `opts.chunk_bytes` (either coder: the split does not depend on it).
+/// `split` is the level's split mask. Returns the bytes and the number of
+/// chunks.
+fn encode_piece(
+    p: &Piece,
+    c: usize,
+    split: u8,
+    opts: &EncodeOptions,
+) -> Result<(Vec<u8>, u64)> {
     let lv = p.lv;
     let level = lv.level;
     let mut out = Vec::new();
@@ -524,8 +535,20 @@ fn encode_piece(p: &Piece, c: usize, opts: &EncodeOptions) -> Result<(Vec<u8>, u
         };
         raw.clear();
         chunk::encode_raw(level, &nodes, &mut raw);
-        let payload = zstd::bulk::compress(&raw, opts.zstd_level)
-            .map_err(|e| Error::param(format!("zstd: {e}")))?;
+        // `raw_len` records the raw size under either coder (lfw §4.2).
+        let payload = match opts.coder {
+            Coder::Zstd => zstd::bulk::compress(&raw, opts.zstd_level)
+                .map_err(|e| Error::param(format!("zstd: {e}")))?,
+            Coder::Range => {
+                let shape = ChunkShape {
+                    level,
+                    channels: c,
+                    split,
+                    root: p.first == 0 && start == p.lo,
+                };
+                entropy::encode_nodes(&shape, &nodes)?
+            }
+        };
         let h = ChunkHeader {
             level,
             first_node: p.first + (start - p.lo) as u64,
