@@ -105,8 +105,8 @@ fn lazy_sources_equal_the_in_memory_decoder_on_random_queries() {
             mapped.sample(i, &mut b);
             assert_same(&a, &b, what);
             if rate == Rate::Lossless {
-                for ch in 0..c {
-                    assert_eq!(b[ch], lf.get(i, ch), "{what}: lossless query {i:?}");
+                for (ch, &v) in b.iter().enumerate().take(c) {
+                    assert_eq!(v, lf.get(i, ch), "{what}: lossless query {i:?}");
                 }
             }
         }

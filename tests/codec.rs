@@ -431,8 +431,14 @@ fn range_coded_prefixes_and_damage() {
             let c = &ix.chunks[k - 1];
             c.payload_range().end
         };
-        let a = Decoder::new(&z.bytes[..end(&zi)]).unwrap().decode_field().unwrap();
-        let b = Decoder::new(&r.bytes[..end(&ri)]).unwrap().decode_field().unwrap();
+        let a = Decoder::new(&z.bytes[..end(&zi)])
+            .unwrap()
+            .decode_field()
+            .unwrap();
+        let b = Decoder::new(&r.bytes[..end(&ri)])
+            .unwrap()
+            .decode_field()
+            .unwrap();
         assert_eq!(a.samples(), b.samples(), "prefix of {k} chunks");
     }
     let mut bad = r.bytes.clone();

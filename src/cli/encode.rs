@@ -108,11 +108,7 @@ pub fn run(a: Args) -> Result<()> {
         None => EncodeOptions::default().coder,
         Some("zstd") => Coder::Zstd,
         Some("range") => Coder::Range,
-        Some(o) => {
-            return Err(Error::param(format!(
-                "unknown coder '{o}' (zstd, range)"
-            )))
-        }
+        Some(o) => return Err(Error::param(format!("unknown coder '{o}' (zstd, range)"))),
     };
     let field = load(&a.input)?;
     let pb = indicatif::ProgressBar::new_spinner();

@@ -251,7 +251,7 @@ pub enum Input {
     /// A file, memory-mapped, and the prefix length to use.
     Mapped(MappedFile, usize),
     /// Standard input, fed through the incremental decoder.
-    Stdin(IncrementalDecoder),
+    Stdin(Box<IncrementalDecoder>),
 }
 
 #[allow(dead_code)]
@@ -261,7 +261,7 @@ impl Input {
         if path.as_os_str() == "-" {
             let n = prefix.limit(None)?;
             let dec = incremental::read_from(std::io::stdin().lock(), n, Limits::default())?;
-            return Ok(Input::Stdin(dec));
+            return Ok(Input::Stdin(Box::new(dec)));
         }
         let map = MappedFile::open(path)?;
         let n = prefix

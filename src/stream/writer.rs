@@ -506,12 +506,7 @@ struct Piece<'a> {
 /// `opts.chunk_bytes` (either coder: the split does not depend on it).
 /// `split` is the level's split mask. Returns the bytes and the number of
 /// chunks.
-fn encode_piece(
-    p: &Piece,
-    c: usize,
-    split: u8,
-    opts: &EncodeOptions,
-) -> Result<(Vec<u8>, u64)> {
+fn encode_piece(p: &Piece, c: usize, split: u8, opts: &EncodeOptions) -> Result<(Vec<u8>, u64)> {
     let lv = p.lv;
     let level = lv.level;
     let mut out = Vec::new();
