@@ -184,6 +184,17 @@ pub struct Decoder {
     hw: usize,
     usage: Usage,
     chain: Chain,
+    /// Placed (not inverted) coefficient planes of a biorthogonal stream,
+    /// built on the first point query: CDF synthesis functions overlap, so
+    /// a query reads the chain plus its neighbours (issue 4, eval_point).
+    placed: std::sync::OnceLock<Placed>,
+}
+
+/// Coefficient planes in the Mallat layout of the transform, one per channel.
+#[derive(Clone, Debug)]
+enum Placed {
+    F32(Vec<f32>),
+    I32(Vec<i32>),
 }
 
 impl Decoder {
@@ -218,22 +229,6 @@ impl Decoder {
                 Ok((nodes, vals))
             })
             .collect();
-        // Fail (strict) before sizing the node array, and size it by the
-        // chunks whose payloads decoded: chunk headers alone may claim
-        // 2^30 nodes (lfw §7).
-        if !opts.salvage {
-            if let Some(i) = decoded.iter().position(Result::is_err) {
-                decoded.swap_remove(i)?;
-            }
-        }
-        let end = index
-            .chunks
-            .iter()
-            .zip(&decoded)
-            .filter(|(_, d)| d.is_ok())
-            .map(|(ch, _)| ch.header.first_node + ch.header.nodes)
-            .max()
-            .unwrap_or(0);
         let mut usage = Usage {
             bytes: index.bytes_used,
             ..Usage::default()
@@ -245,7 +240,15 @@ impl Decoder {
         let mut spans = Vec::new();
         let mut parts = Vec::new();
         let mut words = 0usize;
-        let mut node_off = vec![NONE; end as usize];
+        // Fail (strict) before building anything.
+        if !opts.salvage {
+            if let Some(i) = decoded.iter().position(Result::is_err) {
+                decoded.swap_remove(i)?;
+            }
+        }
+        // Record offsets per decoded chunk: memory follows the data present,
+        // never a node count read from the stream.
+        let mut span_offs: Vec<Vec<u32>> = Vec::new();
         for (info, d) in index.chunks.iter().zip(decoded) {
             let h = &info.header;
             let (cn, vals) = match d {
@@ -281,8 +284,9 @@ impl Decoder {
             min_level = min_level.min(h.level);
             let off = words;
             let mut v = 0usize;
+            let mut offs = Vec::with_capacity(h.nodes as usize);
             for j in 0..h.nodes as usize {
-                node_off[h.first_node as usize + j] = u32::try_from(words).unwrap_or(NONE);
+                offs.push(u32::try_from(words).unwrap_or(NONE));
                 let nv: usize = cn.sig[j * c..(j + 1) * c]
                     .iter()
                     .map(|s| s.count_ones() as usize)
@@ -313,6 +317,7 @@ impl Decoder {
                 off,
             });
             parts.push((cn, vals));
+            span_offs.push(offs);
             usage.chunks += 1;
             usage.nodes += h.nodes;
         }
@@ -343,10 +348,7 @@ impl Decoder {
                     }
                     o += hw;
                     for _ in 0..mask.count_ones() {
-                        out[o] = usize::try_from(child)
-                            .ok()
-                            .and_then(|ci| node_off.get(ci).copied())
-                            .unwrap_or(NONE);
+                        out[o] = locate(&spans, child).map_or(NONE, |(k, j)| span_offs[k][j]);
                         o += 1;
                         child += 1;
                     }
@@ -368,7 +370,7 @@ impl Decoder {
                     v += nv;
                 }
             });
-        let root = node_off.first().copied().unwrap_or(NONE);
+        let root = locate(&spans, 0).map_or(NONE, |(k, j)| span_offs[k][j]);
         // Chunks behind a damaged header are lost too (lfw §6.4).
         usage.lost_chunks.extend_from_slice(&index.damaged_headers);
         usage.lost_chunks.sort_unstable();
@@ -391,6 +393,7 @@ impl Decoder {
             lossless,
             hw,
             usage,
+            placed: std::sync::OnceLock::new(),
         })
     }
 
@@ -446,12 +449,59 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        if self.lossless {
+        if self.header.wavelets != [Wavelet::Haar; 2] {
+            self.query_biorthogonal(idx, out);
+        } else if self.lossless {
             let s = self.chain_i32(idx);
             self.chain.finish_i32(s, out);
         } else {
             let s = self.chain_f32(idx);
             self.chain.finish_f32(s, out);
+        }
+    }
+
+    /// Exact point query of a stream with CDF 5/3 or 9/7 axes: the values
+    /// the full inverse gives at `idx`, reading only the coefficients whose
+    /// synthesis support covers it ([`transform::eval_point`]).
+    #[cold]
+    fn query_biorthogonal(&self, idx: [usize; 4], out: &mut [f32]) {
+        let dims = self.header.dims;
+        let w = self.header.axis_wavelets();
+        let n: usize = dims.iter().product();
+        let st = crate::field::strides(dims, 1);
+        let flat = |p: [usize; 4]| p[0] * st[0] + p[1] * st[1] + p[2] * st[2] + p[3];
+        let placed = self.placed.get_or_init(|| {
+            // Placement cannot fail on a decoded arena; an empty plane reads as zero.
+            if self.lossless {
+                Placed::I32(
+                    self.planes(|v| v as i32, |_, _, _| Ok(()))
+                        .unwrap_or_default(),
+                )
+            } else {
+                Placed::F32(
+                    self.planes(f32::from_bits, |_, _, _| Ok(()))
+                        .unwrap_or_default(),
+                )
+            }
+        });
+        let c = self.header.channels;
+        match placed {
+            Placed::F32(p) => {
+                let mut s = [0f32; 4];
+                for (ch, x) in s.iter_mut().enumerate().take(c) {
+                    let get = |q: [usize; 4]| p.get(ch * n + flat(q)).copied().unwrap_or(0.0);
+                    *x = transform::eval_point(dims, w, get, idx);
+                }
+                self.chain.finish_f32(s, out);
+            }
+            Placed::I32(p) => {
+                let mut s = [0i32; 4];
+                for (ch, x) in s.iter_mut().enumerate().take(c) {
+                    let get = |q: [usize; 4]| p.get(ch * n + flat(q)).copied().unwrap_or(0);
+                    *x = transform::eval_point_i32(dims, w, get, idx).unwrap_or(0);
+                }
+                self.chain.finish_i32(s, out);
+            }
         }
     }
 
@@ -506,13 +556,17 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain
-                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
                 NONE
             };
+            if off != NONE {
+                // Start the child's cache miss before summing this node.
+                std::hint::black_box(a.get(off as usize).copied());
+            }
+            self.chain
+                .step_f32(l, slot, &sig, |p| f32::from_bits(a[base + p]), &mut s);
             l -= 1;
         }
         self.chain.missing_below(l, &mut s);
@@ -540,13 +594,17 @@ impl Decoder {
             let (mask, sig) = self.record(o);
             let slot = slot_of(idx, l);
             let base = o + self.hw + mask.count_ones() as usize;
-            self.chain
-                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
             off = if mask & (1 << slot) != 0 {
                 a[o + self.hw + (mask & ((1u16 << slot) - 1)).count_ones() as usize]
             } else {
                 NONE
             };
+            if off != NONE {
+                // Start the child's cache miss before summing this node.
+                std::hint::black_box(a.get(off as usize).copied());
+            }
+            self.chain
+                .step_i32(l, slot, &sig, |p| a[base + p] as i32, &mut s);
         }
         s
     }
@@ -555,13 +613,16 @@ impl Decoder {
     /// node in stream order (lfw §5.3). Fails on a child bit for a child
     /// that does not exist, or a coefficient that does not exist.
     fn walk(&self, mut f: impl FnMut(usize, [usize; 4], usize)) -> Result<()> {
-        let nodes = self.spans.last().map_or(0, |s| s.first + s.count) as usize;
-        let mut pos = vec![u64::MAX; nodes];
-        if let Some(p) = pos.first_mut() {
-            *p = 0;
+        let mut pos: Vec<Vec<u64>> = self
+            .spans
+            .iter()
+            .map(|s| vec![u64::MAX; s.count as usize])
+            .collect();
+        if let Some((k, j)) = locate(&self.spans, 0) {
+            pos[k][j] = 0;
         }
         let levels = self.header.levels;
-        for sp in &self.spans {
+        for (si, sp) in self.spans.iter().enumerate() {
             let l = sp.level;
             let g = self.layout.grid(l);
             let pg = if l >= 1 { self.layout.grid(l - 1) } else { g };
@@ -571,7 +632,7 @@ impl Decoder {
                 let i = (sp.first + j) as usize;
                 let (mask, sig) = self.record(o);
                 let nv: usize = sig.iter().map(|s| s.count_ones() as usize).sum();
-                let here = pos[i];
+                let here = pos[si][j as usize];
                 if here != u64::MAX {
                     let t = tree::unravel(here, g);
                     let allowed =
@@ -593,9 +654,8 @@ impl Decoder {
                     while m != 0 {
                         let cs = m.trailing_zeros() as u8;
                         m &= m - 1;
-                        if let Some(p) = usize::try_from(child + r)
-                            .ok()
-                            .and_then(|ci| pos.get_mut(ci))
+                        if let Some(p) =
+                            locate(&self.spans, child + r).map(|(k, jj)| &mut pos[k][jj])
                         {
                             *p = tree::ravel(self.layout.child(l, t, cs), pg);
                         }
@@ -774,6 +834,13 @@ impl Decoder {
         }
         lf.with_geometry(sub)
     }
+}
+
+/// The span holding stream node `i`, and its index in the span.
+fn locate(spans: &[Span], i: u64) -> Option<(usize, usize)> {
+    let k = spans.partition_point(|s| s.first <= i).checked_sub(1)?;
+    let s = &spans[k];
+    (i < s.first + s.count).then(|| (k, (i - s.first) as usize))
 }
 
 /// Child slot of the level-`l` node holding sample `idx`: bit `3 - k` is
