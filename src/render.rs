@@ -48,6 +48,8 @@
 //! that plane lies `s f / (s - f)` beyond the lens. `aperture = 0` (or one
 //! sample) is the pinhole of eq. 18.
 
+pub mod cache;
+
 use crate::error::{Error, Result};
 use crate::field::{Geometry, RaySource, Samples};
 use crate::optics::RayOp;

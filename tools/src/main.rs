@@ -13,7 +13,6 @@
 //! error it was bought with, measured in the same run. Writes
 //! `results.json`, `RESULTS.md` and SVG plots into `--out`.
 
-mod cache;
 mod measure;
 mod report;
 mod sections;

@@ -418,7 +418,7 @@ fn render_md(s: &mut String, r: &crate::sections::RenderSection, cores: usize) {
         "PSNR is against the reference frame: the direct render with bilinear AA from the \
          original samples. *stream-walk* renders straight from `Decoder` (every ray walks the \
          tree, eqs. 21-22); *stream-cache* goes through the decoded-block cache \
-         (tools/src/cache.rs): before each frame it finds the 8^4-sample blocks the frame's rays \
+         (lfw::render::cache): before each frame it finds the 8^4-sample blocks the frame's rays \
          can read (a strided pass over the affine pixel-to-sample map), decodes the missing ones \
          by point queries into a field-sized buffer, and the renderer reads that buffer through \
          its in-memory path; steady state = a repeated frame with the cache warm, the touch pass \

@@ -1,9 +1,9 @@
 //! The five measurements of the report: Table 1, codec, queries, progressive, scaling.
 
-use crate::cache::BlockCache;
 use crate::measure::{compare, once, time, ErrorFig, Rate, Reps, Timing};
 use lfw::decode::Decoder;
 use lfw::optics::{compose, Element};
+use lfw::render::cache::BlockCache;
 use lfw::render::{render_u8, Aa, Frame};
 use lfw::stream::{encode, EncodeOptions, Rate as Quality};
 use lfw::transform::Wavelet;

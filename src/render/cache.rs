@@ -22,11 +22,11 @@
 //! decoded whole when the cache is made, and that time is reported as the
 //! first-frame cost.
 
-use lfw::decode::Decoder;
-use lfw::field::Samples;
-use lfw::render::{pixel_ray, Frame};
-use lfw::transform::Wavelet;
-use lfw::{LightField, RaySource, Result, SampleType};
+use super::{pixel_ray, Frame};
+use crate::decode::Decoder;
+use crate::field::Samples;
+use crate::transform::Wavelet;
+use crate::{LightField, RaySource, Result, SampleType};
 use rayon::prelude::*;
 
 /// See the module docs.
@@ -61,7 +61,7 @@ impl<'a> BlockCache<'a> {
         let n: usize = blocks_per_axis.iter().product();
         let haar = h.wavelets == [Wavelet::Haar; 2];
         let field = if haar {
-            let len = lfw::field::checked_len(dims, h.channels)? as usize;
+            let len = crate::field::checked_len(dims, h.channels)? as usize;
             LightField::new(dims, h.channels, Samples::zeros(h.sample_type, len))?
         } else {
             dec.decode_field()?
