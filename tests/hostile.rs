@@ -589,3 +589,40 @@ fn absurd_claims_are_errors_in_bounded_memory() {
     );
     assert!(log.contains("1 passed"), "the child ran the test: {log}");
 }
+
+/// A chunk after the root that claims `first_node = 2^64 - 1` (a gap, which
+/// salvage mode allows past damage): `first_node + nodes` overflows u64. Both
+/// modes must reject it as out of range, never panic on the sum (lfw §4.3).
+#[test]
+fn chunk_node_range_overflow_is_a_format_error() {
+    let mut b = crafted_header(|h| {
+        h.dims = [256, 256, 256, 1024];
+        h.channels = 1;
+        h.levels = 10;
+        h.colour = lfw::stream::Colour::None;
+        h.total_nodes = 1 << 30;
+        h.total_chunks = 1 << 20;
+    });
+    let raw = [0u8, 0, 1, 0, 2];
+    let payload = zstd::bulk::compress(&raw, 3).unwrap();
+    b.extend(chunk_header(10, 0, 1, 0, &payload, raw.len() as u64));
+    b.extend_from_slice(&payload);
+    let at = b.len() as u64;
+    // Level 9 below the root, one node of one channel: raw_len 4 is the minimum.
+    b.extend(chunk_header(9, u64::MAX, 1, 0, &[0; 8], 4));
+    b.extend_from_slice(&[0; 8]);
+    for salvage in [false, true] {
+        match scan(&b, &Limits::default(), salvage) {
+            Err(Error::Format { offset, .. }) => assert_eq!(offset, at, "salvage {salvage}"),
+            r => panic!("salvage {salvage}: {r:?}"),
+        }
+        let opts = DecodeOptions {
+            salvage,
+            ..DecodeOptions::default()
+        };
+        assert!(
+            Decoder::with_options(&b, opts).is_err(),
+            "salvage {salvage}"
+        );
+    }
+}

@@ -80,19 +80,22 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         // Order (lfw §4.3): nodes contiguous (gaps only past damage), levels
         // from the root down, the root alone in its chunk.
         let contiguous = h.first_node == next_node;
+        // Checked: in salvage mode `first_node` may be any u64 (a gap past
+        // damage), so the sum can overflow; overflow is out of range.
+        let end = h.first_node.checked_add(h.nodes);
         let order_ok = (contiguous || salvage && h.first_node > next_node)
             && h.level <= level
             && (h.level >= 1 || levels == 0)
             && (h.level == levels) == (h.first_node == 0)
             && (h.level != levels || h.nodes == 1)
             && h.children_before >= children
-            && h.first_node + h.nodes <= header.total_nodes;
-        if !order_ok {
+            && end.is_some_and(|e| e <= header.total_nodes);
+        let (true, Some(end)) = (order_ok, end) else {
             return Err(Error::format(
                 at,
                 "chunk out of order or beyond the announced nodes",
             ));
-        }
+        };
         if chunks.len() as u64 >= limits.max_chunks.min(header.total_chunks) {
             return Err(Error::format(at, "more chunks than the header announces"));
         }
@@ -105,7 +108,7 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
             header: h,
         };
         off = info.end() as usize;
-        next_node = h.first_node + h.nodes;
+        next_node = end;
         level = h.level;
         children = h.children_before;
         chunks.push(info);
