@@ -9,6 +9,8 @@ mod bench_file;
 mod decode;
 #[path = "../fuzz/bodies/roundtrip.rs"]
 mod roundtrip;
+#[path = "../fuzz/bodies/split.rs"]
+mod split;
 #[path = "../fuzz/bodies/transform.rs"]
 mod transform;
 
@@ -61,6 +63,11 @@ fn transform_inputs() {
 #[test]
 fn bench_file_inputs() {
     assert!(replay("bench_file", bench_file::run) > 0);
+}
+
+#[test]
+fn split_inputs() {
+    assert!(replay("split", split::run) > 0);
 }
 
 /// Writes the committed seeds (`fuzz/seeds/<target>/`) from real small
@@ -128,6 +135,19 @@ fn generate_seeds() {
             ..EncodeOptions::default()
         };
         let bytes = encode(&lf, &opts).unwrap().bytes;
+        // split: piece sizes (one piece; 1, 7, 64 bytes in turn; 1 byte
+        // with empty feeds between) + the same stream.
+        for (tag, head) in [
+            ("whole", &[0u8][..]),
+            ("1-7-64", &[3, 1, 7, 64][..]),
+            ("bytes", &[2, 0, 1][..]),
+        ] {
+            write(
+                "split",
+                &format!("{name}-{tag}.bin"),
+                &[head, &bytes].concat(),
+            );
+        }
         for mode in [0u8, 1] {
             write(
                 "decode",
