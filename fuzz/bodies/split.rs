@@ -41,7 +41,10 @@ pub fn run(data: &[u8]) {
         split_err |= r.is_err();
         pos += n;
     }
-    assert_eq!(split.received(), stream.len() as u64);
+    // A failed decoder refuses (and does not count) later bytes.
+    if !split_err {
+        assert_eq!(split.received(), stream.len() as u64);
+    }
 
     // Fed at once.
     let mut whole = IncrementalDecoder::new(Limits::tight());

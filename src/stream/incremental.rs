@@ -119,22 +119,32 @@ impl IncrementalDecoder {
                 Err(e) => return Err(e),
             }
         }
+        let mut pos = 0usize;
+        let r = self.decode_chunks(&mut pos);
+        // Also on error: the chunks decoded before it stay counted, so
+        // `bytes_used` must cover them whatever the split (issue 8).
+        self.pending.drain(..pos);
+        self.base += pos as u64;
+        r
+    }
+
+    /// Decodes the complete chunks of `pending` from `*pos` on, advancing
+    /// `*pos` past each.
+    fn decode_chunks(&mut self, pos: &mut usize) -> Result<()> {
         let Some((header, _, order)) = self.header.as_mut() else {
             return Ok(());
         };
-        let mut pos = 0usize;
         loop {
-            let rest = self.pending.len() - pos;
+            let rest = self.pending.len() - *pos;
             let h = match self.next {
                 Some(h) => h,
                 None if rest >= CHUNK_HEADER_LEN => {
-                    let at = self.base + pos as u64;
-                    let h = ChunkHeader::parse(&self.pending[pos..pos + CHUNK_HEADER_LEN]).ok_or(
-                        Error::Checksum {
+                    let at = self.base + *pos as u64;
+                    let h = ChunkHeader::parse(&self.pending[*pos..*pos + CHUNK_HEADER_LEN])
+                        .ok_or(Error::Checksum {
                             chunk: self.chunks.len() as u64,
                             offset: at,
-                        },
-                    )?;
+                        })?;
                     order.accept(&h, header, &self.limits, at)?;
                     self.next = Some(h);
                     h
@@ -147,27 +157,25 @@ impl IncrementalDecoder {
             }
             let info = ChunkInfo {
                 index: self.chunks.len() as u64,
-                offset: self.base + pos as u64,
+                offset: self.base + *pos as u64,
                 header: h,
             };
-            let chunk = Chunk::decode_alone(&self.pending[pos..pos + len], header, &info)?;
+            let chunk = Chunk::decode_alone(&self.pending[*pos..*pos + len], header, &info)?;
             self.map.push(h.first_node, h.nodes);
             self.chunks.push(chunk);
             self.next = None;
-            pos += len;
+            *pos += len;
             if order.complete(header) {
                 self.complete = true;
-                if pos < self.pending.len() {
+                if *pos < self.pending.len() {
                     return Err(Error::format(
-                        self.base + pos as u64,
+                        self.base + *pos as u64,
                         "bytes after the end of the stream",
                     ));
                 }
                 break;
             }
         }
-        self.pending.drain(..pos);
-        self.base += pos as u64;
         Ok(())
     }
 
