@@ -140,7 +140,10 @@ fn the_cache_stays_inside_its_budget() {
     let all = LazyDecoder::with_options(&enc.bytes[..], small_cache(1 << 30)).unwrap();
     // One thread: parallel queries may race to decode the same chunk, which
     // would make the count below depend on scheduling.
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let full = one.install(|| all.decode_region([0; 4], lf.dims()).unwrap());
     let total = all.resident_bytes();
     assert!(total > 0);
