@@ -888,8 +888,9 @@ impl RaySource for Decoder {
     fn geometry(&self) -> Geometry {
         self.header.geometry
     }
-    /// The Haar chain walk of [`Decoder::query`] (meaningful for Haar
-    /// streams only; check with [`Decoder::query`] first for others).
+    /// [`Decoder::query`] with the index clamped into range: the single
+    /// chain for Haar streams, the chain plus overlapping neighbours
+    /// (`transform::eval_point`) for CDF 5/3 and 9/7 streams.
     fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
         let d = self.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
