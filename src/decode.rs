@@ -15,6 +15,7 @@ use crate::stream::colour;
 use crate::stream::header::{Colour, Header, Mode};
 use crate::stream::reader::{self, StreamIndex};
 use crate::stream::Limits;
+use crate::transform::shear::Shear;
 use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
@@ -140,6 +141,8 @@ pub(crate) enum Coefs {
 #[derive(Clone, Debug)]
 pub(crate) struct Chain {
     header: Header,
+    /// The view shear (lfw §3.5): original sample index to stored index.
+    pub(crate) shear: Shear,
     /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
     scale: Vec<f32>,
     /// `cum[l] = scale[1] * ... * scale[l]`.
@@ -450,6 +453,7 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
+        let idx = self.chain.shear.stored(idx);
         if self.header.wavelets != [Wavelet::Haar; 2] {
             self.query_biorthogonal(idx, out);
         } else if self.lossless {
@@ -774,6 +778,7 @@ impl Decoder {
                 }
             });
         }
+        self.chain.shear.apply(&mut out, c, false);
         crate::stream::writer::phase("finish", &mut clock);
         Ok(out)
     }
@@ -938,6 +943,7 @@ impl Chain {
         }
         Chain {
             header: header.clone(),
+            shear: Shear::new(header.dims, header.shear),
             scale,
             cum,
             split,

@@ -49,6 +49,10 @@ pub struct Args {
     /// that of `EncodeOptions::default()`.
     #[arg(long)]
     coder: Option<String>,
+    /// View shear in pixels per view step (lfw §3.5): `auto` (estimated
+    /// from the views' disparity), `S` for both camera axes, or `S1,S2`.
+    #[arg(long, default_value = "auto")]
+    shear: String,
     /// Overwrite the output if it exists.
     #[arg(long)]
     force: bool,
@@ -76,12 +80,29 @@ pub fn parse_wavelets(s: &str) -> Result<[Wavelet; 2]> {
     }
 }
 
+/// Parses `auto` (`None`), `S` or `S1,S2` for `--shear`.
+pub fn parse_shear(s: &str) -> Result<Option<[i8; 2]>> {
+    if s == "auto" {
+        return Ok(None);
+    }
+    let one = |v: &str| {
+        v.trim()
+            .parse::<i8>()
+            .map_err(|_| Error::param(format!("bad shear '{v}' (auto, S or S1,S2; |S| <= 127)")))
+    };
+    Ok(Some(match s.split_once(',') {
+        Some((a, b)) => [one(a)?, one(b)?],
+        None => [one(s)?; 2],
+    }))
+}
+
 #[derive(serde::Serialize)]
 struct Report<'a> {
     input: &'a str,
     output: &'a std::path::Path,
     dims: [usize; 4],
     channels: usize,
+    shear: [i8; 2],
     seconds: f64,
     #[serde(flatten)]
     stats: EncodeStats,
@@ -110,6 +131,7 @@ pub fn run(a: Args) -> Result<()> {
         Some("range") => Coder::Range,
         Some(o) => return Err(Error::param(format!("unknown coder '{o}' (zstd, range)"))),
     };
+    let shear = parse_shear(&a.shear)?;
     let field = load(&a.input)?;
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("encoding {}", a.input));
@@ -121,6 +143,7 @@ pub fn run(a: Args) -> Result<()> {
             wavelets,
             rate,
             coder,
+            shear,
             ..EncodeOptions::default()
         },
     );
@@ -136,6 +159,7 @@ pub fn run(a: Args) -> Result<()> {
         output: &a.output,
         dims: field.dims(),
         channels: field.channels(),
+        shear: lfw::stream::Header::parse(&enc.bytes, &lfw::stream::Limits::default())?.shear,
         seconds,
         stats: enc.stats,
     };
@@ -147,6 +171,7 @@ pub fn run(a: Args) -> Result<()> {
     println!("bytes          {}", s.bytes);
     println!("bpp            {:.5}", s.bpp);
     println!("step           {} (per channel {:?})", s.step, s.steps);
+    println!("shear          {:?} px per view step", r.shear);
     if let Some(p) = s.psnr_estimate {
         println!("psnr_estimate  {p:.3} dB (transform domain, before rounding)");
     }

@@ -10,9 +10,12 @@ use crate::tree::Layout;
 pub const MAGIC: [u8; 8] = *b"\x89LFW\r\n\x1a\n";
 /// Major version written and read: a reader rejects any other major version.
 pub const VERSION_MAJOR: u16 = 1;
-/// Minor version written: readers accept any minor version of their major
-/// one and skip header bytes they do not know.
+/// Minor version of streams that use no 1.1 feature: readers accept any
+/// minor version of their major one and skip header bytes they do not know.
 pub const VERSION_MINOR: u16 = 0;
+/// Minor version of streams that use a 1.1 feature (a view shear, bytes
+/// 61-62), so that a 1.0 reader, which would ignore it, is told.
+pub const VERSION_MINOR_SHEAR: u16 = 1;
 /// Header length of version 1.0, in bytes.
 pub const HEADER_LEN: usize = 144;
 
@@ -85,6 +88,10 @@ pub struct Header {
     pub offset: f32,
     /// Quantiser step per channel (1.0 in lossless mode).
     pub steps: [f32; 4],
+    /// View shear `[s1, s2]` (lfw §3.5): the stored field is the original
+    /// with view `(i1, i2)` shifted circularly by `s1 (i1 - N1/2)` pixels
+    /// on `d1` and `s2 (i2 - N2/2)` on `d2`; `[0, 0]` is no shear.
+    pub shear: [i8; 2],
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -121,7 +128,7 @@ impl Header {
         let mut b = Vec::with_capacity(HEADER_LEN);
         b.extend_from_slice(&MAGIC);
         b.extend_from_slice(&VERSION_MAJOR.to_le_bytes());
-        b.extend_from_slice(&VERSION_MINOR.to_le_bytes());
+        b.extend_from_slice(&self.version_minor.to_le_bytes());
         b.extend_from_slice(&(HEADER_LEN as u32).to_le_bytes());
         for d in self.dims {
             b.extend_from_slice(&(d as u32).to_le_bytes());
@@ -150,7 +157,9 @@ impl Header {
         for s in self.steps {
             b.extend_from_slice(&s.to_le_bytes());
         }
-        b.extend_from_slice(&[0; 4]);
+        b.push(0);
+        b.extend_from_slice(&self.shear.map(|v| v as u8));
+        b.push(0);
         for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
             b.extend_from_slice(&v.to_le_bytes());
         }
@@ -276,6 +285,7 @@ impl Header {
         geometry
             .validate(dims)
             .map_err(|e| Error::format(64, e.to_string()))?;
+        let shear = [bytes[61] as i8, bytes[62] as i8];
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[128..136]);
         let total_nodes = u64::from_le_bytes(a);
@@ -321,6 +331,7 @@ impl Header {
             levels,
             offset,
             steps,
+            shear,
             geometry,
             total_nodes,
             total_chunks,

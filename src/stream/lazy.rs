@@ -357,6 +357,7 @@ pub(crate) fn query_chunks<C: Chunks>(
     out: &mut [f32],
 ) -> Option<Error> {
     let store = Store::new(chunks);
+    let idx = chain.shear.stored(idx);
     if header.mode == crate::stream::Mode::Lossless {
         let s = chain.walk_i32(&store, idx);
         chain.finish_i32(s, out);

@@ -7,6 +7,7 @@ use crate::stream::chunk::{self, ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN};
 use crate::stream::colour;
 use crate::stream::entropy::{self, ChunkShape};
 use crate::stream::header::{Coder, Colour, Header, Mode};
+use crate::transform::shear::{self, Shear};
 use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
@@ -46,6 +47,9 @@ pub struct EncodeOptions {
     pub zstd_level: i32,
     /// Coder of the chunk payloads (header byte 38, lfw §4.2).
     pub coder: Coder,
+    /// View shear `[s1, s2]` in pixels per view step (lfw §3.5); `None`
+    /// estimates it from the field ([`shear::estimate`]).
+    pub shear: Option<[i8; 2]>,
 }
 
 impl Default for EncodeOptions {
@@ -59,6 +63,7 @@ impl Default for EncodeOptions {
             chunk_bytes: 64 << 10,
             zstd_level: 3,
             coder: Coder::default(),
+            shear: None,
         }
     }
 }
@@ -135,6 +140,16 @@ pub fn process_cpu_ticks() -> u64 {
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
+    let shear = opts.shear.unwrap_or_else(|| shear::estimate(field));
+    let view_shear = Shear::new(field.dims(), shear);
+    let sheared;
+    let field = if view_shear.is_identity() {
+        field
+    } else {
+        sheared = view_shear.forward_field(field)?;
+        &sheared
+    };
+    phase("shear", &mut clock);
     let dims = field.dims();
     let c = field.channels();
     let n = field.num_rays();
@@ -155,7 +170,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         (true, false) => Colour::Orthonormal,
     };
     let mut header = Header {
-        version_minor: crate::stream::header::VERSION_MINOR,
+        version_minor: if view_shear.is_identity() {
+            crate::stream::header::VERSION_MINOR
+        } else {
+            crate::stream::header::VERSION_MINOR_SHEAR
+        },
         dims,
         channels: c,
         sample_type: ty,
@@ -170,6 +189,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         levels: layout.levels(),
         offset: opts.offset,
         steps: [0.0; 4],
+        shear: if view_shear.is_identity() {
+            [0; 2]
+        } else {
+            shear
+        },
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,

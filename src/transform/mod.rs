@@ -90,6 +90,7 @@ mod eval;
 mod haar;
 mod lifting;
 mod pyramid;
+pub mod shear;
 
 use crate::{Error, Result};
 
