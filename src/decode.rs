@@ -112,7 +112,12 @@ pub(crate) fn link_chunk(
 
 /// The values of a decoded chunk in the form the chain walks: exact
 /// integers (lossless, range-checked) or dequantised floats.
-pub(crate) fn chunk_values(nodes: &ChunkNodes, header: &Header, offset: u64) -> Result<Coefs> {
+pub(crate) fn chunk_values(
+    nodes: &ChunkNodes,
+    header: &Header,
+    level: usize,
+    offset: u64,
+) -> Result<Coefs> {
     if header.mode == Mode::Lossless {
         if let Some(v) = nodes.vals.iter().find(|v| v.unsigned_abs() > 1 << 26) {
             return Err(Error::format(
@@ -122,7 +127,7 @@ pub(crate) fn chunk_values(nodes: &ChunkNodes, header: &Header, offset: u64) -> 
         }
         Ok(Coefs::I32(nodes.vals.clone()))
     } else {
-        Ok(Coefs::F32(dequantise(nodes, header)))
+        Ok(Coefs::F32(dequantise(nodes, header, level)))
     }
 }
 
@@ -225,7 +230,7 @@ impl Decoder {
             .par_iter()
             .map(|info| {
                 let nodes = reader::decode_chunk(bytes, &header, info)?;
-                let vals = chunk_values(&nodes, &header, info.offset)?;
+                let vals = chunk_values(&nodes, &header, info.header.level, info.offset)?;
                 Ok((nodes, vals))
             })
             .collect();
@@ -856,22 +861,30 @@ fn slot_of(idx: [usize; 4], l: usize) -> u32 {
         | ((idx[3] >> sh) & 1)) as u32
 }
 
-/// Dequantised values of a chunk, with the step of each value's channel.
-fn dequantise(nodes: &ChunkNodes, header: &Header) -> Vec<f32> {
+/// Dequantised values of a chunk of `level`, with the step of each value's
+/// channel (and subband, in weighted mode: lfw §3.3).
+fn dequantise(nodes: &ChunkNodes, header: &Header, level: usize) -> Vec<f32> {
     let c = header.channels;
-    let q: Vec<Quantiser> = (0..c)
-        .map(|ch| Quantiser {
-            step: header.steps[ch],
-            offset: header.offset,
+    let weights = (header.mode == Mode::LossyWeighted)
+        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets));
+    let row = weights.as_ref().and_then(|w| w.get(level)).copied();
+    let q: Vec<[Quantiser; 16]> = (0..c)
+        .map(|ch| {
+            std::array::from_fn(|b| Quantiser {
+                step: header.steps[ch] / row.map_or(1.0, |r| r[b]),
+                offset: header.offset,
+            })
         })
         .collect();
     let mut out = Vec::with_capacity(nodes.vals.len());
-    let mut p = 0usize;
+    let mut vals = nodes.vals.iter();
     for sig in nodes.sig.chunks(c) {
-        for (ch, s) in sig.iter().enumerate() {
-            for _ in 0..s.count_ones() {
-                out.push(q[ch].dequantise(nodes.vals[p]));
-                p += 1;
+        for (qc, &s) in q.iter().zip(sig) {
+            let mut m = s;
+            while m != 0 {
+                let b = m.trailing_zeros() as usize;
+                m &= m - 1;
+                out.push(qc[b].dequantise(vals.next().copied().unwrap_or(0)));
             }
         }
     }
@@ -1129,8 +1142,8 @@ impl Chain {
         let c = self.header.channels;
         let centre = self.header.centre();
         let mut v = s;
-        if self.header.colour == Colour::Orthonormal {
-            let rgb = colour::ortho_inverse([s[0], s[1], s[2]]);
+        if let Some((_, inv)) = colour::lossy_matrices(self.header.colour) {
+            let rgb = colour::matrix_forward(inv, [s[0], s[1], s[2]]);
             v[..3].copy_from_slice(&rgb);
         }
         let peak = self.header.sample_type.peak() as f32;
@@ -1200,7 +1213,7 @@ mod tests {
             let (mut vf, mut vi) = (Vec::new(), Vec::new());
             for info in &index.chunks {
                 let cn = reader::decode_chunk(&bytes, h, info).unwrap();
-                let base = match chunk_values(&cn, h, info.offset).unwrap() {
+                let base = match chunk_values(&cn, h, info.header.level, info.offset).unwrap() {
                     Coefs::F32(x) => {
                         vf.extend_from_slice(&x);
                         vf.len() - x.len()

@@ -9,6 +9,8 @@
 //! the reconstruction is below `step^2` (before the final rounding to integer
 //! samples).
 
+use crate::transform::Wavelet;
+
 /// Default reconstruction offset: a little below the bin centre (0.5),
 /// because wavelet details are peaked around zero.
 pub const DEFAULT_OFFSET: f32 = 0.375;
@@ -51,6 +53,11 @@ impl Quantiser {
         }
     }
 
+    /// This quantiser with reconstruction offset `offset`.
+    pub fn with_offset(self, offset: f32) -> Self {
+        Quantiser { offset, ..self }
+    }
+
     /// [`quantise`](Self::quantise) with `inv = 1 / step` precomputed: a
     /// multiply instead of a divide (it may differ from the divide by one
     /// bin for values within an ulp of a bin edge; only the encoder uses it).
@@ -81,6 +88,155 @@ impl Quantiser {
         let e = (c - self.dequantise(self.quantise(c))) as f64;
         e * e
     }
+}
+
+/// Denominator of the subband weights: a weight is a multiple of `1/64`
+/// (lfw §3.3), so that any decoder that computes the synthesis norms to
+/// better than about 1e-6 gets the same weights.
+pub const WEIGHT_DEN: f64 = 64.0;
+
+/// L2 norms of the 1D synthesis functions of one axis of length `n`
+/// (lfw §3.3): entry `l - 1`, for each level `l` that splits the axis, is
+/// `[low, high]`, the norm of the function that a unit low coefficient
+/// (after `l` levels) and a unit high coefficient (of level `l`) at the
+/// middle of their band synthesise through levels `l..=1`. Empty for `n = 1`.
+pub fn axis_norms(w: Wavelet, n: usize) -> Vec<[f64; 2]> {
+    let mut g = vec![n];
+    while *g.last().unwrap_or(&1) > 1 {
+        let m = g[g.len() - 1];
+        g.push(m.div_ceil(2));
+    }
+    let mut out = Vec::with_capacity(g.len() - 1);
+    for l in 1..g.len() {
+        let (low, high) = (g[l], g[l - 1] / 2);
+        let norm = |pos: usize| -> f64 {
+            let mut x = vec![0f64; n];
+            x[pos] = 1.0;
+            for k in (1..=l).rev() {
+                inverse_1d_f64(w, &mut x[..g[k - 1]]);
+            }
+            x.iter().map(|v| v * v).sum::<f64>().sqrt()
+        };
+        out.push([norm(low / 2), norm(low + high / 2)]);
+    }
+    out
+}
+
+/// Inverse 1D transform of one deinterleaved line in f64 (lfw §3.4:
+/// `ceil(m/2)` low then `floor(m/2)` high coefficients; a line of length 1
+/// is left as it is).
+fn inverse_1d_f64(w: Wavelet, x: &mut [f64]) {
+    use crate::transform as t;
+    let m = x.len();
+    if m < 2 {
+        return;
+    }
+    let (ns, nd) = (m.div_ceil(2), m / 2);
+    let (mut s, mut d) = (x[..ns].to_vec(), x[ns..].to_vec());
+    // Whole-sample symmetric extension in lifting form (lfw §3.4).
+    let predict = |s: &[f64], d: &mut [f64], a: f64| {
+        for i in 0..nd {
+            let r = if i + 1 < ns { s[i + 1] } else { s[i] };
+            d[i] -= a * (s[i] + r);
+        }
+    };
+    let update = |s: &mut [f64], d: &[f64], b: f64| {
+        for i in 0..ns {
+            let l = if i >= 1 { d[i - 1] } else { d[0] };
+            let r = if i < nd { d[i] } else { d[nd - 1] };
+            s[i] -= b * (l + r);
+        }
+    };
+    match w {
+        Wavelet::Haar => {
+            let r = std::f64::consts::FRAC_1_SQRT_2;
+            for i in 0..nd {
+                let (l, h) = (s[i], d[i]);
+                x[2 * i] = (l + h) * r;
+                x[2 * i + 1] = (l - h) * r;
+            }
+            if ns > nd {
+                x[m - 1] = s[ns - 1] * r;
+            }
+            return;
+        }
+        Wavelet::Cdf53 => {
+            s.iter_mut().for_each(|v| *v /= t::CDF53_LOW_GAIN as f64);
+            d.iter_mut().for_each(|v| *v /= t::CDF53_HIGH_GAIN as f64);
+            update(&mut s, &d, t::CDF53_UPDATE as f64);
+            predict(&s, &mut d, t::CDF53_PREDICT as f64);
+        }
+        Wavelet::Cdf97 => {
+            s.iter_mut().for_each(|v| *v /= t::CDF97_LOW_GAIN as f64);
+            d.iter_mut().for_each(|v| *v /= t::CDF97_HIGH_GAIN as f64);
+            update(&mut s, &d, t::CDF97_DELTA as f64);
+            predict(&s, &mut d, t::CDF97_GAMMA as f64);
+            update(&mut s, &d, t::CDF97_BETA as f64);
+            predict(&s, &mut d, t::CDF97_ALPHA as f64);
+        }
+    }
+    for i in 0..ns {
+        x[2 * i] = s[i];
+    }
+    for i in 0..nd {
+        x[2 * i + 1] = d[i];
+    }
+}
+
+/// Subband weights of a weighted lossy stream (lfw §3.3): `w[l][s]` for
+/// levels `l = 0..=L` (0 unused) and subband masks `s` (bit `3 - k` for a
+/// high band on axis `k`, lfw §5.1) is the product over the axes of their
+/// synthesis norms ([`axis_norms`]: the high norm of level `l` on the axes
+/// of `s`, on the others the low norm of level `min(l, L_k)`, `L_k` the
+/// axis' last level), rounded to a multiple of `1 / WEIGHT_DEN` (at least
+/// one such unit). A coefficient of level `l`, subband `s`, channel `c` has
+/// the step `Δ_c / w[l][s]`.
+pub fn subband_weights(dims: [usize; 4], wavelets: [Wavelet; 2]) -> Vec<[f32; 16]> {
+    let levels = crate::transform::levels(dims);
+    let norms: Vec<Vec<[f64; 2]>> = (0..4)
+        .map(|k| axis_norms(wavelets[k / 2], dims[k]))
+        .collect();
+    let mut out = vec![[1f32; 16]; levels + 1];
+    for (l, row) in out.iter_mut().enumerate().skip(1) {
+        for (s, w) in row.iter_mut().enumerate() {
+            let mut p = 1f64;
+            for (k, nk) in norms.iter().enumerate() {
+                let high = s >> (3 - k) & 1 == 1;
+                p *= match (nk.len(), high) {
+                    (0, _) => 1.0,
+                    (lk, true) if l <= lk => nk[l - 1][1],
+                    // A high band on an axis that does not split: no such subband.
+                    (_, true) => 1.0,
+                    (lk, false) => nk[l.min(lk) - 1][0],
+                };
+            }
+            *w = ((p * WEIGHT_DEN).round().max(1.0) / WEIGHT_DEN) as f32;
+        }
+    }
+    out
+}
+
+/// [`subband_weights`] of the last few layouts asked for (a decoder asks
+/// once per chunk).
+pub fn cached_subband_weights(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 2],
+) -> std::sync::Arc<Vec<[f32; 16]>> {
+    type Entry = ([usize; 4], [Wavelet; 2], std::sync::Arc<Vec<[f32; 16]>>);
+    static CACHE: std::sync::Mutex<Vec<Entry>> = std::sync::Mutex::new(Vec::new());
+    if let Ok(c) = CACHE.lock() {
+        if let Some(e) = c.iter().find(|e| e.0 == dims && e.1 == wavelets) {
+            return e.2.clone();
+        }
+    }
+    let w = std::sync::Arc::new(subband_weights(dims, wavelets));
+    if let Ok(mut c) = CACHE.lock() {
+        if c.len() >= 8 {
+            c.remove(0);
+        }
+        c.push((dims, wavelets, w.clone()));
+    }
+    w
 }
 
 /// The step for `--quality Q` (1..=100) on data whose peak value is `peak`:
@@ -166,6 +322,95 @@ mod tests {
             assert!(q.sq_error(c) < 4.0);
         }
         assert_eq!(q.quantise(1e30), MAX_INDEX);
+    }
+
+    /// Norm of what the crate's own 4D inverse makes of a unit coefficient
+    /// at `pos` of a `[1, 1, 1, n]` plane: an independent path to the norms.
+    fn impulse_norm(w: Wavelet, n: usize, pos: usize) -> f64 {
+        let mut x = vec![0f32; n];
+        x[pos] = 1.0;
+        crate::transform::inverse_f32(&mut x, [1, 1, 1, n], [w; 4]).unwrap();
+        x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt()
+    }
+
+    #[test]
+    fn synthesis_norms_match_hand_values_and_the_inverse_transform() {
+        // Haar is orthonormal: every interior norm is 1.
+        for [lo, hi] in axis_norms(Wavelet::Haar, 64) {
+            assert!((lo - 1.0).abs() < 1e-12 && (hi - 1.0).abs() < 1e-12);
+        }
+        // 5/3, one level: low synthesis (1/2, 1, 1/2) / sqrt2 has norm
+        // sqrt(3)/2; the high band is scaled to norm 1 (lfw §3.4).
+        let n53 = axis_norms(Wavelet::Cdf53, 64);
+        assert!((n53[0][0] - 0.75f64.sqrt()).abs() < 1e-6, "{:?}", n53[0]);
+        assert!((n53[0][1] - 1.0).abs() < 1e-6);
+        // Away from the ends the scaling function of 5/3 tends to the hat
+        // function, norm sqrt(2/3); deeper details are far below 1 (about
+        // 0.72): the reason for the weights.
+        let long = axis_norms(Wavelet::Cdf53, 512);
+        assert!(
+            (long[4][0] - (2.0f64 / 3.0).sqrt()).abs() < 0.01,
+            "{:?}",
+            long[4]
+        );
+        assert!(long[3][1] < 0.8, "{:?}", long[3]);
+        // The DC of a constant line: every low pass has DC gain sqrt2, so a
+        // unit DC after L levels synthesises 2^(-L/2) on all n samples:
+        // n = 9 (4 levels) gives 3/4, n = 10 gives sqrt(10)/4 (to the f32
+        // precision of the lifting gains).
+        for w in [Wavelet::Haar, Wavelet::Cdf53, Wavelet::Cdf97] {
+            let a = axis_norms(w, 9);
+            assert_eq!(a.len(), 4);
+            assert!((a[3][0] - 0.75).abs() < 1e-6, "{w:?} {:?}", a[3]);
+            let b = axis_norms(w, 10);
+            assert!(
+                (b[3][0] - 10f64.sqrt() / 4.0).abs() < 1e-6,
+                "{w:?} {:?}",
+                b[3]
+            );
+        }
+        assert!(axis_norms(Wavelet::Cdf97, 1).is_empty());
+        // Against the f32 pyramid: a unit coefficient of the level-l bands.
+        for w in [Wavelet::Haar, Wavelet::Cdf53, Wavelet::Cdf97] {
+            for n in [2, 3, 9, 10, 37, 64] {
+                let norms = axis_norms(w, n);
+                let mut g = vec![n];
+                while g[g.len() - 1] > 1 {
+                    g.push(g[g.len() - 1].div_ceil(2));
+                }
+                for (l, [lo, hi]) in norms.iter().enumerate() {
+                    let (low, high) = (g[l + 1], g[l] / 2);
+                    // The low coefficient after l + 1 levels only exists in
+                    // the full pyramid at the top; the high one always does.
+                    let h = impulse_norm(w, n, low + high / 2);
+                    assert!((h - hi).abs() < 1e-5, "{w:?} n={n} l={} {h} {hi}", l + 1);
+                    if l + 2 == g.len() {
+                        let d = impulse_norm(w, n, 0);
+                        assert!((d - lo).abs() < 1e-5, "{w:?} n={n} dc {d} {lo}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn subband_weights_are_products_of_axis_norms() {
+        let dims = [9, 9, 16, 16];
+        let w = [Wavelet::Cdf53, Wavelet::Cdf97];
+        let t = subband_weights(dims, w);
+        assert_eq!(t.len(), crate::transform::levels(dims) + 1);
+        let a = axis_norms(Wavelet::Cdf53, 9);
+        let b = axis_norms(Wavelet::Cdf97, 16);
+        let round = |x: f64| ((x * WEIGHT_DEN).round() / WEIGHT_DEN) as f32;
+        // Level 1, subband high on x1 only (bit 3): hi(x1) lo(x2) lo(d1) lo(d2).
+        assert_eq!(t[1][8], round(a[0][1] * a[0][0] * b[0][0] * b[0][0]));
+        // Level 4 (the top, 16 -> 1 needs 4 levels; 9 -> 1 too): the root DC.
+        assert_eq!(t[4][0], round(0.75 * 0.75 * b[3][0] * b[3][0]));
+        for row in &t[1..] {
+            for &x in row {
+                assert!(x > 0.0 && (x as f64 * WEIGHT_DEN).fract() == 0.0);
+            }
+        }
     }
 
     #[test]

@@ -142,22 +142,49 @@ fn mse(a: &[f32], b: &LightField) -> f64 {
     s / a.len() as f64
 }
 
-/// Orthonormal colour and wavelet transforms and a quantiser error below one
-/// step per coefficient give MSE < step^2 (Parseval); clamping to the
-/// sample range only brings values closer to the (in-range) original.
+/// Squared Frobenius norm of the inverse BT.601 YCbCr matrix of lfw §3.2
+/// (colour 3: `R = Y + 1.402 Cr`, `G = Y - 0.344136 Cb - 0.714136 Cr`,
+/// `B = Y + 1.772 Cb`): an error `e` of the coded `(Y, Cb, Cr)` is an RGB
+/// error of squared norm at most this times `|e|^2`.
+const YCC_INV_F2: f64 =
+    3.0 + 1.402 * 1.402 + 0.344136 * 0.344136 + 0.714136 * 0.714136 + 1.772 * 1.772;
+
+/// Bound on the RGB MSE of a lossy Haar stream of a 3-channel field: every
+/// coefficient of channel `c` is off by less than its step `Δ_c / w` (lfw
+/// §3.3, `w >= w_min`), Haar synthesis functions are orthogonal with norm
+/// at most 1, so channel `c` has MSE below `(Δ_c / w_min)^2`, and the
+/// inverse colour adds at most the factor [`YCC_INV_F2`] (the RGB MSE
+/// averages 3 channels).
+fn haar_mse_bound(enc: &lfw::stream::Encoded, dims: [usize; 4]) -> f64 {
+    let w = lfw::quant::subband_weights(dims, [lfw::transform::Wavelet::Haar; 2]);
+    let w_min = w[1..].iter().flatten().fold(1f32, |a, &b| a.min(b)) as f64;
+    let sum: f64 = enc
+        .stats
+        .steps
+        .iter()
+        .map(|&d| (d as f64 / w_min).powi(2))
+        .sum();
+    YCC_INV_F2 * sum / 3.0
+}
+
+/// The coefficient errors bound the sample errors ([`haar_mse_bound`]);
+/// clamping to the sample range only brings values closer to the (in-range)
+/// original.
 #[test]
 fn lossy_error_is_bounded_by_the_step() {
     for name in ["noise", "smooth", "checker"] {
-        for dims in [[4, 5, 6, 7], [3, 5, 7, 11]] {
+        for dims in [[4, 5, 6, 7], [3, 5, 7, 11], [2, 4, 8, 8]] {
             let lf = field_u8(name, dims, 3);
             for step in [0.5f32, 2.0, 9.0, 40.0] {
                 let enc = encode(&lf, &opts(Rate::Step(step))).unwrap();
+                assert_eq!(enc.stats.steps[0], step);
                 let dec = Decoder::new(&enc.bytes).unwrap();
                 let v = dec.decode_values().unwrap();
                 let m = mse(&v, &lf);
+                let bound = haar_mse_bound(&enc, dims);
                 assert!(
-                    m < (step * step) as f64,
-                    "{name} {dims:?} step {step}: mse {m}"
+                    m < bound,
+                    "{name} {dims:?} step {step}: mse {m} bound {bound}"
                 );
                 // The rounded field adds at most the rounding error 0.5 per sample.
                 let f = dec.decode_field().unwrap();
@@ -265,7 +292,7 @@ fn every_prefix_decodes_and_quality_grows_at_level_boundaries() {
     for w in boundaries.windows(2) {
         assert!(w[1] <= w[0] + 1e-9, "mse grew: {boundaries:?}");
     }
-    assert!(*boundaries.last().unwrap() < 4.0);
+    assert!(*boundaries.last().unwrap() < haar_mse_bound(&enc, lf.dims()));
 }
 
 #[test]
@@ -364,7 +391,14 @@ fn range_coded_streams_decode_like_zstd_ones() {
         (field_u8("ramp", [1, 1, 1, 1], 3), Rate::Lossless),
     ];
     for (k, (lf, rate)) in cases.iter().enumerate() {
-        let z = encode(lf, &opts(*rate)).unwrap();
+        let z = encode(
+            lf,
+            &EncodeOptions {
+                coder: Coder::Zstd,
+                ..opts(*rate)
+            },
+        )
+        .unwrap();
         let r = encode(
             lf,
             &EncodeOptions {

@@ -13,7 +13,7 @@ use hostile_common::{field_u8, opts};
 use lfw::decode::{DecodeOptions, Decoder};
 use lfw::field::{LightField, Samples};
 use lfw::stream::reader::scan;
-use lfw::stream::{encode, Limits, Rate};
+use lfw::stream::{encode, Coder, EncodeOptions, Limits, Rate};
 use lfw::transform::Wavelet;
 use lfw::Error;
 use serde_json::{json, Value};
@@ -140,6 +140,13 @@ fn sources() -> Vec<(&'static str, &'static str, LightField, Rate, [Wavelet; 2])
             [Haar, Haar],
         ),
         (
+            "rgb-lossy-range",
+            "u8 RGB 4x4x8x8, CDF 5/3 on x1x2, CDF 9/7 on d1d2, quality 60, range coder",
+            field_u8([4, 4, 8, 8], 3, 9),
+            Rate::Quality(60),
+            [Cdf53, Cdf97],
+        ),
+        (
             "pruned",
             "u8 grey 4x4x8x8, flat but for a 2x2 box in one view: most nodes pruned",
             sparse_field(),
@@ -156,7 +163,17 @@ fn bless() {
     let mut entries = Vec::new();
     let mut haar_lossy = Vec::new();
     for (name, what, field, rate, w) in sources() {
-        let bytes = encode(&field, &opts(rate, w)).unwrap().bytes;
+        // zstd payloads (coder 0) but for the `-range` vector (coder 1, lfw §4.2a).
+        let coder = if name.ends_with("-range") {
+            Coder::Range
+        } else {
+            Coder::Zstd
+        };
+        let o = EncodeOptions {
+            coder,
+            ..opts(rate, w)
+        };
+        let bytes = encode(&field, &o).unwrap().bytes;
         let dec = Decoder::new(&bytes).unwrap();
         let h = dec.header();
         let file = format!("{name}.lfw");

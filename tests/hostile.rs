@@ -398,6 +398,8 @@ fn damaged_chunk_header_is_skipped_in_salvage_mode() {
 fn crafted_header(edit: impl FnOnce(&mut Header)) -> Vec<u8> {
     let bytes = &cases()[0].bytes;
     let mut h = Header::parse(bytes, &Limits::default()).unwrap();
+    // The crafted chunks below carry zstd frames (coder 0, lfw §4.2).
+    h.coder = lfw::stream::Coder::Zstd;
     edit(&mut h);
     h.to_bytes()
 }

@@ -26,6 +26,8 @@ pub enum Colour {
     YcocgR,
     /// Orthonormal luma/chroma rotation on the first three channels (lossy mode).
     Orthonormal,
+    /// BT.601 full-range YCbCr on the first three channels (lossy mode).
+    Ycbcr601,
 }
 
 /// How coefficients are coded (lfw §3.3).
@@ -34,6 +36,9 @@ pub enum Colour {
 pub enum Mode {
     /// Float transform, deadzone quantiser.
     Lossy,
+    /// [`Mode::Lossy`] with a step per subband: the channel step divided by
+    /// the subband's synthesis weight (lfw §3.3).
+    LossyWeighted,
     /// Integer transform, no quantisation: exact.
     Lossless,
 }
@@ -136,10 +141,12 @@ impl Header {
             Colour::None => 0,
             Colour::YcocgR => 1,
             Colour::Orthonormal => 2,
+            Colour::Ycbcr601 => 3,
         });
         b.push(match self.mode {
             Mode::Lossy => 0,
             Mode::Lossless => 1,
+            Mode::LossyWeighted => 2,
         });
         for w in self.wavelets {
             b.push(wavelet_id(w));
@@ -224,10 +231,12 @@ impl Header {
             0 => Colour::None,
             1 => Colour::YcocgR,
             2 => Colour::Orthonormal,
+            3 => Colour::Ycbcr601,
             v => return Err(Error::format(34, format!("unknown colour transform {v}"))),
         };
         let mode = match bytes[35] {
             0 => Mode::Lossy,
+            2 => Mode::LossyWeighted,
             1 => Mode::Lossless,
             v => return Err(Error::format(35, format!("unknown mode {v}"))),
         };
@@ -299,7 +308,7 @@ impl Header {
         if mode == Mode::Lossless
             && (sample_type == SampleType::F32
                 || wavelets.contains(&Wavelet::Cdf97)
-                || colour == Colour::Orthonormal)
+                || matches!(colour, Colour::Orthonormal | Colour::Ycbcr601))
         {
             return Err(Error::format(
                 35,

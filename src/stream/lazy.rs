@@ -187,7 +187,7 @@ impl Chunk {
     /// Decodes chunk `info` from a slice that holds it at `info.offset`.
     pub(crate) fn decode(bytes: &[u8], header: &Header, info: &ChunkInfo) -> Result<Chunk> {
         let cn = reader::decode_chunk(bytes, header, info)?;
-        let vals = chunk_values(&cn, header, info.offset)?;
+        let vals = chunk_values(&cn, header, info.header.level, info.offset)?;
         let (nodes, _) = link_chunk(&cn, &info.header, header.channels, 0);
         let nv = match &vals {
             Coefs::F32(v) => v.len(),

@@ -27,15 +27,17 @@ pub enum Rate {
     Lossless,
 }
 
-/// Encoder settings (plain data; [`Default`] is Haar at quality 75).
+/// Encoder settings (plain data; [`Default`] is Haar at quality 75 with
+/// range-coded payloads and automatic chroma steps).
 #[derive(Clone, Debug, PartialEq)]
 pub struct EncodeOptions {
     /// Wavelet on the axis pairs `[x1x2, d1d2]`.
     pub wavelets: [Wavelet; 2],
     /// How the step is chosen.
     pub rate: Rate,
-    /// Chroma step = luma step times this (lossy colour mode only).
-    pub chroma: f32,
+    /// Chroma step = luma step times this (lossy colour mode only); `None`
+    /// picks it per field for PSNR-YUV ([`auto_chroma`]).
+    pub chroma: Option<f32>,
     /// Reconstruction offset of the quantiser.
     pub offset: f32,
     /// Most nodes per chunk.
@@ -53,12 +55,12 @@ impl Default for EncodeOptions {
         EncodeOptions {
             wavelets: [Wavelet::Haar; 2],
             rate: Rate::Quality(75),
-            chroma: 1.0,
+            chroma: None,
             offset: quant::DEFAULT_OFFSET,
             chunk_nodes: 4096,
             chunk_bytes: 64 << 10,
             zstd_level: 3,
-            coder: Coder::default(),
+            coder: Coder::Range,
         }
     }
 }
@@ -74,9 +76,10 @@ pub struct EncodeStats {
     pub step: f32,
     /// Step per channel.
     pub steps: Vec<f32>,
-    /// PSNR over all channels estimated from the coefficient errors
-    /// (orthonormal transforms: Parseval), before clamping and rounding;
-    /// `None` in lossless mode.
+    /// PSNR over all channels (RGB for colour fields) estimated from the
+    /// coefficient errors of the weighted planes (lfw §3.3), mapped through
+    /// the inverse colour transform, before clamping and rounding; `None` in
+    /// lossless mode.
     pub psnr_estimate: Option<f64>,
     /// Levels of the pyramid.
     pub levels: usize,
@@ -145,14 +148,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     if opts.chunk_nodes == 0 || opts.chunk_nodes > u32::MAX as usize {
         return Err(Error::param("chunk_nodes must be in 1..2^32"));
     }
-    if !((0.0..1.0).contains(&opts.offset) && opts.chroma.is_finite() && opts.chroma > 0.0) {
+    let chroma_ok = opts.chroma.map_or(true, |m| m.is_finite() && m > 0.0);
+    if !((0.0..1.0).contains(&opts.offset) && chroma_ok) {
         return Err(Error::param("offset must be in [0, 1) and chroma > 0"));
     }
     let lossless = opts.rate == Rate::Lossless;
     let colour = match (c >= 3, lossless) {
         (false, _) => Colour::None,
         (true, true) => Colour::YcocgR,
-        (true, false) => Colour::Orthonormal,
+        (true, false) => Colour::Ycbcr601,
     };
     let mut header = Header {
         version_minor: crate::stream::header::VERSION_MINOR,
@@ -163,7 +167,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         mode: if lossless {
             Mode::Lossless
         } else {
-            Mode::Lossy
+            Mode::LossyWeighted
         },
         wavelets: w,
         coder: opts.coder,
@@ -206,30 +210,67 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         .par_chunks_mut(n)
         .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?;
     phase("transform", &mut clock);
+    // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
+    let weights = quant::subband_weights(dims, w);
+    planes
+        .par_chunks_mut(n)
+        .for_each(|p| apply_weights(p, dims, &weights));
+    phase("weights", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
+    let matrices = colour::lossy_matrices(colour);
+    // Sum of squared coefficient errors of plane `ch` at `step`, over every
+    // `stride`-th coefficient (the weighted planes: about the sample-domain error).
+    let sampled = (n / (1 << 16)) * (1usize << 16).div_ceil(CHROMA_STRIDE)
+        + (n % (1 << 16)).div_ceil(CHROMA_STRIDE);
+    let se_of = |ch: usize, step: f32, stride: usize| -> f64 {
+        let q = Quantiser::new(step).with_offset(opts.offset);
+        let inv = 1.0 / step;
+        planes[ch * n..(ch + 1) * n]
+            .par_chunks(1 << 16)
+            .map(|b| {
+                b.iter()
+                    .step_by(stride)
+                    .map(|&x| {
+                        let e = (x - q.dequantise(q.quantise_with_inverse(x, inv))) as f64;
+                        e * e
+                    })
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+    };
+    // Variance of the final rounding to integer samples, per coded channel.
+    let rounding: [f64; 3] = match (matrices, ty) {
+        (_, SampleType::F32) | (None, _) => [0.0; 3],
+        (Some((m, _)), _) => m.map(|r| r.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / 12.0),
+    };
     let steps_for = |step: f32| -> [f32; 4] {
         let mut s = [step; 4];
-        if colour != Colour::None {
-            s[1] = step * opts.chroma;
-            s[2] = step * opts.chroma;
+        match opts.chroma {
+            _ if colour == Colour::None => {}
+            Some(m) => (s[1], s[2]) = (step * m, step * m),
+            None => {
+                let mse = |ch: usize, m: f32| {
+                    se_of(ch, step * m, CHROMA_STRIDE) / sampled as f64 + rounding[ch]
+                };
+                let dy = mse(0, 1.0);
+                for (ch, sc) in s.iter_mut().enumerate().take(3).skip(1) {
+                    *sc = step * auto_chroma(dy, |m| mse(ch, m));
+                }
+            }
         }
         s
     };
+    // Squared RGB error per unit squared error of each coded channel: the
+    // squared column norms of the inverse colour matrix (1 when orthonormal).
+    let mut to_rgb = [1f64; 4];
+    if let Some((_, inv)) = matrices {
+        for (j, w) in to_rgb.iter_mut().take(3).enumerate() {
+            *w = (0..3).map(|i| (inv[i][j] as f64).powi(2)).sum();
+        }
+    }
     let psnr_of = |steps: &[f32; 4]| -> f64 {
-        let se: f64 = planes
-            .par_chunks(n)
-            .enumerate()
-            .map(|(ch, p)| {
-                let q = Quantiser {
-                    step: steps[ch],
-                    offset: opts.offset,
-                };
-                p.par_chunks(1 << 16)
-                    .map(|b| b.iter().map(|&x| q.sq_error(x)).sum::<f64>())
-                    .sum::<f64>()
-            })
-            .sum();
+        let se: f64 = (0..c).map(|ch| se_of(ch, steps[ch], 1) * to_rgb[ch]).sum();
         let mse = se / (n * c) as f64;
         if mse <= 0.0 {
             f64::INFINITY
@@ -279,6 +320,77 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     Ok(Encoded { bytes, stats })
 }
 
+/// Every how many coefficients the automatic chroma steps look at (odd, so
+/// that it samples every subband of the Mallat layout).
+const CHROMA_STRIDE: usize = 7;
+
+/// The chroma step factor `m` (chroma step = `m` * luma step) that
+/// maximises PSNR-YUV = (6 PSNR_Y + PSNR_U + PSNR_V) / 8 (the JPEG Pleno
+/// weighting) to first order. Since PSNR is logarithmic, a unit of squared
+/// error in a channel costs in proportion to the channel's weight over its
+/// own error; equal rate-distortion slopes then ask for squared steps in
+/// proportion to `D_c / w_c`, so `m = sqrt(6 D_c / D_Y)`, iterated from
+/// `m = 1` on `mse(m)`, the chroma MSE at factor `m` (`dy` is the luma MSE,
+/// rounding included), and kept in `[1/4, 4]`. At fine steps `D_c` grows
+/// like `m^2` and the iteration runs to the upper end: chroma is then
+/// coarse by design, and PSNR-RGB falls behind PSNR-YUV. Measured on the
+/// shared light fields, scaling this `m` by 0.7, 0.85, 1.4 or 2 loses up
+/// to 0.3 dB, and it matches or beats every fixed factor tried (0.5 to 4).
+fn auto_chroma(dy: f64, mse: impl Fn(f32) -> f64) -> f32 {
+    let mut m = 1f32;
+    if dy <= 0.0 {
+        return m;
+    }
+    for _ in 0..4 {
+        m = (6.0 * mse(m) / dy).sqrt().clamp(0.25, 4.0) as f32;
+    }
+    m
+}
+
+/// Multiplies every coefficient of a plane in the Mallat layout by the
+/// weight of its level and subband (lfw §3.3), so that one step per channel
+/// quantises it with the step `Δ_c / w[l][s]`.
+fn apply_weights(plane: &mut [f32], dims: [usize; 4], wt: &[[f32; 16]]) {
+    let levels = wt.len().saturating_sub(1);
+    // Level of each position along each axis: `l` on `[G_l, G_{l-1})`, and
+    // `usize::MAX` for position 0 (low at every level).
+    let lev: Vec<Vec<usize>> = (0..4)
+        .map(|k| {
+            let mut v = vec![usize::MAX; dims[k]];
+            for l in 1..=levels {
+                let (lo, hi) = (
+                    transform::low_dims(dims, l)[k],
+                    transform::low_dims(dims, l - 1)[k],
+                );
+                v[lo..hi].iter_mut().for_each(|x| *x = l);
+            }
+            v
+        })
+        .collect();
+    let mut i = 0;
+    for &a in &lev[0] {
+        for &b in &lev[1] {
+            for &c in &lev[2] {
+                let m3 = a.min(b).min(c);
+                for &d in &lev[3] {
+                    let m = m3.min(d);
+                    let w = if m == usize::MAX {
+                        wt[levels][0]
+                    } else {
+                        let s = ((a == m) as usize) << 3
+                            | ((b == m) as usize) << 2
+                            | ((c == m) as usize) << 1
+                            | (d == m) as usize;
+                        wt[m][s]
+                    };
+                    plane[i] *= w;
+                    i += 1;
+                }
+            }
+        }
+    }
+}
+
 /// The sample values of a field as f32, channel by channel through `f`.
 trait Sample: Copy + Send + Sync {
     fn f(self) -> f32;
@@ -318,7 +430,6 @@ fn plane_blocks<T>(planes: &mut [T], n: usize) -> Vec<Vec<&mut [T]>> {
 fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut [f32]) {
     fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: f32, planes: &mut [f32]) {
         let n = src.len() / c;
-        let m = &colour::ORTHO;
         plane_blocks(planes, n)
             .into_par_iter()
             .enumerate()
@@ -326,7 +437,7 @@ fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut
                 let base = bi * COLOUR_BLOCK;
                 let len = outs[0].len();
                 let px = src[base * c..(base + len) * c].chunks_exact(c);
-                if colour == Colour::Orthonormal {
+                if let Some((m, _)) = colour::lossy_matrices(colour) {
                     for (j, p) in px.enumerate() {
                         let (r, g, b) = (p[0].f() - centre, p[1].f() - centre, p[2].f() - centre);
                         for (i, row) in m.iter().enumerate() {

@@ -61,7 +61,7 @@ fn main() {
         let chroma: f32 = args[3].parse().expect("chroma");
         let opts = EncodeOptions {
             rate: Rate::Step(step),
-            chroma,
+            chroma: Some(chroma),
             ..EncodeOptions::default()
         };
         let enc = encode(&lf, &opts).expect("encode");

@@ -2,34 +2,48 @@
 //! `lfw::stream::encode`, `lfw::decode::Decoder::decode_field`,
 //! `lfw::metrics::compare`.
 //!
-//! Each lossy series runs a sweep of quantiser steps. Beside each stream as
-//! the library writes it (zstd node payloads, lfw §4.2), a `+rc` point gives
-//! the same stream with every chunk payload re-coded by the context-modelled
-//! range coder (`lfw::stream::entropy::encode_nodes`, state reset per chunk):
-//! the bytes are exact (chunk headers unchanged, every payload checked to
-//! decode back to the same records), the PSNR is that of the zstd stream
-//! (identical records), and the decode time adds the difference between the
-//! single-thread times to decode all payloads with the range decoder and
-//! with zstd (an upper bound where the library decodes chunks in parallel).
+//! Each lossy series runs a sweep of quantiser steps with the library's
+//! default lossy settings (range-coded payloads, lfw §4.2a); one `-zstd`
+//! series writes the same streams with zstd payloads for comparison.
 
 use super::common::{quality, Point, Res, Views};
 use lfw::field::{LightField, Samples};
-use lfw::stream::entropy::{decode_nodes, encode_nodes, ChunkShape};
-use lfw::stream::{reader, EncodeOptions, Limits, Rate};
+use lfw::stream::{Coder, EncodeOptions, Rate};
 use lfw::transform::Wavelet;
 use std::time::Instant;
 
-/// The lossy series: name, wavelets on the axis pairs `[x1x2, d1d2]`, and
-/// quantiser steps, coarse to fine (about 0.002 to 2 bpp on the shared fields).
-const SERIES: [(&str, [Wavelet; 2], &[f32]); 2] = [
+/// A lossy series: name, wavelets on the axis pairs `[x1x2, d1d2]`, payload
+/// coder, and quantiser steps, coarse to fine (about 0.003 to 1 bpp on the
+/// shared fields).
+type Series = (&'static str, [Wavelet; 2], Coder, &'static [f32]);
+
+/// Steps of the full sweeps.
+const STEPS: &[f32] = &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0, 2.0];
+
+/// The lossy series.
+const SERIES: [Series; 4] = [
+    (
+        "lfw-97x97",
+        [Wavelet::Cdf97, Wavelet::Cdf97],
+        Coder::Range,
+        STEPS,
+    ),
     (
         "lfw-53x97",
         [Wavelet::Cdf53, Wavelet::Cdf97],
-        &[1024.0, 512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0],
+        Coder::Range,
+        STEPS,
+    ),
+    (
+        "lfw-53x97-zstd",
+        [Wavelet::Cdf53, Wavelet::Cdf97],
+        Coder::Zstd,
+        STEPS,
     ),
     (
         "lfw-haar",
         [Wavelet::Haar, Wavelet::Haar],
+        Coder::Range,
         &[512.0, 128.0, 32.0, 8.0],
     ),
 ];
@@ -47,17 +61,18 @@ pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
     )
     .map_err(|e| e.to_string())?;
     let mut out = Vec::new();
-    for (name, wavelets, steps) in SERIES {
+    for (name, wavelets, coder, steps) in SERIES {
         let steps: &[f32] = if quick { &[64.0] } else { steps };
         for &step in steps {
             let opts = EncodeOptions {
                 wavelets,
                 rate: Rate::Step(step),
+                coder,
                 ..EncodeOptions::default()
             };
-            let pts = one(views, &field, name, &format!("step={step}"), &opts)?;
-            let done = pts[0].bpp > MAX_BPP;
-            out.extend(pts);
+            let p = one(views, &field, name, &format!("step={step}"), &opts)?;
+            let done = p.bpp > MAX_BPP;
+            out.push(p);
             if done {
                 break;
             }
@@ -69,18 +84,18 @@ pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
         rate: Rate::Lossless,
         ..EncodeOptions::default()
     };
-    out.extend(one(views, &field, "lfw-53", "lossless", &opts)?);
+    out.push(one(views, &field, "lfw-53", "lossless", &opts)?);
     Ok(out)
 }
 
-/// One setting: the stream as written, and the same stream with range-coded payloads.
+/// One setting: encode, decode, measure.
 fn one(
     views: &Views,
     field: &LightField,
     name: &str,
     setting: &str,
     opts: &EncodeOptions,
-) -> Res<Vec<Point>> {
+) -> Res<Point> {
     let t = Instant::now();
     let enc = lfw::stream::encode(field, opts).map_err(|e| format!("{name} {setting}: {e}"))?;
     let enc_s = t.elapsed().as_secs_f64();
@@ -112,53 +127,9 @@ fn one(
         dec_s,
     )?;
     p.psnr_rgb = m.psnr_rgb;
-    let (rc_delta, t_zstd, t_rc) = recode(&enc.bytes)?;
-    let mut rc = p.clone();
-    rc.codec = format!("{name}+rc");
-    rc.bytes = (p.bytes as i64 + rc_delta) as u64;
-    rc.bpp = 8.0 * rc.bytes as f64 / views.pixels() as f64;
-    rc.dec_s = p.dec_s + t_rc - t_zstd;
     eprintln!(
-        "  {:<20} {:<10} {:>7.4} bpp  PSNR-YUV {:>7.3} dB  (+rc {:.4} bpp)",
-        p.codec, p.setting, p.bpp, p.psnr_yuv, rc.bpp
+        "  {:<20} {:<10} {:>7.4} bpp  PSNR-YUV {:>7.3} dB",
+        p.codec, p.setting, p.bpp, p.psnr_yuv
     );
-    Ok(vec![p, rc])
-}
-
-/// Re-codes every chunk payload of `bytes` with the range coder. Returns the
-/// change in bytes, and the single-thread seconds to decode all payloads with
-/// zstd (plus parsing the raw records) and with the range decoder.
-fn recode(bytes: &[u8]) -> Res<(i64, f64, f64)> {
-    let idx = reader::scan(bytes, &Limits::default(), false).map_err(|e| e.to_string())?;
-    let header = &idx.header;
-    let layout = header.layout();
-    let mut coded = Vec::with_capacity(idx.chunks.len());
-    let mut delta = 0i64;
-    let t = Instant::now();
-    let mut all = Vec::with_capacity(idx.chunks.len());
-    for info in &idx.chunks {
-        all.push(reader::decode_chunk(bytes, header, info).map_err(|e| e.to_string())?);
-    }
-    let t_zstd = t.elapsed().as_secs_f64();
-    for (info, nodes) in idx.chunks.iter().zip(&all) {
-        let shape = ChunkShape {
-            level: info.header.level,
-            channels: header.channels,
-            split: layout.split_mask(info.header.level),
-            root: info.header.first_node == 0,
-        };
-        let rc = encode_nodes(&shape, nodes).map_err(|e| e.to_string())?;
-        delta += rc.len() as i64 - info.header.payload_len as i64;
-        coded.push((shape, nodes.masks.len(), rc));
-    }
-    let t = Instant::now();
-    let mut back = Vec::with_capacity(coded.len());
-    for (shape, n, rc) in &coded {
-        back.push(decode_nodes(rc, shape, *n, 0).map_err(|e| e.to_string())?);
-    }
-    let t_rc = t.elapsed().as_secs_f64();
-    if back != all {
-        return Err("range-coded payloads do not decode to the same records".into());
-    }
-    Ok((delta, t_zstd, t_rc))
+    Ok(p)
 }

@@ -268,10 +268,10 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
     );
     let mut all: Vec<Point> = points.to_vec();
     all.extend(jplm.iter().cloned());
-    // A "+rc" series shares its base series' colour, drawn dotted.
+    // A "-zstd" series shares its base series' colour, drawn dotted.
     let bases: Vec<String> = codecs(&all)
         .iter()
-        .map(|n| n.trim_end_matches("+rc").to_string())
+        .map(|n| n.trim_end_matches("-zstd").to_string())
         .fold(Vec::new(), |mut v, n| {
             if !v.contains(&n) {
                 v.push(n);
@@ -285,13 +285,13 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
             continue;
         }
         pts.sort_by(|a, b| a.bpp.total_cmp(&b.bpp));
-        let base = name.trim_end_matches("+rc");
+        let base = name.trim_end_matches("-zstd");
         let ci = bases.iter().position(|b| b == base).unwrap_or(0);
         let colour = COLOURS[ci % COLOURS.len()];
         let reference = jplm.iter().any(|p| &p.codec == name);
         let dash = if reference {
             r#" stroke-dasharray="6 4""#
-        } else if name.ends_with("+rc") {
+        } else if name.ends_with("-zstd") {
             r#" stroke-dasharray="2 3""#
         } else {
             ""
@@ -333,8 +333,8 @@ pub fn svg(title: &str, points: &[Point], jplm: &[Point]) -> String {
             esc(name),
             if reference {
                 " (fixed reference points)"
-            } else if name.ends_with("+rc") {
-                " (payloads range-coded)"
+            } else if name.ends_with("-zstd") {
+                " (zstd payloads)"
             } else {
                 ""
             }
