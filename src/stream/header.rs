@@ -29,6 +29,8 @@ pub enum Colour {
     YcocgR,
     /// Orthonormal luma/chroma rotation on the first three channels (lossy mode).
     Orthonormal,
+    /// BT.601 full-range YCbCr on the first three channels (lossy mode).
+    Ycbcr601,
 }
 
 /// How coefficients are coded (lfw §3.3).
@@ -37,6 +39,9 @@ pub enum Colour {
 pub enum Mode {
     /// Float transform, deadzone quantiser.
     Lossy,
+    /// [`Mode::Lossy`] with a step per subband: the channel step divided by
+    /// the subband's synthesis weight (lfw §3.3).
+    LossyWeighted,
     /// Integer transform, no quantisation: exact.
     Lossless,
 }
@@ -143,10 +148,12 @@ impl Header {
             Colour::None => 0,
             Colour::YcocgR => 1,
             Colour::Orthonormal => 2,
+            Colour::Ycbcr601 => 3,
         });
         b.push(match self.mode {
             Mode::Lossy => 0,
             Mode::Lossless => 1,
+            Mode::LossyWeighted => 2,
         });
         for w in self.wavelets {
             b.push(wavelet_id(w));
@@ -233,10 +240,12 @@ impl Header {
             0 => Colour::None,
             1 => Colour::YcocgR,
             2 => Colour::Orthonormal,
+            3 => Colour::Ycbcr601,
             v => return Err(Error::format(34, format!("unknown colour transform {v}"))),
         };
         let mode = match bytes[35] {
             0 => Mode::Lossy,
+            2 => Mode::LossyWeighted,
             1 => Mode::Lossless,
             v => return Err(Error::format(35, format!("unknown mode {v}"))),
         };
@@ -309,7 +318,7 @@ impl Header {
         if mode == Mode::Lossless
             && (sample_type == SampleType::F32
                 || wavelets.contains(&Wavelet::Cdf97)
-                || colour == Colour::Orthonormal)
+                || matches!(colour, Colour::Orthonormal | Colour::Ycbcr601))
         {
             return Err(Error::format(
                 35,
