@@ -41,6 +41,9 @@ pub struct Usage {
     pub levels_complete: usize,
     /// True when the whole stream was present and intact.
     pub complete: bool,
+    /// Quality layers (lfw §4.4) whose chunks all arrived; with several
+    /// layers, `levels_complete` counts the levels of the next one.
+    pub layers_complete: usize,
     /// Byte offsets of the chunks lost to damage (salvage mode).
     pub lost_chunks: Vec<u64>,
 }
@@ -246,10 +249,19 @@ impl Decoder {
                 decoded.swap_remove(i)?;
             }
         }
+        // Quality layers (lfw §4.4): combined into one tree first.
+        let merged = if header.layers > 1 {
+            let m = crate::stream::layers::merge(&header, &index, decoded, opts.salvage)?;
+            decoded = m.parts;
+            Some((m.infos, m.chunks, m.nodes, m.lost, m.layers_complete, m.levels_complete))
+        } else {
+            None
+        };
+        let chunk_infos = merged.as_ref().map_or(&index.chunks[..], |m| &m.0[..]);
         // Record offsets per decoded chunk: memory follows the data present,
         // never a node count read from the stream.
         let mut span_offs: Vec<Vec<u32>> = Vec::new();
-        for (info, d) in index.chunks.iter().zip(decoded) {
+        for (info, d) in chunk_infos.iter().zip(decoded) {
             let h = &info.header;
             let (cn, vals) = match d {
                 Ok(x) => x,
@@ -383,6 +395,17 @@ impl Decoder {
         } else {
             0
         };
+        usage.layers_complete = usize::from(usage.complete);
+        if let Some((_, chunks, nodes, lost, layers, levels)) = merged {
+            usage.chunks = chunks;
+            usage.nodes = nodes;
+            usage.lost_chunks = lost;
+            usage.lost_chunks.extend_from_slice(&index.damaged_headers);
+            usage.lost_chunks.sort_unstable();
+            usage.complete = index.complete && usage.lost_chunks.is_empty();
+            usage.layers_complete = layers;
+            usage.levels_complete = levels;
+        }
         Ok(Decoder {
             chain: Chain::new(&header),
             header,

@@ -418,6 +418,7 @@ fn chunk_header(
         payload_len: payload.len() as u64,
         raw_len,
         payload_crc: crc32fast::hash(payload),
+        layer: 0,
     }
     .to_bytes()
     .to_vec()

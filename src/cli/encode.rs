@@ -20,7 +20,8 @@ Examples:
   lfw encode synth:paper@128,128,64,64 -o paper.lfw --quality 60
   lfw encode ../shared/data/hci-antinous -o antinous.lfw --bpp 0.1 --json
   lfw encode planes.npy -o planes.lfw --lossless
-  lfw encode ../shared/data/lytro-flowers1 -o flowers.lfw --step 8 --coder range")]
+  lfw encode ../shared/data/lytro-flowers1 -o flowers.lfw --step 8 --coder range
+  lfw encode ../shared/data/hci-antinous -o layered.lfw --step 2 --layers 5")]
 pub struct Args {
     /// The light field to encode.
     input: String,
@@ -49,6 +50,11 @@ pub struct Args {
     /// that of `EncodeOptions::default()`.
     #[arg(long)]
     coder: Option<String>,
+    /// Quality layers (lfw §4.4): the field at step * 2^(K-1), then K-1
+    /// bit-plane refinements, so that prefixes are closer in quality to a
+    /// full encode of their size; 1 (default) writes a single layer.
+    #[arg(long, default_value_t = 1)]
+    layers: usize,
     /// Overwrite the output if it exists.
     #[arg(long)]
     force: bool,
@@ -121,6 +127,7 @@ pub fn run(a: Args) -> Result<()> {
             wavelets,
             rate,
             coder,
+            layers: a.layers,
             ..EncodeOptions::default()
         },
     );
@@ -155,6 +162,9 @@ pub fn run(a: Args) -> Result<()> {
         s.nodes_kept, s.nodes_full, s.chunks, s.levels
     );
     println!("coefficients   {}", s.coefficients);
+    if !s.layer_bytes.is_empty() {
+        println!("layers end at  {:?} bytes", s.layer_bytes);
+    }
     println!("seconds        {seconds:.3}");
     Ok(())
 }

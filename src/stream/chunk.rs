@@ -29,6 +29,9 @@ pub struct ChunkHeader {
     pub raw_len: u64,
     /// CRC-32 of the compressed payload.
     pub payload_crc: u32,
+    /// Quality layer of the chunk's nodes (byte 5; 0 in single-layer
+    /// streams, lfw §4.4).
+    pub layer: usize,
 }
 
 impl ChunkHeader {
@@ -37,6 +40,7 @@ impl ChunkHeader {
         let mut b = [0u8; CHUNK_HEADER_LEN];
         b[0..4].copy_from_slice(&CHUNK_MAGIC);
         b[4] = self.level as u8;
+        b[5] = self.layer as u8;
         b[8..16].copy_from_slice(&self.first_node.to_le_bytes());
         b[16..20].copy_from_slice(&(self.nodes as u32).to_le_bytes());
         b[20..28].copy_from_slice(&self.children_before.to_le_bytes());
@@ -70,6 +74,7 @@ impl ChunkHeader {
             payload_len: u32_at(b, 28) as u64,
             raw_len: u32_at(b, 32) as u64,
             payload_crc: u32_at(b, 36),
+            layer: b[5] as usize,
         })
     }
 
@@ -262,6 +267,7 @@ mod tests {
             payload_len: 999,
             raw_len: 2000,
             payload_crc: 0xdead_beef,
+            layer: 3,
         };
         let b = h.to_bytes();
         assert_eq!(ChunkHeader::parse(&b), Some(h));

@@ -93,6 +93,9 @@ pub struct Header {
     pub total_chunks: u64,
     /// Length of the header in bytes (where the first chunk starts).
     pub len: usize,
+    /// Quality layers (header byte 60, lfw §4.4): 1 for a single tree;
+    /// `K > 1` for `K` trees of bit-plane refinements, coarse step first.
+    pub layers: usize,
 }
 
 impl Header {
@@ -150,7 +153,9 @@ impl Header {
         for s in self.steps {
             b.extend_from_slice(&s.to_le_bytes());
         }
-        b.extend_from_slice(&[0; 4]);
+        // Byte 60: 0 for a single layer (what 1.0 streams always held).
+        b.push(if self.layers > 1 { self.layers as u8 } else { 0 });
+        b.extend_from_slice(&[0; 3]);
         for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
             b.extend_from_slice(&v.to_le_bytes());
         }
@@ -276,10 +281,12 @@ impl Header {
         geometry
             .validate(dims)
             .map_err(|e| Error::format(64, e.to_string()))?;
+        let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[128..136]);
         let total_nodes = u64::from_le_bytes(a);
-        if total_nodes == 0 || total_nodes > layout.full_nodes() {
+        // Each layer is a tree of at most the full tree's nodes (lfw §4.4).
+        if total_nodes == 0 || total_nodes > layout.full_nodes().saturating_mul(layers as u64) {
             return Err(Error::format(128, format!("bad node count {total_nodes}")));
         }
         if total_nodes > limits.max_nodes {
@@ -325,6 +332,7 @@ impl Header {
             total_nodes,
             total_chunks,
             len,
+            layers,
         })
     }
 }

@@ -379,6 +379,7 @@ pub(crate) fn check_query(header: &Header, idx: [usize; 4], out: &[f32]) -> Resu
 }
 
 pub(crate) fn check_haar(header: &Header) -> Result<()> {
+    crate::stream::layers::require_single(header)?;
     if header.wavelets != [Wavelet::Haar; 2] {
         return Err(Error::param(
             "random access (point queries) needs a Haar stream",
@@ -458,6 +459,7 @@ impl ChunkOrder {
         at: u64,
     ) -> Result<()> {
         h.check(header.channels, limits, at)?;
+        crate::stream::layers::require_single(header)?;
         let levels = header.levels;
         let ok = h.first_node == self.next_node
             && h.level <= self.level

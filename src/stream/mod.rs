@@ -12,6 +12,7 @@ pub mod colour;
 pub mod entropy;
 pub mod header;
 pub mod incremental;
+pub mod layers;
 pub mod lazy;
 pub mod mmap;
 pub mod reader;

@@ -59,6 +59,9 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
     let mut next_node = 0u64;
     let mut level = levels;
     let mut children = 0u64;
+    let mut layer = 0usize;
+    // Nodes of the layers before `layer`.
+    let mut layer_nodes = 0u64;
     while bytes.len() - off >= CHUNK_HEADER_LEN {
         let Some(h) = ChunkHeader::parse(&bytes[off..off + CHUNK_HEADER_LEN]) else {
             if !salvage {
@@ -78,6 +81,18 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         };
         let at = off as u64;
         h.check(header.channels, limits, at)?;
+        // Quality layers (lfw §4.4): each layer is a tree of its own, with
+        // its own node numbering, after the previous one.
+        if h.layer != layer {
+            if h.layer < layer || h.layer >= header.layers {
+                return Err(Error::format(at, format!("chunk of layer {} out of order", h.layer)));
+            }
+            layer = h.layer;
+            layer_nodes += next_node;
+            next_node = 0;
+            level = levels;
+            children = 0;
+        }
         // Order (lfw §4.3): nodes contiguous (gaps only past damage), levels
         // from the root down, the root alone in its chunk.
         let contiguous = h.first_node == next_node;
@@ -90,7 +105,7 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
             && (h.level == levels) == (h.first_node == 0)
             && (h.level != levels || h.nodes == 1)
             && h.children_before >= children
-            && end.is_some_and(|e| e <= header.total_nodes);
+            && end.is_some_and(|e| e.saturating_add(layer_nodes) <= header.total_nodes);
         let (true, Some(end)) = (order_ok, end) else {
             return Err(Error::format(
                 at,
@@ -115,7 +130,9 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         chunks.push(info);
     }
     let bytes_used = chunks.last().map_or(header.len as u64, |c| c.end());
-    let complete = chunks.len() as u64 == header.total_chunks && next_node == header.total_nodes;
+    let complete = chunks.len() as u64 == header.total_chunks
+        && layer + 1 == header.layers
+        && layer_nodes + next_node == header.total_nodes;
     Ok(StreamIndex {
         header,
         chunks,

@@ -46,6 +46,10 @@ pub struct EncodeOptions {
     pub zstd_level: i32,
     /// Coder of the chunk payloads (header byte 38, lfw §4.2).
     pub coder: Coder,
+    /// Quality layers (lfw §4.4): 1 writes one tree; `K` in `2..=16` writes
+    /// the field at step `Δ * 2^(K-1)` then `K - 1` bit-plane refinements,
+    /// so that prefixes are closer to a full encode of their size (lossy only).
+    pub layers: usize,
 }
 
 impl Default for EncodeOptions {
@@ -59,6 +63,7 @@ impl Default for EncodeOptions {
             chunk_bytes: 64 << 10,
             zstd_level: 3,
             coder: Coder::default(),
+            layers: 1,
         }
     }
 }
@@ -90,6 +95,10 @@ pub struct EncodeStats {
     pub chunks: u64,
     /// Streams built while searching for the step (1 without a search).
     pub trials: usize,
+    /// Stream bytes up to the end of each quality layer (lfw §4.4; empty
+    /// for a single layer).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub layer_bytes: Vec<u64>,
 }
 
 /// An encoded stream.
@@ -149,6 +158,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         return Err(Error::param("offset must be in [0, 1) and chroma > 0"));
     }
     let lossless = opts.rate == Rate::Lossless;
+    crate::stream::layers::check_options(opts.layers, lossless)?;
     let colour = match (c >= 3, lossless) {
         (false, _) => Colour::None,
         (true, true) => Colour::YcocgR,
@@ -174,6 +184,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         total_nodes: 0,
         total_chunks: 0,
         len: crate::stream::header::HEADER_LEN,
+        layers: opts.layers,
     };
     let centre = header.centre();
     if lossless {
@@ -258,7 +269,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
                 tries += 1;
                 header.steps = steps_for(s);
                 let src = Quantised::new(&planes, n, &header.steps, opts.offset);
-                let (bytes, _) = serialise(&layout, &src, &mut header, opts)?;
+                let (bytes, _) = crate::stream::layers::serialise(&layout, &src, &mut header, opts)?;
                 Ok(8.0 * bytes.len() as f64 / n as f64)
             })?;
             trials = tries + 1;
@@ -271,7 +282,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     phase("step search", &mut clock);
     header.steps = steps;
     let src = Quantised::new(&planes, n, &steps, opts.offset);
-    let (bytes, mut stats) = serialise(&layout, &src, &mut header, opts)?;
+    let (bytes, mut stats) = crate::stream::layers::serialise(&layout, &src, &mut header, opts)?;
     stats.step = step;
     stats.steps = steps[..c].to_vec();
     stats.psnr_estimate = Some(psnr_of(&steps));
@@ -423,7 +434,7 @@ impl tree::Source for Quantised<'_> {
 
 /// Builds the pruned tree of the coefficients and writes header and chunks
 /// (lfw §4, §5). Sets `header.total_nodes` and `total_chunks`.
-fn serialise<S: tree::Source + ?Sized>(
+pub(crate) fn serialise<S: tree::Source + ?Sized>(
     layout: &Layout,
     src: &S,
     header: &mut Header,
@@ -489,6 +500,7 @@ fn serialise<S: tree::Source + ?Sized>(
         coefficients,
         chunks,
         trials: 1,
+        layer_bytes: Vec::new(),
     };
     Ok((out, stats))
 }
@@ -552,6 +564,7 @@ fn encode_piece(p: &Piece, c: usize, split: u8, opts: &EncodeOptions) -> Result<
             payload_len: payload.len() as u64,
             raw_len: raw.len() as u64,
             payload_crc: crc32fast::hash(&payload),
+            layer: 0,
         };
         out.reserve(CHUNK_HEADER_LEN + payload.len());
         out.extend_from_slice(&h.to_bytes());
