@@ -1,0 +1,309 @@
+//! Quality layers (lfw §4.4): a layered stream decodes to exactly the
+//! single-layer stream at the final step, every chunk-boundary prefix
+//! decodes with quality growing, point queries agree with the full decode,
+//! and bad layer counts are errors.
+use lfw::decode::{DecodeOptions, Decoder};
+use lfw::field::{LightField, Samples};
+use lfw::stream::lazy::LazyDecoder;
+use lfw::stream::reader;
+use lfw::stream::{encode, Coder, EncodeOptions, Limits, Rate};
+use lfw::Error;
+
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        self.0
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// Smooth waves plus noise, 8-bit, odd sizes on some axes (edge nodes).
+fn field(dims: [usize; 4], c: usize) -> LightField {
+    let mut rng = Rng(0x1a7e);
+    let n: usize = dims.iter().product();
+    let mut v = Vec::with_capacity(n * c);
+    for i in 0..n {
+        let t3 = i % dims[3];
+        let t2 = (i / dims[3]) % dims[2];
+        let t1 = (i / (dims[3] * dims[2])) % dims[1];
+        let t0 = i / (dims[3] * dims[2] * dims[1]);
+        for ch in 0..c {
+            let s = 128.0
+                + 60.0 * ((t2 as f64 + 0.7 * t0 as f64) * 0.45 + ch as f64).sin()
+                + 35.0 * ((t3 as f64 - 0.5 * t1 as f64) * 0.3).cos()
+                + (rng.below(21) as f64 - 10.0);
+            v.push(s.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    LightField::new(dims, c, Samples::U8(v)).unwrap()
+}
+
+fn opts(step: f32, layers: usize, coder: Coder) -> EncodeOptions {
+    EncodeOptions {
+        rate: Rate::Step(step),
+        chunk_nodes: 7,
+        coder,
+        layers,
+        ..EncodeOptions::default()
+    }
+}
+
+/// Mean squared error of decoded values against the original samples.
+fn mse(vals: &[f32], lf: &LightField) -> f64 {
+    let Samples::U8(o) = lf.samples() else {
+        panic!("u8 field")
+    };
+    let se: f64 = vals
+        .iter()
+        .zip(o)
+        .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
+        .sum();
+    se / o.len() as f64
+}
+
+#[test]
+fn layered_full_decode_equals_single_layer_at_the_final_step() {
+    let lf = field([5, 6, 12, 10], 3);
+    for coder in [Coder::Zstd, Coder::Range] {
+        for step in [2.0f32, 7.5] {
+            let one = encode(&lf, &opts(step, 1, coder)).unwrap();
+            let single = Decoder::new(&one.bytes).unwrap().decode_values().unwrap();
+            for layers in [2, 4, 6] {
+                let enc = encode(&lf, &opts(step, layers, coder)).unwrap();
+                assert_eq!(enc.bytes[60] as usize, layers);
+                assert_eq!(enc.stats.layer_bytes.len(), layers);
+                assert_eq!(*enc.stats.layer_bytes.last().unwrap(), enc.bytes.len() as u64);
+                let dec = Decoder::new(&enc.bytes).unwrap();
+                assert!(dec.usage().complete);
+                assert_eq!(dec.usage().layers_complete, layers);
+                let vals = dec.decode_values().unwrap();
+                // The same indices at the same step: the same values, bit for bit.
+                assert_eq!(vals, single, "{coder:?} step {step} layers {layers}");
+                // And within the quantiser's bound (orthonormal: MSE < step^2).
+                let m = mse(&vals, &lf);
+                assert!(m < (step * step) as f64, "mse {m} at step {step}");
+            }
+        }
+    }
+}
+
+#[test]
+fn layer_zero_is_the_encode_at_the_coarse_step() {
+    let lf = field([4, 4, 8, 8], 3);
+    let layered = encode(&lf, &opts(1.5, 4, Coder::Zstd)).unwrap();
+    let coarse = encode(&lf, &opts(1.5 * 8.0, 1, Coder::Zstd)).unwrap();
+    let end0 = layered.stats.layer_bytes[0] as usize;
+    let a = Decoder::new(&layered.bytes[..end0]).unwrap();
+    assert_eq!(a.usage().layers_complete, 0);
+    let b = Decoder::new(&coarse.bytes).unwrap();
+    let (va, vb) = (a.decode_values().unwrap(), b.decode_values().unwrap());
+    // Floor of the index at step 1.5 halved three times vs the index at 12:
+    // equal except within an ulp of a bin edge.
+    let differ = va.iter().zip(&vb).filter(|(x, y)| x != y).count();
+    assert!(differ * 100 <= va.len(), "{differ} of {} differ", va.len());
+    // The coarse layer costs what the coarse stream costs (chunk by chunk
+    // the same records; only the layer bytes of the chunk headers differ).
+    let diff = end0 as i64 - coarse.bytes.len() as i64;
+    assert!(diff.abs() * 50 <= coarse.bytes.len() as i64, "{end0} vs {}", coarse.bytes.len());
+}
+
+#[test]
+fn every_chunk_prefix_decodes_and_quality_never_drops() {
+    let lf = field([4, 6, 8, 8], 3);
+    let enc = encode(&lf, &opts(1.0, 4, Coder::Zstd)).unwrap();
+    let index = reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
+    assert!(index.complete);
+    let mut ends: Vec<usize> = vec![index.header.len];
+    ends.extend(index.chunks.iter().map(|c| c.end() as usize));
+    let mut last = f64::INFINITY;
+    let mut layer_seen = 0;
+    for (i, &end) in ends.iter().enumerate() {
+        // Cut inside the next chunk too: the partial chunk is ignored.
+        for cut in [end, (end + 30).min(enc.bytes.len())] {
+            let d = Decoder::new(&enc.bytes[..cut]).unwrap();
+            assert_eq!(d.usage().chunks as usize, i);
+            assert_eq!(d.usage().bytes as usize, end);
+        }
+        let d = Decoder::new(&enc.bytes[..end]).unwrap();
+        let m = mse(&d.decode_values().unwrap(), &lf);
+        // Refining one coefficient can move it away from its true value
+        // (the reconstruction offset is below the bin centre), so allow a
+        // rise of 0.5 % of the MSE per chunk; at layer ends it must fall.
+        assert!(m <= last * 1.005, "chunk {i}: mse {m} after {last}");
+        if d.usage().layers_complete > layer_seen {
+            layer_seen = d.usage().layers_complete;
+        }
+        last = last.min(m);
+    }
+    assert_eq!(layer_seen, 4);
+    // At the layer ends the MSE falls strictly, and after all four it is
+    // within the final step's bound.
+    let mut at_ends = Vec::new();
+    for &e in &enc.stats.layer_bytes {
+        at_ends.push(mse(
+            &Decoder::new(&enc.bytes[..e as usize])
+                .unwrap()
+                .decode_values()
+                .unwrap(),
+            &lf,
+        ));
+    }
+    for w in at_ends.windows(2) {
+        assert!(w[1] < w[0], "{at_ends:?}");
+    }
+    assert!(*at_ends.last().unwrap() < 1.0);
+}
+
+#[test]
+fn point_queries_equal_the_full_decode_on_layered_streams_and_prefixes() {
+    let lf = field([5, 6, 9, 8], 3);
+    let enc = encode(&lf, &opts(2.0, 5, Coder::Range)).unwrap();
+    let d = lf.dims();
+    let c = 3;
+    for cut in [enc.bytes.len(), enc.stats.layer_bytes[2] as usize + 200, enc.stats.layer_bytes[0] as usize] {
+        let dec = Decoder::new(&enc.bytes[..cut]).unwrap();
+        let full = dec.decode_values().unwrap();
+        let mut rng = Rng(7);
+        let idx: Vec<[usize; 4]> = (0..500)
+            .map(|_| [0, 1, 2, 3].map(|k| rng.below(d[k])))
+            .collect();
+        let mut out = vec![0f32; idx.len() * c];
+        dec.query_batch(&idx, &mut out).unwrap();
+        for (j, i) in idx.iter().enumerate() {
+            let o = (((i[0] * d[1] + i[1]) * d[2] + i[2]) * d[3] + i[3]) * c;
+            for ch in 0..c {
+                // The chain walk and the full inverse round differently.
+                assert!(
+                    (out[j * c + ch] - full[o + ch]).abs() <= 1e-5 * 255.0,
+                    "cut {cut} {i:?} {ch}: {} vs {}",
+                    out[j * c + ch],
+                    full[o + ch]
+                );
+            }
+        }
+        let reg = dec.decode_region([1, 2, 3, 0], [4, 5, 9, 8]).unwrap();
+        let f = dec.decode_field().unwrap();
+        assert!((reg.get([0, 0, 0, 0], 1) - f.get([1, 2, 3, 0], 1)).abs() <= 1.0);
+    }
+}
+
+/// The header with byte 60 set to `v` and its CRC fixed.
+fn with_layer_byte(bytes: &[u8], v: u8) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    b[60] = v;
+    let crc = crc32fast::hash(&b[..140]);
+    b[140..144].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn bad_layer_counts_and_orders_are_errors() {
+    let lf = field([4, 4, 8, 8], 3);
+    let enc = encode(&lf, &opts(2.0, 3, Coder::Zstd)).unwrap();
+    for v in [17u8, 100, 255] {
+        let b = with_layer_byte(&enc.bytes, v);
+        assert!(matches!(Decoder::new(&b), Err(Error::Format { offset: 60, .. })), "{v}");
+    }
+    // Fewer layers than the chunks claim: a chunk of a layer that does not exist.
+    let b = with_layer_byte(&enc.bytes, 2);
+    assert!(matches!(Decoder::new(&b), Err(Error::Format { .. })));
+    // A single-layer header (0 or 1) over layered chunks.
+    for v in [0, 1] {
+        assert!(Decoder::new(&with_layer_byte(&enc.bytes, v)).is_err());
+    }
+    // Layers in lossless mode: rejected by the encoder and the reader.
+    let lossless = EncodeOptions {
+        rate: Rate::Lossless,
+        layers: 2,
+        ..EncodeOptions::default()
+    };
+    assert!(matches!(encode(&lf, &lossless), Err(Error::Param(_))));
+    let ll = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Lossless,
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(matches!(
+        Decoder::new(&with_layer_byte(&ll.bytes, 2)),
+        Err(Error::Format { offset: 60, .. })
+    ));
+    for layers in [0, 17] {
+        assert!(matches!(
+            encode(&lf, &opts(2.0, layers, Coder::Zstd)),
+            Err(Error::Param(_))
+        ));
+    }
+    // The chunk-lazy reader says what to use instead.
+    match LazyDecoder::new(&enc.bytes[..]) {
+        Err(Error::Param(m)) => assert!(m.contains("in-memory decoder"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    let mut inc = lfw::stream::incremental::IncrementalDecoder::default();
+    match inc.feed(&enc.bytes) {
+        Err(Error::Param(m)) => assert!(m.contains("in-memory decoder"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn single_layer_streams_are_unchanged() {
+    let lf = field([3, 5, 6, 7], 3);
+    let a = encode(&lf, &opts(3.0, 1, Coder::Zstd)).unwrap();
+    let b = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Step(3.0),
+            chunk_nodes: 7,
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(a.bytes, b.bytes);
+    assert_eq!(a.bytes[60..64], [0, 0, 0, 0]);
+    assert!(a.stats.layer_bytes.is_empty());
+}
+
+/// Damaged layered streams: strict decoding fails cleanly, salvage decodes,
+/// and no corruption panics.
+#[test]
+fn damaged_layered_streams_fail_cleanly_or_salvage() {
+    let lf = field([4, 4, 8, 8], 3);
+    let enc = encode(&lf, &opts(2.0, 3, Coder::Range)).unwrap();
+    let salvage = DecodeOptions {
+        salvage: true,
+        ..DecodeOptions::default()
+    };
+    let index = reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
+    // Flip a payload byte of a chunk of layer 1: strict fails, salvage loses it.
+    let ch = index.chunks.iter().find(|c| c.header.layer == 1).unwrap();
+    let mut b = enc.bytes.clone();
+    b[ch.payload_range().start] ^= 0x40;
+    assert!(matches!(Decoder::new(&b), Err(Error::Checksum { .. })));
+    let d = Decoder::with_options(&b, salvage).unwrap();
+    assert_eq!(d.usage().lost_chunks, vec![ch.offset]);
+    assert!(!d.usage().complete);
+    let m = mse(&d.decode_values().unwrap(), &lf);
+    assert!(m.is_finite() && m < 200.0, "{m}");
+    // Random byte flips anywhere: an error or a decode, never a panic.
+    let mut rng = Rng(3);
+    for _ in 0..300 {
+        let mut b = enc.bytes.clone();
+        for _ in 0..1 + rng.below(3) {
+            let p = 144 + rng.below(b.len() - 144);
+            b[p] ^= 1 << rng.below(8);
+        }
+        for o in [DecodeOptions::default(), salvage] {
+            if let Ok(d) = Decoder::with_options(&b, o) {
+                let _ = d.decode_values();
+            }
+        }
+    }
+}
