@@ -237,6 +237,7 @@ fn bless() {
         "error": "format",
         "error_offset": 140,
     }));
+    entries.extend(layered_vectors(&d));
     let manifest = json!({
         "format": "lfw 1.0 (formats/lfw.md)",
         "decoded_crc32": "CRC-32 (ISO-HDLC, lfw §1.3) of the decoded samples in the stream's sample type: u8 as bytes, u16 little-endian, in the layout of src/lib.rs; lossy values rounded to nearest as lfw::decode::Decoder::decode_field does",
@@ -249,6 +250,57 @@ fn bless() {
         serde_json::to_string_pretty(&manifest).unwrap() + "\n",
     )
     .unwrap();
+}
+
+/// Writes the quality-layer vectors (lfw §4.4) and returns their entries:
+/// `layered.lfw`, the haar-lossy field in 3 layers, and `layered-prefix.lfw`,
+/// that stream cut inside the first chunk of layer 2 past its root.
+fn layered_vectors(d: &Path) -> Vec<Value> {
+    let field = field_u8([4, 4, 8, 8], 3, 1);
+    let o = lfw::stream::EncodeOptions {
+        layers: 3,
+        ..opts(Rate::Quality(60), [Wavelet::Haar; 2])
+    };
+    let bytes = encode(&field, &o).unwrap().bytes;
+    let dec = Decoder::new(&bytes).unwrap();
+    let h = dec.header();
+    std::fs::write(d.join("layered.lfw"), &bytes).unwrap();
+    let full = json!({
+        "file": "layered.lfw",
+        "what": "u8 RGB 4x4x8x8, Haar, quality 60, 3 quality layers (lfw §4.4): decodes to the same samples as the single-layer stream at the final step",
+        "bytes": bytes.len(),
+        "file_crc32": format!("{:08x}", crc32fast::hash(&bytes)),
+        "dims": h.dims,
+        "channels": h.channels,
+        "wavelets": h.wavelets.map(wavelet_name),
+        "mode": "lossy",
+        "layers": h.layers,
+        "nodes": h.total_nodes,
+        "full_nodes": h.layout().full_nodes(),
+        "chunks": h.total_chunks,
+        "complete": true,
+        "source_crc32": decoded_crc(&field),
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    });
+    let chunks = scan(&bytes, &Limits::default(), false).unwrap().chunks;
+    let cut = chunks
+        .iter()
+        .find(|c| c.header.layer == 2 && c.header.first_node > 0)
+        .unwrap();
+    let t = &bytes[..cut.offset as usize + 44 + cut.header.payload_len as usize / 2];
+    let dec = Decoder::new(t).unwrap();
+    std::fs::write(d.join("layered-prefix.lfw"), t).unwrap();
+    let prefix = json!({
+        "file": "layered-prefix.lfw",
+        "what": format!("layered.lfw cut inside chunk {} (layer 2): layers 0 and 1 complete, the root level of layer 2 refined", cut.index),
+        "bytes": t.len(),
+        "file_crc32": format!("{:08x}", crc32fast::hash(t)),
+        "complete": false,
+        "chunks_used": dec.usage().chunks,
+        "bytes_used": dec.usage().bytes,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    });
+    vec![full, prefix]
 }
 
 #[test]
@@ -345,6 +397,7 @@ fn conformance_vectors_decode_as_recorded() {
                 "{file}"
             );
             assert_eq!(h.total_nodes, u(v, "nodes"), "{file}");
+            assert_eq!(h.layers as u64, v["layers"].as_u64().unwrap_or(1), "{file}");
             assert_eq!(h.layout().full_nodes(), u(v, "full_nodes"), "{file}");
             if s(v, "mode") == "lossless" {
                 assert_eq!(
@@ -381,6 +434,8 @@ fn conformance_vectors_decode_as_recorded() {
         "truncated",
         "corrupt-payload",
         "corrupt-header",
+        "layered",
+        "layered-prefix",
     ] {
         assert!(
             names.contains(&format!("{want}.lfw")),
@@ -393,3 +448,4 @@ fn conformance_vectors_decode_as_recorded() {
         "pruned.lfw keeps under a quarter of the tree"
     );
 }
+

@@ -22,8 +22,17 @@ chunk in it), and prints per frame the bytes used, PSNR against the
 full-stream render, PSNR against the render of the original field (with
 --original) and the time to open, decode and render the prefix.
 
+With --reencode (needs --original) each prefix is also decoded whole and
+compared with the original field (PSNR-YUV), next to a single-layer encode of
+the original whose size is at most the prefix's (the --bpp search, same
+wavelets, coder and offset): the gap is what the prefix loses against the
+best stream of its size (issue 6). Streams written with `encode --layers K`
+(lfw §4.4) narrow it.
+
 Example:
-  lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper")]
+  lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper
+  lfw progressive antinous.lfw --bench formats/benches/perspective.toml -o f/ \
+      --original ../shared/data/hci-antinous --reencode")]
 pub struct Args {
     /// The .lfw stream.
     source: PathBuf,
@@ -36,6 +45,10 @@ pub struct Args {
     /// The original light field (.npy, folder of views, synth:SCENE) to compare against.
     #[arg(long)]
     original: Option<String>,
+    /// Also compare each prefix's whole field with the original and with a
+    /// single-layer re-encode of the same size (slow: one --bpp search each).
+    #[arg(long, requires = "original")]
+    reencode: bool,
     /// Overwrite existing frames.
     #[arg(long)]
     force: bool,
@@ -65,6 +78,106 @@ struct Row {
     ms: f64,
     /// The frame written.
     file: PathBuf,
+    /// With --reencode: the prefix's field against the original, and the
+    /// re-encode of the same size.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    field: Option<FieldRow>,
+}
+
+/// Whole-field quality of a prefix and of a re-encode of its size (issue 6).
+#[derive(serde::Serialize)]
+struct FieldRow {
+    /// PSNR-YUV (PSNR over all channels for 1-2 channels) of the prefix, dB.
+    psnr_yuv: f64,
+    /// Bytes of the single-layer re-encode (at most the prefix length).
+    reencode_bytes: u64,
+    /// Its quantiser step.
+    reencode_step: f32,
+    /// Its PSNR-YUV, dB.
+    reencode_psnr_yuv: f64,
+    /// `reencode_psnr_yuv - psnr_yuv`, dB.
+    gap_db: f64,
+}
+
+/// A random-access source over a stream prefix: the chunk-lazy reader, or
+/// the in-memory decoder for quality-layered streams (lfw §4.4), which the
+/// lazy reader does not walk.
+enum Opened<'a> {
+    Lazy(LazyDecoder<&'a [u8]>),
+    Memory(Box<lfw::decode::Decoder>),
+}
+
+impl<'a> Opened<'a> {
+    fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
+        let h = lfw::stream::Header::parse(bytes, &Limits::default())?;
+        if h.layers > 1 {
+            Ok(Opened::Memory(Box::new(lfw::decode::Decoder::new(bytes)?)))
+        } else {
+            Ok(Opened::Lazy(LazyDecoder::new(bytes)?))
+        }
+    }
+    fn source(&self) -> &dyn RaySource {
+        match self {
+            Opened::Lazy(d) => d,
+            Opened::Memory(d) => d.as_ref(),
+        }
+    }
+    fn header(&self) -> &lfw::stream::Header {
+        match self {
+            Opened::Lazy(d) => d.header(),
+            Opened::Memory(d) => d.header(),
+        }
+    }
+    /// Bytes used and complete chunks.
+    fn used(&self) -> (u64, usize) {
+        match self {
+            Opened::Lazy(d) => (d.index().bytes_used, d.index().chunks.len()),
+            Opened::Memory(d) => (d.usage().bytes, d.usage().chunks as usize),
+        }
+    }
+}
+
+/// PSNR-YUV of `b` against `a` (PSNR over all channels below 3 channels).
+fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
+    let m = lfw::metrics::compare(a, b)?;
+    Ok(m.psnr_yuv.unwrap_or(m.psnr_rgb))
+}
+
+/// The prefix's whole field against `orig`, and a single-layer encode of
+/// `orig` of at most `n` bytes with the stream's other settings.
+fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
+    use lfw::stream::{EncodeOptions, Rate};
+    let dec = lfw::decode::Decoder::new(prefix)?;
+    let h = dec.header().clone();
+    let psnr_yuv = field_psnr(orig, &dec.decode_field()?)?;
+    drop(dec);
+    let rays: usize = h.dims.iter().product();
+    let chroma = if h.colour == lfw::stream::Colour::None || h.channels < 3 {
+        1.0
+    } else {
+        h.steps[1] / h.steps[0]
+    };
+    let enc = lfw::stream::encode(
+        orig,
+        &EncodeOptions {
+            wavelets: h.wavelets,
+            rate: Rate::Bpp(8.0 * n as f64 / rays as f64),
+            chroma,
+            offset: h.offset,
+            coder: h.coder,
+            layers: 1,
+            ..EncodeOptions::default()
+        },
+    )?;
+    let re = lfw::decode::Decoder::new(&enc.bytes)?.decode_field()?;
+    let reencode_psnr_yuv = field_psnr(orig, &re)?;
+    Ok(FieldRow {
+        psnr_yuv,
+        reencode_bytes: enc.stats.bytes,
+        reencode_step: enc.stats.step,
+        reencode_psnr_yuv,
+        gap_db: reencode_psnr_yuv - psnr_yuv,
+    })
 }
 
 #[derive(serde::Serialize)]
@@ -111,15 +224,16 @@ pub fn run(args: Args) -> Result<()> {
     let frame = bench.frame()?;
     let map = MappedFile::open(&args.source)?;
     let total = map.len() as u64;
-    let full_dec = LazyDecoder::new(&map[..])?;
+    let full_dec = Opened::open(&map[..])?;
     let header = full_dec.header().clone();
     let (c, ty, peak) = (
         header.channels,
         header.sample_type,
         header.sample_type.peak(),
     );
-    let full = render(&full_dec, &frame)?;
+    let full = render(full_dec.source(), &frame)?;
     drop(full_dec);
+    let mut original_field = None;
     let original = match &args.original {
         Some(spec) => {
             let lf = field::open(spec)?;
@@ -131,7 +245,11 @@ pub fn run(args: Args) -> Result<()> {
                     header.dims
                 )));
             }
-            Some(render(&lf, &frame)?)
+            let img = render(&lf, &frame)?;
+            if args.reencode {
+                original_field = Some(lf);
+            }
+            Some(img)
         }
         None => None,
     };
@@ -151,11 +269,12 @@ pub fn run(args: Args) -> Result<()> {
     for (&f, path) in FRACTIONS.iter().zip(paths) {
         let n = ((total as f64 * f).ceil() as u64).min(total);
         let t = Instant::now();
-        let (img, used, chunks) = match LazyDecoder::new(&map[..n as usize]) {
+        let (img, used, chunks) = match Opened::open(&map[..n as usize]) {
             Ok(dec) => {
                 let mut img = vec![0f32; frame.width * frame.height * c];
-                render_f32(&dec, &frame, &mut img)?;
-                (img, dec.index().bytes_used, dec.index().chunks.len())
+                render_f32(dec.source(), &frame, &mut img)?;
+                let (used, chunks) = dec.used();
+                (img, used, chunks)
             }
             // A prefix shorter than the header renders nothing: skip it.
             Err(Error::Truncated { .. }) => {
@@ -166,6 +285,10 @@ pub fn run(args: Args) -> Result<()> {
         };
         let ms = t.elapsed().as_secs_f64() * 1e3;
         write_png(&path, &img, &frame, c, ty, args.force)?;
+        let field = match &original_field {
+            Some(o) => Some(field_row(&map[..n as usize], n, o)?),
+            None => None,
+        };
         rows.push(Row {
             fraction: f,
             bytes: n,
@@ -175,6 +298,7 @@ pub fn run(args: Args) -> Result<()> {
             psnr_original: original.as_ref().map(|o| psnr(&img, o, peak)),
             ms,
             file: path,
+            field,
         });
         pb.inc(1);
     }
@@ -204,6 +328,25 @@ pub fn run(args: Args) -> Result<()> {
             orig,
             r.ms
         );
+    }
+    if args.reencode {
+        println!(
+            "\n{:>8} {:>12} {:>12} {:>12} {:>12} {:>8}",
+            "prefix", "bytes", "PSNR-YUV", "re-encode", "PSNR-YUV", "gap dB"
+        );
+        for r in &rows {
+            if let Some(f) = &r.field {
+                println!(
+                    "{:>7.0}% {:>12} {:>12.2} {:>12} {:>12.2} {:>8.2}",
+                    r.fraction * 100.0,
+                    r.bytes,
+                    f.psnr_yuv,
+                    f.reencode_bytes,
+                    f.reencode_psnr_yuv,
+                    f.gap_db
+                );
+            }
+        }
     }
     Ok(())
 }
