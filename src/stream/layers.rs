@@ -26,6 +26,7 @@ use crate::stream::header::{Header, Mode, HEADER_LEN};
 use crate::stream::reader::{ChunkInfo, StreamIndex};
 use crate::stream::writer::{self, EncodeOptions, EncodeStats};
 use crate::tree::{self, Layout};
+use rayon::prelude::*;
 
 /// Most quality layers a stream may declare (header byte 60): the coarsest
 /// step is then `Δ * 2^15`, far coarser than any useful preview.
@@ -329,11 +330,9 @@ pub(crate) fn merge(
         })
         .collect();
     // Breadth-first over the merged tree: per node its grid position and
-    // its state in every layer.
-    let mut level_nodes: Vec<([usize; 4], Vec<St>)> = vec![(
-        [0; 4],
-        (0..k_layers).map(|k| locate(k, 0, levels)).collect(),
-    )];
+    // its state in every layer (`k_layers` states per node).
+    let mut pos: Vec<[usize; 4]> = vec![[0; 4]];
+    let mut st: Vec<St> = (0..k_layers).map(|k| locate(k, 0, levels)).collect();
     let mut out = Merged {
         infos: Vec::new(),
         parts: Vec::new(),
@@ -347,119 +346,31 @@ pub(crate) fn merge(
     let mut children_total = 0u64;
     let mut level = levels;
     loop {
-        let mut masks = Vec::with_capacity(level_nodes.len());
-        let mut sigs = Vec::with_capacity(level_nodes.len() * c);
-        let mut vals = Vec::new();
-        let mut below: Vec<([usize; 4], Vec<St>)> = Vec::new();
-        let allowed_of = |t: [usize; 4]| {
-            (tree::subbands(layout.high_mask(level, t)) & !1) | u16::from(level == levels)
-        };
-        for (t, st) in &level_nodes {
-            let depth = st
-                .iter()
-                .position(|s| *s == St::Unknown)
-                .unwrap_or(k_layers);
-            let slots = layout.child_slots(level, *t);
-            let allowed = allowed_of(*t);
-            let mut union_mask = 0u16;
-            for (k, s) in st.iter().enumerate() {
-                if let St::Present(p, j) = *s {
-                    let lc = &per[k][p as usize];
-                    let j = j as usize;
-                    let m = lc.nodes.masks[j];
-                    if m & !slots != 0
-                        || lc.nodes.sig[j * c..(j + 1) * c]
-                            .iter()
-                            .any(|&x| x & !allowed != 0)
-                    {
-                        return Err(Error::format(
-                            lc.info.offset,
-                            "layer node with a child or coefficient that does not exist",
-                        ));
-                    }
-                    union_mask |= m;
+        // Blocks of nodes merge in parallel; their order is kept.
+        let blocks: Vec<Block> = pos
+            .par_chunks(MERGED_CHUNK)
+            .zip(st.par_chunks(MERGED_CHUNK * k_layers))
+            .map(|(p, s)| {
+                let mut b = Block::default();
+                for (t, ns) in p.iter().zip(s.chunks(k_layers)) {
+                    merge_node(
+                        &per, &locate, &steps, &layout, level, levels, c, *t, ns, &mut b,
+                    )?;
                 }
-            }
-            // Values: q_depth-1 of every subband coded in a known layer.
-            for ch in 0..c {
-                let mut sig = 0u16;
-                if depth > 0 {
-                    let mut union_sig = 0u16;
-                    for (k, s) in st.iter().enumerate().take(depth) {
-                        if let St::Present(p, j) = *s {
-                            union_sig |= per[k][p as usize].nodes.sig[j as usize * c + ch];
-                        }
-                    }
-                    let q = &steps[depth - 1][ch];
-                    let mut m = union_sig;
-                    while m != 0 {
-                        let b = m.trailing_zeros();
-                        m &= m - 1;
-                        let mut acc = 0i64;
-                        for (k, s) in st.iter().enumerate().take(depth) {
-                            let d = match *s {
-                                St::Present(p, j) => {
-                                    layer_val(&per[k][p as usize], j as usize, c, ch, b)
-                                }
-                                _ => 0,
-                            };
-                            acc = if k == 0 { d as i64 } else { refine(acc, d) };
-                        }
-                        if acc != 0 {
-                            sig |= 1 << b;
-                            let qi = acc.clamp(-(1 << 30), 1 << 30) as i32;
-                            vals.push(q.dequantise(qi));
-                        }
-                    }
-                }
-                sigs.push(sig);
-            }
-            // Children present in some layer.
-            let mut mask = 0u16;
-            let mut m = union_mask;
-            while m != 0 {
-                let cs = m.trailing_zeros();
-                m &= m - 1;
-                let cst: Vec<St> = st
-                    .iter()
-                    .enumerate()
-                    .map(|(k, s)| match *s {
-                        St::Present(p, j) => {
-                            let lc = &per[k][p as usize];
-                            let nm = lc.nodes.masks[j as usize];
-                            if nm & (1 << cs) == 0 {
-                                St::Zero
-                            } else {
-                                let i = lc.first_child[j as usize]
-                                    + (nm & ((1u16 << cs) - 1)).count_ones() as u64;
-                                locate(k, i, level - 1)
-                            }
-                        }
-                        other => other,
-                    })
-                    .collect();
-                if cst.iter().any(|s| matches!(s, St::Present(..))) {
-                    mask |= 1 << cs;
-                    below.push((layout.child(level, *t, cs as u8), cst));
-                }
-            }
-            masks.push(mask);
-        }
-        // Emit the level as synthetic chunks.
-        let mut v0 = 0usize;
-        for lo in (0..masks.len()).step_by(MERGED_CHUNK) {
-            let hi = (lo + MERGED_CHUNK).min(masks.len());
-            let nv: usize = sigs[lo * c..hi * c]
-                .iter()
-                .map(|s| s.count_ones() as usize)
-                .sum();
+                Ok(b)
+            })
+            .collect::<Result<_>>()?;
+        pos = Vec::new();
+        st = Vec::new();
+        for b in blocks {
+            let n = b.masks.len() as u64;
             out.infos.push(ChunkInfo {
                 index: out.infos.len() as u64,
                 offset: 0,
                 header: ChunkHeader {
                     level,
-                    first_node: next_index + lo as u64,
-                    nodes: (hi - lo) as u64,
+                    first_node: next_index,
+                    nodes: n,
                     children_before: children_total,
                     payload_len: 0,
                     raw_len: 0,
@@ -467,26 +378,23 @@ pub(crate) fn merge(
                     layer: 0,
                 },
             });
-            children_total += masks[lo..hi]
-                .iter()
-                .map(|m| m.count_ones() as u64)
-                .sum::<u64>();
+            next_index += n;
+            children_total += b.pos_below.len() as u64;
+            pos.extend_from_slice(&b.pos_below);
+            st.extend_from_slice(&b.st_below);
             out.parts.push(Ok((
                 ChunkNodes {
-                    masks: masks[lo..hi].to_vec(),
-                    sig: sigs[lo * c..hi * c].to_vec(),
+                    masks: b.masks,
+                    sig: b.sigs,
                     vals: Vec::new(),
                 },
-                Coefs::F32(vals[v0..v0 + nv].to_vec()),
+                Coefs::F32(b.vals),
             )));
-            v0 += nv;
         }
-        next_index += masks.len() as u64;
-        if level <= 1 || below.is_empty() {
+        if level <= 1 || pos.is_empty() {
             break;
         }
         level -= 1;
-        level_nodes = below;
     }
     // Progress: the layer being received, and its levels.
     if index.complete && out.lost.is_empty() {
@@ -502,6 +410,125 @@ pub(crate) fn merge(
             .map_or(0, |m| levels - m);
     }
     Ok(out)
+}
+
+/// The merged records of a run of nodes of one level, and their children.
+#[derive(Default)]
+struct Block {
+    masks: Vec<u16>,
+    sigs: Vec<u16>,
+    vals: Vec<f32>,
+    pos_below: Vec<[usize; 4]>,
+    st_below: Vec<St>,
+}
+
+/// Merges one node (lfw §4.4): its values at the deepest known layer, and
+/// its children that are present in some layer, with their states.
+#[allow(clippy::too_many_arguments)]
+fn merge_node(
+    per: &[Vec<LayerChunk>],
+    locate: &(impl Fn(usize, u64, usize) -> St + Sync),
+    steps: &[Vec<Quantiser>],
+    layout: &Layout,
+    level: usize,
+    levels: usize,
+    c: usize,
+    t: [usize; 4],
+    st: &[St],
+    out: &mut Block,
+) -> Result<()> {
+    let k_layers = st.len();
+    let depth = st
+        .iter()
+        .position(|s| *s == St::Unknown)
+        .unwrap_or(k_layers);
+    let slots = layout.child_slots(level, t);
+    let allowed = (tree::subbands(layout.high_mask(level, t)) & !1) | u16::from(level == levels);
+    let mut union_mask = 0u16;
+    for (k, s) in st.iter().enumerate() {
+        if let St::Present(p, j) = *s {
+            let lc = &per[k][p as usize];
+            let j = j as usize;
+            let m = lc.nodes.masks[j];
+            if m & !slots != 0
+                || lc.nodes.sig[j * c..(j + 1) * c]
+                    .iter()
+                    .any(|&x| x & !allowed != 0)
+            {
+                return Err(Error::format(
+                    lc.info.offset,
+                    "layer node with a child or coefficient that does not exist",
+                ));
+            }
+            union_mask |= m;
+        }
+    }
+    // Values: q_(depth-1) of every subband coded in a known layer.
+    for ch in 0..c {
+        let mut sig = 0u16;
+        if depth > 0 {
+            let mut union_sig = 0u16;
+            for (k, s) in st.iter().enumerate().take(depth) {
+                if let St::Present(p, j) = *s {
+                    union_sig |= per[k][p as usize].nodes.sig[j as usize * c + ch];
+                }
+            }
+            let q = &steps[depth - 1][ch];
+            let mut m = union_sig;
+            while m != 0 {
+                let b = m.trailing_zeros();
+                m &= m - 1;
+                let mut acc = 0i64;
+                for (k, s) in st.iter().enumerate().take(depth) {
+                    let d = match *s {
+                        St::Present(p, j) => layer_val(&per[k][p as usize], j as usize, c, ch, b),
+                        _ => 0,
+                    };
+                    acc = if k == 0 { d as i64 } else { refine(acc, d) };
+                }
+                if acc != 0 {
+                    sig |= 1 << b;
+                    let qi = acc.clamp(-(1 << 30), 1 << 30) as i32;
+                    out.vals.push(q.dequantise(qi));
+                }
+            }
+        }
+        out.sigs.push(sig);
+    }
+    // Children present in some layer.
+    let mut mask = 0u16;
+    let mut m = union_mask;
+    let mut cst = [St::Unknown; MAX_LAYERS];
+    while m != 0 {
+        let cs = m.trailing_zeros();
+        m &= m - 1;
+        let mut any = false;
+        for (k, s) in st.iter().enumerate() {
+            cst[k] = match *s {
+                St::Present(p, j) => {
+                    let lc = &per[k][p as usize];
+                    let nm = lc.nodes.masks[j as usize];
+                    if nm & (1 << cs) == 0 {
+                        St::Zero
+                    } else {
+                        let i = lc.first_child[j as usize]
+                            + (nm & ((1u16 << cs) - 1)).count_ones() as u64;
+                        let x = locate(k, i, level - 1);
+                        any |= matches!(x, St::Present(..));
+                        x
+                    }
+                }
+                other => other,
+            };
+        }
+        if any {
+            mask |= 1 << cs;
+            out.pos_below.push(layout.child(level, t, cs as u8));
+            out.st_below.extend_from_slice(&cst[..k_layers]);
+        }
+    }
+    out.masks.push(mask);
+    Ok(())
 }
 
 /// Value of subband `b` of channel `ch` of node `j` of a layer chunk (0 when not coded).
