@@ -99,7 +99,8 @@ fn layer_zero_is_the_encode_at_the_coarse_step() {
     let coarse = encode(&lf, &opts(1.5 * 8.0, 1, Coder::Zstd)).unwrap();
     let end0 = layered.stats.layer_bytes[0] as usize;
     let a = Decoder::new(&layered.bytes[..end0]).unwrap();
-    assert_eq!(a.usage().layers_complete, 0);
+    assert_eq!(a.usage().layers_complete, 1);
+    assert_eq!(Decoder::new(&layered.bytes[..end0 - 1]).unwrap().usage().layers_complete, 0);
     let b = Decoder::new(&coarse.bytes).unwrap();
     let (va, vb) = (a.decode_values().unwrap(), b.decode_values().unwrap());
     // Floor of the index at step 1.5 halved three times vs the index at 12:
@@ -306,4 +307,81 @@ fn damaged_layered_streams_fail_cleanly_or_salvage() {
             }
         }
     }
+}
+
+fn lfw_cli(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn json_of(o: &std::process::Output) -> serde_json::Value {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(String::from_utf8_lossy(&o.stdout).trim()).unwrap()
+}
+
+/// `encode --layers`, then `decode --bytes` at the end of layer 0 equals
+/// the encode at the coarse step (within an ulp-edge fraction of samples),
+/// `render --bytes` and `progressive` take layered streams.
+#[test]
+fn cli_encode_layers_decode_render_and_progressive_prefixes() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let src = "synth:planes@4,4,32,32";
+    let j = json_of(&lfw_cli(
+        p,
+        &["encode", src, "-o", "l.lfw", "--step", "2", "--layers", "4", "--json"],
+    ));
+    let ends: Vec<u64> = j["layer_bytes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect();
+    assert_eq!(ends.len(), 4);
+    assert_eq!(ends[3], j["bytes"].as_u64().unwrap());
+    // --layers 1 prints no layer_bytes; 17 and --lossless are refused.
+    let j1 = json_of(&lfw_cli(p, &["encode", src, "-o", "s.lfw", "--step", "2", "--json"]));
+    assert!(j1.get("layer_bytes").is_none());
+    assert!(j1["bytes"].as_u64().unwrap() < ends[3]);
+    for bad in [&["--layers", "17", "--step", "2"][..], &["--layers", "2", "--lossless"][..]] {
+        let mut a = vec!["encode", src, "-o", "bad.lfw"];
+        a.extend_from_slice(bad);
+        let o = lfw_cli(p, &a);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+    }
+    let b0 = ends[0].to_string();
+    let dj = json_of(&lfw_cli(
+        p,
+        &["decode", "l.lfw", "-o", "l0.npy", "--bytes", &b0, "--json"],
+    ));
+    assert_eq!(dj["bytes_used"].as_u64(), Some(ends[0]));
+    assert_eq!(dj["layers_complete"].as_u64(), Some(1));
+    json_of(&lfw_cli(p, &["encode", src, "-o", "c.lfw", "--step", "16", "--json"]));
+    json_of(&lfw_cli(p, &["decode", "c.lfw", "-o", "c.npy", "--json"]));
+    let cj = json_of(&lfw_cli(p, &["compare", "c.npy", "l0.npy", "--json"]));
+    assert!(cj["max_abs_error"].as_f64().unwrap() <= 1.0, "{cj}");
+    let bench = concat!(env!("CARGO_MANIFEST_DIR"), "/formats/benches/perspective.toml");
+    let rj = json_of(&lfw_cli(
+        p,
+        &[
+            "render", "l.lfw", "--bench", bench, "--size", "32x32", "-o", "r.png", "--bytes",
+            &b0, "--json",
+        ],
+    ));
+    assert_eq!(rj["bytes_used"].as_u64(), Some(ends[0]));
+    let pj = json_of(&lfw_cli(
+        p,
+        &["progressive", "l.lfw", "--bench", bench, "-o", "frames", "--json"],
+    ));
+    let frames = pj["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 7);
+    let last = frames.last().unwrap();
+    assert_eq!(last["bytes_used"].as_u64(), Some(ends[3]));
+    // The whole stream renders the full-stream frame: infinite PSNR
+    // (serde_json writes it as null); the 1 % prefix a finite one.
+    assert!(last["psnr_full"].is_null(), "{last}");
+    assert!(frames[0]["psnr_full"].as_f64().is_some_and(f64::is_finite));
 }

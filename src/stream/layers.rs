@@ -225,7 +225,7 @@ pub(crate) struct Merged {
     pub(crate) nodes: u64,
     /// Offsets of chunks lost to damage (salvage mode).
     pub(crate) lost: Vec<u64>,
-    /// Layers whose chunks all arrived.
+    /// Leading layers whose nodes all arrived.
     pub(crate) layers_complete: usize,
     /// Levels complete in the first incomplete layer (all when complete).
     pub(crate) levels_complete: usize,
@@ -396,18 +396,28 @@ pub(crate) fn merge(
         }
         level -= 1;
     }
-    // Progress: the layer being received, and its levels.
-    if index.complete && out.lost.is_empty() {
-        out.layers_complete = k_layers;
-        out.levels_complete = levels;
-    } else if out.lost.is_empty() {
-        let cur = per.iter().rposition(|l| !l.is_empty()).unwrap_or(0);
-        out.layers_complete = cur;
-        out.levels_complete = per[cur]
-            .iter()
-            .map(|l| l.info.header.level)
-            .min()
-            .map_or(0, |m| levels - m);
+    // Progress: a layer is complete when its nodes are its root and every
+    // child its masks announce (lfw §4.3); then the levels of the next one.
+    if out.lost.is_empty() {
+        let whole = |l: &Vec<LayerChunk>| {
+            let n: u64 = l.iter().map(|c| c.info.header.nodes).sum();
+            let kids: u64 = l
+                .iter()
+                .flat_map(|c| &c.nodes.masks)
+                .map(|m| m.count_ones() as u64)
+                .sum();
+            l.first().is_some_and(|c| c.info.header.first_node == 0) && n == kids + 1
+        };
+        let done = per.iter().take_while(|l| whole(l)).count();
+        out.layers_complete = done;
+        out.levels_complete = match per.get(done) {
+            None => levels,
+            Some(l) => l
+                .iter()
+                .map(|c| c.info.header.level)
+                .min()
+                .map_or(0, |m| levels - m),
+        };
     }
     Ok(out)
 }
