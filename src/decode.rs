@@ -253,7 +253,14 @@ impl Decoder {
         let merged = if header.layers > 1 {
             let m = crate::stream::layers::merge(&header, &index, decoded, opts.salvage)?;
             decoded = m.parts;
-            Some((m.infos, m.chunks, m.nodes, m.lost, m.layers_complete, m.levels_complete))
+            Some((
+                m.infos,
+                m.chunks,
+                m.nodes,
+                m.lost,
+                m.layers_complete,
+                m.levels_complete,
+            ))
         } else {
             None
         };

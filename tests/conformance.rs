@@ -448,4 +448,3 @@ fn conformance_vectors_decode_as_recorded() {
         "pruned.lfw keeps under a quarter of the tree"
     );
 }
-

@@ -69,21 +69,36 @@ fn mse(vals: &[f32], lf: &LightField) -> f64 {
 #[test]
 fn layered_full_decode_equals_single_layer_at_the_final_step() {
     let lf = field([5, 6, 12, 10], 3);
-    for coder in [Coder::Zstd, Coder::Range] {
+    use lfw::transform::Wavelet::{Cdf97, Haar};
+    for (coder, wavelets) in [
+        (Coder::Zstd, [Haar; 2]),
+        (Coder::Range, [Haar; 2]),
+        (Coder::Zstd, [Haar, Cdf97]),
+    ] {
+        let o = |step, layers| EncodeOptions {
+            wavelets,
+            ..opts(step, layers, coder)
+        };
         for step in [2.0f32, 7.5] {
-            let one = encode(&lf, &opts(step, 1, coder)).unwrap();
+            let one = encode(&lf, &o(step, 1)).unwrap();
             let single = Decoder::new(&one.bytes).unwrap().decode_values().unwrap();
             for layers in [2, 4, 6] {
-                let enc = encode(&lf, &opts(step, layers, coder)).unwrap();
+                let enc = encode(&lf, &o(step, layers)).unwrap();
                 assert_eq!(enc.bytes[60] as usize, layers);
                 assert_eq!(enc.stats.layer_bytes.len(), layers);
-                assert_eq!(*enc.stats.layer_bytes.last().unwrap(), enc.bytes.len() as u64);
+                assert_eq!(
+                    *enc.stats.layer_bytes.last().unwrap(),
+                    enc.bytes.len() as u64
+                );
                 let dec = Decoder::new(&enc.bytes).unwrap();
                 assert!(dec.usage().complete);
                 assert_eq!(dec.usage().layers_complete, layers);
                 let vals = dec.decode_values().unwrap();
                 // The same indices at the same step: the same values, bit for bit.
-                assert_eq!(vals, single, "{coder:?} step {step} layers {layers}");
+                assert_eq!(
+                    vals, single,
+                    "{coder:?} {wavelets:?} step {step} layers {layers}"
+                );
                 // And within the quantiser's bound (orthonormal: MSE < step^2).
                 let m = mse(&vals, &lf);
                 assert!(m < (step * step) as f64, "mse {m} at step {step}");
@@ -100,7 +115,13 @@ fn layer_zero_is_the_encode_at_the_coarse_step() {
     let end0 = layered.stats.layer_bytes[0] as usize;
     let a = Decoder::new(&layered.bytes[..end0]).unwrap();
     assert_eq!(a.usage().layers_complete, 1);
-    assert_eq!(Decoder::new(&layered.bytes[..end0 - 1]).unwrap().usage().layers_complete, 0);
+    assert_eq!(
+        Decoder::new(&layered.bytes[..end0 - 1])
+            .unwrap()
+            .usage()
+            .layers_complete,
+        0
+    );
     let b = Decoder::new(&coarse.bytes).unwrap();
     let (va, vb) = (a.decode_values().unwrap(), b.decode_values().unwrap());
     // Floor of the index at step 1.5 halved three times vs the index at 12:
@@ -110,7 +131,11 @@ fn layer_zero_is_the_encode_at_the_coarse_step() {
     // The coarse layer costs what the coarse stream costs (chunk by chunk
     // the same records; only the layer bytes of the chunk headers differ).
     let diff = end0 as i64 - coarse.bytes.len() as i64;
-    assert!(diff.abs() * 50 <= coarse.bytes.len() as i64, "{end0} vs {}", coarse.bytes.len());
+    assert!(
+        diff.abs() * 50 <= coarse.bytes.len() as i64,
+        "{end0} vs {}",
+        coarse.bytes.len()
+    );
 }
 
 #[test]
@@ -166,7 +191,11 @@ fn point_queries_equal_the_full_decode_on_layered_streams_and_prefixes() {
     let enc = encode(&lf, &opts(2.0, 5, Coder::Range)).unwrap();
     let d = lf.dims();
     let c = 3;
-    for cut in [enc.bytes.len(), enc.stats.layer_bytes[2] as usize + 200, enc.stats.layer_bytes[0] as usize] {
+    for cut in [
+        enc.bytes.len(),
+        enc.stats.layer_bytes[2] as usize + 200,
+        enc.stats.layer_bytes[0] as usize,
+    ] {
         let dec = Decoder::new(&enc.bytes[..cut]).unwrap();
         let full = dec.decode_values().unwrap();
         let mut rng = Rng(7);
@@ -208,7 +237,10 @@ fn bad_layer_counts_and_orders_are_errors() {
     let enc = encode(&lf, &opts(2.0, 3, Coder::Zstd)).unwrap();
     for v in [17u8, 100, 255] {
         let b = with_layer_byte(&enc.bytes, v);
-        assert!(matches!(Decoder::new(&b), Err(Error::Format { offset: 60, .. })), "{v}");
+        assert!(
+            matches!(Decoder::new(&b), Err(Error::Format { offset: 60, .. })),
+            "{v}"
+        );
     }
     // Fewer layers than the chunks claim: a chunk of a layer that does not exist.
     let b = with_layer_byte(&enc.bytes, 2);
@@ -332,7 +364,9 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     let src = "synth:planes@4,4,32,32";
     let j = json_of(&lfw_cli(
         p,
-        &["encode", src, "-o", "l.lfw", "--step", "2", "--layers", "4", "--json"],
+        &[
+            "encode", src, "-o", "l.lfw", "--step", "2", "--layers", "4", "--json",
+        ],
     ));
     let ends: Vec<u64> = j["layer_bytes"]
         .as_array()
@@ -343,10 +377,16 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     assert_eq!(ends.len(), 4);
     assert_eq!(ends[3], j["bytes"].as_u64().unwrap());
     // --layers 1 prints no layer_bytes; 17 and --lossless are refused.
-    let j1 = json_of(&lfw_cli(p, &["encode", src, "-o", "s.lfw", "--step", "2", "--json"]));
+    let j1 = json_of(&lfw_cli(
+        p,
+        &["encode", src, "-o", "s.lfw", "--step", "2", "--json"],
+    ));
     assert!(j1.get("layer_bytes").is_none());
     assert!(j1["bytes"].as_u64().unwrap() < ends[3]);
-    for bad in [&["--layers", "17", "--step", "2"][..], &["--layers", "2", "--lossless"][..]] {
+    for bad in [
+        &["--layers", "17", "--step", "2"][..],
+        &["--layers", "2", "--lossless"][..],
+    ] {
         let mut a = vec!["encode", src, "-o", "bad.lfw"];
         a.extend_from_slice(bad);
         let o = lfw_cli(p, &a);
@@ -359,22 +399,36 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     ));
     assert_eq!(dj["bytes_used"].as_u64(), Some(ends[0]));
     assert_eq!(dj["layers_complete"].as_u64(), Some(1));
-    json_of(&lfw_cli(p, &["encode", src, "-o", "c.lfw", "--step", "16", "--json"]));
+    json_of(&lfw_cli(
+        p,
+        &["encode", src, "-o", "c.lfw", "--step", "16", "--json"],
+    ));
     json_of(&lfw_cli(p, &["decode", "c.lfw", "-o", "c.npy", "--json"]));
     let cj = json_of(&lfw_cli(p, &["compare", "c.npy", "l0.npy", "--json"]));
     assert!(cj["max_abs_error"].as_f64().unwrap() <= 1.0, "{cj}");
-    let bench = concat!(env!("CARGO_MANIFEST_DIR"), "/formats/benches/perspective.toml");
+    let bench = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/formats/benches/perspective.toml"
+    );
     let rj = json_of(&lfw_cli(
         p,
         &[
-            "render", "l.lfw", "--bench", bench, "--size", "32x32", "-o", "r.png", "--bytes",
-            &b0, "--json",
+            "render", "l.lfw", "--bench", bench, "--size", "32x32", "-o", "r.png", "--bytes", &b0,
+            "--json",
         ],
     ));
     assert_eq!(rj["bytes_used"].as_u64(), Some(ends[0]));
     let pj = json_of(&lfw_cli(
         p,
-        &["progressive", "l.lfw", "--bench", bench, "-o", "frames", "--json"],
+        &[
+            "progressive",
+            "l.lfw",
+            "--bench",
+            bench,
+            "-o",
+            "frames",
+            "--json",
+        ],
     ));
     let frames = pj["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 7);

@@ -103,7 +103,7 @@ struct FieldRow {
 /// the in-memory decoder for quality-layered streams (lfw §4.4), which the
 /// lazy reader does not walk.
 enum Opened<'a> {
-    Lazy(LazyDecoder<&'a [u8]>),
+    Lazy(Box<LazyDecoder<&'a [u8]>>),
     Memory(Box<lfw::decode::Decoder>),
 }
 
@@ -113,12 +113,12 @@ impl<'a> Opened<'a> {
         if h.layers > 1 {
             Ok(Opened::Memory(Box::new(lfw::decode::Decoder::new(bytes)?)))
         } else {
-            Ok(Opened::Lazy(LazyDecoder::new(bytes)?))
+            Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
         }
     }
     fn source(&self) -> &dyn RaySource {
         match self {
-            Opened::Lazy(d) => d,
+            Opened::Lazy(d) => d.as_ref(),
             Opened::Memory(d) => d.as_ref(),
         }
     }

@@ -154,7 +154,11 @@ impl Header {
             b.extend_from_slice(&s.to_le_bytes());
         }
         // Byte 60: 0 for a single layer (what 1.0 streams always held).
-        b.push(if self.layers > 1 { self.layers as u8 } else { 0 });
+        b.push(if self.layers > 1 {
+            self.layers as u8
+        } else {
+            0
+        });
         b.extend_from_slice(&[0; 3]);
         for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
             b.extend_from_slice(&v.to_le_bytes());

@@ -473,7 +473,9 @@ fn merge_node(
             union_mask |= m;
         }
     }
-    // Values: q_(depth-1) of every subband coded in a known layer.
+    // Values: q_(depth-1) of every subband coded in a known layer. `ch`
+    // indexes the steps, the masks and the values of every layer.
+    #[allow(clippy::needless_range_loop)]
     for ch in 0..c {
         let mut sig = 0u16;
         if depth > 0 {

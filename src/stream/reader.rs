@@ -85,7 +85,10 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         // its own node numbering, after the previous one.
         if h.layer != layer {
             if h.layer < layer || h.layer >= header.layers {
-                return Err(Error::format(at, format!("chunk of layer {} out of order", h.layer)));
+                return Err(Error::format(
+                    at,
+                    format!("chunk of layer {} out of order", h.layer),
+                ));
             }
             layer = h.layer;
             layer_nodes += next_node;

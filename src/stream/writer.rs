@@ -269,7 +269,8 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
                 tries += 1;
                 header.steps = steps_for(s);
                 let src = Quantised::new(&planes, n, &header.steps, opts.offset);
-                let (bytes, _) = crate::stream::layers::serialise(&layout, &src, &mut header, opts)?;
+                let (bytes, _) =
+                    crate::stream::layers::serialise(&layout, &src, &mut header, opts)?;
                 Ok(8.0 * bytes.len() as f64 / n as f64)
             })?;
             trials = tries + 1;
