@@ -102,6 +102,13 @@ pub fn run(a: Args) -> Result<()> {
         h.offset
     );
     println!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi);
+    if h.layers > 1 {
+        println!(
+            "quality layers {} (lfw §4.4): steps x 2^{} .. x 1; the rows below sum over the layers",
+            h.layers,
+            h.layers - 1
+        );
+    }
     println!("\nlevel   chunks      nodes  of full       bytes   coefficients");
     for l in &r.levels {
         println!(

@@ -416,7 +416,8 @@ impl Input {
     /// Calls `f` with a random-access source over the (prefix of the) stream.
     pub fn with_source<R>(&self, f: impl FnOnce(&dyn RaySource) -> Result<R>) -> Result<R> {
         match self {
-            Input::Mapped(map, n) => f(&LazyDecoder::new(&map[..*n])?),
+            // Layered streams (lfw §4.4) need the in-memory decoder.
+            Input::Mapped(map, n) => f(Opened::open(&map[..*n])?.source()),
             Input::Stdin(dec) => f(&dec.view()?),
         }
     }
