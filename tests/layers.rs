@@ -115,6 +115,23 @@ fn layer_zero_is_the_encode_at_the_coarse_step() {
     let end0 = layered.stats.layer_bytes[0] as usize;
     let a = Decoder::new(&layered.bytes[..end0]).unwrap();
     assert_eq!(a.usage().layers_complete, 1);
+    // The header holds layer 0's step; the stats the final one.
+    assert_eq!(a.header().steps[..3], [12.0; 3]);
+    assert_eq!(layered.stats.step, 1.5);
+    // A reader that predates layers sees layer 0 as a single-layer stream
+    // (byte 60 ignored; here cleared, with T and K those of layer 0) and
+    // decodes it to the same values.
+    let mut old = layered.bytes[..end0].to_vec();
+    let idx = reader::scan(&old, &Limits::default(), false).unwrap();
+    let nodes: u64 = idx.chunks.iter().map(|c| c.header.nodes).sum();
+    old[60] = 0;
+    old[128..136].copy_from_slice(&nodes.to_le_bytes());
+    old[136..140].copy_from_slice(&(idx.chunks.len() as u32).to_le_bytes());
+    let crc = crc32fast::hash(&old[..140]);
+    old[140..144].copy_from_slice(&crc.to_le_bytes());
+    let o = Decoder::new(&old).unwrap();
+    assert!(o.usage().complete);
+    assert_eq!(o.decode_values().unwrap(), a.decode_values().unwrap());
     assert_eq!(
         Decoder::new(&layered.bytes[..end0 - 1])
             .unwrap()

@@ -104,7 +104,7 @@ pub fn run(a: Args) -> Result<()> {
     println!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi);
     if h.layers > 1 {
         println!(
-            "quality layers {} (lfw §4.4): steps x 2^{} .. x 1; the rows below sum over the layers",
+            "quality layers {} (lfw §4.4): steps / 1 .. / 2^{}; the rows below sum over the layers",
             h.layers,
             h.layers - 1
         );

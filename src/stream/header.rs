@@ -83,7 +83,8 @@ pub struct Header {
     pub levels: usize,
     /// Reconstruction offset of the quantiser.
     pub offset: f32,
-    /// Quantiser step per channel (1.0 in lossless mode).
+    /// Quantiser step per channel (1.0 in lossless mode); with quality
+    /// layers the step of layer 0, halved by each later layer (lfw §4.4).
     pub steps: [f32; 4],
     /// Placement in ray space.
     pub geometry: Geometry,

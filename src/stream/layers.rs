@@ -163,7 +163,16 @@ pub(crate) fn serialise<S: tree::Source + ?Sized>(
     }
     header.total_nodes = nodes;
     header.total_chunks = chunks;
+    // The header holds layer 0's steps (lfw §4.4): a reader that predates
+    // layers decodes a prefix of layer 0 correctly and stops, with a format
+    // error, at layer 1's root chunk.
+    let coarse = (1u32 << (layers - 1)) as f32;
+    let final_steps = header.steps;
+    for s in header.steps.iter_mut().take(header.channels) {
+        *s *= coarse;
+    }
     let mut out = header.to_bytes();
+    header.steps = final_steps;
     out.extend_from_slice(&body);
     let mut stats = total.ok_or_else(|| Error::param("no layers"))?;
     let n: usize = layout.dims().iter().product();
@@ -239,7 +248,8 @@ const MERGED_CHUNK: usize = 4096;
 ///
 /// Every node gets, per layer, a state: present, known zero, or unknown.
 /// Its values are those of the deepest layer `j` up to which it is known
-/// in every layer: `q_j` from [`refine`], dequantised at `Δ * 2^(K-1-j)`.
+/// in every layer: `q_j` from [`refine`], dequantised at the header's step
+/// (layer 0's) divided by `2^j`.
 /// A node unknown in layer 0 has no values.
 pub(crate) fn merge(
     header: &Header,
@@ -320,7 +330,8 @@ pub(crate) fn merge(
     };
     let steps: Vec<Vec<Quantiser>> = (0..k_layers)
         .map(|j| {
-            let scale = (1u32 << (k_layers - 1 - j)) as f32;
+            // Layer j's step: the header's (layer 0's) halved j times, exact.
+            let scale = 1.0 / (1u32 << j) as f32;
             (0..c)
                 .map(|ch| Quantiser {
                     step: header.steps[ch] * scale,
