@@ -15,6 +15,7 @@ use crate::stream::colour;
 use crate::stream::header::{Colour, Header, Mode};
 use crate::stream::reader::{self, StreamIndex};
 use crate::stream::Limits;
+use crate::transform::shear::Shear;
 use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
@@ -143,6 +144,8 @@ pub(crate) enum Coefs {
 #[derive(Clone, Debug)]
 pub(crate) struct Chain {
     header: Header,
+    /// The view shear (lfw §3.5): original sample index to stored index.
+    pub(crate) shear: Shear,
     /// `scale[l] = 2^(-a_l / 2)`, `a_l` = axes split at level `l` (Haar synthesis gain).
     scale: Vec<f32>,
     /// `cum[l] = scale[1] * ... * scale[l]`.
@@ -480,6 +483,7 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
+        let idx = self.chain.shear.stored(idx);
         if self.header.wavelets != [Wavelet::Haar; 2] {
             self.query_biorthogonal(idx, out);
         } else if self.lossless {
@@ -804,6 +808,7 @@ impl Decoder {
                 }
             });
         }
+        self.chain.shear.apply(&mut out, c, false);
         crate::stream::writer::phase("finish", &mut clock);
         Ok(out)
     }
@@ -968,6 +973,7 @@ impl Chain {
         }
         Chain {
             header: header.clone(),
+            shear: Shear::new(header.dims, header.shear),
             scale,
             cum,
             split,

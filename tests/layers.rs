@@ -70,13 +70,14 @@ fn mse(vals: &[f32], lf: &LightField) -> f64 {
 fn layered_full_decode_equals_single_layer_at_the_final_step() {
     let lf = field([5, 6, 12, 10], 3);
     use lfw::transform::Wavelet::{Cdf97, Haar};
-    for (coder, wavelets) in [
-        (Coder::Zstd, [Haar; 2]),
-        (Coder::Range, [Haar; 2]),
-        (Coder::Zstd, [Haar, Cdf97]),
+    for (coder, wavelets, shear) in [
+        (Coder::Zstd, [Haar; 2], Some([0, 0])),
+        (Coder::Range, [Haar; 2], Some([1, -1])),
+        (Coder::Zstd, [Haar, Cdf97], None),
     ] {
         let o = |step, layers| EncodeOptions {
             wavelets,
+            shear,
             ..opts(step, layers, coder)
         };
         for step in [2.0f32, 7.5] {
@@ -205,7 +206,13 @@ fn every_chunk_prefix_decodes_and_quality_never_drops() {
 #[test]
 fn point_queries_equal_the_full_decode_on_layered_streams_and_prefixes() {
     let lf = field([5, 6, 9, 8], 3);
-    let enc = encode(&lf, &opts(2.0, 5, Coder::Range)).unwrap();
+    // With a view shear (lfw §3.5): queries remap, the full decode un-permutes.
+    let o = EncodeOptions {
+        shear: Some([1, 1]),
+        ..opts(2.0, 5, Coder::Range)
+    };
+    let enc = encode(&lf, &o).unwrap();
+    assert_eq!(enc.bytes[61..63], [1, 1]);
     let d = lf.dims();
     let c = 3;
     for cut in [
@@ -317,7 +324,8 @@ fn single_layer_streams_are_unchanged() {
     )
     .unwrap();
     assert_eq!(a.bytes, b.bytes);
-    assert_eq!(a.bytes[60..64], [0, 0, 0, 0]);
+    // Byte 60 (layers) stays 0; 61-62 are the view shear (lfw §3.5).
+    assert_eq!(a.bytes[60], 0);
     assert!(a.stats.layer_bytes.is_empty());
 }
 

@@ -7,6 +7,7 @@ use crate::stream::chunk::{self, ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN};
 use crate::stream::colour;
 use crate::stream::entropy::{self, ChunkShape};
 use crate::stream::header::{Coder, Colour, Header, Mode};
+use crate::transform::shear::{self, Shear};
 use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
@@ -50,6 +51,9 @@ pub struct EncodeOptions {
     /// the field at step `Δ * 2^(K-1)` then `K - 1` bit-plane refinements,
     /// so that prefixes are closer to a full encode of their size (lossy only).
     pub layers: usize,
+    /// View shear `[s1, s2]` in pixels per view step (lfw §3.5); `None`
+    /// estimates it from the field ([`shear::estimate`]).
+    pub shear: Option<[i8; 2]>,
 }
 
 impl Default for EncodeOptions {
@@ -64,6 +68,7 @@ impl Default for EncodeOptions {
             zstd_level: 3,
             coder: Coder::default(),
             layers: 1,
+            shear: None,
         }
     }
 }
@@ -144,6 +149,16 @@ pub fn process_cpu_ticks() -> u64 {
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
+    let shear = opts.shear.unwrap_or_else(|| shear::estimate(field));
+    let view_shear = Shear::new(field.dims(), shear);
+    let sheared;
+    let field = if view_shear.is_identity() {
+        field
+    } else {
+        sheared = view_shear.forward_field(field)?;
+        &sheared
+    };
+    phase("shear", &mut clock);
     let dims = field.dims();
     let c = field.channels();
     let n = field.num_rays();
@@ -165,7 +180,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         (true, false) => Colour::Orthonormal,
     };
     let mut header = Header {
-        version_minor: crate::stream::header::VERSION_MINOR,
+        version_minor: if view_shear.is_identity() {
+            crate::stream::header::VERSION_MINOR
+        } else {
+            crate::stream::header::VERSION_MINOR_SHEAR
+        },
         dims,
         channels: c,
         sample_type: ty,
@@ -180,6 +199,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         levels: layout.levels(),
         offset: opts.offset,
         steps: [0.0; 4],
+        shear: if view_shear.is_identity() {
+            [0; 2]
+        } else {
+            shear
+        },
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
