@@ -91,7 +91,8 @@ pub struct Header {
     pub levels: usize,
     /// Reconstruction offset of the quantiser.
     pub offset: f32,
-    /// Quantiser step per channel (1.0 in lossless mode).
+    /// Quantiser step per channel (1.0 in lossless mode); with quality
+    /// layers the step of layer 0, halved by each later layer (lfw §4.4).
     pub steps: [f32; 4],
     /// View shear `[s1, s2]` (lfw §3.5): the stored field is the original
     /// with view `(i1, i2)` shifted circularly by `s1 (i1 - N1/2)` pixels
@@ -105,6 +106,9 @@ pub struct Header {
     pub total_chunks: u64,
     /// Length of the header in bytes (where the first chunk starts).
     pub len: usize,
+    /// Quality layers (header byte 60, lfw §4.4): 1 for a single tree;
+    /// `K > 1` for `K` trees of bit-plane refinements, coarse step first.
+    pub layers: usize,
 }
 
 impl Header {
@@ -164,7 +168,12 @@ impl Header {
         for s in self.steps {
             b.extend_from_slice(&s.to_le_bytes());
         }
-        b.push(0);
+        // Byte 60: 0 for a single layer (what 1.0 streams always held).
+        b.push(if self.layers > 1 {
+            self.layers as u8
+        } else {
+            0
+        });
         b.extend_from_slice(&self.shear.map(|v| v as u8));
         b.push(0);
         for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
@@ -294,11 +303,13 @@ impl Header {
         geometry
             .validate(dims)
             .map_err(|e| Error::format(64, e.to_string()))?;
+        let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
         let shear = [bytes[61] as i8, bytes[62] as i8];
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[128..136]);
         let total_nodes = u64::from_le_bytes(a);
-        if total_nodes == 0 || total_nodes > layout.full_nodes() {
+        // Each layer is a tree of at most the full tree's nodes (lfw §4.4).
+        if total_nodes == 0 || total_nodes > layout.full_nodes().saturating_mul(layers as u64) {
             return Err(Error::format(128, format!("bad node count {total_nodes}")));
         }
         if total_nodes > limits.max_nodes {
@@ -345,6 +356,7 @@ impl Header {
             total_nodes,
             total_chunks,
             len,
+            layers,
         })
     }
 }
