@@ -231,10 +231,15 @@ impl Chunk {
     }
 }
 
-/// An upper bound of a chunk's decoded size from its header alone: every
-/// value takes at least one raw byte (lfw §5.2).
-fn cost_bound(h: &ChunkHeader) -> u64 {
-    h.nodes * std::mem::size_of::<Node>() as u64 + h.raw_len * 4
+/// An upper bound of a chunk's decoded size from its header alone: the
+/// raw records are the masks, the significance masks, then the values, each
+/// at least one byte (lfw §5.2; a chunk with fewer bytes fails to decode).
+fn cost_bound(h: &ChunkHeader, channels: usize) -> u64 {
+    let masks = if h.level >= 2 { 2 * h.nodes } else { 0 };
+    let values = h
+        .raw_len
+        .saturating_sub(masks + 2 * h.nodes * channels as u64);
+    h.nodes * std::mem::size_of::<Node>() as u64 + values * 4 + std::mem::size_of::<Chunk>() as u64
 }
 
 /// Which chunk holds a node: a table with the chunk of every 1024th node,
@@ -274,6 +279,159 @@ impl ChunkMap {
         }
         Some(k)
     }
+}
+
+/// Word 0 of a [`Table`] entry at or above this: the chain ended (a
+/// missing node or child) at level `word - BROKEN`.
+const BROKEN: u32 = u32::MAX - 255;
+
+/// Most bytes of a start table (and at most a sixteenth of the cache budget).
+const TABLE_CAP: u64 = 8 << 20;
+
+/// The chain above level `level`, walked once for every node position of
+/// that level (lfw §6.2): a point query at sample `idx` finds the node of
+/// its chain at `level` and the scaling values entering it at position
+/// `idx >> level` (the slots of the levels above are the higher bits of
+/// `idx`), and walks only the levels below. The values are those the full
+/// walk computes, by the same operations in the same order, so queries
+/// through the table are bit-identical to [`crate::decode::Decoder`]'s.
+struct Table {
+    level: usize,
+    grid: [usize; 4],
+    /// Words per entry: the node's stream index (or [`BROKEN`] + level), then
+    /// one value per channel (f32 or i32 bits).
+    stride: usize,
+    words: Vec<u32>,
+}
+
+impl Table {
+    /// The finest level (at least 1, below the root) whose table fits
+    /// [`TABLE_CAP`] and a sixteenth of `budget`; 0 for none.
+    fn level_for(header: &Header, budget: usize) -> usize {
+        let layout = header.layout();
+        let cap = TABLE_CAP.min(budget as u64 / 16);
+        (1..header.levels)
+            .find(|&l| Self::bytes_at(&layout, header.channels, l) <= cap)
+            .unwrap_or(0)
+    }
+
+    fn bytes_at(layout: &crate::tree::Layout, c: usize, l: usize) -> u64 {
+        layout
+            .grid_nodes(l)
+            .saturating_mul(4 * (1 + c as u64))
+            .saturating_add(std::mem::size_of::<Table>() as u64)
+    }
+
+    /// Bytes of the table of `level` (0 for level 0: no table).
+    fn bytes(header: &Header, level: usize) -> u64 {
+        if level == 0 {
+            return 0;
+        }
+        Self::bytes_at(&header.layout(), header.channels, level)
+    }
+
+    /// The entry of the node at level `self.level` whose support holds `idx`.
+    #[inline]
+    fn entry(&self, idx: [usize; 4]) -> Option<&[u32]> {
+        let l = self.level;
+        let g = self.grid;
+        let p = ((((idx[0] >> l) * g[1] + (idx[1] >> l)) * g[2] + (idx[2] >> l)) * g[3])
+            + (idx[3] >> l);
+        self.words.get(p * self.stride..(p + 1) * self.stride)
+    }
+
+    /// Walks every chain from the root down to `level`, a level at a time
+    /// (each entry from its parent's: what the top-down walk does, in the
+    /// same order). `None` when a chunk on the way is damaged (queries then
+    /// take the full walk, which reports it) or a node index does not fit.
+    fn build<T: Copy + Default, C: Chunks>(
+        header: &Header,
+        level: usize,
+        store: &Store<'_, C>,
+        step: impl Fn(usize, u32, &Node, &[T], &mut [T; 4]),
+        to_bits: impl Fn(T) -> u32,
+        from_bits: impl Fn(u32) -> T,
+    ) -> Option<Table>
+    where
+        for<'s> Store<'s, C>: NodeStore<T>,
+    {
+        let layout = header.layout();
+        let c = header.channels;
+        let stride = 1 + c;
+        let levels = header.levels;
+        let mut grid = layout.grid(levels);
+        let mut words = vec![0u32; stride * grid.iter().product::<usize>()];
+        for l in (level + 1..=levels).rev() {
+            let g = layout.grid(l - 1);
+            let mut next = Vec::with_capacity(stride * g.iter().product::<usize>());
+            for p0 in 0..g[0] {
+                for p1 in 0..g[1] {
+                    for p2 in 0..g[2] {
+                        for p3 in 0..g[3] {
+                            let pp = (((p0 >> 1) * grid[1] + (p1 >> 1)) * grid[2] + (p2 >> 1))
+                                * grid[3]
+                                + (p3 >> 1);
+                            let e = words.get(pp * stride..(pp + 1) * stride)?;
+                            let slot =
+                                ((p0 & 1) << 3 | (p1 & 1) << 2 | (p2 & 1) << 1 | (p3 & 1)) as u32;
+                            let mut s = [T::default(); 4];
+                            for (x, &w) in s.iter_mut().zip(&e[1..]) {
+                                *x = from_bits(w);
+                            }
+                            let w = if e[0] >= BROKEN {
+                                e[0]
+                            } else {
+                                let r = store.with_node(e[0] as usize, l, |nd, vals| {
+                                    let next = child(nd, slot);
+                                    step(l, slot, nd, vals, &mut s);
+                                    next
+                                });
+                                match r {
+                                    None => BROKEN + l as u32,
+                                    Some(None) => BROKEN + (l - 1) as u32,
+                                    Some(Some(n)) => {
+                                        u32::try_from(n).ok().filter(|&n| n < BROKEN)?
+                                    }
+                                }
+                            };
+                            next.push(w);
+                            next.extend(s[..c].iter().map(|&x| to_bits(x)));
+                        }
+                    }
+                }
+            }
+            words = next;
+            grid = g;
+        }
+        if store.err.borrow().is_some() {
+            return None;
+        }
+        Some(Table {
+            level,
+            grid,
+            stride,
+            words,
+        })
+    }
+}
+
+/// Stream index of the child of `nd` in `slot`, if it has one (lfw §5).
+#[inline]
+fn child(nd: &Node, slot: u32) -> Option<usize> {
+    if nd.mask & (1 << slot) == 0 || nd.first_child == u32::MAX {
+        return None;
+    }
+    Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
+}
+
+/// Child slot of the level-`l` node holding sample `idx` (bit `l - 1` of each index).
+#[inline]
+fn slot_of(idx: [usize; 4], l: usize) -> u32 {
+    let sh = l - 1;
+    (((idx[0] >> sh) & 1) << 3
+        | ((idx[1] >> sh) & 1) << 2
+        | ((idx[2] >> sh) & 1) << 1
+        | ((idx[3] >> sh) & 1)) as u32
 }
 
 /// Chunk lookup shared by the lazy and the incremental decoder.
@@ -547,6 +705,9 @@ pub struct LazyDecoder<B> {
     map: ChunkMap,
     slots: Vec<Slot>,
     budget: usize,
+    /// The level of the start table (0: none) and the table, built on the first query.
+    table_level: usize,
+    table: OnceLock<Option<Table>>,
     resident: AtomicUsize,
     hand: Mutex<usize>,
     damaged: Mutex<Vec<u64>>,
@@ -585,16 +746,19 @@ impl<B: ByteSource> LazyDecoder<B> {
         let mut cost = vec![0u64; levels + 1];
         for ch in &index.chunks {
             if let Some(c) = cost.get_mut(ch.header.level) {
-                *c += cost_bound(&ch.header);
+                *c += cost_bound(&ch.header, index.header.channels);
             }
         }
         // When the whole stream fits the budget nothing is ever evicted: pin
         // every level, and every read is lock-free.
         let total: u64 = cost.iter().sum();
-        let pin_budget = if total <= opts.cache_bytes as u64 {
+        let table_level = Table::level_for(&index.header, opts.cache_bytes);
+        let table_bytes = Table::bytes(&index.header, table_level);
+        let pin_budget = if total + table_bytes <= opts.cache_bytes as u64 {
             total
         } else {
-            (opts.cache_bytes / 8) as u64
+            // The table (at most budget / 16) and the pinned levels share an eighth.
+            (opts.cache_bytes / 8) as u64 - table_bytes
         };
         let mut pin_level = levels + 1;
         let mut pinned_cost = 0u64;
@@ -624,6 +788,8 @@ impl<B: ByteSource> LazyDecoder<B> {
             map,
             slots,
             budget: opts.cache_bytes,
+            table_level,
+            table: OnceLock::new(),
             resident: AtomicUsize::new(0),
             hand: Mutex::new(0),
             damaged: Mutex::new(Vec::new()),
@@ -761,13 +927,158 @@ impl<B: ByteSource> LazyDecoder<B> {
         }
     }
 
+    /// The start table, built by the first query that needs it.
+    fn table(&self) -> Option<&Table> {
+        if self.table_level == 0 {
+            return None;
+        }
+        self.table
+            .get_or_init(|| {
+                let h = &self.index.header;
+                let store = Store::new(self);
+                let chain = &self.chain;
+                let t = if h.mode == crate::stream::Mode::Lossless {
+                    Table::build(
+                        h,
+                        self.table_level,
+                        &store,
+                        |l, slot, nd: &Node, vals: &[i32], s| {
+                            chain.step_i32(
+                                l,
+                                slot,
+                                &nd.sig,
+                                |p| vals.get(p).copied().unwrap_or(0),
+                                s,
+                            )
+                        },
+                        |x| x as u32,
+                        |w| w as i32,
+                    )
+                } else {
+                    Table::build(
+                        h,
+                        self.table_level,
+                        &store,
+                        |l, slot, nd: &Node, vals: &[f32], s| {
+                            chain.step_f32(
+                                l,
+                                slot,
+                                &nd.sig,
+                                |p| vals.get(p).copied().unwrap_or(0.0),
+                                s,
+                            )
+                        },
+                        f32::to_bits,
+                        f32::from_bits,
+                    )
+                };
+                if t.is_some() {
+                    self.resident.fetch_add(
+                        Table::bytes(h, self.table_level) as usize,
+                        Ordering::Relaxed,
+                    );
+                }
+                t
+            })
+            .as_ref()
+    }
+
+    /// One point query of an in-range `idx`: through the start table when
+    /// there is one, else the whole chain. Returns the first damage seen.
+    #[inline]
+    fn run(&self, idx: [usize; 4], out: &mut [f32]) -> Option<Error> {
+        match self.table().and_then(|t| Some((t, t.entry(idx)?))) {
+            Some((t, e)) => self.query_from(t.level, e, idx, out),
+            None => query_chunks(&self.chain, &self.index.header, self, idx, out),
+        }
+    }
+
+    /// The walk of [`Chain::walk_f32`] / [`Chain::walk_i32`] from the table
+    /// entry `e` of level `level` down.
+    #[inline]
+    fn query_from(
+        &self,
+        level: usize,
+        e: &[u32],
+        idx: [usize; 4],
+        out: &mut [f32],
+    ) -> Option<Error> {
+        let store = Store::new(self);
+        let chain = &self.chain;
+        if self.index.header.mode == crate::stream::Mode::Lossless {
+            let mut s = [0i32; 4];
+            for (x, &w) in s.iter_mut().zip(&e[1..]) {
+                *x = w as i32;
+            }
+            if e[0] < BROKEN {
+                let mut node = Some(e[0] as usize);
+                for l in (1..=level).rev() {
+                    let Some(ni) = node else { break };
+                    let slot = slot_of(idx, l);
+                    let next = store.with_node(ni, l, |nd, vals: &[i32]| {
+                        let next = child(nd, slot);
+                        if let Some(n) = next {
+                            NodeStore::<i32>::prefetch(&store, n, l - 1);
+                        }
+                        chain.step_i32(
+                            l,
+                            slot,
+                            &nd.sig,
+                            |p| vals.get(p).copied().unwrap_or(0),
+                            &mut s,
+                        );
+                        next
+                    });
+                    let Some(next) = next else { break };
+                    node = next;
+                }
+            }
+            chain.finish_i32(s, out);
+        } else {
+            let mut s = [0f32; 4];
+            for (x, &w) in s.iter_mut().zip(&e[1..]) {
+                *x = f32::from_bits(w);
+            }
+            let mut l = level;
+            if e[0] >= BROKEN {
+                l = (e[0] - BROKEN) as usize;
+            } else {
+                let mut node = Some(e[0] as usize);
+                while l >= 1 {
+                    let Some(ni) = node else { break };
+                    let slot = slot_of(idx, l);
+                    let next = store.with_node(ni, l, |nd, vals: &[f32]| {
+                        let next = child(nd, slot);
+                        if let Some(n) = next {
+                            NodeStore::<f32>::prefetch(&store, n, l - 1);
+                        }
+                        chain.step_f32(
+                            l,
+                            slot,
+                            &nd.sig,
+                            |p| vals.get(p).copied().unwrap_or(0.0),
+                            &mut s,
+                        );
+                        next
+                    });
+                    let Some(next) = next else { break };
+                    node = next;
+                    l -= 1;
+                }
+            }
+            chain.missing_below(l, &mut s);
+            chain.finish_f32(s, out);
+        }
+        store.err.into_inner()
+    }
+
     /// The values of the `channels` channels of sample `idx`, as
     /// [`Decoder::query`](crate::decode::Decoder::query) returns them.
     /// Fails on a chunk on the chain that is damaged (the chain is then
     /// cut there, as in salvage mode, for [`RaySource::sample`]).
     pub fn query(&self, idx: [usize; 4], out: &mut [f32]) -> Result<()> {
         check_query(&self.index.header, idx, out)?;
-        match query_chunks(&self.chain, &self.index.header, self, idx, out) {
+        match self.run(idx, out) {
             None => Ok(()),
             Some(e) => Err(e),
         }
@@ -792,7 +1103,7 @@ impl<B: ByteSource> LazyDecoder<B> {
     /// the geometry of those samples, by point queries in parallel.
     pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
         let lf = region_by_queries(&self.index.header, lo, hi, |i, o| {
-            let _ = query_chunks(&self.chain, &self.index.header, self, i, o);
+            let _ = self.run(i, o);
         })?;
         match self.damaged().first() {
             Some(&k) => Err(Error::Checksum {
@@ -880,6 +1191,6 @@ impl<B: ByteSource> RaySource for LazyDecoder<B> {
     fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
         let d = self.index.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
-        let _ = query_chunks(&self.chain, &self.index.header, self, i, out);
+        let _ = self.run(i, out);
     }
 }
