@@ -356,3 +356,197 @@ fn prefix_quality_against_reencodes_on_hci_antinous() {
         }
     }
 }
+
+/// The `lfw` binary with `args` in `dir`, `stdin` piped in when given.
+fn lfw_cli(dir: &std::path::Path, args: &[&str], stdin: Option<&[u8]>) -> std::process::Output {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(dir)
+        .args(args)
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    if let Some(b) = stdin {
+        // The child may stop reading early (a --bytes prefix): ignore a broken pipe.
+        let _ = child.stdin.take().unwrap().write_all(b);
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn ok(o: &std::process::Output) {
+    assert!(
+        o.status.success(),
+        "lfw failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Encodes a small paper scene with `wavelet` into `dir/s.lfw`; returns its bytes.
+fn cli_stream(dir: &std::path::Path, wavelet: &str) -> Vec<u8> {
+    ok(&lfw_cli(
+        dir,
+        &[
+            "encode",
+            "synth:paper@8,8,32,32",
+            "-o",
+            "s.lfw",
+            "--step",
+            "4",
+            "--wavelet",
+            wavelet,
+        ],
+        None,
+    ));
+    std::fs::read(dir.join("s.lfw")).unwrap()
+}
+
+const BENCH: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/formats/benches/perspective.toml"
+);
+
+#[test]
+fn cli_render_fraction_one_and_stdin_equal_the_file_render() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let bytes = cli_stream(dir, "haar");
+    let render = |src: &str, out: &str, extra: &[&str], stdin: Option<&[u8]>| {
+        let mut a = vec![
+            "render", src, "--bench", BENCH, "--size", "48x32", "-o", out,
+        ];
+        a.extend_from_slice(extra);
+        ok(&lfw_cli(dir, &a, stdin));
+        std::fs::read(dir.join(out)).unwrap()
+    };
+    let full = render("s.lfw", "full.png", &[], None);
+    assert_eq!(
+        render("s.lfw", "f1.png", &["--fraction", "1.0"], None),
+        full
+    );
+    assert_eq!(render("-", "stdin.png", &[], Some(&bytes)), full);
+    // A prefix: --fraction F is --bytes ceil(F * len), from a file or a pipe,
+    // and it is a different (coarser) picture.
+    let n = (bytes.len() as f64 * 0.05).ceil() as usize;
+    let ns = n.to_string();
+    let part = render("s.lfw", "f05.png", &["--fraction", "0.05"], None);
+    assert_eq!(render("s.lfw", "b05.png", &["--bytes", &ns], None), part);
+    assert_eq!(
+        render("-", "s05.png", &["--bytes", &ns], Some(&bytes)),
+        part
+    );
+    assert_ne!(part, full);
+    // The rest of the stream on the pipe is not needed for the prefix.
+    assert_eq!(
+        render("-", "s05b.png", &["--bytes", &ns], Some(&bytes[..n])),
+        part
+    );
+}
+
+#[test]
+fn cli_render_of_a_cdf_stream_from_stdin_equals_the_file_render() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let bytes = cli_stream(dir, "cdf53");
+    let render = |src: &str, out: &str, stdin: Option<&[u8]>| {
+        let a = ["render", src, "--bench", BENCH, "--size", "8x6", "-o", out];
+        ok(&lfw_cli(dir, &a, stdin));
+        std::fs::read(dir.join(out)).unwrap()
+    };
+    assert_eq!(
+        render("-", "a.png", Some(&bytes)),
+        render("s.lfw", "b.png", None)
+    );
+}
+
+#[test]
+fn cli_decode_from_stdin_and_prefix_flags() {
+    let d = tempfile::tempdir().unwrap();
+    let dir = d.path();
+    let bytes = cli_stream(dir, "haar");
+    let decode = |src: &str, out: &str, extra: &[&str], stdin: Option<&[u8]>| {
+        let mut a = vec!["decode", src, "-o", out];
+        a.extend_from_slice(extra);
+        ok(&lfw_cli(dir, &a, stdin));
+        std::fs::read(dir.join(out)).unwrap()
+    };
+    let full = decode("s.lfw", "full.npy", &[], None);
+    assert_eq!(decode("-", "stdin.npy", &[], Some(&bytes)), full);
+    assert_eq!(decode("s.lfw", "f1.npy", &["--fraction", "1"], None), full);
+    let n = ((bytes.len() as f64) * 0.3).ceil().to_string();
+    let part = decode("s.lfw", "f3.npy", &["--fraction", "0.3"], None);
+    assert_eq!(decode("s.lfw", "b3.npy", &["--bytes", &n], None), part);
+    assert_eq!(decode("-", "s3.npy", &["--bytes", &n], Some(&bytes)), part);
+    assert_ne!(part, full);
+    // Bad prefix options: exit code 2 and a one-line reason.
+    for (args, stdin, why) in [
+        (
+            vec!["decode", "-", "-o", "x.npy", "--fraction", "0.5"],
+            Some(&bytes[..]),
+            "--fraction needs a file",
+        ),
+        (
+            vec!["decode", "s.lfw", "-o", "x.npy", "--fraction", "0"],
+            None,
+            "must be in (0, 1]",
+        ),
+        (
+            vec![
+                "render",
+                "s.lfw",
+                "--bench",
+                BENCH,
+                "-o",
+                "x.png",
+                "--fraction",
+                "1.5",
+            ],
+            None,
+            "must be in (0, 1]",
+        ),
+        (
+            vec![
+                "render",
+                "synth:constant",
+                "--bench",
+                BENCH,
+                "-o",
+                "x.png",
+                "--bytes",
+                "10",
+            ],
+            None,
+            "apply to a .lfw source only",
+        ),
+    ] {
+        let o = lfw_cli(dir, &args, stdin);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(why), "{args:?}: {err}");
+    }
+    let o = lfw_cli(
+        dir,
+        &[
+            "decode",
+            "s.lfw",
+            "-o",
+            "x.npy",
+            "--bytes",
+            "9",
+            "--fraction",
+            "0.5",
+        ],
+        None,
+    );
+    assert!(!o.status.success(), "--bytes and --fraction together");
+    // A header cut short on stdin: a clear error, not a panic.
+    let o = lfw_cli(dir, &["decode", "-", "-o", "x.npy"], Some(&bytes[..10]));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+}

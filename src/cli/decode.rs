@@ -1,7 +1,8 @@
 //! `lfw decode`: a `.lfw` stream (or a prefix of it) back to a light field.
+use super::progressive::{Input, PrefixArgs};
 use super::util;
 use lfw::decode::{DecodeOptions, Decoder, Usage};
-use lfw::{field, Error, Result};
+use lfw::{field, Result};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -9,21 +10,23 @@ use std::time::Instant;
 #[derive(clap::Args)]
 #[command(after_help = "\
 OUT ending in .npy is written as one NumPy array; anything else is a folder of
-view_RR_CC.png (8-bit data only). --bytes N decodes only the first N bytes: any
-prefix that holds the header decodes to the coarser approximation it contains.
+view_RR_CC.png (8-bit data only). --bytes N (or --fraction F of a file) decodes
+only a prefix: any prefix that holds the header decodes to the coarser
+approximation it contains. INPUT `-` reads the stream from standard input.
 
 Examples:
   lfw decode paper.lfw -o paper.npy
-  lfw decode antinous.lfw -o views/ --bytes 20000 --json")]
+  lfw decode antinous.lfw -o views/ --bytes 20000 --json
+  lfw decode - -o scene.npy --bytes 200000 < scene.lfw")]
 pub struct Args {
-    /// The `.lfw` stream.
+    /// The `.lfw` stream (`-`: standard input).
     input: PathBuf,
     /// Output `.npy` file or view folder.
     #[arg(short, long)]
     output: PathBuf,
-    /// Use only the first N bytes of the stream.
-    #[arg(long)]
-    bytes: Option<u64>,
+    /// A prefix of the stream (`--bytes N` or `--fraction F`).
+    #[command(flatten)]
+    prefix: PrefixArgs,
     /// Decode around damaged chunks instead of failing (their nodes are lost).
     #[arg(long)]
     salvage: bool,
@@ -54,13 +57,11 @@ pub fn run(a: Args) -> Result<()> {
     if npy {
         util::check_output(&a.output, a.force)?;
     }
-    let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
-    let n = a
-        .bytes
-        .map_or(bytes.len(), |b| (b as usize).min(bytes.len()));
+    let input = Input::open(&a.input, &a.prefix, false)?;
+    let bytes = input.bytes().unwrap_or_default();
     let t = Instant::now();
     let dec = Decoder::with_options(
-        &bytes[..n],
+        bytes,
         DecodeOptions {
             salvage: a.salvage,
             ..DecodeOptions::default()
@@ -76,7 +77,7 @@ pub fn run(a: Args) -> Result<()> {
     let r = Report {
         input: &a.input,
         output: &a.output,
-        bytes_total: bytes.len() as u64,
+        bytes_total: input.total(),
         bytes_used: dec.usage().bytes,
         dims: lf.dims(),
         channels: lf.channels(),

@@ -2,14 +2,17 @@
 //! stream, with the quality and time of each; and the `--bytes N` /
 //! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
 use super::util;
+use lfw::decode::Decoder;
 use lfw::field::{self, LightField, RaySource, Samples};
 use lfw::optics::Bench;
 use lfw::render::{render_f32, Frame};
-use lfw::stream::incremental::{self, IncrementalDecoder};
+use lfw::stream::incremental::IncrementalDecoder;
 use lfw::stream::lazy::LazyDecoder;
 use lfw::stream::mmap::MappedFile;
-use lfw::stream::Limits;
+use lfw::stream::{Header, Limits};
+use lfw::transform::Wavelet;
 use lfw::{Error, Result};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -208,8 +211,6 @@ pub fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-// Used by `render` and `decode` (issue 6) once those commands land.
-#[allow(dead_code)]
 /// `--bytes N` / `--fraction F`: use only a prefix of the stream (flatten
 /// into a command's `Args` with `#[command(flatten)]`).
 #[derive(clap::Args, Clone, Copy, Debug, Default)]
@@ -217,13 +218,17 @@ pub struct PrefixArgs {
     /// Use only the first N bytes of the stream (a progressive preview).
     #[arg(long, value_name = "N", conflicts_with = "fraction")]
     pub bytes: Option<u64>,
-    /// Use only this fraction (0 < F <= 1) of the stream's bytes.
+    /// Use only this fraction (0 < F <= 1) of the stream's bytes (files only).
     #[arg(long, value_name = "F")]
     pub fraction: Option<f64>,
 }
 
-#[allow(dead_code)]
 impl PrefixArgs {
+    /// True when a prefix was asked for.
+    pub fn is_set(&self) -> bool {
+        self.bytes.is_some() || self.fraction.is_some()
+    }
+
     /// The prefix length for a stream of `total` bytes (`None`: unknown, stdin).
     pub fn limit(&self, total: Option<u64>) -> Result<Option<u64>> {
         match (self.bytes, self.fraction) {
@@ -237,31 +242,38 @@ impl PrefixArgs {
                         "--fraction needs a file (the length of stdin is unknown); use --bytes",
                     )
                 })?;
-                Ok(Some((t as f64 * f).ceil() as u64))
+                Ok(Some(((t as f64 * f).ceil() as u64).min(t)))
             }
             (None, None) => Ok(None),
         }
     }
 }
 
-#[allow(dead_code)]
 /// A stream opened for reading by `render` / `decode`: a mapped file (cut
-/// to the prefix) or standard input decoded while it arrives.
+/// to the prefix), standard input decoded while it arrives, or standard
+/// input read whole.
 pub enum Input {
     /// A file, memory-mapped, and the prefix length to use.
     Mapped(MappedFile, usize),
-    /// Standard input, fed through the incremental decoder.
+    /// Standard input of a Haar stream, fed through the incremental decoder.
     Stdin(Box<IncrementalDecoder>),
+    /// Standard input kept as bytes: for `decode`, or a stream with CDF
+    /// axes (no incremental point queries).
+    Bytes(Vec<u8>),
 }
 
-#[allow(dead_code)]
+fn is_haar(h: &Header) -> bool {
+    h.wavelets == [Wavelet::Haar; 2]
+}
+
 impl Input {
-    /// Opens `path` (`-` for stdin) with the prefix options.
-    pub fn open(path: &Path, prefix: &PrefixArgs) -> Result<Input> {
+    /// Opens `path` (`-` for stdin) with the prefix options. `incremental`:
+    /// decode a Haar stream on stdin while it arrives (for queries), else
+    /// keep its bytes.
+    pub fn open(path: &Path, prefix: &PrefixArgs, incremental: bool) -> Result<Input> {
         if path.as_os_str() == "-" {
             let n = prefix.limit(None)?;
-            let dec = incremental::read_from(std::io::stdin().lock(), n, Limits::default())?;
-            return Ok(Input::Stdin(Box::new(dec)));
+            return read_stdin(std::io::stdin().lock(), n, incremental);
         }
         let map = MappedFile::open(path)?;
         let n = prefix
@@ -270,11 +282,79 @@ impl Input {
         Ok(Input::Mapped(map, n))
     }
 
-    /// Calls `f` with a random-access source over the (prefix of the) stream.
-    pub fn with_source<R>(&self, f: impl FnOnce(&dyn RaySource) -> Result<R>) -> Result<R> {
+    /// The bytes in memory or mapped (the prefix), if they were kept.
+    pub fn bytes(&self) -> Option<&[u8]> {
         match self {
-            Input::Mapped(map, n) => f(&LazyDecoder::new(&map[..*n])?),
-            Input::Stdin(dec) => f(&dec.view()?),
+            Input::Mapped(map, n) => Some(&map[..*n]),
+            Input::Bytes(b) => Some(b),
+            Input::Stdin(_) => None,
         }
     }
+
+    /// Bytes of the whole input: the file's length, or what stdin gave.
+    pub fn total(&self) -> u64 {
+        match self {
+            Input::Mapped(map, _) => map.len() as u64,
+            Input::Bytes(b) => b.len() as u64,
+            Input::Stdin(d) => d.received(),
+        }
+    }
+
+    /// Calls `f` with a random-access source over the (prefix of the)
+    /// stream, its header and the bytes it uses: the chunk-lazy decoder for
+    /// Haar streams (point queries, lfw §6.2), the whole-buffer decoder for
+    /// streams with CDF axes.
+    pub fn with_source<R>(
+        &self,
+        f: impl FnOnce(&dyn RaySource, &Header, u64) -> Result<R>,
+    ) -> Result<R> {
+        if let Input::Stdin(dec) = self {
+            let v = dec.view()?;
+            return f(&v, v.header(), dec.bytes_used());
+        }
+        let bytes = self.bytes().unwrap_or_default();
+        if is_haar(&Header::parse(bytes, &Limits::default())?) {
+            let dec = LazyDecoder::new(bytes)?;
+            f(&dec, dec.header(), dec.index().bytes_used)
+        } else {
+            let dec = Decoder::new(bytes)?;
+            f(&dec, dec.header(), dec.usage().bytes)
+        }
+    }
+}
+
+/// Reads a stream from `r` (at most `limit` bytes). A Haar stream is fed to
+/// the incremental decoder piece by piece as it arrives; the bytes are kept
+/// only until the header shows whether the stream is one.
+fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Input> {
+    let mut r = r.take(limit.unwrap_or(u64::MAX));
+    let mut kept = Vec::new();
+    if !incremental {
+        r.read_to_end(&mut kept)?;
+        return Ok(Input::Bytes(kept));
+    }
+    let mut dec = IncrementalDecoder::new(Limits::default());
+    let mut buf = vec![0u8; 64 << 10];
+    loop {
+        let n = match r.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(e.into()),
+        };
+        let had_header = dec.header().is_some();
+        if !had_header {
+            kept.extend_from_slice(&buf[..n]);
+        }
+        dec.feed(&buf[..n])?;
+        match dec.header() {
+            Some(h) if !had_header && !is_haar(h) => {
+                r.read_to_end(&mut kept)?;
+                return Ok(Input::Bytes(kept));
+            }
+            Some(_) if !had_header => kept = Vec::new(),
+            _ => {}
+        }
+    }
+    Ok(Input::Stdin(Box::new(dec)))
 }

@@ -1,6 +1,6 @@
 //! `lfw render` and `lfw sequence`: images through an optical bench (paper eqs. 17-19).
+use super::progressive::{Input, PrefixArgs};
 use super::util;
-use lfw::decode::Decoder;
 use lfw::field::{LightField, SampleType};
 use lfw::optics::Bench;
 use lfw::render::{render_f32, render_u8, Aa, Frame, RenderStats};
@@ -11,7 +11,7 @@ use std::time::Instant;
 /// Options shared by `render` and `sequence`.
 #[derive(clap::Args)]
 pub struct Common {
-    /// Light field: a `.lfw` stream, a `.npy` file, a folder of `view_RR_CC.png`, or `synth:SCENE[@N1,N2,N3,N4]`.
+    /// Light field: a `.lfw` stream (`-`: one on standard input, rendered from what arrives), a `.npy` file, a folder of `view_RR_CC.png`, or `synth:SCENE[@N1,N2,N3,N4]`.
     pub source: String,
     /// Optical bench file (TOML), e.g. formats/benches/perspective.toml.
     #[arg(long)]
@@ -28,9 +28,9 @@ pub struct Common {
     /// Rays per pixel for the aperture integral (overrides the bench).
     #[arg(long)]
     pub aperture_samples: Option<usize>,
-    /// Use only the first N bytes of a `.lfw` stream.
-    #[arg(long)]
-    pub bytes: Option<u64>,
+    /// A prefix of a `.lfw` stream (`--bytes N` or `--fraction F`).
+    #[command(flatten)]
+    pub prefix: PrefixArgs,
     /// Overwrite existing outputs.
     #[arg(long)]
     pub force: bool,
@@ -93,44 +93,36 @@ struct Report {
 }
 
 /// What a frame is rendered from: a field in memory (direct) or a `.lfw`
-/// stream (or a prefix of one) through the decoder's point queries.
+/// stream (or a prefix of one) through a decoder's point queries.
 enum Source {
     Field(LightField),
-    Stream(Box<Decoder>),
+    Stream(Input),
 }
 
 impl Source {
-    fn rays(&self) -> &dyn RaySource {
+    /// Calls `f` with the rays, the sample type and (streams) the bytes used.
+    fn with_rays<R>(
+        &self,
+        f: impl FnOnce(&dyn RaySource, SampleType, Option<u64>) -> Result<R>,
+    ) -> Result<R> {
         match self {
-            Source::Field(lf) => lf,
-            Source::Stream(d) => d.as_ref(),
-        }
-    }
-    fn sample_type(&self) -> SampleType {
-        match self {
-            Source::Field(lf) => lf.sample_type(),
-            Source::Stream(d) => d.header().sample_type,
-        }
-    }
-    fn bytes_used(&self) -> Option<u64> {
-        match self {
-            Source::Field(_) => None,
-            Source::Stream(d) => Some(d.usage().bytes),
+            Source::Field(lf) => f(lf, lf.sample_type(), None),
+            Source::Stream(input) => {
+                input.with_source(|rays, header, used| f(rays, header.sample_type, Some(used)))
+            }
         }
     }
 }
 
 fn open_source(c: &Common) -> Result<Source> {
-    if c.source.ends_with(".lfw") {
-        let path = Path::new(&c.source);
-        let mut bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        if let Some(n) = c.bytes {
-            bytes.truncate(n.min(bytes.len() as u64) as usize);
-        }
-        return Ok(Source::Stream(Box::new(Decoder::new(&bytes)?)));
+    if c.source == "-" || c.source.ends_with(".lfw") {
+        let input = Input::open(Path::new(&c.source), &c.prefix, true)?;
+        return Ok(Source::Stream(input));
     }
-    if c.bytes.is_some() {
-        return Err(Error::param("--bytes applies to a .lfw source only"));
+    if c.prefix.is_set() {
+        return Err(Error::param(
+            "--bytes and --fraction apply to a .lfw source only",
+        ));
     }
     Ok(Source::Field(lfw::field::open(&c.source)?))
 }
@@ -167,18 +159,21 @@ fn load_bench(c: &Common) -> Result<Bench> {
 }
 
 /// Renders one frame to 8-bit pixels: u8 data directly, others scaled by 255 / peak.
-fn render_png_pixels(src: &Source, fr: &Frame) -> Result<(Vec<u8>, RenderStats, f64)> {
-    let lf = src.rays();
+fn render_png_pixels(
+    lf: &dyn RaySource,
+    ty: SampleType,
+    fr: &Frame,
+) -> Result<(Vec<u8>, RenderStats, f64)> {
     let n = fr.width * fr.height * lf.channels();
     let t = Instant::now();
-    let (px, st) = if src.sample_type() == SampleType::U8 {
+    let (px, st) = if ty == SampleType::U8 {
         let mut out = vec![0u8; n];
         let st = render_u8(lf, fr, &mut out)?;
         (out, st)
     } else {
         let mut out = vec![0f32; n];
         let st = render_f32(lf, fr, &mut out)?;
-        let k = 255.0 / src.sample_type().peak() as f32;
+        let k = 255.0 / ty.peak() as f32;
         (
             out.iter()
                 .map(|&v| (v * k).round().clamp(0.0, 255.0) as u8)
@@ -232,19 +227,22 @@ fn report(
 pub fn run(args: Args) -> Result<()> {
     util::check_output(&args.output, args.common.force)?;
     let bench = load_bench(&args.common)?;
-    let lf = open_source(&args.common)?;
+    let src = open_source(&args.common)?;
     let fr = bench.frame()?;
-    let (px, st, ms) = render_png_pixels(&lf, &fr)?;
-    st.require_hits()?;
-    write_png(
-        &args.output,
-        args.common.force,
-        &px,
-        fr.width,
-        fr.height,
-        lf.rays().channels(),
-    )?;
-    let r = report(&args.output, &fr, &st, ms, lf.bytes_used(), None);
+    let r = src.with_rays(|lf, ty, used| {
+        let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
+        st.require_hits()?;
+        write_png(
+            &args.output,
+            args.common.force,
+            &px,
+            fr.width,
+            fr.height,
+            lf.channels(),
+        )?;
+        Ok(report(&args.output, &fr, &st, ms, used, None))
+    })?;
+    let ms = r.ms_per_frame;
     if args.common.json {
         util::print_json(&r)?;
     } else {
@@ -300,26 +298,29 @@ pub fn run_sequence(args: SequenceArgs) -> Result<()> {
     for p in &paths {
         util::check_output(p, args.common.force)?;
     }
-    let lf = open_source(&args.common)?;
+    let src = open_source(&args.common)?;
     let pb = util::progress(args.frames as u64, "rendering");
     let mut reports = Vec::with_capacity(args.frames);
-    for (k, (b, path)) in benches.iter().zip(&paths).enumerate() {
-        let fr = b.frame()?;
-        let (px, st, ms) = render_png_pixels(&lf, &fr)?;
-        if st.hits == 0 {
-            pb.suspend(|| eprintln!("lfw: frame {k}: no ray hits the field (background only)"));
+    src.with_rays(|lf, ty, used| {
+        for (k, (b, path)) in benches.iter().zip(&paths).enumerate() {
+            let fr = b.frame()?;
+            let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
+            if st.hits == 0 {
+                pb.suspend(|| eprintln!("lfw: frame {k}: no ray hits the field (background only)"));
+            }
+            write_png(
+                path,
+                args.common.force,
+                &px,
+                fr.width,
+                fr.height,
+                lf.channels(),
+            )?;
+            reports.push(report(path, &fr, &st, ms, used, Some(value(k))));
+            pb.inc(1);
         }
-        write_png(
-            path,
-            args.common.force,
-            &px,
-            fr.width,
-            fr.height,
-            lf.rays().channels(),
-        )?;
-        reports.push(report(path, &fr, &st, ms, lf.bytes_used(), Some(value(k))));
-        pb.inc(1);
-    }
+        Ok(())
+    })?;
     pb.finish_and_clear();
     if args.common.json {
         util::print_json(&reports)?;
