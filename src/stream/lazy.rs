@@ -24,6 +24,19 @@
 //! ([`LazyDecoder::resident_bytes`]) never exceed the budget; during queries
 //! each thread may hold one more chunk.
 //!
+//! ## Start table
+//!
+//! The coarse levels are the same for every query below them, so the first
+//! query walks them once for every node position of a level `L` (the finest
+//! whose table fits 8 MiB and a sixteenth of the budget): per position, the
+//! node of the chain at `L` and the scaling values entering it, found at
+//! `idx >> L` (the child slots of the levels above are the higher bits of
+//! the index, eqs. 21-22). A query then reads one table entry and walks the
+//! levels `L..1` only (two of seven for a 128 x 128 x 64 x 64 field): the
+//! same arithmetic in the same order as the full walk, so the values are
+//! bit-identical. The table counts as pinned cache. A damaged chunk above
+//! `L` disables it (queries then walk the whole chain and report the damage).
+//!
 //! ## Damage
 //!
 //! A chunk that fails its CRC or does not parse is treated as missing (its
