@@ -28,7 +28,7 @@
 //!
 //! The coarse levels are the same for every query below them, so the first
 //! query walks them once for every node position of a level `L` (the finest
-//! whose table fits 8 MiB and a sixteenth of the budget): per position, the
+//! whose table fits 32 MiB and a sixteenth of the budget): per position, the
 //! node of the chain at `L` and the scaling values entering it, found at
 //! `idx >> L` (the child slots of the levels above are the higher bits of
 //! the index, eqs. 21-22). A query then reads one table entry and walks the
@@ -299,7 +299,7 @@ impl ChunkMap {
 const BROKEN: u32 = u32::MAX - 255;
 
 /// Most bytes of a start table (and at most a sixteenth of the cache budget).
-const TABLE_CAP: u64 = 8 << 20;
+const TABLE_CAP: u64 = 32 << 20;
 
 /// The chain above level `level`, walked once for every node position of
 /// that level (lfw §6.2): a point query at sample `idx` finds the node of
