@@ -18,7 +18,7 @@ use std::time::Instant;
 type Series = (&'static str, [Wavelet; 2], Coder, &'static [f32]);
 
 /// Steps of the full sweeps.
-const STEPS: &[f32] = &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0, 2.0];
+const STEPS: &[f32] = &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0, 2.0, 1.0];
 
 /// The lossy series.
 const SERIES: [Series; 4] = [
