@@ -424,112 +424,210 @@ impl UIntModel {
     }
 }
 
-// Context-modelled coding of one chunk's node records (lfw §5.2): the child
-// masks, per-channel significance masks and nonzero quantised values of the
-// nodes of one level, in node order. Every model is reset at the start of
-// the chunk, so a chunk decodes on its own. Per node it codes, for each
-// channel, a "mask is nonzero" flag and then the mask's bits; then the child
-// mask; then the values. Contexts (measured on hci-antinous and
-// lytro-flowers1 trees, docs/rd-results.md):
+// Context-modelled coding of one chunk's node records (lfw §5.2, §4.2a;
+// docs/rd-entropy-coder.md §3 is the normative description). Every model is
+// reset at the start of the chunk, so a chunk decodes on its own. Per node,
+// for each channel: a "mask is nonzero" flag, then for each allowed subband
+// its significance bit and, when set, the magnitude and the sign, so each
+// coefficient's contexts see the coefficients coded before it; then the
+// child mask. The contexts (measured on hci-antinous and lytro-flowers1,
+// docs/rd-entropy-coder.md):
 //
-// - nonzero flag of channel c: (channel class min(c, 2); the previous node's
-//   mask of channel c: empty, 1-2 bits, 3+; for c > 0 whether channel c - 1
-//   of this node is empty);
-// - significance bit of subband s: (channel class, s, the same bit of the
-//   previous node in the chunk (its neighbour in breadth-first order), the
-//   same bit of channel c - 1 of this node, bits of this mask already set:
-//   0, 1, 2+);
-// - child-mask bit: (significant coefficients of the node: 0, 1-2, 3+; the
-//   same slot of the previous node; bits already set: 0, 1, 2+);
-// - value: |v| - 1 with a UIntModel per (channel class, number of high-pass
-//   axes of the subband, significant subbands in this mask: 1, 2, 3+, the
-//   mean magnitude of the same subband in the previous node and in channel
-//   c - 1: 0, 1, 2+); the sign bypass-coded.
+// - a magnitude estimate from the same subband in the two previous nodes
+//   (Z-order neighbours) and in the earlier channels of this node, in
+//   half-octave buckets, selects the significance, prefix and suffix models;
+// - a run count (previous nodes where the subband was zero in every channel)
+//   lets subbands that do not exist at the edges of odd-length axes, and
+//   other long zero runs, cost almost nothing;
+// - signs are context-coded from the signs of the same subband in the
+//   previous node and in channels 0 and c - 1: the YCoCg / opponent-colour
+//   channels' high-pass signs agree far more often than chance;
+// - per-subband models would learn too slowly in a chunk, so a per-subband
+//   context starts from its per-bucket "coarse" context when first used
+//   ([`hbit`]), and the coarse one keeps learning from every subband.
 //
-// Conditioning the significance bits on the parent's significance as well
-// was measured and gained under 1%: the pruned tree's child masks already
-// carry that information, so chunks need nothing from other chunks.
+// Parent significance as a context was measured in the first version of
+// this coder and gained under 1% (pruning makes the child masks carry it),
+// so chunks need nothing from other chunks.
 
-const ZERO_CTX: usize = 3 * 3 * 3;
-const SIG_CTX: usize = 3 * 16 * 2 * 2 * 3;
+/// Magnitude-estimate buckets.
+const NB: usize = 14;
+/// Exp-Golomb prefix models per bucket (longer prefixes share the last).
+const NK: usize = 20;
+/// Channel classes: 0, 1, 2+.
+const NC: usize = 3;
+/// `n` a per-subband context starts with when it borrows its coarse context's
+/// probability (its learning rate starts at 1/8 rather than 1/2).
+const BORROW_N: u8 = 6;
+/// Suffix bits (below the leading one) coded with contexts; the rest bypass.
+const SUFFIX_CTX_BITS: u32 = 2;
+
+const ZERO_CTX: usize = NC * 3 * 3 * NB;
+const SIG_COARSE: usize = NC * NB * 9;
+const SIG_CTX: usize = 16 * SIG_COARSE;
+const PRE_COARSE: usize = NC * NB * NK;
+const PRE_CTX: usize = 16 * PRE_COARSE;
+const SUF_CTX: usize = PRE_COARSE * 3;
+const SIGN_CTX: usize = NC * 16 * 27;
 const MASK_CTX: usize = 3 * 2 * 3;
-const MAG_CTX: usize = 3 * 5 * 3 * 3;
 
-struct NodeCoder {
-    zero: Vec<Context>,
-    sig: Vec<Context>,
-    mask: Vec<Context>,
-    mag: Vec<UIntModel>,
-    /// Per channel: the previous node's significance mask and magnitudes.
-    prev_sig: Vec<u16>,
-    prev_mag: Vec<[u32; 16]>,
-    /// Per channel: this node's magnitudes, as far as coded.
-    cur_mag: Vec<[u32; 16]>,
-    prev_mask: u16,
+/// One binary decision in either direction, so one function ([`code_nodes`])
+/// is both the encoder and the decoder and they cannot drift apart.
+trait BitIo {
+    /// Encodes `bit` (or ignores it and decodes one) with `ctx`.
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool;
+    /// Encodes the low `n` bits of `v` (or decodes `n` bits) at p = 1/2.
+    fn bypass(&mut self, v: u32, n: u32) -> u32;
 }
 
-impl NodeCoder {
-    fn new(channels: usize) -> Self {
-        NodeCoder {
+impl BitIo for Encoder {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool {
+        self.encode_bit(ctx, bit);
+        bit
+    }
+    #[inline(always)]
+    fn bypass(&mut self, v: u32, n: u32) -> u32 {
+        self.encode_bits_bypass(v, n);
+        v & ((1u64 << n) - 1) as u32
+    }
+}
+
+impl BitIo for Decoder<'_> {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, _bit: bool) -> bool {
+        self.decode_bit(ctx)
+    }
+    #[inline(always)]
+    fn bypass(&mut self, _v: u32, n: u32) -> u32 {
+        self.decode_bits_bypass(n)
+    }
+}
+
+/// Codes a bit with the per-subband context `fine[fi]`, which on its first
+/// use takes the probability of `coarse[ci]`; `coarse[ci]` learns from the
+/// bit too. Indices are in bounds by construction of the callers.
+#[inline(always)]
+fn hbit<I: BitIo>(
+    io: &mut I,
+    fine: &mut [Context],
+    coarse: &mut [Context],
+    fi: usize,
+    ci: usize,
+    bit: bool,
+) -> bool {
+    let f = &mut fine[fi];
+    let c = &mut coarse[ci];
+    if f.n == 0 {
+        f.p1 = c.p1;
+        f.n = BORROW_N;
+    }
+    let b = io.bit(f, bit);
+    c.update(b);
+    b
+}
+
+/// `0, 1, 2` for `0`, `1..=2`, `3+`.
+#[inline(always)]
+fn cls3(n: u32) -> usize {
+    match n {
+        0 => 0,
+        1 | 2 => 1,
+        _ => 2,
+    }
+}
+
+/// Half-octave bucket of `x` (16 times a magnitude estimate): 0 for
+/// `x < 2`, else `2 floor(log2 x) + (the bit below the leading one)`,
+/// at most `NB - 1`.
+#[inline(always)]
+fn bucket(x: u64) -> usize {
+    if x < 2 {
+        return 0;
+    }
+    let l = 63 - x.leading_zeros();
+    let half = (x >> (l - 1)) & 1;
+    ((2 * l + half as u32) as usize).min(NB - 1)
+}
+
+/// The models and the neighbourhood state of one chunk.
+struct NodeModel {
+    zero: Vec<Context>,
+    sig: Vec<Context>,
+    sig_coarse: Vec<Context>,
+    pre: Vec<Context>,
+    pre_coarse: Vec<Context>,
+    suf: Vec<Context>,
+    sign: Vec<Context>,
+    mask: Vec<Context>,
+    /// Per channel and subband: magnitudes of the previous two nodes and of
+    /// this node as far as coded (0 where not significant).
+    prev: Vec<[u32; 16]>,
+    prev2: Vec<[u32; 16]>,
+    cur: Vec<[u32; 16]>,
+    /// Per channel and subband: sign of the previous node's and this node's
+    /// value, as 0 (negative), 1 (zero) and 2 (positive).
+    sprev: Vec<[u8; 16]>,
+    scur: Vec<[u8; 16]>,
+    /// Per channel: the previous node's significance mask.
+    prev_sig: Vec<u16>,
+    prev_mask: u16,
+    /// Per subband: previous nodes in a row where it was zero in every channel.
+    zrun: [u32; 16],
+}
+
+impl NodeModel {
+    fn new(ch: usize) -> Self {
+        NodeModel {
             zero: vec![Context::new(); ZERO_CTX],
             sig: vec![Context::new(); SIG_CTX],
+            sig_coarse: vec![Context::new(); SIG_COARSE],
+            pre: vec![Context::new(); PRE_CTX],
+            pre_coarse: vec![Context::new(); PRE_COARSE],
+            suf: vec![Context::new(); SUF_CTX],
+            sign: vec![Context::new(); SIGN_CTX],
             mask: vec![Context::new(); MASK_CTX],
-            mag: vec![UIntModel::new(); MAG_CTX],
-            prev_sig: vec![0; channels],
-            prev_mag: vec![[0; 16]; channels],
-            cur_mag: vec![[0; 16]; channels],
+            prev: vec![[0; 16]; ch],
+            prev2: vec![[0; 16]; ch],
+            cur: vec![[0; 16]; ch],
+            sprev: vec![[1; 16]; ch],
+            scur: vec![[1; 16]; ch],
+            prev_sig: vec![0; ch],
             prev_mask: 0,
+            zrun: [0; 16],
         }
     }
 
-    #[inline]
-    fn zero_ctx(&self, c: usize, cross_empty: bool) -> usize {
-        let p = match self.prev_sig[c].count_ones() {
-            0 => 0,
-            1 | 2 => 1,
-            _ => 2,
+    /// Bucket of the magnitude estimate of channel `c`, subband `s`:
+    /// `16 (2 a + b + 2 x + y) / (2 + 1 + 2 + 1)` over the terms that exist,
+    /// `a`, `b` the previous two nodes, `x` channel `c - 1`, `y` channel 0
+    /// (for `c >= 2`) of this node.
+    #[inline(always)]
+    fn bucket(&self, c: usize, s: usize) -> usize {
+        let ab = 2 * u64::from(self.prev[c][s]) + u64::from(self.prev2[c][s]);
+        let x = match c {
+            0 => 16 * ab / 3,
+            1 => 16 * (ab + 2 * u64::from(self.cur[0][s])) / 5,
+            _ => 16 * (ab + 2 * u64::from(self.cur[c - 1][s]) + u64::from(self.cur[0][s])) / 6,
         };
-        let x = if c == 0 {
-            0
-        } else {
-            1 + usize::from(!cross_empty)
-        };
-        (c.min(2) * 3 + p) * 3 + x
-    }
-
-    #[inline]
-    fn sig_ctx(&self, c: usize, s: usize, cross: u16, set: u32) -> usize {
-        (((c.min(2) * 16 + s) * 2 + usize::from(self.prev_sig[c] >> s & 1 != 0)) * 2
-            + usize::from(cross >> s & 1 != 0))
-            * 3
-            + set.min(2) as usize
-    }
-
-    #[inline]
-    fn mask_ctx(&self, nsig: u32, k: u32, set: u32) -> usize {
-        let n = match nsig {
-            0 => 0,
-            1 | 2 => 1,
-            _ => 2,
-        };
-        (n * 2 + usize::from(self.prev_mask >> k & 1 != 0)) * 3 + set.min(2) as usize
-    }
-
-    #[inline]
-    fn mag_ctx(&self, c: usize, s: usize, nset: u32) -> usize {
-        let a = self.prev_mag[c][s];
-        let b = if c > 0 { self.cur_mag[c - 1][s] } else { a };
-        let nb = (a.saturating_add(b).saturating_add(1) / 2).min(2) as usize;
-        ((c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize)
-            * 3
-            + nb
+        bucket(x)
     }
 
     /// Moves this node's state into "previous node".
     fn next_node(&mut self, sig: &[u16], mask: u16) {
         self.prev_sig.copy_from_slice(sig);
-        std::mem::swap(&mut self.prev_mag, &mut self.cur_mag);
+        std::mem::swap(&mut self.prev2, &mut self.prev);
+        std::mem::swap(&mut self.prev, &mut self.cur);
+        std::mem::swap(&mut self.sprev, &mut self.scur);
         self.prev_mask = mask;
+        let any = sig.iter().fold(0u16, |a, &m| a | m);
+        for (s, z) in self.zrun.iter_mut().enumerate() {
+            *z = if any >> s & 1 != 0 {
+                0
+            } else {
+                z.saturating_add(1)
+            };
+        }
     }
 }
 
@@ -558,6 +656,148 @@ impl ChunkShape {
     }
 }
 
+/// Codes (with an [`Encoder`] and `input`) or decodes (with a [`Decoder`]
+/// and `input = None`) `count` node records; returns the records coded.
+/// The encoder's `input` must be consistent (checked by [`encode_nodes`]).
+/// Decoding errs on a value no encoder writes and on a payload too short for
+/// `count` nodes, never panics, and allocates at most `count * channels`
+/// masks plus one value per decoded significance bit.
+fn code_nodes<I: BitIo>(
+    io: &mut I,
+    shape: &ChunkShape,
+    count: usize,
+    input: Option<&ChunkNodes>,
+    check: impl Fn(&I) -> Result<()>,
+) -> Result<ChunkNodes> {
+    let ch = shape.channels;
+    let (slots_ok, sig_ok) = shape.allowed();
+    let mut m = NodeModel::new(ch);
+    let mut out = ChunkNodes {
+        masks: Vec::with_capacity(count),
+        sig: Vec::with_capacity(count.saturating_mul(ch)),
+        vals: Vec::with_capacity(input.map_or(0, |r| r.vals.len())),
+    };
+    for i in 0..count {
+        let base = out.sig.len();
+        let mut nsig = 0u32;
+        for c in 0..ch {
+            let cc = c.min(NC - 1);
+            let want = input.map_or(0, |r| r.sig[base + c]);
+            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
+            let x = if c == 0 {
+                0
+            } else {
+                1 + usize::from(cross != 0)
+            };
+            let mut act: u64 = m.prev[c].iter().map(|&v| u64::from(v)).sum();
+            if c > 0 {
+                act += m.cur[c - 1].iter().map(|&v| u64::from(v)).sum::<u64>();
+            }
+            let z = ((cc * 3 + cls3(m.prev_sig[c].count_ones())) * 3 + x) * NB + bucket(4 * act);
+            m.cur[c] = [0; 16];
+            m.scur[c] = [1; 16];
+            let mut sg = 0u16;
+            if io.bit(&mut m.zero[z], want != 0) {
+                let mut set = 0u32;
+                let mut bits = sig_ok;
+                while bits != 0 {
+                    let s = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let b = m.bucket(c, s);
+                    let run = match m.zrun[s] {
+                        0 => 0,
+                        1..=3 => 1,
+                        _ => 2,
+                    };
+                    let third = run * 3 + set.min(2) as usize;
+                    let coarse = (cc * NB + b) * 9 + third;
+                    if !hbit(
+                        io,
+                        &mut m.sig,
+                        &mut m.sig_coarse,
+                        s * SIG_COARSE + coarse,
+                        coarse,
+                        want >> s & 1 != 0,
+                    ) {
+                        continue;
+                    }
+                    sg |= 1 << s;
+                    set += 1;
+                    let v = input.map_or(0, |r| r.vals[out.vals.len()]);
+                    let mag = v.unsigned_abs();
+                    // |v| = 2^k + suffix: k by contexts, then its k low bits.
+                    let want_k = 31 - mag.max(1).leading_zeros();
+                    let pbase = (cc * NB + b) * NK;
+                    let mut k = 0u32;
+                    loop {
+                        let j = pbase + (k as usize).min(NK - 1);
+                        if !hbit(
+                            io,
+                            &mut m.pre,
+                            &mut m.pre_coarse,
+                            s * PRE_COARSE + j,
+                            j,
+                            k < want_k,
+                        ) {
+                            break;
+                        }
+                        k += 1;
+                        if k > 31 {
+                            return Err(Error::format(0, "range coder: magnitude prefix too long"));
+                        }
+                    }
+                    let sbase = (pbase + (k as usize).min(NK - 1)) * 3;
+                    let mut val: u32 = 1;
+                    let nctx = k.min(SUFFIX_CTX_BITS);
+                    for j in 0..nctx {
+                        let node = if j == 0 { 0 } else { 1 + (val & 1) as usize };
+                        let bit = io.bit(&mut m.suf[sbase + node], mag >> (k - 1 - j) & 1 != 0);
+                        val = val << 1 | u32::from(bit);
+                    }
+                    let rest = k - nctx;
+                    let low = io.bypass(mag, rest);
+                    // k <= 31, so val << rest stays below 2^32.
+                    let mag = (u64::from(val) << rest | u64::from(low)) as u32;
+                    let y = if c >= 2 { m.scur[0][s] } else { 1 };
+                    let xs = if c >= 1 { m.scur[c - 1][s] } else { 1 };
+                    let sctx = ((cc * 16 + s) * 3 + usize::from(m.sprev[c][s])) * 9
+                        + usize::from(xs) * 3
+                        + usize::from(y);
+                    let neg = io.bit(&mut m.sign[sctx], v < 0);
+                    let v = if neg { -i64::from(mag) } else { i64::from(mag) };
+                    let v = i32::try_from(v)
+                        .map_err(|_| Error::format(0, "range coder: value out of range"))?;
+                    out.vals.push(v);
+                    m.cur[c][s] = mag;
+                    m.scur[c][s] = if neg { 0 } else { 2 };
+                }
+                if sg == 0 {
+                    return Err(Error::format(0, "range coder: empty mask flagged nonzero"));
+                }
+            }
+            nsig += sg.count_ones();
+            out.sig.push(sg);
+        }
+        let want = input.map_or(0, |r| if shape.level >= 2 { r.masks[i] } else { 0 });
+        let (mut mask, mut set) = (0u16, 0u32);
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            let ctx =
+                (cls3(nsig) * 2 + usize::from(m.prev_mask >> k & 1 != 0)) * 3 + set.min(2) as usize;
+            if io.bit(&mut m.mask[ctx], want >> k & 1 != 0) {
+                mask |= 1 << k;
+                set += 1;
+            }
+        }
+        out.masks.push(mask);
+        m.next_node(&out.sig[base..], mask);
+        check(io)?;
+    }
+    Ok(out)
+}
+
 /// Codes the records of one chunk (lfw §5.2) with the adaptive range coder. Errs when
 /// the records are inconsistent: a bit outside the allowed slots or
 /// subbands, a zero value, a value count that does not match the
@@ -576,72 +816,21 @@ pub fn encode_nodes(shape: &ChunkShape, r: &ChunkNodes) -> Result<Vec<u8>> {
         ));
     }
     let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new(ch);
-    let mut enc = Encoder::new();
-    let mut vi = 0usize;
-    for i in 0..count {
-        let node_sig = &r.sig[i * ch..(i + 1) * ch];
-        let mut nsig = 0u32;
-        for (c, &sg) in node_sig.iter().enumerate() {
-            if sg & !sig_ok != 0 {
-                return Err(Error::param(
-                    "encode_nodes: significance bit outside the level's subbands",
-                ));
-            }
-            let cross = if c > 0 { node_sig[c - 1] } else { 0 };
-            let z = m.zero_ctx(c, cross == 0);
-            enc.encode_bit(&mut m.zero[z], sg != 0);
-            if sg == 0 {
-                continue;
-            }
-            let mut set = 0u32;
-            let mut bits = sig_ok;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let b = sg >> s & 1 != 0;
-                let ctx = m.sig_ctx(c, s, cross, set);
-                enc.encode_bit(&mut m.sig[ctx], b);
-                set += u32::from(b);
-            }
-            nsig += set;
-        }
-        let mask = if shape.level >= 2 { r.masks[i] } else { 0 };
-        if mask & !slots_ok != 0 {
-            return Err(Error::param(
-                "encode_nodes: child mask outside the level's split axes",
-            ));
-        }
-        let mut set = 0u32;
-        let mut bits = slots_ok;
-        while bits != 0 {
-            let k = bits.trailing_zeros();
-            bits &= bits - 1;
-            let b = mask >> k & 1 != 0;
-            let ctx = m.mask_ctx(nsig, k, set);
-            enc.encode_bit(&mut m.mask[ctx], b);
-            set += u32::from(b);
-        }
-        for (c, &sg) in node_sig.iter().enumerate() {
-            m.cur_mag[c] = [0; 16];
-            let nset = sg.count_ones();
-            let mut bits = sg;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let v = r.vals[vi];
-                vi += 1;
-                if v == 0 {
-                    return Err(Error::param("encode_nodes: a significant value is zero"));
-                }
-                let ctx = m.mag_ctx(c, s, nset);
-                m.mag[ctx].encode(&mut enc, v.unsigned_abs() - 1);
-                enc.encode_bit_bypass(v < 0);
-                m.cur_mag[c][s] = v.unsigned_abs();
-            }
-        }
-        m.next_node(node_sig, mask);
+    if r.sig.iter().any(|&s| s & !sig_ok != 0) {
+        return Err(Error::param(
+            "encode_nodes: significance bit outside the level's subbands",
+        ));
     }
+    if shape.level >= 2 && r.masks.iter().any(|&m| m & !slots_ok != 0) {
+        return Err(Error::param(
+            "encode_nodes: child mask outside the level's split axes",
+        ));
+    }
+    if r.vals.contains(&0) {
+        return Err(Error::param("encode_nodes: a significant value is zero"));
+    }
+    let mut enc = Encoder::new();
+    code_nodes(&mut enc, shape, count, Some(r), |_| Ok(()))?;
     Ok(enc.finish())
 }
 
@@ -655,16 +844,8 @@ pub fn decode_nodes(
     count: usize,
     offset: u64,
 ) -> Result<ChunkNodes> {
-    let ch = shape.channels;
-    let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new(ch);
     let mut dec = Decoder::new(data);
-    let mut out = ChunkNodes {
-        masks: Vec::with_capacity(count),
-        sig: Vec::with_capacity(count.saturating_mul(ch)),
-        vals: Vec::new(),
-    };
-    let at = |e: Error| match e {
+    code_nodes(&mut dec, shape, count, None, |d| d.check()).map_err(|e| match e {
         Error::Truncated {
             needed, available, ..
         } => Error::Truncated {
@@ -674,70 +855,7 @@ pub fn decode_nodes(
         },
         Error::Format { what, .. } => Error::Format { offset, what },
         e => e,
-    };
-    for _ in 0..count {
-        let base = out.sig.len();
-        let mut nsig = 0u32;
-        for c in 0..ch {
-            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
-            let z = m.zero_ctx(c, cross == 0);
-            let (mut sg, mut set) = (0u16, 0u32);
-            if dec.decode_bit(&mut m.zero[z]) {
-                let mut bits = sig_ok;
-                while bits != 0 {
-                    let s = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let ctx = m.sig_ctx(c, s, cross, set);
-                    if dec.decode_bit(&mut m.sig[ctx]) {
-                        sg |= 1 << s;
-                        set += 1;
-                    }
-                }
-                if sg == 0 {
-                    return Err(Error::format(
-                        offset,
-                        "chunk payload: empty mask flagged nonzero",
-                    ));
-                }
-            }
-            nsig += set;
-            out.sig.push(sg);
-        }
-        let (mut mask, mut set) = (0u16, 0u32);
-        let mut bits = slots_ok;
-        while bits != 0 {
-            let k = bits.trailing_zeros();
-            bits &= bits - 1;
-            let ctx = m.mask_ctx(nsig, k, set);
-            if dec.decode_bit(&mut m.mask[ctx]) {
-                mask |= 1 << k;
-                set += 1;
-            }
-        }
-        out.masks.push(mask);
-        for c in 0..ch {
-            m.cur_mag[c] = [0; 16];
-            let sg = out.sig[base + c];
-            let nset = sg.count_ones();
-            let mut bits = sg;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let ctx = m.mag_ctx(c, s, nset);
-                let a = m.mag[ctx].decode(&mut dec).map_err(at)?;
-                // |v| = a + 1 <= 2^32; only -2^31..=2^31-1 are i32s.
-                let mag = i64::from(a) + 1;
-                let v = if dec.decode_bit_bypass() { -mag } else { mag };
-                let v = i32::try_from(v)
-                    .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?;
-                out.vals.push(v);
-                m.cur_mag[c][s] = v.unsigned_abs();
-            }
-        }
-        m.next_node(&out.sig[base..], mask);
-        dec.check().map_err(at)?;
-    }
-    Ok(out)
+    })
 }
 
 #[cfg(test)]
