@@ -459,6 +459,13 @@ const NC: usize = 3;
 /// `n` a per-subband context starts with when it borrows its coarse context's
 /// probability (its learning rate starts at 1/8 rather than 1/2).
 const BORROW_N: u8 = 6;
+/// A coarse context learns from a per-subband context's decisions while
+/// that has seen fewer than this many (counting from `BORROW_N`).
+const COARSE_UNTIL: u8 = 32;
+/// Most channels of a stream (lfw §3.1).
+const MAX_CH: usize = 4;
+/// Cap of the magnitudes kept for contexts (see [`NodeModel::prev`]).
+const MAG_CAP: u32 = 255;
 /// Suffix bits (below the leading one) coded with contexts; the rest bypass.
 const SUFFIX_CTX_BITS: u32 = 2;
 
@@ -522,8 +529,11 @@ fn hbit<I: BitIo>(
         f.p1 = c.p1;
         f.n = BORROW_N;
     }
+    let young = f.n < COARSE_UNTIL;
     let b = io.bit(f, bit);
-    c.update(b);
+    if young {
+        c.update(b);
+    }
     b
 }
 
@@ -541,11 +551,11 @@ fn cls3(n: u32) -> usize {
 /// `x < 2`, else `2 floor(log2 x) + (the bit below the leading one)`,
 /// at most `NB - 1`.
 #[inline(always)]
-fn bucket(x: u64) -> usize {
+fn bucket(x: u32) -> usize {
     if x < 2 {
         return 0;
     }
-    let l = 63 - x.leading_zeros();
+    let l = 31 - x.leading_zeros();
     let half = (x >> (l - 1)) & 1;
     ((2 * l + half as u32) as usize).min(NB - 1)
 }
@@ -561,23 +571,31 @@ struct NodeModel {
     sign: Vec<Context>,
     mask: Vec<Context>,
     /// Per channel and subband: magnitudes of the previous two nodes and of
-    /// this node as far as coded (0 where not significant).
-    prev: Vec<[u32; 16]>,
-    prev2: Vec<[u32; 16]>,
-    cur: Vec<[u32; 16]>,
+    /// this node as far as coded (0 where not significant), capped at
+    /// [`MAG_CAP`]: any capped term puts its bucket at the top, as the
+    /// uncapped value would, so the cap changes no context and keeps the
+    /// sums in `u32`.
+    prev: [[u8; 16]; MAX_CH],
+    prev2: [[u8; 16]; MAX_CH],
+    cur: [[u8; 16]; MAX_CH],
+    /// Per channel: the sums of `prev` and of `cur`.
+    prev_sum: [u32; MAX_CH],
+    cur_sum: [u32; MAX_CH],
     /// Per channel and subband: sign of the previous node's and this node's
     /// value, as 0 (negative), 1 (zero) and 2 (positive).
-    sprev: Vec<[u8; 16]>,
-    scur: Vec<[u8; 16]>,
+    sprev: [[u8; 16]; MAX_CH],
+    scur: [[u8; 16]; MAX_CH],
     /// Per channel: the previous node's significance mask.
-    prev_sig: Vec<u16>,
+    prev_sig: [u16; MAX_CH],
     prev_mask: u16,
     /// Per subband: previous nodes in a row where it was zero in every channel.
     zrun: [u32; 16],
+    /// Per subband: 3 times the class of `zrun` (0, 1..=3, 4+).
+    run3: [u8; 16],
 }
 
 impl NodeModel {
-    fn new(ch: usize) -> Self {
+    fn new() -> Self {
         NodeModel {
             zero: vec![Context::new(); ZERO_CTX],
             sig: vec![Context::new(); SIG_CTX],
@@ -587,14 +605,17 @@ impl NodeModel {
             suf: vec![Context::new(); SUF_CTX],
             sign: vec![Context::new(); SIGN_CTX],
             mask: vec![Context::new(); MASK_CTX],
-            prev: vec![[0; 16]; ch],
-            prev2: vec![[0; 16]; ch],
-            cur: vec![[0; 16]; ch],
-            sprev: vec![[1; 16]; ch],
-            scur: vec![[1; 16]; ch],
-            prev_sig: vec![0; ch],
+            prev: [[0; 16]; MAX_CH],
+            prev2: [[0; 16]; MAX_CH],
+            cur: [[0; 16]; MAX_CH],
+            prev_sum: [0; MAX_CH],
+            cur_sum: [0; MAX_CH],
+            sprev: [[1; 16]; MAX_CH],
+            scur: [[1; 16]; MAX_CH],
+            prev_sig: [0; MAX_CH],
             prev_mask: 0,
             zrun: [0; 16],
+            run3: [0; 16],
         }
     }
 
@@ -604,28 +625,35 @@ impl NodeModel {
     /// (for `c >= 2`) of this node.
     #[inline(always)]
     fn bucket(&self, c: usize, s: usize) -> usize {
-        let ab = 2 * u64::from(self.prev[c][s]) + u64::from(self.prev2[c][s]);
+        let ab = 2 * u32::from(self.prev[c][s]) + u32::from(self.prev2[c][s]);
         let x = match c {
             0 => 16 * ab / 3,
-            1 => 16 * (ab + 2 * u64::from(self.cur[0][s])) / 5,
-            _ => 16 * (ab + 2 * u64::from(self.cur[c - 1][s]) + u64::from(self.cur[0][s])) / 6,
+            1 => 16 * (ab + 2 * u32::from(self.cur[0][s])) / 5,
+            _ => 16 * (ab + 2 * u32::from(self.cur[c - 1][s]) + u32::from(self.cur[0][s])) / 6,
         };
         bucket(x)
     }
 
     /// Moves this node's state into "previous node".
     fn next_node(&mut self, sig: &[u16], mask: u16) {
-        self.prev_sig.copy_from_slice(sig);
-        std::mem::swap(&mut self.prev2, &mut self.prev);
-        std::mem::swap(&mut self.prev, &mut self.cur);
-        std::mem::swap(&mut self.sprev, &mut self.scur);
+        self.prev_sig[..sig.len()].copy_from_slice(sig);
+        self.prev2 = self.prev;
+        self.prev = self.cur;
+        self.prev_sum = self.cur_sum;
+        self.sprev = self.scur;
         self.prev_mask = mask;
         let any = sig.iter().fold(0u16, |a, &m| a | m);
-        for (s, z) in self.zrun.iter_mut().enumerate() {
-            *z = if any >> s & 1 != 0 {
+        for s in 0..16 {
+            let z = if any >> s & 1 != 0 {
                 0
             } else {
-                z.saturating_add(1)
+                self.zrun[s].saturating_add(1)
+            };
+            self.zrun[s] = z;
+            self.run3[s] = match z {
+                0 => 0,
+                1..=3 => 3,
+                _ => 6,
             };
         }
     }
@@ -670,12 +698,15 @@ fn code_nodes<I: BitIo>(
     check: impl Fn(&I) -> Result<()>,
 ) -> Result<ChunkNodes> {
     let ch = shape.channels;
+    if !(1..=MAX_CH).contains(&ch) {
+        return Err(Error::param("range coder: channels must be 1..=4"));
+    }
     let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeModel::new(ch);
+    let mut m = NodeModel::new();
     let mut out = ChunkNodes {
         masks: Vec::with_capacity(count),
         sig: Vec::with_capacity(count.saturating_mul(ch)),
-        vals: Vec::with_capacity(input.map_or(0, |r| r.vals.len())),
+        vals: Vec::with_capacity(input.map_or(count.saturating_mul(ch), |r| r.vals.len())),
     };
     for i in 0..count {
         let base = out.sig.len();
@@ -689,12 +720,10 @@ fn code_nodes<I: BitIo>(
             } else {
                 1 + usize::from(cross != 0)
             };
-            let mut act: u64 = m.prev[c].iter().map(|&v| u64::from(v)).sum();
-            if c > 0 {
-                act += m.cur[c - 1].iter().map(|&v| u64::from(v)).sum::<u64>();
-            }
+            let act = m.prev_sum[c] + if c > 0 { m.cur_sum[c - 1] } else { 0 };
             let z = ((cc * 3 + cls3(m.prev_sig[c].count_ones())) * 3 + x) * NB + bucket(4 * act);
             m.cur[c] = [0; 16];
+            m.cur_sum[c] = 0;
             m.scur[c] = [1; 16];
             let mut sg = 0u16;
             if io.bit(&mut m.zero[z], want != 0) {
@@ -704,12 +733,7 @@ fn code_nodes<I: BitIo>(
                     let s = bits.trailing_zeros() as usize;
                     bits &= bits - 1;
                     let b = m.bucket(c, s);
-                    let run = match m.zrun[s] {
-                        0 => 0,
-                        1..=3 => 1,
-                        _ => 2,
-                    };
-                    let third = run * 3 + set.min(2) as usize;
+                    let third = usize::from(m.run3[s]) + set.min(2) as usize;
                     let coarse = (cc * NB + b) * 9 + third;
                     if !hbit(
                         io,
@@ -768,7 +792,9 @@ fn code_nodes<I: BitIo>(
                     let v = i32::try_from(v)
                         .map_err(|_| Error::format(0, "range coder: value out of range"))?;
                     out.vals.push(v);
-                    m.cur[c][s] = mag;
+                    let capped = mag.min(MAG_CAP) as u8;
+                    m.cur[c][s] = capped;
+                    m.cur_sum[c] += u32::from(capped);
                     m.scur[c][s] = if neg { 0 } else { 2 };
                 }
                 if sg == 0 {
@@ -874,6 +900,81 @@ mod tests {
             c.update(false);
         }
         assert!(c.p1() < 0.01 && c.p1() > 0.0, "{}", c.p1());
+    }
+
+    /// Records with extreme values on 4 channels: every magnitude class up
+    /// to |i32::MIN| = 2^31 and both signs survive the round trip.
+    #[test]
+    fn node_records_round_trip_extreme_values() {
+        let shape = ChunkShape {
+            level: 3,
+            channels: 4,
+            split: 0b1111,
+            root: true,
+        };
+        let (slots, sig_ok) = shape.allowed();
+        let mut r = ChunkNodes {
+            masks: Vec::new(),
+            sig: Vec::new(),
+            vals: Vec::new(),
+        };
+        let pool = [
+            1,
+            -1,
+            2,
+            -3,
+            255,
+            256,
+            -257,
+            1 << 20,
+            i32::MAX,
+            i32::MIN,
+            -(1 << 30),
+        ];
+        let mut x = 7u32;
+        for i in 0..300u32 {
+            r.masks.push((i as u16).wrapping_mul(40503) & slots);
+            for _ in 0..4 {
+                x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                let sg = (x >> 8) as u16 & sig_ok;
+                r.sig.push(sg);
+                for k in 0..sg.count_ones() {
+                    r.vals
+                        .push(pool[((x >> 3) as usize + k as usize) % pool.len()]);
+                }
+            }
+        }
+        let coded = encode_nodes(&shape, &r).unwrap();
+        assert_eq!(decode_nodes(&coded, &shape, 300, 0).unwrap(), r);
+        // Asking for more nodes than were coded runs off the end.
+        assert!(decode_nodes(&coded, &shape, 301, 0).is_err());
+    }
+
+    /// Arbitrary bytes decode to records or to an error, never a panic.
+    #[test]
+    fn arbitrary_payloads_never_panic() {
+        let shape = ChunkShape {
+            level: 1,
+            channels: 3,
+            split: 0b1111,
+            root: false,
+        };
+        let mut x = 1u64;
+        for len in 0..200usize {
+            let data: Vec<u8> = (0..len)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            if let Ok(r) = decode_nodes(&data, &shape, 50, 9) {
+                assert_eq!(r.masks.len(), 50);
+                let n: usize = r.sig.iter().map(|s| s.count_ones() as usize).sum();
+                assert_eq!(n, r.vals.len());
+            }
+        }
     }
 
     #[test]

@@ -5,17 +5,24 @@
 //! ```
 //!
 //! Encodes each dataset (anything `lfw::field::open` reads) with lfw at each
-//! quantiser step, for Haar and for 5/3 x 9/7, plus Haar lossless; decodes
+//! quantiser step, for Haar and for 5/3 x 9/7, plus lossless with Haar,
+//! 5/3, and Haar on the camera axes x 5/3 on the pixel axes; decodes
 //! every chunk's node records and codes them again chunk by chunk (coder
 //! state reset per chunk) with zstd as the stream stores them (level 3),
 //! zstd -19 of the same raw records, and the context-modelled range coder
 //! (`lfw::stream::entropy`). Prints a markdown table: payload bytes of all
-//! chunks, and the single-thread time to decode all payloads to records
-//! (zstd + raw parse against the range decoder; best of 3).
+//! chunks, the bits per pixel (all views, RGB) of the range-coded stream,
+//! the single-thread time to decode all payloads to records (zstd + raw
+//! parse against the range decoder; best of 3), the slowest single chunk
+//! for each (what a point query that misses the cache pays at most on top
+//! of its chain), and for Haar streams the median time of a point query
+//! from a cold cache through `LazyDecoder` (zstd stream against the same
+//! settings written with `--coder range`; 64 random samples).
 
 use lfw::stream::chunk::{decode_raw, encode_raw};
 use lfw::stream::entropy::{decode_nodes, encode_nodes, ChunkShape};
-use lfw::stream::{reader, EncodeOptions, Limits, Rate};
+use lfw::stream::lazy::LazyDecoder;
+use lfw::stream::{reader, Coder, EncodeOptions, Limits, Rate};
 use lfw::transform::Wavelet;
 use std::time::Instant;
 
@@ -27,6 +34,31 @@ fn best_of_3(mut f: impl FnMut() -> usize) -> f64 {
         best = best.min(t.elapsed().as_secs_f64());
     }
     best
+}
+
+/// Median microseconds of a point query at 64 random samples, cache cleared before each.
+fn cold_query_us(bytes: &[u8], dims: [usize; 4], ch: usize) -> f64 {
+    let Ok(lazy) = LazyDecoder::new(bytes) else {
+        return f64::NAN;
+    };
+    let mut s = 0x2545_F491_4F6C_DD1Du64;
+    let mut out = vec![0f32; ch];
+    let mut times = Vec::new();
+    for _ in 0..64 {
+        let mut idx = [0usize; 4];
+        for (i, d) in idx.iter_mut().zip(dims) {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            *i = (s % d as u64) as usize;
+        }
+        lazy.clear_cache();
+        let t = Instant::now();
+        lazy.query(idx, &mut out).expect("query");
+        times.push(t.elapsed().as_secs_f64() * 1e6);
+    }
+    times.sort_by(f64::total_cmp);
+    times[times.len() / 2]
 }
 
 fn main() {
@@ -45,8 +77,8 @@ fn main() {
         eprintln!("usage: entropy_eval DATASET... [--steps 32,128,512]");
         std::process::exit(2);
     }
-    println!("| dataset | wavelets | setting | bpp (zstd stream) | chunks | nodes | values | zstd-3 payloads | zstd-19 | range coder | rc / zstd-3 | decode zstd-3 + parse ms | decode rc ms | rc M values/s |");
-    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!("| dataset | wavelets | setting | bpp (zstd stream) | bpp (rc stream) | chunks | nodes | values | zstd-3 payloads | zstd-19 | range coder | rc / zstd-3 | decode zstd-3 + parse ms | decode rc ms | rc M values/s | slowest chunk zstd / rc ms | cold query zstd / rc us |");
+    println!("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for set in &sets {
         let field = match lfw::field::open(set) {
             Ok(f) => f,
@@ -69,6 +101,12 @@ fn main() {
             }
         }
         runs.push(("Haar", [Wavelet::Haar; 2], Rate::Lossless));
+        runs.push(("5/3", [Wavelet::Cdf53; 2], Rate::Lossless));
+        runs.push((
+            "Haar x 5/3",
+            [Wavelet::Haar, Wavelet::Cdf53],
+            Rate::Lossless,
+        ));
         for (wn, wavelets, rate) in runs {
             let opts = EncodeOptions {
                 wavelets,
@@ -144,14 +182,52 @@ fn main() {
                 }
                 k
             });
+            let (mut slow_z, mut slow_rc) = (0f64, 0f64);
+            for (s, n, rl, z, coded) in &chunks {
+                slow_z = slow_z.max(best_of_3(|| {
+                    let raw = zstd::bulk::decompress(z, *rl).expect("zstd");
+                    decode_raw(&raw, s.level, *n, s.channels, s.split, s.root, 0)
+                        .expect("raw")
+                        .vals
+                        .len()
+                }));
+                slow_rc = slow_rc.max(best_of_3(|| {
+                    decode_nodes(coded, s, *n, 0).expect("rc").vals.len()
+                }));
+            }
+            let dims = header.dims;
+            let pixels = (dims.iter().product::<usize>()) as f64;
+            let rc_bytes = bytes.len() - z3 + rc;
+            let cold = if wavelets == [Wavelet::Haar; 2] {
+                let ropts = EncodeOptions {
+                    coder: Coder::Range,
+                    ..opts.clone()
+                };
+                let renc = lfw::stream::encode(&field, &ropts).expect("encodes");
+                assert_eq!(
+                    renc.bytes.len(),
+                    rc_bytes,
+                    "range stream = re-coded payloads"
+                );
+                format!(
+                    "{:.0} / {:.0}",
+                    cold_query_us(bytes, dims, ch),
+                    cold_query_us(&renc.bytes, dims, ch)
+                )
+            } else {
+                "-".into()
+            };
             println!(
-                "| {name} | {wn} | {label} | {:.4} | {} | {nodes} | {values} | {z3} | {z19} | {rc} | {:.3} | {:.1} | {:.1} | {:.1} |",
-                enc.stats.bpp,
+                "| {name} | {wn} | {label} | {:.4} | {:.4} | {} | {nodes} | {values} | {z3} | {z19} | {rc} | {:.3} | {:.1} | {:.1} | {:.1} | {:.2} / {:.2} | {cold} |",
+                bytes.len() as f64 * 8.0 / pixels,
+                rc_bytes as f64 * 8.0 / pixels,
                 idx.chunks.len(),
                 rc as f64 / z3 as f64,
                 t_z * 1e3,
                 t_rc * 1e3,
-                values as f64 / t_rc / 1e6
+                values as f64 / t_rc / 1e6,
+                slow_z * 1e3,
+                slow_rc * 1e3
             );
         }
     }
