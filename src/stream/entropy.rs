@@ -18,15 +18,16 @@
 //! and never read out of bounds, whatever the bytes: callers bound their own
 //! loops by the structure they decode and call `check` once per record.
 //!
-//! Integers are binarised as a context-coded unary prefix followed by an
-//! adaptive Exp-Golomb code ([`UIntModel`]); signs and Exp-Golomb suffixes
-//! go through the bypass path (`p = 1/2`, no model).
+//! [`UIntModel`] is a general adaptive integer model (context-coded unary
+//! prefix, then Exp-Golomb with bypass suffix bits).
 //!
 //! [`encode_nodes`] / [`decode_nodes`] code one chunk's node records
-//! ([`ChunkNodes`], lfw §5.2) with these, as an alternative to zstd of the
-//! raw records (lfw §4.2): about 25-33% fewer payload bytes on lossy trees
-//! of the shared light fields, 13% on lossless ones, at a slower decode
-//! (measured in docs/rd-results.md).
+//! ([`ChunkNodes`], lfw §5.2, §4.2a) with these, as an alternative to zstd
+//! of the raw records (lfw §4.2), with their own binarisation and contexts
+//! (docs/rd-entropy-coder.md §3): on the shared light fields about 10% fewer
+//! payload bytes than the first version of this coder on lossless 5/3
+//! trees of hci-antinous (4% on lytro-flowers1) and 3-5% on lossy ones, at
+//! about 1.35x its decode instructions.
 
 use crate::stream::chunk::ChunkNodes;
 use crate::{Error, Result};
@@ -557,7 +558,7 @@ fn bucket(x: u32) -> usize {
     }
     let l = 31 - x.leading_zeros();
     let half = (x >> (l - 1)) & 1;
-    ((2 * l + half as u32) as usize).min(NB - 1)
+    ((2 * l + half) as usize).min(NB - 1)
 }
 
 /// The models and the neighbourhood state of one chunk.
