@@ -18,15 +18,16 @@
 //! and never read out of bounds, whatever the bytes: callers bound their own
 //! loops by the structure they decode and call `check` once per record.
 //!
-//! Integers are binarised as a context-coded unary prefix followed by an
-//! adaptive Exp-Golomb code ([`UIntModel`]); signs and Exp-Golomb suffixes
-//! go through the bypass path (`p = 1/2`, no model).
+//! [`UIntModel`] is a general adaptive integer model (context-coded unary
+//! prefix, then Exp-Golomb with bypass suffix bits).
 //!
 //! [`encode_nodes`] / [`decode_nodes`] code one chunk's node records
-//! ([`ChunkNodes`], lfw §5.2) with these, as an alternative to zstd of the
-//! raw records (lfw §4.2): about 25-33% fewer payload bytes on lossy trees
-//! of the shared light fields, 13% on lossless ones, at a slower decode
-//! (measured in docs/rd-results.md).
+//! ([`ChunkNodes`], lfw §5.2, §4.2a) with these, as an alternative to zstd
+//! of the raw records (lfw §4.2), with their own binarisation and contexts
+//! (docs/rd-entropy-coder.md §3): on the shared light fields about 10% fewer
+//! payload bytes than the first version of this coder on lossless 5/3
+//! trees of hci-antinous (4% on lytro-flowers1) and 3-5% on lossy ones, at
+//! about 1.35x its decode instructions.
 
 use crate::stream::chunk::ChunkNodes;
 use crate::{Error, Result};
@@ -424,112 +425,238 @@ impl UIntModel {
     }
 }
 
-// Context-modelled coding of one chunk's node records (lfw §5.2): the child
-// masks, per-channel significance masks and nonzero quantised values of the
-// nodes of one level, in node order. Every model is reset at the start of
-// the chunk, so a chunk decodes on its own. Per node it codes, for each
-// channel, a "mask is nonzero" flag and then the mask's bits; then the child
-// mask; then the values. Contexts (measured on hci-antinous and
-// lytro-flowers1 trees, docs/rd-results.md):
+// Context-modelled coding of one chunk's node records (lfw §5.2, §4.2a;
+// docs/rd-entropy-coder.md §3 is the normative description). Every model is
+// reset at the start of the chunk, so a chunk decodes on its own. Per node,
+// for each channel: a "mask is nonzero" flag, then for each allowed subband
+// its significance bit and, when set, the magnitude and the sign, so each
+// coefficient's contexts see the coefficients coded before it; then the
+// child mask. The contexts (measured on hci-antinous and lytro-flowers1,
+// docs/rd-entropy-coder.md):
 //
-// - nonzero flag of channel c: (channel class min(c, 2); the previous node's
-//   mask of channel c: empty, 1-2 bits, 3+; for c > 0 whether channel c - 1
-//   of this node is empty);
-// - significance bit of subband s: (channel class, s, the same bit of the
-//   previous node in the chunk (its neighbour in breadth-first order), the
-//   same bit of channel c - 1 of this node, bits of this mask already set:
-//   0, 1, 2+);
-// - child-mask bit: (significant coefficients of the node: 0, 1-2, 3+; the
-//   same slot of the previous node; bits already set: 0, 1, 2+);
-// - value: |v| - 1 with a UIntModel per (channel class, number of high-pass
-//   axes of the subband, significant subbands in this mask: 1, 2, 3+, the
-//   mean magnitude of the same subband in the previous node and in channel
-//   c - 1: 0, 1, 2+); the sign bypass-coded.
+// - a magnitude estimate from the same subband in the two previous nodes
+//   (Z-order neighbours) and in the earlier channels of this node, in
+//   half-octave buckets, selects the significance, prefix and suffix models;
+// - a run count (previous nodes where the subband was zero in every channel)
+//   lets subbands that do not exist at the edges of odd-length axes, and
+//   other long zero runs, cost almost nothing;
+// - signs are context-coded from the signs of the same subband in the
+//   previous node and in channels 0 and c - 1: the YCoCg / opponent-colour
+//   channels' high-pass signs agree far more often than chance;
+// - per-subband models would learn too slowly in a chunk, so a per-subband
+//   context starts from its per-bucket "coarse" context when first used
+//   ([`hbit`]), and the coarse one keeps learning from every subband.
 //
-// Conditioning the significance bits on the parent's significance as well
-// was measured and gained under 1%: the pruned tree's child masks already
-// carry that information, so chunks need nothing from other chunks.
+// Parent significance as a context was measured in the first version of
+// this coder and gained under 1% (pruning makes the child masks carry it),
+// so chunks need nothing from other chunks.
 
-const ZERO_CTX: usize = 3 * 3 * 3;
-const SIG_CTX: usize = 3 * 16 * 2 * 2 * 3;
+/// Magnitude-estimate buckets.
+const NB: usize = 14;
+/// Exp-Golomb prefix models per bucket (longer prefixes share the last).
+const NK: usize = 20;
+/// Channel classes: 0, 1, 2+.
+const NC: usize = 3;
+/// `n` a per-subband context starts with when it borrows its coarse context's
+/// probability (its learning rate starts at 1/8 rather than 1/2).
+const BORROW_N: u8 = 6;
+/// A coarse context learns from a per-subband context's decisions while
+/// that has seen fewer than this many (counting from `BORROW_N`).
+const COARSE_UNTIL: u8 = 32;
+/// Most channels of a stream (lfw §3.1).
+const MAX_CH: usize = 4;
+/// Cap of the magnitudes kept for contexts (see [`NodeModel::prev`]).
+const MAG_CAP: u32 = 255;
+/// Suffix bits (below the leading one) coded with contexts; the rest bypass.
+const SUFFIX_CTX_BITS: u32 = 2;
+
+const ZERO_CTX: usize = NC * 3 * 3 * NB;
+const SIG_COARSE: usize = NC * NB * 9;
+const SIG_CTX: usize = 16 * SIG_COARSE;
+const PRE_COARSE: usize = NC * NB * NK;
+const PRE_CTX: usize = 16 * PRE_COARSE;
+const SUF_CTX: usize = PRE_COARSE * 3;
+const SIGN_CTX: usize = NC * 16 * 27;
 const MASK_CTX: usize = 3 * 2 * 3;
-const MAG_CTX: usize = 3 * 5 * 3 * 3;
 
-struct NodeCoder {
-    zero: Vec<Context>,
-    sig: Vec<Context>,
-    mask: Vec<Context>,
-    mag: Vec<UIntModel>,
-    /// Per channel: the previous node's significance mask and magnitudes.
-    prev_sig: Vec<u16>,
-    prev_mag: Vec<[u32; 16]>,
-    /// Per channel: this node's magnitudes, as far as coded.
-    cur_mag: Vec<[u32; 16]>,
-    prev_mask: u16,
+/// One binary decision in either direction, so one function ([`code_nodes`])
+/// is both the encoder and the decoder and they cannot drift apart.
+trait BitIo {
+    /// Encodes `bit` (or ignores it and decodes one) with `ctx`.
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool;
+    /// Encodes the low `n` bits of `v` (or decodes `n` bits) at p = 1/2.
+    fn bypass(&mut self, v: u32, n: u32) -> u32;
 }
 
-impl NodeCoder {
-    fn new(channels: usize) -> Self {
-        NodeCoder {
+impl BitIo for Encoder {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool {
+        self.encode_bit(ctx, bit);
+        bit
+    }
+    #[inline(always)]
+    fn bypass(&mut self, v: u32, n: u32) -> u32 {
+        self.encode_bits_bypass(v, n);
+        v & ((1u64 << n) - 1) as u32
+    }
+}
+
+impl BitIo for Decoder<'_> {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, _bit: bool) -> bool {
+        self.decode_bit(ctx)
+    }
+    #[inline(always)]
+    fn bypass(&mut self, _v: u32, n: u32) -> u32 {
+        self.decode_bits_bypass(n)
+    }
+}
+
+/// Codes a bit with the per-subband context `fine[fi]`, which on its first
+/// use takes the probability of `coarse[ci]`; `coarse[ci]` learns from the
+/// bit too. Indices are in bounds by construction of the callers.
+#[inline(always)]
+fn hbit<I: BitIo>(
+    io: &mut I,
+    fine: &mut [Context],
+    coarse: &mut [Context],
+    fi: usize,
+    ci: usize,
+    bit: bool,
+) -> bool {
+    let f = &mut fine[fi];
+    let c = &mut coarse[ci];
+    if f.n == 0 {
+        f.p1 = c.p1;
+        f.n = BORROW_N;
+    }
+    let young = f.n < COARSE_UNTIL;
+    let b = io.bit(f, bit);
+    if young {
+        c.update(b);
+    }
+    b
+}
+
+/// `0, 1, 2` for `0`, `1..=2`, `3+`.
+#[inline(always)]
+fn cls3(n: u32) -> usize {
+    match n {
+        0 => 0,
+        1 | 2 => 1,
+        _ => 2,
+    }
+}
+
+/// Half-octave bucket of `x` (16 times a magnitude estimate): 0 for
+/// `x < 2`, else `2 floor(log2 x) + (the bit below the leading one)`,
+/// at most `NB - 1`.
+#[inline(always)]
+fn bucket(x: u32) -> usize {
+    if x < 2 {
+        return 0;
+    }
+    let l = 31 - x.leading_zeros();
+    let half = (x >> (l - 1)) & 1;
+    ((2 * l + half) as usize).min(NB - 1)
+}
+
+/// The models and the neighbourhood state of one chunk.
+struct NodeModel {
+    zero: Vec<Context>,
+    sig: Vec<Context>,
+    sig_coarse: Vec<Context>,
+    pre: Vec<Context>,
+    pre_coarse: Vec<Context>,
+    suf: Vec<Context>,
+    sign: Vec<Context>,
+    mask: Vec<Context>,
+    /// Per channel and subband: magnitudes of the previous two nodes and of
+    /// this node as far as coded (0 where not significant), capped at
+    /// [`MAG_CAP`]: any capped term puts its bucket at the top, as the
+    /// uncapped value would, so the cap changes no context and keeps the
+    /// sums in `u32`.
+    prev: [[u8; 16]; MAX_CH],
+    prev2: [[u8; 16]; MAX_CH],
+    cur: [[u8; 16]; MAX_CH],
+    /// Per channel: the sums of `prev` and of `cur`.
+    prev_sum: [u32; MAX_CH],
+    cur_sum: [u32; MAX_CH],
+    /// Per channel and subband: sign of the previous node's and this node's
+    /// value, as 0 (negative), 1 (zero) and 2 (positive).
+    sprev: [[u8; 16]; MAX_CH],
+    scur: [[u8; 16]; MAX_CH],
+    /// Per channel: the previous node's significance mask.
+    prev_sig: [u16; MAX_CH],
+    prev_mask: u16,
+    /// Per subband: previous nodes in a row where it was zero in every channel.
+    zrun: [u32; 16],
+    /// Per subband: 3 times the class of `zrun` (0, 1..=3, 4+).
+    run3: [u8; 16],
+}
+
+impl NodeModel {
+    fn new() -> Self {
+        NodeModel {
             zero: vec![Context::new(); ZERO_CTX],
             sig: vec![Context::new(); SIG_CTX],
+            sig_coarse: vec![Context::new(); SIG_COARSE],
+            pre: vec![Context::new(); PRE_CTX],
+            pre_coarse: vec![Context::new(); PRE_COARSE],
+            suf: vec![Context::new(); SUF_CTX],
+            sign: vec![Context::new(); SIGN_CTX],
             mask: vec![Context::new(); MASK_CTX],
-            mag: vec![UIntModel::new(); MAG_CTX],
-            prev_sig: vec![0; channels],
-            prev_mag: vec![[0; 16]; channels],
-            cur_mag: vec![[0; 16]; channels],
+            prev: [[0; 16]; MAX_CH],
+            prev2: [[0; 16]; MAX_CH],
+            cur: [[0; 16]; MAX_CH],
+            prev_sum: [0; MAX_CH],
+            cur_sum: [0; MAX_CH],
+            sprev: [[1; 16]; MAX_CH],
+            scur: [[1; 16]; MAX_CH],
+            prev_sig: [0; MAX_CH],
             prev_mask: 0,
+            zrun: [0; 16],
+            run3: [0; 16],
         }
     }
 
-    #[inline]
-    fn zero_ctx(&self, c: usize, cross_empty: bool) -> usize {
-        let p = match self.prev_sig[c].count_ones() {
-            0 => 0,
-            1 | 2 => 1,
-            _ => 2,
+    /// Bucket of the magnitude estimate of channel `c`, subband `s`:
+    /// `16 (2 a + b + 2 x + y) / (2 + 1 + 2 + 1)` over the terms that exist,
+    /// `a`, `b` the previous two nodes, `x` channel `c - 1`, `y` channel 0
+    /// (for `c >= 2`) of this node.
+    #[inline(always)]
+    fn bucket(&self, c: usize, s: usize) -> usize {
+        let ab = 2 * u32::from(self.prev[c][s]) + u32::from(self.prev2[c][s]);
+        let x = match c {
+            0 => 16 * ab / 3,
+            1 => 16 * (ab + 2 * u32::from(self.cur[0][s])) / 5,
+            _ => 16 * (ab + 2 * u32::from(self.cur[c - 1][s]) + u32::from(self.cur[0][s])) / 6,
         };
-        let x = if c == 0 {
-            0
-        } else {
-            1 + usize::from(!cross_empty)
-        };
-        (c.min(2) * 3 + p) * 3 + x
-    }
-
-    #[inline]
-    fn sig_ctx(&self, c: usize, s: usize, cross: u16, set: u32) -> usize {
-        (((c.min(2) * 16 + s) * 2 + usize::from(self.prev_sig[c] >> s & 1 != 0)) * 2
-            + usize::from(cross >> s & 1 != 0))
-            * 3
-            + set.min(2) as usize
-    }
-
-    #[inline]
-    fn mask_ctx(&self, nsig: u32, k: u32, set: u32) -> usize {
-        let n = match nsig {
-            0 => 0,
-            1 | 2 => 1,
-            _ => 2,
-        };
-        (n * 2 + usize::from(self.prev_mask >> k & 1 != 0)) * 3 + set.min(2) as usize
-    }
-
-    #[inline]
-    fn mag_ctx(&self, c: usize, s: usize, nset: u32) -> usize {
-        let a = self.prev_mag[c][s];
-        let b = if c > 0 { self.cur_mag[c - 1][s] } else { a };
-        let nb = (a.saturating_add(b).saturating_add(1) / 2).min(2) as usize;
-        ((c.min(2) * 5 + (s as u32).count_ones() as usize) * 3 + (nset.max(1) - 1).min(2) as usize)
-            * 3
-            + nb
+        bucket(x)
     }
 
     /// Moves this node's state into "previous node".
     fn next_node(&mut self, sig: &[u16], mask: u16) {
-        self.prev_sig.copy_from_slice(sig);
-        std::mem::swap(&mut self.prev_mag, &mut self.cur_mag);
+        self.prev_sig[..sig.len()].copy_from_slice(sig);
+        self.prev2 = self.prev;
+        self.prev = self.cur;
+        self.prev_sum = self.cur_sum;
+        self.sprev = self.scur;
         self.prev_mask = mask;
+        let any = sig.iter().fold(0u16, |a, &m| a | m);
+        for s in 0..16 {
+            let z = if any >> s & 1 != 0 {
+                0
+            } else {
+                self.zrun[s].saturating_add(1)
+            };
+            self.zrun[s] = z;
+            self.run3[s] = match z {
+                0 => 0,
+                1..=3 => 3,
+                _ => 6,
+            };
+        }
     }
 }
 
@@ -558,6 +685,146 @@ impl ChunkShape {
     }
 }
 
+/// Codes (with an [`Encoder`] and `input`) or decodes (with a [`Decoder`]
+/// and `input = None`) `count` node records; returns the records coded.
+/// The encoder's `input` must be consistent (checked by [`encode_nodes`]).
+/// Decoding errs on a value no encoder writes and on a payload too short for
+/// `count` nodes, never panics, and allocates at most `count * channels`
+/// masks plus one value per decoded significance bit.
+fn code_nodes<I: BitIo>(
+    io: &mut I,
+    shape: &ChunkShape,
+    count: usize,
+    input: Option<&ChunkNodes>,
+    check: impl Fn(&I) -> Result<()>,
+) -> Result<ChunkNodes> {
+    let ch = shape.channels;
+    if !(1..=MAX_CH).contains(&ch) {
+        return Err(Error::param("range coder: channels must be 1..=4"));
+    }
+    let (slots_ok, sig_ok) = shape.allowed();
+    let mut m = NodeModel::new();
+    let mut out = ChunkNodes {
+        masks: Vec::with_capacity(count),
+        sig: Vec::with_capacity(count.saturating_mul(ch)),
+        vals: Vec::with_capacity(input.map_or(count.saturating_mul(ch), |r| r.vals.len())),
+    };
+    for i in 0..count {
+        let base = out.sig.len();
+        let mut nsig = 0u32;
+        for c in 0..ch {
+            let cc = c.min(NC - 1);
+            let want = input.map_or(0, |r| r.sig[base + c]);
+            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
+            let x = if c == 0 {
+                0
+            } else {
+                1 + usize::from(cross != 0)
+            };
+            let act = m.prev_sum[c] + if c > 0 { m.cur_sum[c - 1] } else { 0 };
+            let z = ((cc * 3 + cls3(m.prev_sig[c].count_ones())) * 3 + x) * NB + bucket(4 * act);
+            m.cur[c] = [0; 16];
+            m.cur_sum[c] = 0;
+            m.scur[c] = [1; 16];
+            let mut sg = 0u16;
+            if io.bit(&mut m.zero[z], want != 0) {
+                let mut set = 0u32;
+                let mut bits = sig_ok;
+                while bits != 0 {
+                    let s = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let b = m.bucket(c, s);
+                    let third = usize::from(m.run3[s]) + set.min(2) as usize;
+                    let coarse = (cc * NB + b) * 9 + third;
+                    if !hbit(
+                        io,
+                        &mut m.sig,
+                        &mut m.sig_coarse,
+                        s * SIG_COARSE + coarse,
+                        coarse,
+                        want >> s & 1 != 0,
+                    ) {
+                        continue;
+                    }
+                    sg |= 1 << s;
+                    set += 1;
+                    let v = input.map_or(0, |r| r.vals[out.vals.len()]);
+                    let mag = v.unsigned_abs();
+                    // |v| = 2^k + suffix: k by contexts, then its k low bits.
+                    let want_k = 31 - mag.max(1).leading_zeros();
+                    let pbase = (cc * NB + b) * NK;
+                    let mut k = 0u32;
+                    loop {
+                        let j = pbase + (k as usize).min(NK - 1);
+                        if !hbit(
+                            io,
+                            &mut m.pre,
+                            &mut m.pre_coarse,
+                            s * PRE_COARSE + j,
+                            j,
+                            k < want_k,
+                        ) {
+                            break;
+                        }
+                        k += 1;
+                        if k > 31 {
+                            return Err(Error::format(0, "range coder: magnitude prefix too long"));
+                        }
+                    }
+                    let sbase = (pbase + (k as usize).min(NK - 1)) * 3;
+                    let mut val: u32 = 1;
+                    let nctx = k.min(SUFFIX_CTX_BITS);
+                    for j in 0..nctx {
+                        let node = if j == 0 { 0 } else { 1 + (val & 1) as usize };
+                        let bit = io.bit(&mut m.suf[sbase + node], mag >> (k - 1 - j) & 1 != 0);
+                        val = val << 1 | u32::from(bit);
+                    }
+                    let rest = k - nctx;
+                    let low = io.bypass(mag, rest);
+                    // k <= 31, so val << rest stays below 2^32.
+                    let mag = (u64::from(val) << rest | u64::from(low)) as u32;
+                    let y = if c >= 2 { m.scur[0][s] } else { 1 };
+                    let xs = if c >= 1 { m.scur[c - 1][s] } else { 1 };
+                    let sctx = ((cc * 16 + s) * 3 + usize::from(m.sprev[c][s])) * 9
+                        + usize::from(xs) * 3
+                        + usize::from(y);
+                    let neg = io.bit(&mut m.sign[sctx], v < 0);
+                    let v = if neg { -i64::from(mag) } else { i64::from(mag) };
+                    let v = i32::try_from(v)
+                        .map_err(|_| Error::format(0, "range coder: value out of range"))?;
+                    out.vals.push(v);
+                    let capped = mag.min(MAG_CAP) as u8;
+                    m.cur[c][s] = capped;
+                    m.cur_sum[c] += u32::from(capped);
+                    m.scur[c][s] = if neg { 0 } else { 2 };
+                }
+                if sg == 0 {
+                    return Err(Error::format(0, "range coder: empty mask flagged nonzero"));
+                }
+            }
+            nsig += sg.count_ones();
+            out.sig.push(sg);
+        }
+        let want = input.map_or(0, |r| if shape.level >= 2 { r.masks[i] } else { 0 });
+        let (mut mask, mut set) = (0u16, 0u32);
+        let mut bits = slots_ok;
+        while bits != 0 {
+            let k = bits.trailing_zeros();
+            bits &= bits - 1;
+            let ctx =
+                (cls3(nsig) * 2 + usize::from(m.prev_mask >> k & 1 != 0)) * 3 + set.min(2) as usize;
+            if io.bit(&mut m.mask[ctx], want >> k & 1 != 0) {
+                mask |= 1 << k;
+                set += 1;
+            }
+        }
+        out.masks.push(mask);
+        m.next_node(&out.sig[base..], mask);
+        check(io)?;
+    }
+    Ok(out)
+}
+
 /// Codes the records of one chunk (lfw §5.2) with the adaptive range coder. Errs when
 /// the records are inconsistent: a bit outside the allowed slots or
 /// subbands, a zero value, a value count that does not match the
@@ -576,72 +843,21 @@ pub fn encode_nodes(shape: &ChunkShape, r: &ChunkNodes) -> Result<Vec<u8>> {
         ));
     }
     let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new(ch);
-    let mut enc = Encoder::new();
-    let mut vi = 0usize;
-    for i in 0..count {
-        let node_sig = &r.sig[i * ch..(i + 1) * ch];
-        let mut nsig = 0u32;
-        for (c, &sg) in node_sig.iter().enumerate() {
-            if sg & !sig_ok != 0 {
-                return Err(Error::param(
-                    "encode_nodes: significance bit outside the level's subbands",
-                ));
-            }
-            let cross = if c > 0 { node_sig[c - 1] } else { 0 };
-            let z = m.zero_ctx(c, cross == 0);
-            enc.encode_bit(&mut m.zero[z], sg != 0);
-            if sg == 0 {
-                continue;
-            }
-            let mut set = 0u32;
-            let mut bits = sig_ok;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let b = sg >> s & 1 != 0;
-                let ctx = m.sig_ctx(c, s, cross, set);
-                enc.encode_bit(&mut m.sig[ctx], b);
-                set += u32::from(b);
-            }
-            nsig += set;
-        }
-        let mask = if shape.level >= 2 { r.masks[i] } else { 0 };
-        if mask & !slots_ok != 0 {
-            return Err(Error::param(
-                "encode_nodes: child mask outside the level's split axes",
-            ));
-        }
-        let mut set = 0u32;
-        let mut bits = slots_ok;
-        while bits != 0 {
-            let k = bits.trailing_zeros();
-            bits &= bits - 1;
-            let b = mask >> k & 1 != 0;
-            let ctx = m.mask_ctx(nsig, k, set);
-            enc.encode_bit(&mut m.mask[ctx], b);
-            set += u32::from(b);
-        }
-        for (c, &sg) in node_sig.iter().enumerate() {
-            m.cur_mag[c] = [0; 16];
-            let nset = sg.count_ones();
-            let mut bits = sg;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let v = r.vals[vi];
-                vi += 1;
-                if v == 0 {
-                    return Err(Error::param("encode_nodes: a significant value is zero"));
-                }
-                let ctx = m.mag_ctx(c, s, nset);
-                m.mag[ctx].encode(&mut enc, v.unsigned_abs() - 1);
-                enc.encode_bit_bypass(v < 0);
-                m.cur_mag[c][s] = v.unsigned_abs();
-            }
-        }
-        m.next_node(node_sig, mask);
+    if r.sig.iter().any(|&s| s & !sig_ok != 0) {
+        return Err(Error::param(
+            "encode_nodes: significance bit outside the level's subbands",
+        ));
     }
+    if shape.level >= 2 && r.masks.iter().any(|&m| m & !slots_ok != 0) {
+        return Err(Error::param(
+            "encode_nodes: child mask outside the level's split axes",
+        ));
+    }
+    if r.vals.contains(&0) {
+        return Err(Error::param("encode_nodes: a significant value is zero"));
+    }
+    let mut enc = Encoder::new();
+    code_nodes(&mut enc, shape, count, Some(r), |_| Ok(()))?;
     Ok(enc.finish())
 }
 
@@ -655,16 +871,8 @@ pub fn decode_nodes(
     count: usize,
     offset: u64,
 ) -> Result<ChunkNodes> {
-    let ch = shape.channels;
-    let (slots_ok, sig_ok) = shape.allowed();
-    let mut m = NodeCoder::new(ch);
     let mut dec = Decoder::new(data);
-    let mut out = ChunkNodes {
-        masks: Vec::with_capacity(count),
-        sig: Vec::with_capacity(count.saturating_mul(ch)),
-        vals: Vec::new(),
-    };
-    let at = |e: Error| match e {
+    code_nodes(&mut dec, shape, count, None, |d| d.check()).map_err(|e| match e {
         Error::Truncated {
             needed, available, ..
         } => Error::Truncated {
@@ -674,70 +882,7 @@ pub fn decode_nodes(
         },
         Error::Format { what, .. } => Error::Format { offset, what },
         e => e,
-    };
-    for _ in 0..count {
-        let base = out.sig.len();
-        let mut nsig = 0u32;
-        for c in 0..ch {
-            let cross = if c > 0 { out.sig[base + c - 1] } else { 0 };
-            let z = m.zero_ctx(c, cross == 0);
-            let (mut sg, mut set) = (0u16, 0u32);
-            if dec.decode_bit(&mut m.zero[z]) {
-                let mut bits = sig_ok;
-                while bits != 0 {
-                    let s = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let ctx = m.sig_ctx(c, s, cross, set);
-                    if dec.decode_bit(&mut m.sig[ctx]) {
-                        sg |= 1 << s;
-                        set += 1;
-                    }
-                }
-                if sg == 0 {
-                    return Err(Error::format(
-                        offset,
-                        "chunk payload: empty mask flagged nonzero",
-                    ));
-                }
-            }
-            nsig += set;
-            out.sig.push(sg);
-        }
-        let (mut mask, mut set) = (0u16, 0u32);
-        let mut bits = slots_ok;
-        while bits != 0 {
-            let k = bits.trailing_zeros();
-            bits &= bits - 1;
-            let ctx = m.mask_ctx(nsig, k, set);
-            if dec.decode_bit(&mut m.mask[ctx]) {
-                mask |= 1 << k;
-                set += 1;
-            }
-        }
-        out.masks.push(mask);
-        for c in 0..ch {
-            m.cur_mag[c] = [0; 16];
-            let sg = out.sig[base + c];
-            let nset = sg.count_ones();
-            let mut bits = sg;
-            while bits != 0 {
-                let s = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                let ctx = m.mag_ctx(c, s, nset);
-                let a = m.mag[ctx].decode(&mut dec).map_err(at)?;
-                // |v| = a + 1 <= 2^32; only -2^31..=2^31-1 are i32s.
-                let mag = i64::from(a) + 1;
-                let v = if dec.decode_bit_bypass() { -mag } else { mag };
-                let v = i32::try_from(v)
-                    .map_err(|_| Error::format(offset, "chunk payload: value out of range"))?;
-                out.vals.push(v);
-                m.cur_mag[c][s] = v.unsigned_abs();
-            }
-        }
-        m.next_node(&out.sig[base..], mask);
-        dec.check().map_err(at)?;
-    }
-    Ok(out)
+    })
 }
 
 #[cfg(test)]
@@ -756,6 +901,81 @@ mod tests {
             c.update(false);
         }
         assert!(c.p1() < 0.01 && c.p1() > 0.0, "{}", c.p1());
+    }
+
+    /// Records with extreme values on 4 channels: every magnitude class up
+    /// to |i32::MIN| = 2^31 and both signs survive the round trip.
+    #[test]
+    fn node_records_round_trip_extreme_values() {
+        let shape = ChunkShape {
+            level: 3,
+            channels: 4,
+            split: 0b1111,
+            root: true,
+        };
+        let (slots, sig_ok) = shape.allowed();
+        let mut r = ChunkNodes {
+            masks: Vec::new(),
+            sig: Vec::new(),
+            vals: Vec::new(),
+        };
+        let pool = [
+            1,
+            -1,
+            2,
+            -3,
+            255,
+            256,
+            -257,
+            1 << 20,
+            i32::MAX,
+            i32::MIN,
+            -(1 << 30),
+        ];
+        let mut x = 7u32;
+        for i in 0..300u32 {
+            r.masks.push((i as u16).wrapping_mul(40503) & slots);
+            for _ in 0..4 {
+                x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                let sg = (x >> 8) as u16 & sig_ok;
+                r.sig.push(sg);
+                for k in 0..sg.count_ones() {
+                    r.vals
+                        .push(pool[((x >> 3) as usize + k as usize) % pool.len()]);
+                }
+            }
+        }
+        let coded = encode_nodes(&shape, &r).unwrap();
+        assert_eq!(decode_nodes(&coded, &shape, 300, 0).unwrap(), r);
+        // Asking for more nodes than were coded runs off the end.
+        assert!(decode_nodes(&coded, &shape, 301, 0).is_err());
+    }
+
+    /// Arbitrary bytes decode to records or to an error, never a panic.
+    #[test]
+    fn arbitrary_payloads_never_panic() {
+        let shape = ChunkShape {
+            level: 1,
+            channels: 3,
+            split: 0b1111,
+            root: false,
+        };
+        let mut x = 1u64;
+        for len in 0..200usize {
+            let data: Vec<u8> = (0..len)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            if let Ok(r) = decode_nodes(&data, &shape, 50, 9) {
+                assert_eq!(r.masks.len(), 50);
+                let n: usize = r.sig.iter().map(|s| s.count_ones() as usize).sum();
+                assert_eq!(n, r.vals.len());
+            }
+        }
     }
 
     #[test]
