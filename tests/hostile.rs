@@ -493,6 +493,38 @@ fn absurd_streams() -> Vec<(&'static str, Vec<u8>, bool)> {
         b.extend(chunk_header(9, 1 + i * (1 << 28), 1 << 28, 0, &[], 1 << 30));
     }
     v.push(("3 x 2^28 empty nodes", b, true));
+    // The same claims in a range-coded stream (coder 1, lfw §4.2a): the
+    // range decoder must not reserve the claimed nodes either.
+    let range_big = |h: &mut Header| {
+        big(h);
+        h.coder = lfw::stream::Coder::Range;
+    };
+    let range_root = {
+        let shape = lfw::stream::entropy::ChunkShape {
+            level: 10,
+            channels: 1,
+            split: lfw::tree::Layout::new([256, 256, 256, 1024]).split_mask(10),
+            root: true,
+        };
+        let nodes = lfw::stream::chunk::ChunkNodes {
+            masks: vec![0],
+            sig: vec![1],
+            vals: vec![1],
+        };
+        let payload = lfw::stream::entropy::encode_nodes(&shape, &nodes).unwrap();
+        let raw = lfw::stream::chunk::raw_len(10, &nodes);
+        let mut c = chunk_header(10, 0, 1, 0, &payload, raw);
+        c.extend_from_slice(&payload);
+        c
+    };
+    let mut b = crafted_header(range_big);
+    b.extend_from_slice(&range_root);
+    for i in 0..3u64 {
+        let payload = [0u8; 8];
+        b.extend(chunk_header(9, 1 + i * (1 << 28), 1 << 28, 0, &payload, 1 << 30));
+        b.extend_from_slice(&payload);
+    }
+    v.push(("3 x 2^28 range-coded nodes in 8 bytes", b, true));
     // A chunk longer than the file, within the limits: a partial stream
     // (lfw §6.3), nothing allocated for it.
     let mut b = crafted_header(big);

@@ -689,12 +689,14 @@ impl ChunkShape {
 /// and `input = None`) `count` node records; returns the records coded.
 /// The encoder's `input` must be consistent (checked by [`encode_nodes`]).
 /// Decoding errs on a value no encoder writes and on a payload too short for
-/// `count` nodes, never panics, and allocates at most `count * channels`
-/// masks plus one value per decoded significance bit.
+/// `count` nodes, never panics, and reserves room for at most `reserve`
+/// nodes up front: the rest grows with the nodes actually decoded, so a
+/// hostile node count in a chunk header does not size an allocation.
 fn code_nodes<I: BitIo>(
     io: &mut I,
     shape: &ChunkShape,
     count: usize,
+    reserve: usize,
     input: Option<&ChunkNodes>,
     check: impl Fn(&I) -> Result<()>,
 ) -> Result<ChunkNodes> {
@@ -704,10 +706,11 @@ fn code_nodes<I: BitIo>(
     }
     let (slots_ok, sig_ok) = shape.allowed();
     let mut m = NodeModel::new();
+    let reserve = reserve.min(count);
     let mut out = ChunkNodes {
-        masks: Vec::with_capacity(count),
-        sig: Vec::with_capacity(count.saturating_mul(ch)),
-        vals: Vec::with_capacity(input.map_or(count.saturating_mul(ch), |r| r.vals.len())),
+        masks: Vec::with_capacity(reserve),
+        sig: Vec::with_capacity(reserve.saturating_mul(ch)),
+        vals: Vec::with_capacity(input.map_or(reserve.saturating_mul(ch), |r| r.vals.len())),
     };
     for i in 0..count {
         let base = out.sig.len();
@@ -857,7 +860,7 @@ pub fn encode_nodes(shape: &ChunkShape, r: &ChunkNodes) -> Result<Vec<u8>> {
         return Err(Error::param("encode_nodes: a significant value is zero"));
     }
     let mut enc = Encoder::new();
-    code_nodes(&mut enc, shape, count, Some(r), |_| Ok(()))?;
+    code_nodes(&mut enc, shape, count, count, Some(r), |_| Ok(()))?;
     Ok(enc.finish())
 }
 
@@ -872,7 +875,10 @@ pub fn decode_nodes(
     offset: u64,
 ) -> Result<ChunkNodes> {
     let mut dec = Decoder::new(data);
-    code_nodes(&mut dec, shape, count, None, |d| d.check()).map_err(|e| match e {
+    // Nodes cost bits, though adaptive ones well under one each: reserve for
+    // what 64 nodes per payload byte would hold and grow past it if need be.
+    let reserve = data.len().saturating_mul(64).saturating_add(64);
+    code_nodes(&mut dec, shape, count, reserve, None, |d| d.check()).map_err(|e| match e {
         Error::Truncated {
             needed, available, ..
         } => Error::Truncated {
