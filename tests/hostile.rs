@@ -521,7 +521,14 @@ fn absurd_streams() -> Vec<(&'static str, Vec<u8>, bool)> {
     b.extend_from_slice(&range_root);
     for i in 0..3u64 {
         let payload = [0u8; 8];
-        b.extend(chunk_header(9, 1 + i * (1 << 28), 1 << 28, 0, &payload, 1 << 30));
+        b.extend(chunk_header(
+            9,
+            1 + i * (1 << 28),
+            1 << 28,
+            0,
+            &payload,
+            1 << 30,
+        ));
         b.extend_from_slice(&payload);
     }
     v.push(("3 x 2^28 range-coded nodes in 8 bytes", b, true));

@@ -108,12 +108,19 @@ struct FieldRow {
 enum Opened<'a> {
     Lazy(Box<LazyDecoder<&'a [u8]>>),
     Memory(Box<lfw::decode::Decoder>),
+    /// A stream with CDF axes, decoded whole once: a per-ray biorthogonal
+    /// query reads thousands of coefficients, a whole decode a few per sample.
+    Field(Box<lfw::decode::Decoder>, Box<LightField>),
 }
 
 impl<'a> Opened<'a> {
     fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
         let h = lfw::stream::Header::parse(bytes, &Limits::default())?;
-        if h.layers > 1 {
+        if !is_haar(&h) {
+            let d = lfw::decode::Decoder::new(bytes)?;
+            let f = d.decode_field()?;
+            Ok(Opened::Field(Box::new(d), Box::new(f)))
+        } else if h.layers > 1 {
             Ok(Opened::Memory(Box::new(lfw::decode::Decoder::new(bytes)?)))
         } else {
             Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
@@ -123,19 +130,20 @@ impl<'a> Opened<'a> {
         match self {
             Opened::Lazy(d) => d.as_ref(),
             Opened::Memory(d) => d.as_ref(),
+            Opened::Field(_, f) => f.as_ref(),
         }
     }
     fn header(&self) -> &lfw::stream::Header {
         match self {
             Opened::Lazy(d) => d.header(),
-            Opened::Memory(d) => d.header(),
+            Opened::Memory(d) | Opened::Field(d, _) => d.header(),
         }
     }
     /// Bytes used and complete chunks.
     fn used(&self) -> (u64, usize) {
         match self {
             Opened::Lazy(d) => (d.index().bytes_used, d.index().chunks.len()),
-            Opened::Memory(d) => (d.usage().bytes, d.usage().chunks as usize),
+            Opened::Memory(d) | Opened::Field(d, _) => (d.usage().bytes, d.usage().chunks as usize),
         }
     }
 }
@@ -156,8 +164,8 @@ fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
     drop(dec);
     let rays: usize = h.dims.iter().product();
     // The same chroma ratio as the stream's (layer 0 holds it too).
-    let chroma = (h.colour != lfw::stream::Colour::None && h.channels >= 3)
-        .then(|| h.steps[1] / h.steps[0]);
+    let chroma =
+        (h.colour != lfw::stream::Colour::None && h.channels >= 3).then(|| h.steps[1] / h.steps[0]);
     let enc = lfw::stream::encode(
         orig,
         &EncodeOptions {
@@ -459,9 +467,14 @@ impl Input {
         if is_haar(&h) && h.layers <= 1 {
             let dec = LazyDecoder::new(bytes)?;
             f(&dec, dec.header(), dec.index().bytes_used)
-        } else {
+        } else if is_haar(&h) {
             let dec = Decoder::new(bytes)?;
             f(&dec, dec.header(), dec.usage().bytes)
+        } else {
+            // CDF axes: one whole decode, not a biorthogonal query per ray.
+            let dec = Decoder::new(bytes)?;
+            let field = dec.decode_field()?;
+            f(&field, dec.header(), dec.usage().bytes)
         }
     }
 }

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! cargo run --release -p lfw-tools --bin rd -- DATASET_DIR... [--quick] [--out DIR] [--force]
-//!     [--reference DIR] [--no-peers]
+//!     [--reference DIR] [--no-peers] [--peers-from DIR]
 //! ```
 //!
 //! For each dataset (a folder of `view_RR_CC.png`) it runs lfw at a sweep of
@@ -43,6 +43,7 @@ struct Opts {
     force: bool,
     reference: Option<PathBuf>,
     no_peers: bool,
+    peers_from: Option<PathBuf>,
 }
 
 fn parse_args() -> Res<Opts> {
@@ -53,6 +54,7 @@ fn parse_args() -> Res<Opts> {
         force: false,
         reference: None,
         no_peers: false,
+        peers_from: None,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -60,12 +62,15 @@ fn parse_args() -> Res<Opts> {
             "--quick" => o.quick = true,
             "--force" => o.force = true,
             "--no-peers" => o.no_peers = true,
+            "--peers-from" => {
+                o.peers_from = Some(args.next().ok_or("--peers-from needs a folder")?.into())
+            }
             "--out" => o.out = Some(args.next().ok_or("--out needs a folder")?.into()),
             "--reference" => {
                 o.reference = Some(args.next().ok_or("--reference needs a folder")?.into())
             }
             "-h" | "--help" => {
-                println!("usage: rd DATASET_DIR... [--quick] [--out DIR] [--force] [--reference DIR] [--no-peers]");
+                println!("usage: rd DATASET_DIR... [--quick] [--out DIR] [--force] [--reference DIR] [--no-peers] [--peers-from DIR]");
                 std::process::exit(0);
             }
             s if s.starts_with("--") => return Err(format!("unknown option {s}")),
@@ -73,7 +78,7 @@ fn parse_args() -> Res<Opts> {
         }
     }
     if o.datasets.is_empty() {
-        return Err("usage: rd DATASET_DIR... [--quick] [--out DIR] [--force] [--reference DIR] [--no-peers]".into());
+        return Err("usage: rd DATASET_DIR... [--quick] [--out DIR] [--force] [--reference DIR] [--no-peers] [--peers-from DIR]".into());
     }
     Ok(o)
 }
@@ -149,12 +154,18 @@ fn real_main() -> Res<()> {
         }
     }
 
-    let (peers, skipped) = if o.no_peers {
+    let (peers, skipped) = if o.no_peers || o.peers_from.is_some() {
         (
             Vec::new(),
             peers::PeerKind::ALL
                 .iter()
-                .map(|&k| (k, "--no-peers".to_string()))
+                .map(|&k| {
+                    let why = match &o.peers_from {
+                        Some(d) => format!("not re-run: points reloaded from {}", d.display()),
+                        None => "--no-peers".to_string(),
+                    };
+                    (k, why)
+                })
                 .collect(),
         )
     } else {
@@ -181,6 +192,17 @@ fn real_main() -> Res<()> {
             Err(e) => {
                 eprintln!("rd: lfw sweep skipped: {e}");
                 lfw_skip = Some(e);
+            }
+        }
+        if let Some(dir) = &o.peers_from {
+            // Peer points an earlier run of this tool measured on this machine.
+            let f = dir.join(format!("rd-{}.jsonl", views.name));
+            let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
+            for l in text.lines().filter(|l| !l.trim().is_empty()) {
+                let p = Point::from_jsonl(l)?;
+                if !p.codec.starts_with("lfw") {
+                    points.push(p);
+                }
             }
         }
         for peer in &peers {
@@ -274,6 +296,25 @@ fn real_main() -> Res<()> {
         md.push_str("Peers run in this session:\n\n");
         for p in &peers {
             let _ = writeln!(md, "- `{}`: {}", p.kind.codec(), p.version);
+        }
+        if let Some(dir) = &o.peers_from {
+            // The versions that earlier run recorded.
+            let f = dir.join(format!("rd-{}.md", views.name));
+            let old = std::fs::read_to_string(&f).unwrap_or_default();
+            let _ = writeln!(
+                md,
+                "none; their points are those `rd` measured on this machine in an earlier run, reloaded from `{}`, with these versions:\n",
+                dir.display()
+            );
+            for l in old
+                .lines()
+                .skip_while(|l| !l.starts_with("Peers run in this session"))
+                .skip(1)
+                .take_while(|l| !l.starts_with("Skipped"))
+                .filter(|l| l.starts_with("- "))
+            {
+                let _ = writeln!(md, "{l}");
+            }
         }
         if skipped.is_empty() && lfw_skip.is_none() {
             md.push_str("\nSkipped: none.\n");
