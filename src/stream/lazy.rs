@@ -1003,8 +1003,10 @@ impl<B: ByteSource> LazyDecoder<B> {
     /// there is one, else the whole chain. Returns the first damage seen.
     #[inline]
     fn run(&self, idx: [usize; 4], out: &mut [f32]) -> Option<Error> {
-        match self.table().and_then(|t| Some((t, t.entry(idx)?))) {
-            Some((t, e)) => self.query_from(t.level, e, idx, out),
+        // The table is of the stored field (lfw §3.5); query_chunks maps itself.
+        let stored = self.chain.shear.stored(idx);
+        match self.table().and_then(|t| Some((t, t.entry(stored)?))) {
+            Some((t, e)) => self.query_from(t.level, e, stored, out),
             None => query_chunks(&self.chain, &self.index.header, self, idx, out),
         }
     }
