@@ -43,12 +43,20 @@ fn field(dims: [usize; 4], c: usize) -> LightField {
     LightField::new(dims, c, Samples::U8(v)).unwrap()
 }
 
+/// Largest eigenvalue of `M^-T M^-1` for the inverse BT.601 YCbCr matrix
+/// `M^-1 = [[1, 0, 1.402], [1, -0.344136, -0.714136], [1, 1.772, 0]]`
+/// (power iteration by hand): RGB squared error per YCbCr squared error, at most.
+const YCBCR_GAIN: f64 = 4.75;
+
 fn opts(step: f32, layers: usize, coder: Coder) -> EncodeOptions {
     EncodeOptions {
         rate: Rate::Step(step),
         chunk_nodes: 7,
         coder,
         layers,
+        // A fixed chroma ratio: the automatic one depends on the step, and
+        // layer 0 is compared with an encode at its own (coarser) step.
+        chroma: Some(1.0),
         ..EncodeOptions::default()
     }
 }
@@ -100,9 +108,14 @@ fn layered_full_decode_equals_single_layer_at_the_final_step() {
                     vals, single,
                     "{coder:?} {wavelets:?} step {step} layers {layers}"
                 );
-                // And within the quantiser's bound (orthonormal: MSE < step^2).
+                // And within the quantiser's bound: MSE < step^2 per YCbCr
+                // channel, times the largest eigenvalue of M^-T M^-1 of the
+                // inverse BT.601 matrix (4.749, computed by hand) in RGB.
                 let m = mse(&vals, &lf);
-                assert!(m < (step * step) as f64, "mse {m} at step {step}");
+                assert!(
+                    m < YCBCR_GAIN * (step * step) as f64,
+                    "mse {m} at step {step}"
+                );
             }
         }
     }
@@ -176,9 +189,10 @@ fn every_chunk_prefix_decodes_and_quality_never_drops() {
         let d = Decoder::new(&enc.bytes[..end]).unwrap();
         let m = mse(&d.decode_values().unwrap(), &lf);
         // Refining one coefficient can move it away from its true value
-        // (the reconstruction offset is below the bin centre), so allow a
-        // rise of 0.5 % of the MSE per chunk; at layer ends it must fall.
-        assert!(m <= last * 1.005, "chunk {i}: mse {m} after {last}");
+        // (the reconstruction offset is below the bin centre), and the
+        // inverse YCbCr matrix spreads a chroma error over RGB, so allow a
+        // rise of 2 % of the MSE per chunk; at layer ends it must fall.
+        assert!(m <= last * 1.02, "chunk {i}: mse {m} after {last}");
         if d.usage().layers_complete > layer_seen {
             layer_seen = d.usage().layers_complete;
         }
@@ -200,7 +214,7 @@ fn every_chunk_prefix_decodes_and_quality_never_drops() {
     for w in at_ends.windows(2) {
         assert!(w[1] < w[0], "{at_ends:?}");
     }
-    assert!(*at_ends.last().unwrap() < 1.0);
+    assert!(*at_ends.last().unwrap() < YCBCR_GAIN);
 }
 
 #[test]
@@ -313,12 +327,13 @@ fn bad_layer_counts_and_orders_are_errors() {
 #[test]
 fn single_layer_streams_are_unchanged() {
     let lf = field([3, 5, 6, 7], 3);
-    let a = encode(&lf, &opts(3.0, 1, Coder::Zstd)).unwrap();
+    let a = encode(&lf, &opts(3.0, 1, EncodeOptions::default().coder)).unwrap();
     let b = encode(
         &lf,
         &EncodeOptions {
             rate: Rate::Step(3.0),
             chunk_nodes: 7,
+            chroma: Some(1.0),
             ..EncodeOptions::default()
         },
     )

@@ -340,6 +340,9 @@ pub(crate) fn merge(
                 .collect()
         })
         .collect();
+    // Weighted mode (lfw §3.3): each subband's step is divided by its weight.
+    let weights = (header.mode == crate::stream::Mode::LossyWeighted)
+        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets));
     // Breadth-first over the merged tree: per node its grid position and
     // its state in every layer (`k_layers` states per node).
     let mut pos: Vec<[usize; 4]> = vec![[0; 4]];
@@ -364,8 +367,9 @@ pub(crate) fn merge(
             .map(|(p, s)| {
                 let mut b = Block::default();
                 for (t, ns) in p.iter().zip(s.chunks(k_layers)) {
+                    let w = weights.as_ref().and_then(|w| w.get(level)).copied();
                     merge_node(
-                        &per, &locate, &steps, &layout, level, levels, c, *t, ns, &mut b,
+                        &per, &locate, &steps, w, &layout, level, levels, c, *t, ns, &mut b,
                     )?;
                 }
                 Ok(b)
@@ -450,6 +454,7 @@ fn merge_node(
     per: &[Vec<LayerChunk>],
     locate: &(impl Fn(usize, u64, usize) -> St + Sync),
     steps: &[Vec<Quantiser>],
+    weights: Option<[f32; 16]>,
     layout: &Layout,
     level: usize,
     levels: usize,
@@ -512,7 +517,12 @@ fn merge_node(
                 if acc != 0 {
                     sig |= 1 << b;
                     let qi = acc.clamp(-(1 << 30), 1 << 30) as i32;
-                    out.vals.push(q.dequantise(qi));
+                    let w = weights.map_or(1.0, |r| r[b as usize]);
+                    let qb = Quantiser {
+                        step: q.step / w,
+                        offset: q.offset,
+                    };
+                    out.vals.push(qb.dequantise(qi));
                 }
             }
         }
