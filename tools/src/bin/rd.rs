@@ -288,7 +288,11 @@ fn real_main() -> Res<()> {
                 .map(|d| d.display().to_string())
                 .collect::<Vec<_>>()
                 .join(" "),
-            if o.quick { " --quick" } else { "" },
+            if o.quick { " --quick" } else { "" }.to_string()
+                + &o.peers_from
+                    .as_ref()
+                    .map(|d| format!(" --peers-from {}", d.display()))
+                    .unwrap_or_default(),
             utc_now(),
             machine()
         );
