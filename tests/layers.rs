@@ -479,3 +479,24 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     assert!(last["psnr_full"].is_null(), "{last}");
     assert!(frames[0]["psnr_full"].as_f64().is_some_and(f64::is_finite));
 }
+
+/// Odd dims (9 views) give subband weights other than 1 in weighted mode
+/// (lfw §3.3): the merged layers must be dequantised with them too.
+#[test]
+fn layered_decode_with_odd_dims_equals_single_layer() {
+    let lf = field([5, 3, 9, 6], 3);
+    use lfw::transform::Wavelet;
+    for wavelets in [[Wavelet::Haar; 2], [Wavelet::Cdf53, Wavelet::Cdf97]] {
+        let o = |layers| EncodeOptions {
+            wavelets,
+            ..opts(2.0, layers, Coder::Range)
+        };
+        let one = encode(&lf, &o(1)).unwrap();
+        let three = encode(&lf, &o(3)).unwrap();
+        assert_eq!(
+            Decoder::new(&three.bytes).unwrap().decode_values().unwrap(),
+            Decoder::new(&one.bytes).unwrap().decode_values().unwrap(),
+            "{wavelets:?}"
+        );
+    }
+}
