@@ -1108,12 +1108,24 @@ impl Chain {
     /// pyramid: returns the transformed-domain value of every channel at `idx`.
     #[inline]
     pub(crate) fn walk_f32(&self, store: &impl NodeStore<f32>, idx: [usize; 4]) -> [f32; 4] {
-        let mut l = self.header.levels;
-        if l == 0 {
+        if self.header.levels == 0 {
             return self.root_only(store);
         }
-        let mut s = [0f32; 4];
-        let mut node = Some(0usize);
+        self.walk_f32_from(store, idx, self.header.levels, 0, [0.0; 4])
+    }
+
+    /// [`walk_f32`](Self::walk_f32) from node `node` of level `l`, entered
+    /// with scaling values `s` (the lazy reader's start table begins there).
+    #[inline]
+    pub(crate) fn walk_f32_from(
+        &self,
+        store: &impl NodeStore<f32>,
+        idx: [usize; 4],
+        mut l: usize,
+        node: usize,
+        mut s: [f32; 4],
+    ) -> [f32; 4] {
+        let mut node = Some(node);
         while l >= 1 {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
@@ -1143,13 +1155,25 @@ impl Chain {
     /// Top-down walk over any [`NodeStore`] for the integer S-transform pyramid.
     #[inline]
     pub(crate) fn walk_i32(&self, store: &impl NodeStore<i32>, idx: [usize; 4]) -> [i32; 4] {
-        let levels = self.header.levels;
-        if levels == 0 {
+        if self.header.levels == 0 {
             return self.root_only(store);
         }
-        let mut s = [0i32; 4];
-        let mut node = Some(0usize);
-        for l in (1..=levels).rev() {
+        self.walk_i32_from(store, idx, self.header.levels, 0, [0; 4])
+    }
+
+    /// [`walk_i32`](Self::walk_i32) from node `node` of level `top`,
+    /// entered with scaling values `s`.
+    #[inline]
+    pub(crate) fn walk_i32_from(
+        &self,
+        store: &impl NodeStore<i32>,
+        idx: [usize; 4],
+        top: usize,
+        node: usize,
+        mut s: [i32; 4],
+    ) -> [i32; 4] {
+        let mut node = Some(node);
+        for l in (1..=top).rev() {
             let Some(ni) = node else { break };
             let slot = slot_of(idx, l);
             let next = store.with_node(ni, l, |nd, vals| {

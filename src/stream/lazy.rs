@@ -437,16 +437,6 @@ fn child(nd: &Node, slot: u32) -> Option<usize> {
     Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
 }
 
-/// Child slot of the level-`l` node holding sample `idx` (bit `l - 1` of each index).
-#[inline]
-fn slot_of(idx: [usize; 4], l: usize) -> u32 {
-    let sh = l - 1;
-    (((idx[0] >> sh) & 1) << 3
-        | ((idx[1] >> sh) & 1) << 2
-        | ((idx[2] >> sh) & 1) << 1
-        | ((idx[3] >> sh) & 1)) as u32
-}
-
 /// Chunk lookup shared by the lazy and the incremental decoder.
 pub(crate) trait Chunks {
     /// Where the chunks are.
@@ -1029,27 +1019,7 @@ impl<B: ByteSource> LazyDecoder<B> {
                 *x = w as i32;
             }
             if e[0] < BROKEN {
-                let mut node = Some(e[0] as usize);
-                for l in (1..=level).rev() {
-                    let Some(ni) = node else { break };
-                    let slot = slot_of(idx, l);
-                    let next = store.with_node(ni, l, |nd, vals: &[i32]| {
-                        let next = child(nd, slot);
-                        if let Some(n) = next {
-                            NodeStore::<i32>::prefetch(&store, n, l - 1);
-                        }
-                        chain.step_i32(
-                            l,
-                            slot,
-                            &nd.sig,
-                            |p| vals.get(p).copied().unwrap_or(0),
-                            &mut s,
-                        );
-                        next
-                    });
-                    let Some(next) = next else { break };
-                    node = next;
-                }
+                s = chain.walk_i32_from(&store, idx, level, e[0] as usize, s);
             }
             chain.finish_i32(s, out);
         } else {
@@ -1057,34 +1027,11 @@ impl<B: ByteSource> LazyDecoder<B> {
             for (x, &w) in s.iter_mut().zip(&e[1..]) {
                 *x = f32::from_bits(w);
             }
-            let mut l = level;
             if e[0] >= BROKEN {
-                l = (e[0] - BROKEN) as usize;
+                chain.missing_below((e[0] - BROKEN) as usize, &mut s);
             } else {
-                let mut node = Some(e[0] as usize);
-                while l >= 1 {
-                    let Some(ni) = node else { break };
-                    let slot = slot_of(idx, l);
-                    let next = store.with_node(ni, l, |nd, vals: &[f32]| {
-                        let next = child(nd, slot);
-                        if let Some(n) = next {
-                            NodeStore::<f32>::prefetch(&store, n, l - 1);
-                        }
-                        chain.step_f32(
-                            l,
-                            slot,
-                            &nd.sig,
-                            |p| vals.get(p).copied().unwrap_or(0.0),
-                            &mut s,
-                        );
-                        next
-                    });
-                    let Some(next) = next else { break };
-                    node = next;
-                    l -= 1;
-                }
+                s = chain.walk_f32_from(&store, idx, level, e[0] as usize, s);
             }
-            chain.missing_below(l, &mut s);
             chain.finish_f32(s, out);
         }
         store.err.into_inner()
