@@ -199,6 +199,9 @@ pub struct Decoder {
     /// built on the first point query: CDF synthesis functions overlap, so
     /// a query reads the chain plus its neighbours (issue 4, eval_point).
     placed: std::sync::OnceLock<Placed>,
+    /// The whole field (interleaved, clamped values) of a stream with
+    /// disparity-compensated lifting, built on the first point query.
+    decoded: std::sync::OnceLock<Vec<f32>>,
 }
 
 /// Coefficient planes in the Mallat layout of the transform, one per channel.
@@ -432,6 +435,7 @@ impl Decoder {
             hw,
             usage,
             placed: std::sync::OnceLock::new(),
+            decoded: std::sync::OnceLock::new(),
         })
     }
 
@@ -488,6 +492,9 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
+        if self.header.disparity != [0, 0] {
+            return self.query_compensated(idx, out);
+        }
         let idx = self.chain.shear.stored(idx);
         if self.header.wavelets != [Wavelet::Haar; 2] {
             self.query_biorthogonal(idx, out);
@@ -542,6 +549,23 @@ impl Decoder {
                 }
                 self.chain.finish_i32(s, out);
             }
+        }
+    }
+
+    /// Point query of a stream with disparity-compensated lifting (lfw
+    /// §3.6): the shifted reads of every camera-axis step widen the support
+    /// of a sample to whole rows of views, so the first query decodes the
+    /// whole field once and later ones read it.
+    #[cold]
+    fn query_compensated(&self, idx: [usize; 4], out: &mut [f32]) {
+        let values = self
+            .decoded
+            .get_or_init(|| self.decode_values().unwrap_or_default());
+        let c = self.header.channels;
+        let st = crate::field::strides(self.header.dims, c);
+        let o = idx[0] * st[0] + idx[1] * st[1] + idx[2] * st[2] + idx[3] * c;
+        for (ch, x) in out.iter_mut().enumerate().take(c) {
+            *x = values.get(o + ch).copied().unwrap_or(0.0);
         }
     }
 
@@ -790,7 +814,12 @@ impl Decoder {
                 }
             });
         } else {
-            let planes = self.planes(f32::from_bits, transform::inverse_f32)?;
+            let planes = match self.header.disparity_px() {
+                None => self.planes(f32::from_bits, transform::inverse_f32)?,
+                Some(d) => self.planes(f32::from_bits, |p, dims, w| {
+                    transform::inverse_f32_compensated(p, dims, w, d)
+                })?,
+            };
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
                 let (lo, len) = (b * 4096, o.len() / c);

@@ -41,11 +41,14 @@ fn plane_at_disparity(dims: [usize; 4], p: i64) -> (LightField, Vec<u8>) {
     (LightField::new(dims, 3, Samples::U8(v)).unwrap(), base)
 }
 
+/// Options with the circular shear `shear` and no disparity-compensated
+/// lifting (tests/disparity.rs covers that).
 fn opts(rate: Rate, wavelets: [Wavelet; 2], shear: Option<[i8; 2]>) -> EncodeOptions {
     EncodeOptions {
         wavelets,
         rate,
         shear,
+        disparity: Some([0.0, 0.0]),
         ..EncodeOptions::default()
     }
 }

@@ -59,6 +59,13 @@ pub struct Args {
     /// from the views' disparity), `S` for both camera axes, or `S1,S2`.
     #[arg(long, default_value = "auto")]
     shear: String,
+    /// Disparity-compensated lifting along the camera axes (lfw §3.6), for
+    /// lossy streams with cdf53 or cdf97 camera axes: `auto` (estimated to an
+    /// eighth of a pixel, used instead of a whole-pixel shear; only when
+    /// `--shear` is `auto`), `off`, `D` for both camera axes or `D1,D2`
+    /// (pixels per view step).
+    #[arg(long, default_value = "auto")]
+    disparity: String,
     /// Overwrite the output if it exists.
     #[arg(long)]
     force: bool,
@@ -102,6 +109,26 @@ pub fn parse_shear(s: &str) -> Result<Option<[i8; 2]>> {
     }))
 }
 
+/// Parses `auto` (`None`), `off` (`[0, 0]`), `D` or `D1,D2` for `--disparity`.
+pub fn parse_disparity(s: &str) -> Result<Option<[f64; 2]>> {
+    match s {
+        "auto" => return Ok(None),
+        "off" => return Ok(Some([0.0; 2])),
+        _ => {}
+    }
+    let one = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|d| d.is_finite())
+            .ok_or_else(|| Error::param(format!("bad disparity '{v}' (auto, off, D or D1,D2)")))
+    };
+    Ok(Some(match s.split_once(',') {
+        Some((a, b)) => [one(a)?, one(b)?],
+        None => [one(s)?; 2],
+    }))
+}
+
 #[derive(serde::Serialize)]
 struct Report<'a> {
     input: &'a str,
@@ -109,6 +136,8 @@ struct Report<'a> {
     dims: [usize; 4],
     channels: usize,
     shear: [i8; 2],
+    /// Pixels per view step of the compensated lifting (`[0, 0]` for none).
+    disparity: [f64; 2],
     seconds: f64,
     #[serde(flatten)]
     stats: EncodeStats,
@@ -138,6 +167,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(o) => return Err(Error::param(format!("unknown coder '{o}' (zstd, range)"))),
     };
     let shear = parse_shear(&a.shear)?;
+    let disparity = parse_disparity(&a.disparity)?;
     let field = load(&a.input)?;
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("encoding {}", a.input));
@@ -151,6 +181,7 @@ pub fn run(a: Args) -> Result<()> {
             coder,
             layers: a.layers,
             shear,
+            disparity,
             ..EncodeOptions::default()
         },
     );
@@ -161,12 +192,14 @@ pub fn run(a: Args) -> Result<()> {
         use std::io::Write;
         w.write_all(&enc.bytes).map_err(|e| Error::io(&a.output, e))
     })?;
+    let header = lfw::stream::Header::parse(&enc.bytes, &lfw::stream::Limits::default())?;
     let r = Report {
         input: &a.input,
         output: &a.output,
         dims: field.dims(),
         channels: field.channels(),
-        shear: lfw::stream::Header::parse(&enc.bytes, &lfw::stream::Limits::default())?.shear,
+        shear: header.shear,
+        disparity: header.disparity_px().unwrap_or([0.0; 2]),
         seconds,
         stats: enc.stats,
     };
@@ -179,6 +212,7 @@ pub fn run(a: Args) -> Result<()> {
     println!("bpp            {:.5}", s.bpp);
     println!("step           {} (per channel {:?})", s.step, s.steps);
     println!("shear          {:?} px per view step", r.shear);
+    println!("disparity      {:?} px per view step", r.disparity);
     if let Some(p) = s.psnr_estimate {
         println!("psnr_estimate  {p:.3} dB (transform domain, before rounding)");
     }

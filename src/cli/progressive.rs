@@ -175,6 +175,8 @@ fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
             offset: h.offset,
             coder: h.coder,
             layers: 1,
+            shear: Some(h.shear),
+            disparity: Some(h.disparity_px().unwrap_or([0.0; 2])),
             ..EncodeOptions::default()
         },
     )?;

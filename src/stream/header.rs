@@ -16,6 +16,11 @@ pub const VERSION_MINOR: u16 = 0;
 /// Minor version of streams that use a 1.1 feature (a view shear, bytes
 /// 61-62), so that a 1.0 reader, which would ignore it, is told.
 pub const VERSION_MINOR_SHEAR: u16 = 1;
+/// Minor version of streams with disparity-compensated lifting (byte 63 =
+/// 1, lfw §3.6), which a 1.0 or 1.1 reader would decode wrongly.
+pub const VERSION_MINOR_DISPARITY: u16 = 2;
+/// Units of [`Header::disparity`]: eighths of a pixel.
+pub const DISPARITY_UNIT: f64 = 0.125;
 /// Header length of version 1.0, in bytes.
 pub const HEADER_LEN: usize = 144;
 
@@ -98,6 +103,11 @@ pub struct Header {
     /// with view `(i1, i2)` shifted circularly by `s1 (i1 - N1/2)` pixels
     /// on `d1` and `s2 (i2 - N2/2)` on `d2`; `[0, 0]` is no shear.
     pub shear: [i8; 2],
+    /// Disparity `[δ1, δ2]` of the compensated lifting along the camera
+    /// axes (lfw §3.6), in eighths of a pixel per view step ([`DISPARITY_UNIT`]);
+    /// `[0, 0]` is plain lifting. Stored in bytes 61-62 with byte 63 = 1, so
+    /// a stream has a shear or a disparity, never both.
+    pub disparity: [i8; 2],
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -116,6 +126,12 @@ impl Header {
     pub fn axis_wavelets(&self) -> [Wavelet; 4] {
         let [a, b] = self.wavelets;
         [a, a, b, b]
+    }
+
+    /// The disparity of the compensated lifting in pixels per view step
+    /// (`None` for plain lifting), as [`crate::transform::forward_f32_compensated`] takes it.
+    pub fn disparity_px(&self) -> Option<[f64; 2]> {
+        (self.disparity != [0, 0]).then(|| self.disparity.map(|v| v as f64 * DISPARITY_UNIT))
     }
 
     /// The pyramid layout of the dims.
@@ -174,8 +190,14 @@ impl Header {
         } else {
             0
         });
-        b.extend_from_slice(&self.shear.map(|v| v as u8));
-        b.push(0);
+        // Bytes 61-63: a view shear (byte 63 = 0) or a disparity (byte 63 = 1).
+        if self.disparity != [0, 0] {
+            b.extend_from_slice(&self.disparity.map(|v| v as u8));
+            b.push(1);
+        } else {
+            b.extend_from_slice(&self.shear.map(|v| v as u8));
+            b.push(0);
+        }
         for v in self.geometry.lo.iter().chain(self.geometry.hi.iter()) {
             b.extend_from_slice(&v.to_le_bytes());
         }
@@ -304,7 +326,21 @@ impl Header {
             .validate(dims)
             .map_err(|e| Error::format(64, e.to_string()))?;
         let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
-        let shear = [bytes[61] as i8, bytes[62] as i8];
+        let pair = [bytes[61] as i8, bytes[62] as i8];
+        let (shear, disparity) = match bytes[63] {
+            0 => (pair, [0; 2]),
+            1 => {
+                // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
+                if mode == Mode::Lossless || wavelets[0] == Wavelet::Haar {
+                    return Err(Error::format(
+                        63,
+                        "a disparity needs lossy mode and CDF 5/3 or 9/7 on the camera axes",
+                    ));
+                }
+                ([0; 2], pair)
+            }
+            v => return Err(Error::format(63, format!("unknown view alignment {v}"))),
+        };
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[128..136]);
         let total_nodes = u64::from_le_bytes(a);
@@ -352,6 +388,7 @@ impl Header {
             offset,
             steps,
             shear,
+            disparity,
             geometry,
             total_nodes,
             total_chunks,

@@ -56,6 +56,12 @@ pub struct EncodeOptions {
     /// View shear `[s1, s2]` in pixels per view step (lfw §3.5); `None`
     /// estimates it from the field ([`shear::estimate`]).
     pub shear: Option<[i8; 2]>,
+    /// Disparity-compensated lifting along the camera axes (lfw §3.6):
+    /// `[δ1, δ2]` in pixels per view step (rounded to eighths). `None`
+    /// estimates it ([`shear::estimate_disparity`]) when the camera axes use
+    /// CDF 5/3 or 9/7 in lossy mode and `shear` is `None`; otherwise a stream
+    /// has no disparity. `Some([0.0, 0.0])` turns it off.
+    pub disparity: Option<[f64; 2]>,
 }
 
 impl Default for EncodeOptions {
@@ -71,6 +77,7 @@ impl Default for EncodeOptions {
             coder: Coder::Range,
             layers: 1,
             shear: None,
+            disparity: None,
         }
     }
 }
@@ -148,11 +155,46 @@ pub fn process_cpu_ticks() -> u64 {
         .unwrap_or(0)
 }
 
+/// The disparity of the compensated lifting (lfw §3.6) in eighths of a
+/// pixel: [`EncodeOptions::disparity`] or the estimate, `[0, 0]` for none.
+fn choose_disparity(field: &LightField, opts: &EncodeOptions, lossless: bool) -> Result<[i8; 2]> {
+    let cdf = opts.wavelets[0] != Wavelet::Haar;
+    match opts.disparity {
+        Some([0.0, 0.0]) => Ok([0, 0]),
+        Some(d) => {
+            if lossless || !cdf {
+                return Err(Error::param(
+                    "a disparity needs lossy mode and cdf53 or cdf97 on the camera axes",
+                ));
+            }
+            if opts.shear.is_some_and(|s| s != [0, 0]) {
+                return Err(Error::param("give a view shear or a disparity, not both"));
+            }
+            let unit = crate::stream::header::DISPARITY_UNIT;
+            let lim = 127.0 * unit;
+            if d.iter().any(|v| !v.is_finite() || v.abs() > lim) {
+                return Err(Error::param(format!(
+                    "disparity {d:?} must be finite and within +-{lim} px per view step"
+                )));
+            }
+            Ok(d.map(|v| (v / unit).round() as i8))
+        }
+        None if cdf && !lossless && opts.shear.is_none() => Ok(shear::estimate_disparity(field)),
+        None => Ok([0, 0]),
+    }
+}
+
 /// Encodes a light field into a `.lfw` stream (formats/lfw.md).
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
-    let shear = opts.shear.unwrap_or_else(|| shear::estimate(field));
+    let lossless = opts.rate == Rate::Lossless;
+    let disparity = choose_disparity(field, opts, lossless)?;
+    let shear = match (disparity, opts.shear) {
+        ([0, 0], None) => shear::estimate(field),
+        ([0, 0], Some(s)) => s,
+        _ => [0, 0],
+    };
     let view_shear = Shear::new(field.dims(), shear);
     let sheared;
     let field = if view_shear.is_identity() {
@@ -176,7 +218,6 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     if !((0.0..1.0).contains(&opts.offset) && chroma_ok) {
         return Err(Error::param("offset must be in [0, 1) and chroma > 0"));
     }
-    let lossless = opts.rate == Rate::Lossless;
     crate::stream::layers::check_options(opts.layers, lossless)?;
     let colour = match (c >= 3, lossless) {
         (false, _) => Colour::None,
@@ -184,7 +225,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         (true, false) => Colour::Ycbcr601,
     };
     let mut header = Header {
-        version_minor: if view_shear.is_identity() {
+        version_minor: if disparity != [0, 0] {
+            crate::stream::header::VERSION_MINOR_DISPARITY
+        } else if view_shear.is_identity() {
             crate::stream::header::VERSION_MINOR
         } else {
             crate::stream::header::VERSION_MINOR_SHEAR
@@ -208,6 +251,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         } else {
             shear
         },
+        disparity,
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
@@ -241,9 +285,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
     phase("colour", &mut clock);
-    planes
-        .par_chunks_mut(n)
-        .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?;
+    match header.disparity_px() {
+        None => planes
+            .par_chunks_mut(n)
+            .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
+        // The compensated passes spread each level over threads themselves.
+        Some(d) => planes
+            .chunks_mut(n)
+            .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, d))?,
+    }
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
     let weights = quant::subband_weights(dims, w);

@@ -86,6 +86,7 @@
 //! 5/3 on the camera axes with 9/7 on the pixel axes is the compromise when
 //! random access matters.
 
+mod compensate;
 mod eval;
 mod haar;
 mod lifting;
@@ -207,6 +208,56 @@ pub fn forward_f32(data: &mut [f32], dims: [usize; 4], wavelets: [Wavelet; 4]) -
 pub fn inverse_f32(data: &mut [f32], dims: [usize; 4], wavelets: [Wavelet; 4]) -> Result<()> {
     check_plane(data.len(), dims)?;
     pyramid::inverse(data, dims, wavelets, &pyramid::F32Kernels);
+    Ok(())
+}
+
+/// Largest disparity magnitude of [`forward_f32_compensated`], in pixels per view step.
+pub const MAX_DISPARITY: f64 = 16.0;
+
+fn check_compensated(wavelets: [Wavelet; 4], disparity: [f64; 2]) -> Result<()> {
+    if wavelets[0] == Wavelet::Haar || wavelets[1] == Wavelet::Haar {
+        return Err(Error::param(
+            "disparity-compensated lifting needs CDF 5/3 or 9/7 on the camera axes",
+        ));
+    }
+    if disparity
+        .iter()
+        .any(|d| !d.is_finite() || d.abs() > MAX_DISPARITY)
+    {
+        return Err(Error::param(format!(
+            "disparity {disparity:?} is not finite or exceeds {MAX_DISPARITY} px per view step"
+        )));
+    }
+    Ok(())
+}
+
+/// [`forward_f32`] with disparity-compensated lifting along the camera
+/// axes (lfw §3.6): each lifting step along
+/// `x1` (`x2`) reads its neighbour views shifted by `disparity[0]`
+/// (`disparity[1]`) pixels of `d1` (`d2`) per view step, interpolated.
+/// Needs CDF 5/3 or 9/7 on axes 0 and 1; `[0.0, 0.0]` equals [`forward_f32`].
+pub fn forward_f32_compensated(
+    data: &mut [f32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    disparity: [f64; 2],
+) -> Result<()> {
+    check_plane(data.len(), dims)?;
+    check_compensated(wavelets, disparity)?;
+    compensate::forward(data, dims, wavelets, disparity);
+    Ok(())
+}
+
+/// Inverse of [`forward_f32_compensated`].
+pub fn inverse_f32_compensated(
+    data: &mut [f32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    disparity: [f64; 2],
+) -> Result<()> {
+    check_plane(data.len(), dims)?;
+    check_compensated(wavelets, disparity)?;
+    compensate::inverse(data, dims, wavelets, disparity);
     Ok(())
 }
 

@@ -282,7 +282,13 @@ fn plane_pass<K: Kernels>(
 /// Axes 2 and 3 of one level (forward: 2 then 3; inverse: 3 then 2). When
 /// both split and a `(d1, d2)` plane fits in L2, each plane is done in one
 /// visit (saves a pass over memory); otherwise axis by axis.
-fn pixel_axes<K: Kernels>(blk: &mut [K::T], lo: [usize; 4], wav: [Wavelet; 2], fwd: bool, k: &K) {
+pub(super) fn pixel_axes<K: Kernels>(
+    blk: &mut [K::T],
+    lo: [usize; 4],
+    wav: [Wavelet; 2],
+    fwd: bool,
+    k: &K,
+) {
     let (m, n3) = (lo[2], lo[3]);
     if m > 1 && n3 > 1 && m * n3 <= PLANE_ELEMS {
         blk.par_chunks_mut(m * n3).for_each_init(
@@ -301,7 +307,7 @@ fn pixel_axes<K: Kernels>(blk: &mut [K::T], lo: [usize; 4], wav: [Wavelet; 2], f
 
 /// Runs `f` on the low block `lo` of the plane as a compact C-order array:
 /// the plane itself when `lo == dims`, otherwise a copy that is written back.
-fn with_low_block<T: Copy + Default + Send + Sync>(
+pub(super) fn with_low_block<T: Copy + Default + Send + Sync>(
     data: &mut [T],
     dims: [usize; 4],
     lo: [usize; 4],

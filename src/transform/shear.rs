@@ -129,80 +129,179 @@ impl Shear {
     }
 }
 
-/// The integer shear `[s1, s2]` in `-MAX_SHEAR..=MAX_SHEAR` that best aligns
-/// neighbouring views of `field`: per axis pair, the shift minimising the
-/// mean absolute difference between each view and its neighbour on that
-/// camera axis (all channels, on a subsample of about 2^20 pixel pairs per
-/// candidate). A candidate must beat no shear by 3%, so fields without a
-/// dominant disparity (or with dense camera axes) keep `[0, 0]`.
-pub fn estimate(field: &LightField) -> [i8; 2] {
-    let d = field.dims();
-    let c = field.channels();
-    let s = field.samples();
-    let at = |i: [usize; 4], ch: usize| {
-        s.get((((i[0] * d[1] + i[1]) * d[2] + i[2]) * d[3] + i[3]) * c + ch)
-    };
-    let mut best = [0i8; 2];
-    for axis in 0..2 {
-        let (nv, np) = (d[axis], d[axis + 2]);
-        if nv < 2 || np < 4 {
-            continue;
-        }
-        let pairs = (nv - 1) * d[1 - axis] * d[2] * d[3];
-        let stride = (pairs / (1 << 20)).max(1);
-        let max = (MAX_SHEAR as usize).min((np - 1) / 4) as i8;
-        let cost = |sh: i8| -> f64 {
-            let (mut sum, mut count) = (0f64, 0u64);
-            let mut k = 0usize;
-            while k < pairs {
-                // k enumerates (view pair, other camera index, i3, i4).
-                let i4 = k % d[3];
-                let i3 = (k / d[3]) % d[2];
-                let o = (k / (d[3] * d[2])) % d[1 - axis];
-                let v = k / (d[3] * d[2] * d[1 - axis]);
-                k += stride;
-                let a = if axis == 0 {
-                    [v, o, i3, i4]
-                } else {
-                    [o, v, i3, i4]
-                };
-                let mut b = a;
-                b[axis] += 1;
-                // The neighbour view at pixel + shift (inside the view only):
-                // content that moves by `sh` per view step is aligned by shear `sh`.
-                let p = a[axis + 2] as i64 + sh as i64;
-                if p < 0 || p >= np as i64 {
-                    continue;
-                }
-                b[axis + 2] = p as usize;
-                for ch in 0..c {
-                    sum += (at(b, ch) - at(a, ch)).abs() as f64;
-                }
-                count += 1;
-            }
-            if count == 0 {
-                f64::INFINITY
-            } else {
-                sum / count as f64
-            }
-        };
-        let costs: Vec<(i8, f64)> = (-max..=max)
+/// One float plane of a field (the mean of its channels) for the shift
+/// estimators, which compare neighbouring views row by row.
+struct Probe {
+    g: Vec<f32>,
+    d: [usize; 4],
+}
+
+impl Probe {
+    fn new(field: &LightField) -> Probe {
+        let (d, c) = (field.dims(), field.channels());
+        let s = field.samples();
+        let n: usize = d.iter().product();
+        let g = (0..n)
             .into_par_iter()
-            .map(|sh| (sh, cost(sh)))
+            .map(|i| (0..c).map(|ch| s.get(i * c + ch)).sum::<f32>() / c as f32)
+            .collect();
+        Probe { g, d }
+    }
+
+    /// Mean absolute difference between each view and its neighbour on
+    /// camera axis `axis`, read `t` pixels further along pixel axis
+    /// `axis + 2`, on every `r`-th row (about 2^20 pixel pairs); fractional
+    /// `t` interpolates the neighbour with the Lanczos-3 taps of the
+    /// compensated lifting (lfw §3.6). Reads that leave the view are
+    /// skipped; infinite when nothing is left.
+    fn cost(&self, axis: usize, t: f64) -> f64 {
+        let d = self.d;
+        let (h, w) = (d[2], d[3]);
+        let img = h * w;
+        let q = t.floor() as i64;
+        let f = t - t.floor();
+        // Lanczos-3 taps at offsets -2..=3 from floor(p + t).
+        let taps: Vec<(i64, f32)> = if f == 0.0 {
+            vec![(0, 1.0)]
+        } else {
+            let raw: Vec<f64> = (-2..=3).map(|k| lanczos3(f - k as f64)).collect();
+            let sum: f64 = raw.iter().sum();
+            (-2..=3)
+                .zip(raw)
+                .map(|(k, v)| (k, (v / sum) as f32))
+                .collect()
+        };
+        let (kmin, kmax) = (taps[0].0, taps[taps.len() - 1].0);
+        let pairs = (d[axis] - 1) * d[1 - axis];
+        let r = (pairs * img / (1 << 20)).max(1);
+        let view = |v: usize, o: usize| {
+            let (i1, i2) = if axis == 0 { (v, o) } else { (o, v) };
+            &self.g[(i1 * d[1] + i2) * img..(i1 * d[1] + i2 + 1) * img]
+        };
+        let (sum, count) = (0..pairs)
+            .into_par_iter()
+            .map(|k| {
+                let (v, o) = (k / d[1 - axis], k % d[1 - axis]);
+                let (a, b) = (view(v, o), view(v + 1, o));
+                let (mut sum, mut count) = (0f64, 0u64);
+                let mut acc = vec![0f32; w];
+                for y in (0..h).step_by(r) {
+                    let ra = &a[y * w..(y + 1) * w];
+                    acc.iter_mut().for_each(|x| *x = 0.0);
+                    let (lo, hi) = if axis == 0 {
+                        // Rows y + q + k of the neighbour.
+                        let (y0, y1) = (y as i64 + q + kmin, y as i64 + q + kmax);
+                        if y0 < 0 || y1 >= h as i64 {
+                            continue;
+                        }
+                        for &(off, wk) in &taps {
+                            let yy = (y as i64 + q + off) as usize;
+                            let rb = &b[yy * w..(yy + 1) * w];
+                            acc.iter_mut().zip(rb).for_each(|(x, &v)| *x += wk * v);
+                        }
+                        (0, w)
+                    } else {
+                        // Columns x + q + k of the neighbour's row y.
+                        let lo = (-(q + kmin)).clamp(0, w as i64) as usize;
+                        let hi = (w as i64 - (q + kmax)).clamp(lo as i64, w as i64) as usize;
+                        let rb = &b[y * w..(y + 1) * w];
+                        for &(off, wk) in &taps {
+                            let s0 = (lo as i64 + q + off) as usize;
+                            acc[lo..hi]
+                                .iter_mut()
+                                .zip(&rb[s0..s0 + (hi - lo)])
+                                .for_each(|(x, &v)| *x += wk * v);
+                        }
+                        (lo, hi)
+                    };
+                    let row: f32 = acc[lo..hi]
+                        .iter()
+                        .zip(&ra[lo..hi])
+                        .map(|(p, a)| (p - a).abs())
+                        .sum();
+                    sum += row as f64;
+                    count += (hi - lo) as u64;
+                }
+                (sum, count)
+            })
+            .reduce(|| (0.0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+        if count == 0 {
+            f64::INFINITY
+        } else {
+            sum / count as f64
+        }
+    }
+
+    /// The integer shift of [`estimate`] on camera axis `axis` (0 if none).
+    fn whole(&self, axis: usize) -> i8 {
+        let (nv, np) = (self.d[axis], self.d[axis + 2]);
+        if nv < 2 || np < 4 {
+            return 0;
+        }
+        let max = (MAX_SHEAR as usize).min((np - 1) / 4) as i8;
+        let costs: Vec<(i8, f64)> = (-max..=max)
+            .map(|sh| (sh, self.cost(axis, sh as f64)))
             .collect();
         let zero = costs
             .iter()
             .find(|x| x.0 == 0)
             .map_or(f64::INFINITY, |x| x.1);
-        if let Some(&(sh, v)) = costs
-            .iter()
-            .filter(|x| x.1.is_finite())
-            .min_by(|x, y| x.1.total_cmp(&y.1))
-        {
-            if v < 0.97 * zero {
-                best[axis] = sh;
-            }
+        pick(&costs, zero).unwrap_or(0)
+    }
+}
+
+fn lanczos3(u: f64) -> f64 {
+    if u.abs() < 1e-12 {
+        return 1.0;
+    }
+    if u.abs() >= 3.0 {
+        return 0.0;
+    }
+    let p = std::f64::consts::PI * u;
+    3.0 * p.sin() * (p / 3.0).sin() / (p * p)
+}
+
+/// The candidate of `costs` with the least finite cost, if it beats shift 0 by 3%.
+fn pick<T: Copy>(costs: &[(T, f64)], zero: f64) -> Option<T> {
+    costs
+        .iter()
+        .filter(|x| x.1.is_finite())
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .filter(|x| x.1 < 0.97 * zero)
+        .map(|x| x.0)
+}
+
+/// The integer shear `[s1, s2]` in `-MAX_SHEAR..=MAX_SHEAR` that best aligns
+/// neighbouring views of `field`: per axis pair, the shift minimising the
+/// mean absolute difference between each view and its neighbour on that
+/// camera axis (the mean of the channels, on about 2^20 pixel pairs per
+/// candidate). A candidate must beat no shear by 3%, so fields without a
+/// dominant disparity (or with dense camera axes) keep `[0, 0]`.
+pub fn estimate(field: &LightField) -> [i8; 2] {
+    let p = Probe::new(field);
+    [p.whole(0), p.whole(1)]
+}
+
+/// The disparity `[δ1, δ2]` of the compensated lifting (lfw §3.6), in
+/// eighths of a pixel per view step: per camera axis the integer shear of
+/// [`estimate`], refined to the eighth of a pixel within one pixel of it
+/// that minimises the interpolated mean absolute difference of
+/// neighbouring views. `[0, 0]` where no shift beats none by 3%.
+pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
+    let p = Probe::new(field);
+    let mut best = [0i8; 2];
+    for (axis, b) in best.iter_mut().enumerate() {
+        let (nv, np) = (p.d[axis], p.d[axis + 2]);
+        if nv < 2 || np < 16 {
+            continue;
         }
+        let centre = p.whole(axis) as i32 * 8;
+        let costs: Vec<(i8, f64)> = (centre - 7..=centre + 7)
+            .filter(|e| e.abs() <= 127)
+            .map(|e| (e as i8, p.cost(axis, e as f64 / 8.0)))
+            .collect();
+        let zero = p.cost(axis, 0.0);
+        *b = pick(&costs, zero).unwrap_or(0);
     }
     best
 }

@@ -1,0 +1,584 @@
+//! Disparity-compensated lifting along the camera axes (lfw §3.6).
+//!
+//! A camera array sees content that moves by a disparity of `δ` pixels per
+//! view step. The plain lifting steps along `x1` / `x2` predict a view from
+//! its neighbours *at the same pixel*, so every edge that moved leaves detail
+//! coefficients. Here each lifting step reads its neighbour views *shifted
+//! by the disparity* (the paper's transport of the sampling plane to the
+//! scene's depth, but by a fraction of a pixel, which a permutation cannot
+//! do). Lifting stays perfectly invertible whatever the shift operator is,
+//! because every step only adds a function of the other band (Chang, Zhu
+//! and Girod, *Light field compression using disparity-compensated lifting
+//! and shape adaptation*, IEEE TIP 2006).
+//!
+//! Conventions. Disparity `δ_a` of camera axis `a` (0 = `x1`, 1 = `x2`) is
+//! in pixels of pixel axis `a + 2` (`d1` or `d2`) per view step, positive
+//! when content moves towards higher pixel indices as the view index grows:
+//! view `v + 1` at pixel `p + δ` shows what view `v` shows at `p`. In the
+//! low block of pyramid level `L` the views are `2^(L-1)` original steps
+//! apart and the pixel axis has been halved once per earlier level in which
+//! it split, so the level disparity is `δ_a 2^(L-1) / 2^(splits before L)`
+//! (equal to `δ_a` while both axes split at every level).
+//!
+//! On the even views `s_i = view 2i` and odd views `d_i = view 2i+1` of a
+//! line of views, with `S_t` the shift operator `(S_t x)[p] = x[p + t]`:
+//!
+//! * predict `d_i += a (S_{-δ} s_i + S_{+δ} s_{i+1})`; a missing `s_{i+1}`
+//!   (the last odd view of an even count) reads `S_{-δ} s_i` instead;
+//! * update `s_i += b (S_{-δ} d_{i-1} + S_{+δ} d_i)`; a missing `d_{-1}`
+//!   reads `S_{+δ} d_0`, a missing `d_{nd}` reads `S_{-δ} d_{nd-1}`;
+//!
+//! (a lower view index reads at `p - δ`, a higher one at `p + δ`: with a
+//! whole-pixel `δ` this is plain lifting along the sheared lines of views,
+//! and the mirror images at the ends are those of the sheared line)
+//!
+//! which is the 5/3 or 9/7 lifting of [`super::lifting`] (same
+//! coefficients, gains and symmetric extension) with the reads shifted.
+//! `S_t` interpolates with the 6-tap Lanczos-3 kernel: with `p + t = q + f`
+//! (`q` integer, `0 <= f < 1`), `(S_t x)[p] = Σ_{k=-2..=3} w_k x[clamp(q + k)]`
+//! with `w_k = L3(f - k) / Σ_j L3(f - j)`, `L3(u) = sinc(u) sinc(u / 3)`,
+//! indices clamped to the line. A whole-pixel `t` reads one sample.
+
+use super::lifting::{
+    CDF53_HIGH_GAIN, CDF53_LOW_GAIN, CDF53_PREDICT, CDF53_UPDATE, CDF97_ALPHA, CDF97_BETA,
+    CDF97_DELTA, CDF97_GAMMA, CDF97_HIGH_GAIN, CDF97_LOW_GAIN,
+};
+use super::pyramid::{pixel_axes, with_low_block, F32Kernels};
+use super::{levels, low_dims, Wavelet};
+use rayon::prelude::*;
+
+/// Interpolation taps of one shift `t`: `out[p] = Σ w[k] x[clamp(p + q + k - 2)]`.
+#[derive(Clone, Copy, Debug)]
+struct Taps {
+    q: i64,
+    w: [f32; 6],
+    /// Whole-pixel shift: only `w[2] = 1` is used.
+    whole: bool,
+}
+
+fn lanczos3(u: f64) -> f64 {
+    if u.abs() < 1e-12 {
+        return 1.0;
+    }
+    if u.abs() >= 3.0 {
+        return 0.0;
+    }
+    let p = std::f64::consts::PI * u;
+    3.0 * p.sin() * (p / 3.0).sin() / (p * p)
+}
+
+impl Taps {
+    fn new(t: f64) -> Taps {
+        let q = t.floor();
+        let f = t - q;
+        if f == 0.0 {
+            let mut w = [0.0; 6];
+            w[2] = 1.0;
+            return Taps {
+                q: q as i64,
+                w,
+                whole: true,
+            };
+        }
+        let raw: [f64; 6] = std::array::from_fn(|k| lanczos3(f - (k as f64 - 2.0)));
+        let sum: f64 = raw.iter().sum();
+        Taps {
+            q: q as i64,
+            w: raw.map(|v| (v / sum) as f32),
+            whole: false,
+        }
+    }
+}
+
+/// Shape of the views of one line: `h x w` pixels, shifts along rows
+/// (`vertical`, pixel axis `d1`) or along columns (`d2`).
+#[derive(Clone, Copy)]
+struct Img {
+    h: usize,
+    w: usize,
+    vertical: bool,
+}
+
+/// `dst += c * S(src)` for one view.
+fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, taps: &Taps, c: f32) {
+    let (h, w) = (img.h, img.w);
+    if img.vertical {
+        let clamp = |y: i64| y.clamp(0, h as i64 - 1) as usize;
+        for y in 0..h {
+            let out = &mut dst[y * w..(y + 1) * w];
+            if taps.whole {
+                let r = clamp(y as i64 + taps.q);
+                for (o, &v) in out.iter_mut().zip(&src[r * w..(r + 1) * w]) {
+                    *o += c * v;
+                }
+                continue;
+            }
+            for (k, &wk) in taps.w.iter().enumerate() {
+                let r = clamp(y as i64 + taps.q + k as i64 - 2);
+                let ck = c * wk;
+                for (o, &v) in out.iter_mut().zip(&src[r * w..(r + 1) * w]) {
+                    *o += ck * v;
+                }
+            }
+        }
+    } else {
+        let last = w as i64 - 1;
+        for y in 0..h {
+            let out = &mut dst[y * w..(y + 1) * w];
+            let row = &src[y * w..(y + 1) * w];
+            // Interior columns read no clamped index: a plain loop that vectorises.
+            let lo = (2 - taps.q).clamp(0, w as i64) as usize;
+            let hi = (last - 3 - taps.q + 1).clamp(lo as i64, w as i64) as usize;
+            let at =
+                |x: usize, k: usize| (x as i64 + taps.q + k as i64 - 2).clamp(0, last) as usize;
+            if taps.whole {
+                for (x, o) in out.iter_mut().enumerate() {
+                    *o += c * row[(x as i64 + taps.q).clamp(0, last) as usize];
+                }
+                continue;
+            }
+            let edge = |x: usize, o: &mut f32| {
+                let mut acc = 0f32;
+                for (k, &wk) in taps.w.iter().enumerate() {
+                    acc += wk * row[at(x, k)];
+                }
+                *o += c * acc;
+            };
+            for x in (0..lo).chain(hi..w) {
+                edge(x, &mut out[x]);
+            }
+            if hi > lo {
+                let base = (lo as i64 + taps.q - 2) as usize;
+                for (j, o) in out[lo..hi].iter_mut().enumerate() {
+                    let r = &row[base + j..base + j + 6];
+                    let acc = taps.w[0] * r[0]
+                        + taps.w[1] * r[1]
+                        + taps.w[2] * r[2]
+                        + taps.w[3] * r[3]
+                        + taps.w[4] * r[4]
+                        + taps.w[5] * r[5];
+                    *o += c * acc;
+                }
+            }
+        }
+    }
+}
+
+/// The two shift operators of a level: `S_{-δ}` (left neighbour) and `S_{+δ}`.
+struct Shifts {
+    left: Taps,
+    right: Taps,
+}
+
+/// `d_i += a (S_{-δ} s_i + S_{+δ} s_{i+1})`.
+fn predict(s: &[f32], d: &mut [f32], img: Img, sh: &Shifts, a: f32) {
+    let n = img.h * img.w;
+    let ns = s.len() / n;
+    for (i, di) in d.chunks_exact_mut(n).enumerate() {
+        let si = &s[i * n..(i + 1) * n];
+        add_shifted(di, si, img, &sh.left, a);
+        if i + 1 < ns {
+            add_shifted(di, &s[(i + 1) * n..(i + 2) * n], img, &sh.right, a);
+        } else {
+            add_shifted(di, si, img, &sh.left, a);
+        }
+    }
+}
+
+/// `s_i += b (S_{-δ} d_{i-1} + S_{+δ} d_i)`.
+fn update(s: &mut [f32], d: &[f32], img: Img, sh: &Shifts, b: f32) {
+    let n = img.h * img.w;
+    let nd = d.len() / n;
+    if nd == 0 {
+        return;
+    }
+    for (i, si) in s.chunks_exact_mut(n).enumerate() {
+        let view = |j: usize| &d[j * n..(j + 1) * n];
+        match (i.checked_sub(1), i < nd) {
+            (Some(p), true) => {
+                add_shifted(si, view(p), img, &sh.left, b);
+                add_shifted(si, view(i), img, &sh.right, b);
+            }
+            (None, _) => {
+                add_shifted(si, view(0), img, &sh.right, b);
+                add_shifted(si, view(0), img, &sh.right, b);
+            }
+            (Some(p), false) => {
+                add_shifted(si, view(p), img, &sh.left, b);
+                add_shifted(si, view(p), img, &sh.left, b);
+            }
+        }
+    }
+}
+
+fn scale(x: &mut [f32], k: f32) {
+    x.iter_mut().for_each(|v| *v *= k);
+}
+
+/// The lifting steps `(predict coefficient, update coefficient)` and gains.
+fn steps(wav: Wavelet) -> (&'static [(f32, f32)], f32, f32) {
+    match wav {
+        Wavelet::Cdf97 => (
+            &[(CDF97_ALPHA, CDF97_BETA), (CDF97_GAMMA, CDF97_DELTA)],
+            CDF97_LOW_GAIN,
+            CDF97_HIGH_GAIN,
+        ),
+        // Haar is refused by the callers; 5/3 is the fallback.
+        _ => (
+            &[(CDF53_PREDICT, CDF53_UPDATE)],
+            CDF53_LOW_GAIN,
+            CDF53_HIGH_GAIN,
+        ),
+    }
+}
+
+fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: bool) {
+    if d.is_empty() {
+        return;
+    }
+    let (st, lg, hg) = steps(wav);
+    if fwd {
+        for &(a, b) in st {
+            predict(s, d, img, sh, a);
+            update(s, d, img, sh, b);
+        }
+        scale(s, lg);
+        scale(d, hg);
+    } else {
+        scale(s, 1.0 / lg);
+        scale(d, 1.0 / hg);
+        for &(a, b) in st.iter().rev() {
+            update(s, d, img, sh, -b);
+            predict(s, d, img, sh, -a);
+        }
+    }
+}
+
+/// Disparity of camera axis `axis` in the low block of `level` (module docs).
+pub(super) fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f64 {
+    let splits = (1..level)
+        .filter(|&l| low_dims(dims, l - 1)[axis + 2] > 1)
+        .count();
+    delta * (1u64 << (level - 1)) as f64 / (1u64 << splits) as f64
+}
+
+/// One compensated camera-axis pass over the compact low block `blk` of
+/// dims `lo`, along axis `axis` (0 or 1), forward or inverse.
+fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, t: f64, fwd: bool) {
+    let n = lo[2] * lo[3];
+    let nv = lo[axis];
+    if nv < 2 || n == 0 {
+        return;
+    }
+    let img = Img {
+        h: lo[2],
+        w: lo[3],
+        vertical: axis == 0,
+    };
+    let sh = Shifts {
+        left: Taps::new(-t),
+        right: Taps::new(t),
+    };
+    let ns = nv.div_ceil(2);
+    // One line of views: gather (evens first when forward), lift, scatter.
+    let run = |line: &mut [f32], get: &dyn Fn(usize) -> usize, src: &[f32]| {
+        for v in 0..nv {
+            let slot = if fwd {
+                if v % 2 == 0 {
+                    v / 2
+                } else {
+                    ns + v / 2
+                }
+            } else {
+                v
+            };
+            line[slot * n..(slot + 1) * n].copy_from_slice(&src[get(v)..get(v) + n]);
+        }
+        let (s, d) = line.split_at_mut(ns * n);
+        lift(wav, s, d, img, &sh, fwd);
+    };
+    let slot_of = |v: usize| -> usize {
+        // Where line slot `v` goes back: forward keeps the Mallat order,
+        // inverse re-interleaves.
+        if fwd {
+            v
+        } else if v < ns {
+            2 * v
+        } else {
+            2 * (v - ns) + 1
+        }
+    };
+    if axis == 1 {
+        // The views of one x1 slab are contiguous: transform in place per slab.
+        blk.par_chunks_mut(nv * n)
+            .for_each_init(Vec::new, |line, slab| {
+                line.resize(nv * n, 0.0);
+                run(line, &|v| v * n, slab);
+                for (v, out) in line.chunks_exact(n).enumerate() {
+                    let o = slot_of(v) * n;
+                    slab[o..o + n].copy_from_slice(out);
+                }
+            });
+    } else {
+        // Lines along x1 interleave with x2: transform each into its own
+        // buffer, then write the slabs back.
+        let b = lo[1];
+        let src: &[f32] = blk;
+        let lines: Vec<Vec<f32>> = (0..b)
+            .into_par_iter()
+            .map(|i2| {
+                let mut line = vec![0f32; nv * n];
+                run(&mut line, &|v| (v * b + i2) * n, src);
+                line
+            })
+            .collect();
+        blk.par_chunks_mut(b * n)
+            .enumerate()
+            .for_each(|(i1, slab)| {
+                // Slab i1 receives line slot v with slot_of(v) == i1.
+                let v = if fwd {
+                    i1
+                } else if i1 % 2 == 0 {
+                    i1 / 2
+                } else {
+                    ns + i1 / 2
+                };
+                for (i2, line) in lines.iter().enumerate() {
+                    slab[i2 * n..(i2 + 1) * n].copy_from_slice(&line[v * n..(v + 1) * n]);
+                }
+            });
+    }
+}
+
+/// Forward (`fwd`) or inverse compensated camera axes 0 and 1 of `level` on
+/// its compact low block; the pixel axes are the caller's.
+fn camera_axes(
+    blk: &mut [f32],
+    dims: [usize; 4],
+    level: usize,
+    wav: [Wavelet; 2],
+    delta: [f64; 2],
+    fwd: bool,
+) {
+    let lo = low_dims(dims, level - 1);
+    let t = [0, 1].map(|a| level_disparity(dims, level, a, delta[a]));
+    let order: [usize; 2] = if fwd { [0, 1] } else { [1, 0] };
+    for axis in order {
+        camera_pass(blk, lo, axis, wav[axis], t[axis], fwd);
+    }
+}
+
+/// The forward pyramid of one channel plane with compensated camera axes:
+/// per level, axes 0 and 1 here, then the pixel axes as in the plain pyramid.
+pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], delta: [f64; 2]) {
+    let mut work = Vec::new();
+    for level in 1..=levels(dims) {
+        let lo = low_dims(dims, level - 1);
+        with_low_block(data, dims, lo, &mut work, |blk| {
+            camera_axes(blk, dims, level, [wav[0], wav[1]], delta, true);
+            pixel_axes(blk, lo, [wav[2], wav[3]], true, &F32Kernels);
+        });
+    }
+}
+
+/// Inverse of [`forward`].
+pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], delta: [f64; 2]) {
+    let mut work = Vec::new();
+    for level in (1..=levels(dims)).rev() {
+        let lo = low_dims(dims, level - 1);
+        with_low_block(data, dims, lo, &mut work, |blk| {
+            pixel_axes(blk, lo, [wav[2], wav[3]], false, &F32Kernels);
+            camera_axes(blk, dims, level, [wav[0], wav[1]], delta, false);
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{forward_f32, forward_f32_compensated, inverse_f32_compensated};
+    use super::*;
+
+    fn rng(seed: &mut u64) -> f32 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+    }
+
+    #[test]
+    fn perfect_reconstruction_any_dims_and_disparity() {
+        let mut seed = 7u64;
+        for case in 0..40 {
+            let dims = [
+                1 + case % 7,
+                1 + (case * 5) % 6,
+                1 + (case * 3) % 13,
+                1 + (case * 7) % 17,
+            ];
+            let wav = if case % 2 == 0 {
+                [
+                    Wavelet::Cdf53,
+                    Wavelet::Cdf53,
+                    Wavelet::Cdf97,
+                    Wavelet::Cdf97,
+                ]
+            } else {
+                [
+                    Wavelet::Cdf97,
+                    Wavelet::Cdf97,
+                    Wavelet::Cdf53,
+                    Wavelet::Haar,
+                ]
+            };
+            let delta = [rng(&mut seed) as f64 * 6.0, rng(&mut seed) as f64 * 6.0];
+            let n: usize = dims.iter().product();
+            let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
+            let mut x = orig.clone();
+            forward_f32_compensated(&mut x, dims, wav, delta).unwrap();
+            inverse_f32_compensated(&mut x, dims, wav, delta).unwrap();
+            let err = orig
+                .iter()
+                .zip(&x)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0f32, f32::max);
+            // 1e-4 of the 255 range.
+            assert!(
+                err < 0.0255,
+                "dims {dims:?} delta {delta:?}: max error {err}"
+            );
+        }
+    }
+
+    #[test]
+    fn zero_disparity_is_the_plain_pyramid() {
+        let dims = [5, 4, 9, 12];
+        let wav = [
+            Wavelet::Cdf53,
+            Wavelet::Cdf97,
+            Wavelet::Cdf97,
+            Wavelet::Cdf97,
+        ];
+        let mut seed = 3u64;
+        let n: usize = dims.iter().product();
+        let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
+        let (mut a, mut b) = (orig.clone(), orig);
+        forward_f32(&mut a, dims, wav).unwrap();
+        forward_f32_compensated(&mut b, dims, wav, [0.0, 0.0]).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-3, "{x} vs {y}");
+        }
+    }
+
+    /// Views of a smooth pattern translated by exactly `δ` pixels per view
+    /// step (plain geometry, sampled analytically): compensated lifting
+    /// leaves almost no energy in the camera-axis details, the plain one a lot.
+    #[test]
+    fn translated_views_leave_no_camera_detail() {
+        let dims = [6, 7, 32, 40];
+        let delta = [0.7, -1.35];
+        let pattern = |y: f64, x: f64| {
+            100.0 * (0.31 * y).sin() * (0.23 * x).cos() + 60.0 * (0.17 * (x + y)).sin()
+        };
+        let mut f = vec![0f32; dims.iter().product()];
+        for i1 in 0..dims[0] {
+            for i2 in 0..dims[1] {
+                for y in 0..dims[2] {
+                    for x in 0..dims[3] {
+                        // View (i1, i2) at pixel p + δ i shows what view 0 shows at p.
+                        let v = pattern(
+                            y as f64 - delta[0] * i1 as f64,
+                            x as f64 - delta[1] * i2 as f64,
+                        );
+                        f[((i1 * dims[1] + i2) * dims[2] + y) * dims[3] + x] = v as f32;
+                    }
+                }
+            }
+        }
+        let wav = [
+            Wavelet::Cdf53,
+            Wavelet::Cdf53,
+            Wavelet::Cdf97,
+            Wavelet::Cdf97,
+        ];
+        // Energy of the level-1 camera-axis detail views, away from the view
+        // borders (where content enters the view and cannot be predicted).
+        let detail = |x: &[f32]| -> f64 {
+            let ns = [dims[0].div_ceil(2), dims[1].div_ceil(2)];
+            let mut e = 0f64;
+            for i1 in 0..dims[0] {
+                for i2 in 0..dims[1] {
+                    if i1 < ns[0] && i2 < ns[1] {
+                        continue;
+                    }
+                    // Level-1 pixel bands: the low quarter holds the coarse image.
+                    for y in 3..dims[2] / 2 - 3 {
+                        for xx in 3..dims[3] / 2 - 3 {
+                            let v = x[((i1 * dims[1] + i2) * dims[2] + y) * dims[3] + xx];
+                            e += (v as f64).powi(2);
+                        }
+                    }
+                }
+            }
+            e
+        };
+        let (mut plain, mut comp) = (f.clone(), f);
+        forward_f32(&mut plain, dims, wav).unwrap();
+        forward_f32_compensated(&mut comp, dims, wav, delta).unwrap();
+        let (ep, ec) = (detail(&plain), detail(&comp));
+        assert!(
+            ec < ep / 100.0,
+            "compensated detail energy {ec} vs plain {ep}"
+        );
+    }
+
+    /// The compensated synthesis keeps the plain one's noise gain: a
+    /// quantiser step costs the same error (a lifting step that read its
+    /// neighbours on the wrong side doubled it for 5/3 and quintupled it for 9/7).
+    #[test]
+    fn synthesis_noise_gain_matches_the_plain_pyramid() {
+        use super::super::{inverse_f32, inverse_f32_compensated};
+        let dims = [8, 9, 48, 40];
+        let n: usize = dims.iter().product();
+        let mut seed = 11u64;
+        let noise: Vec<f32> = (0..n).map(|_| rng(&mut seed)).collect();
+        let power = |x: &[f32]| x.iter().map(|v| (*v as f64).powi(2)).sum::<f64>();
+        for cam in [Wavelet::Cdf53, Wavelet::Cdf97] {
+            let w = [cam, cam, Wavelet::Cdf97, Wavelet::Cdf97];
+            let mut plain = noise.clone();
+            inverse_f32(&mut plain, dims, w).unwrap();
+            for d in [[1.0, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
+                let mut x = noise.clone();
+                inverse_f32_compensated(&mut x, dims, w, d).unwrap();
+                let ratio = power(&x) / power(&plain);
+                assert!(
+                    (0.93..1.08).contains(&ratio),
+                    "{cam:?} {d:?}: gain ratio {ratio}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn refuses_haar_camera_axes_and_absurd_disparity() {
+        let mut x = vec![0f32; 2 * 2 * 4 * 4];
+        let d = [2, 2, 4, 4];
+        assert!(forward_f32_compensated(&mut x, d, [Wavelet::Haar; 4], [0.5, 0.5]).is_err());
+        let w = [Wavelet::Cdf53; 4];
+        assert!(forward_f32_compensated(&mut x, d, w, [f64::NAN, 0.0]).is_err());
+        assert!(forward_f32_compensated(&mut x, d, w, [0.0, 1e9]).is_err());
+        assert!(forward_f32_compensated(&mut x, d, w, [0.5, -0.25]).is_ok());
+    }
+
+    #[test]
+    fn level_disparity_scales_with_the_pyramid() {
+        // Both axes split at every level: the disparity stays constant.
+        let dims = [9, 9, 512, 512];
+        for level in 1..=4 {
+            assert_eq!(level_disparity(dims, level, 0, 0.75), 0.75);
+        }
+        // A pixel axis of length 2 splits once: at level 3 the views are 4
+        // steps apart and the pixels 2 apart.
+        let dims = [8, 8, 2, 2];
+        assert_eq!(level_disparity(dims, 3, 0, 0.5), 1.0);
+    }
+}

@@ -1,0 +1,188 @@
+//! Disparity-compensated lifting (lfw §3.6): estimation, round trips,
+//! queries, header checks.
+
+use lfw::decode::Decoder;
+use lfw::field::{LightField, Samples};
+use lfw::stream::{encode, EncodeOptions, Header, Limits, Rate};
+use lfw::transform::shear::estimate_disparity;
+use lfw::transform::Wavelet;
+use std::path::Path;
+
+/// A smooth texture (a sum of sinusoids) evaluated anywhere.
+fn texture(y: f64, x: f64, ch: usize) -> f64 {
+    let c = ch as f64;
+    128.0
+        + 50.0 * (0.41 * y + 0.3 * c).sin() * (0.37 * x).cos()
+        + 30.0 * (0.23 * x - 0.19 * y + c).sin()
+        + 20.0 * (0.71 * x + 0.53 * y).cos()
+}
+
+/// Views of one textured plane at disparity `p` pixels per view step, by
+/// plain geometry: view `(i1, i2)` at pixel `(y, x)` sees the texture at
+/// `(y - p0 i1, x - p1 i2)`, so content moves by `+p` per view step.
+fn plane(dims: [usize; 4], p: [f64; 2]) -> LightField {
+    let [n1, n2, h, w] = dims;
+    let mut v = Vec::with_capacity(n1 * n2 * h * w * 3);
+    for i1 in 0..n1 {
+        for i2 in 0..n2 {
+            for y in 0..h {
+                for x in 0..w {
+                    for ch in 0..3 {
+                        let t =
+                            texture(y as f64 - p[0] * i1 as f64, x as f64 - p[1] * i2 as f64, ch);
+                        v.push(t.round().clamp(0.0, 255.0) as u8);
+                    }
+                }
+            }
+        }
+    }
+    LightField::new(dims, 3, Samples::U8(v)).unwrap()
+}
+
+fn opts(step: f32, disparity: Option<[f64; 2]>) -> EncodeOptions {
+    EncodeOptions {
+        wavelets: [Wavelet::Cdf53, Wavelet::Cdf97],
+        rate: Rate::Step(step),
+        disparity,
+        ..EncodeOptions::default()
+    }
+}
+
+#[test]
+fn estimate_finds_a_fractional_disparity() {
+    for p in [[0.625, -1.375], [-0.25, 2.5]] {
+        let lf = plane([5, 6, 40, 48], p);
+        let e = estimate_disparity(&lf);
+        for a in 0..2 {
+            let want = p[a] * 8.0;
+            assert!(
+                (e[a] as f64 - want).abs() <= 1.0,
+                "disparity {p:?}: estimated {e:?} eighths"
+            );
+        }
+    }
+}
+
+#[test]
+fn compensated_streams_are_smaller_and_queries_equal_the_decode() {
+    let dims = [6, 5, 32, 40];
+    let lf = plane(dims, [0.625, -0.75]);
+    let plain = encode(&lf, &opts(4.0, Some([0.0, 0.0]))).unwrap();
+    let comp = encode(&lf, &opts(4.0, None)).unwrap();
+    let h = Header::parse(&comp.bytes, &Limits::default()).unwrap();
+    assert_eq!(
+        h.disparity,
+        [5, -6],
+        "the estimate is written to the header"
+    );
+    assert_eq!(h.shear, [0, 0]);
+    assert_eq!(h.version_minor, 2);
+    assert!(
+        comp.bytes.len() * 10 < plain.bytes.len() * 7,
+        "compensated {} bytes vs plain {}",
+        comp.bytes.len(),
+        plain.bytes.len()
+    );
+    let dec = Decoder::new(&comp.bytes).unwrap();
+    let m = lfw::metrics::compare(&lf, &dec.decode_field().unwrap()).unwrap();
+    let mp = lfw::metrics::compare(
+        &lf,
+        &Decoder::new(&plain.bytes).unwrap().decode_field().unwrap(),
+    )
+    .unwrap();
+    let (yc, yp) = (m.psnr_yuv.unwrap(), mp.psnr_yuv.unwrap());
+    assert!(
+        yc > 40.0 && yc > yp - 0.3,
+        "PSNR-YUV {yc} dB (plain {yp} dB)"
+    );
+    let vals = dec.decode_values().unwrap();
+    let mut a = [0f32; 3];
+    let n = dims.iter().product::<usize>();
+    for k in (0..n).step_by(13) {
+        let idx = [
+            k / (dims[1] * dims[2] * dims[3]),
+            (k / (dims[2] * dims[3])) % dims[1],
+            (k / dims[3]) % dims[2],
+            k % dims[3],
+        ];
+        dec.query(idx, &mut a).unwrap();
+        assert_eq!(a[..], vals[3 * k..3 * k + 3], "query {idx:?}");
+    }
+}
+
+#[test]
+fn explicit_disparity_is_checked() {
+    let lf = plane([3, 3, 16, 16], [0.5, 0.5]);
+    let haar = EncodeOptions {
+        wavelets: [Wavelet::Haar; 2],
+        ..opts(4.0, Some([0.5, 0.5]))
+    };
+    assert!(encode(&lf, &haar).is_err(), "Haar camera axes");
+    let lossless = EncodeOptions {
+        rate: Rate::Lossless,
+        wavelets: [Wavelet::Cdf53; 2],
+        ..opts(4.0, Some([0.5, 0.5]))
+    };
+    assert!(encode(&lf, &lossless).is_err(), "lossless");
+    assert!(encode(&lf, &opts(4.0, Some([f64::NAN, 0.0]))).is_err());
+    assert!(encode(&lf, &opts(4.0, Some([100.0, 0.0]))).is_err());
+    let both = EncodeOptions {
+        shear: Some([1, 1]),
+        ..opts(4.0, Some([0.5, 0.5]))
+    };
+    assert!(encode(&lf, &both).is_err(), "a shear and a disparity");
+    // Rounded to eighths of a pixel.
+    let e = encode(&lf, &opts(4.0, Some([0.3, -0.2]))).unwrap();
+    assert_eq!(
+        Header::parse(&e.bytes, &Limits::default())
+            .unwrap()
+            .disparity,
+        [2, -2]
+    );
+}
+
+/// Rewrites header byte `at` and the header CRC (lfw §3.1).
+fn patch(bytes: &[u8], at: usize, v: u8) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    b[at] = v;
+    let crc = crc32fast::hash(&b[..140]);
+    b[140..144].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn header_mismatches_are_errors() {
+    let lf = plane([3, 3, 16, 16], [0.5, 0.5]);
+    let comp = encode(&lf, &opts(4.0, Some([0.5, 0.5]))).unwrap();
+    assert!(Decoder::new(&comp.bytes).is_ok());
+    // An unknown alignment code.
+    assert!(Decoder::new(&patch(&comp.bytes, 63, 2)).is_err());
+    // A disparity on Haar camera axes (byte 36 = 0) or in lossless mode (byte 35 = 1).
+    assert!(Decoder::new(&patch(&comp.bytes, 36, 0)).is_err());
+    assert!(Decoder::new(&patch(&comp.bytes, 35, 1)).is_err());
+    // The same stream read without compensation decodes to something else.
+    let plain = patch(&comp.bytes, 63, 0);
+    let a = Decoder::new(&comp.bytes).unwrap().decode_values().unwrap();
+    let b = Decoder::new(&plain).unwrap().decode_values().unwrap();
+    assert!(a.iter().zip(&b).any(|(x, y)| (x - y).abs() > 1.0));
+}
+
+/// The Lytro capture's README measured content moving by 0.63-0.72 px per
+/// view step on both camera axes (block matching, independent of lfw).
+#[test]
+fn lytro_disparity_matches_block_matching() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro-flowers1");
+    if !dir.exists() {
+        eprintln!(
+            "SKIP lytro_disparity_matches_block_matching: {} is absent",
+            dir.display()
+        );
+        return;
+    }
+    let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
+    let e = estimate_disparity(&lf);
+    for v in e {
+        let px = v as f64 / 8.0;
+        assert!((0.5..=0.8).contains(&px), "estimated {e:?} eighths");
+    }
+}
