@@ -492,7 +492,7 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        if self.header.disparity != [0, 0] {
+        if self.header.compensated() {
             return self.query_compensated(idx, out);
         }
         let idx = self.chain.shear.stored(idx);
@@ -814,10 +814,10 @@ impl Decoder {
                 }
             });
         } else {
-            let planes = match self.header.disparity_px() {
+            let planes = match self.header.disparity() {
                 None => self.planes(f32::from_bits, transform::inverse_f32)?,
                 Some(d) => self.planes(f32::from_bits, |p, dims, w| {
-                    transform::inverse_f32_compensated(p, dims, w, d)
+                    transform::inverse_f32_compensated(p, dims, w, &d)
                 })?,
             };
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {

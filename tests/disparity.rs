@@ -186,3 +186,110 @@ fn lytro_disparity_matches_block_matching() {
         assert!((0.5..=0.8).contains(&px), "estimated {e:?} eighths");
     }
 }
+
+/// Two planes at different depths: rows above `split` at disparity `p`,
+/// the rest at `q`, pixels per view step on both camera axes.
+fn two_planes(dims: [usize; 4], split: usize, p: f64, q: f64) -> LightField {
+    let [n1, n2, h, w] = dims;
+    let mut v = Vec::with_capacity(n1 * n2 * h * w * 3);
+    for i1 in 0..n1 {
+        for i2 in 0..n2 {
+            for y in 0..h {
+                for x in 0..w {
+                    let (d, off) = if y < split { (p, 0.0) } else { (q, 57.0) };
+                    for ch in 0..3 {
+                        let t =
+                            texture(y as f64 - d * i1 as f64 + off, x as f64 - d * i2 as f64, ch);
+                        v.push(t.round().clamp(0.0, 255.0) as u8);
+                    }
+                }
+            }
+        }
+    }
+    LightField::new(dims, 3, Samples::U8(v)).unwrap()
+}
+
+#[test]
+fn a_disparity_map_follows_the_depths_and_pays() {
+    let dims = [5, 5, 64, 64];
+    let lf = two_planes(dims, 32, 1.5, -1.0);
+    let auto = encode(&lf, &opts(4.0, None)).unwrap();
+    let h = Header::parse(&auto.bytes, &Limits::default()).unwrap();
+    let m = h.disparity_map.clone().expect("a map for two depths");
+    assert_eq!((m.block, m.rows, m.cols), (16, 4, 4));
+    assert_eq!(h.version_minor, 2);
+    assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
+    // Block rows 0 and 3 lie wholly in one plane (rows 1-2 touch the seam).
+    for axis in 0..2 {
+        for c in 0..4 {
+            let (top, bottom) = (m.px[axis][c], m.px[axis][12 + c]);
+            assert!(
+                (top - 1.5).abs() <= 0.25,
+                "axis {axis} top block {c}: {top}"
+            );
+            assert!(
+                (bottom + 1.0).abs() <= 0.25,
+                "axis {axis} bottom block {c}: {bottom}"
+            );
+        }
+    }
+    // One disparity for both planes (explicit: no map) costs more bytes.
+    let global = encode(&lf, &opts(4.0, Some([0.25, 0.25]))).unwrap();
+    assert!(
+        auto.bytes.len() * 10 < global.bytes.len() * 8,
+        "map {} bytes vs one disparity {}",
+        auto.bytes.len(),
+        global.bytes.len()
+    );
+    let dec = Decoder::new(&auto.bytes).unwrap();
+    let y = lfw::metrics::compare(&lf, &dec.decode_field().unwrap())
+        .unwrap()
+        .psnr_yuv
+        .unwrap();
+    assert!(y > 40.0, "PSNR-YUV {y} dB");
+    let vals = dec.decode_values().unwrap();
+    let mut a = [0f32; 3];
+    for k in (0..dims.iter().product::<usize>()).step_by(97) {
+        let idx = [
+            k / (5 * 64 * 64),
+            (k / (64 * 64)) % 5,
+            (k / 64) % 64,
+            k % 64,
+        ];
+        dec.query(idx, &mut a).unwrap();
+        assert_eq!(a[..], vals[3 * k..3 * k + 3], "query {idx:?}");
+    }
+    // A truncated stream still opens and decodes (prefixes keep the map).
+    let cut = &auto.bytes[..h.len + (auto.bytes.len() - h.len) / 2];
+    assert!(Decoder::new(cut).unwrap().decode_field().is_ok());
+}
+
+#[test]
+fn a_corrupt_disparity_map_is_an_error() {
+    let lf = two_planes([5, 5, 64, 64], 32, 1.5, -1.0);
+    let enc = encode(&lf, &opts(4.0, None)).unwrap();
+    let h = Header::parse(&enc.bytes, &Limits::default()).unwrap();
+    assert!(h.disparity_map.is_some());
+    let hl = h.len;
+    // Rewrites bytes of the header and its CRC (at H - 4).
+    let patched = |at: usize, v: &[u8]| {
+        let mut b = enc.bytes.clone();
+        b[at..at + v.len()].copy_from_slice(v);
+        let crc = crc32fast::hash(&b[..hl - 4]);
+        b[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+        b
+    };
+    for (what, at, v) in [
+        ("block of 3 px", 140, vec![3u8, 0]),
+        ("rows disagree", 142, vec![9, 0]),
+        ("frame length", 146, vec![1, 0, 0, 0]),
+        ("garbage frame", 150, vec![0xde, 0xad, 0xbe, 0xef]),
+        ("a shear beside the map", 61, vec![1]),
+    ] {
+        let b = patched(at, &v);
+        assert!(Decoder::new(&b).is_err(), "{what}");
+        assert!(Header::parse(&b, &Limits::default()).is_err(), "{what}");
+    }
+    // Header bytes without the map's: truncated.
+    assert!(Decoder::new(&enc.bytes[..150]).is_err());
+}

@@ -136,8 +136,11 @@ struct Report<'a> {
     dims: [usize; 4],
     channels: usize,
     shear: [i8; 2],
-    /// Pixels per view step of the compensated lifting (`[0, 0]` for none).
-    disparity: [f64; 2],
+    /// Pixels per view step of the compensated lifting, least and most over
+    /// the blocks per camera axis (`[0, 0]` for none).
+    disparity: [[f64; 2]; 2],
+    /// Blocks of the disparity map (rows, columns), if any.
+    disparity_blocks: Option<[usize; 2]>,
     seconds: f64,
     #[serde(flatten)]
     stats: EncodeStats,
@@ -199,7 +202,14 @@ pub fn run(a: Args) -> Result<()> {
         dims: field.dims(),
         channels: field.channels(),
         shear: header.shear,
-        disparity: header.disparity_px().unwrap_or([0.0; 2]),
+        disparity: header.disparity().map_or([[0.0; 2]; 2], |m| {
+            m.px.map(|v| {
+                let lo = v.iter().copied().fold(f32::INFINITY, f32::min) as f64;
+                let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64;
+                [lo, hi]
+            })
+        }),
+        disparity_blocks: header.disparity_map.as_ref().map(|m| [m.rows, m.cols]),
         seconds,
         stats: enc.stats,
     };
@@ -212,7 +222,16 @@ pub fn run(a: Args) -> Result<()> {
     println!("bpp            {:.5}", s.bpp);
     println!("step           {} (per channel {:?})", s.step, s.steps);
     println!("shear          {:?} px per view step", r.shear);
-    println!("disparity      {:?} px per view step", r.disparity);
+    match r.disparity_blocks {
+        Some([br, bc]) => println!(
+            "disparity      map of {br}x{bc} blocks, x1 {:?}, x2 {:?} px per view step",
+            r.disparity[0], r.disparity[1]
+        ),
+        None => println!(
+            "disparity      [{}, {}] px per view step",
+            r.disparity[0][0], r.disparity[1][0]
+        ),
+    }
     if let Some(p) = s.psnr_estimate {
         println!("psnr_estimate  {p:.3} dB (transform domain, before rounding)");
     }

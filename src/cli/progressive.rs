@@ -175,8 +175,10 @@ fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
             offset: h.offset,
             coder: h.coder,
             layers: 1,
-            shear: Some(h.shear),
-            disparity: Some(h.disparity_px().unwrap_or([0.0; 2])),
+            // The same view alignment: a compensated stream's disparity is
+            // re-estimated (deterministic), else the stream's shear.
+            shear: (!h.compensated()).then_some(h.shear),
+            disparity: (!h.compensated()).then_some([0.0; 2]),
             ..EncodeOptions::default()
         },
     )?;

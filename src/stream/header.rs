@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::field::{Geometry, SampleType};
 use crate::stream::Limits;
-use crate::transform::Wavelet;
+use crate::transform::{DisparityMap, Wavelet};
 use crate::tree::Layout;
 
 /// The 8 magic bytes that open every `.lfw` stream (lfw §3).
@@ -21,6 +21,10 @@ pub const VERSION_MINOR_SHEAR: u16 = 1;
 pub const VERSION_MINOR_DISPARITY: u16 = 2;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
+/// Smallest block side of a disparity map (lfw §3.6).
+pub const MIN_MAP_BLOCK: usize = 4;
+/// Most blocks of a disparity map (lfw §3.6).
+pub const MAX_MAP_BLOCKS: usize = 1 << 14;
 /// Header length of version 1.0, in bytes.
 pub const HEADER_LEN: usize = 144;
 
@@ -108,6 +112,9 @@ pub struct Header {
     /// `[0, 0]` is plain lifting. Stored in bytes 61-62 with byte 63 = 1, so
     /// a stream has a shear or a disparity, never both.
     pub disparity: [i8; 2],
+    /// A disparity per block instead (byte 63 = 2, lfw §3.6): values in
+    /// eighths of a pixel, stored in the header extension at byte 140.
+    pub disparity_map: Option<DisparityMap>,
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -128,10 +135,83 @@ impl Header {
         [a, a, b, b]
     }
 
-    /// The disparity of the compensated lifting in pixels per view step
-    /// (`None` for plain lifting), as [`crate::transform::forward_f32_compensated`] takes it.
-    pub fn disparity_px(&self) -> Option<[f64; 2]> {
-        (self.disparity != [0, 0]).then(|| self.disparity.map(|v| v as f64 * DISPARITY_UNIT))
+    /// The disparity of the compensated lifting (`None` for plain
+    /// lifting), as [`crate::transform::forward_f32_compensated`] takes it:
+    /// the block map, or the global disparity as one block.
+    pub fn disparity(&self) -> Option<DisparityMap> {
+        if let Some(m) = &self.disparity_map {
+            return Some(m.clone());
+        }
+        (self.disparity != [0, 0]).then(|| {
+            DisparityMap::uniform(self.dims, self.disparity.map(|v| v as f64 * DISPARITY_UNIT))
+        })
+    }
+
+    /// Whether the stream uses disparity-compensated lifting (lfw §3.6).
+    pub fn compensated(&self) -> bool {
+        self.disparity != [0, 0] || self.disparity_map.is_some()
+    }
+
+    /// The header extension of a disparity map (lfw §3.6): block, rows,
+    /// columns, the zstd frame's length and the frame of both maps in eighths.
+    fn map_extension(m: &DisparityMap) -> Vec<u8> {
+        let raw: Vec<u8> =
+            m.px.iter()
+                .flatten()
+                .map(|&d| ((d as f64 / DISPARITY_UNIT).round().clamp(-128.0, 127.0) as i8) as u8)
+                .collect();
+        // Compressing a few KiB in memory cannot fail; an empty frame would
+        // be rejected by the reader, not misread.
+        let z = zstd::bulk::compress(&raw, 19).unwrap_or_default();
+        let mut b = Vec::with_capacity(10 + z.len());
+        for v in [m.block, m.rows, m.cols] {
+            b.extend_from_slice(&(v as u16).to_le_bytes());
+        }
+        b.extend_from_slice(&(z.len() as u32).to_le_bytes());
+        b.extend_from_slice(&z);
+        b
+    }
+
+    /// Parses the map extension `ext` (bytes 140 to the CRC) for `dims`.
+    fn parse_map(ext: &[u8], dims: [usize; 4]) -> Result<DisparityMap> {
+        let bad = |what: &str| Error::format(140, format!("disparity map: {what}"));
+        if ext.len() < 10 {
+            return Err(bad("extension too short"));
+        }
+        let u16_at = |o: usize| u16::from_le_bytes([ext[o], ext[o + 1]]) as usize;
+        let (block, rows, cols) = (u16_at(0), u16_at(2), u16_at(4));
+        let zlen = u32_at(ext, 6) as usize;
+        if block < MIN_MAP_BLOCK
+            || rows != dims[2].div_ceil(block)
+            || cols != dims[3].div_ceil(block)
+            || rows * cols > MAX_MAP_BLOCKS
+        {
+            return Err(bad("grid does not fit the views"));
+        }
+        if ext.len() != 10 + zlen {
+            return Err(bad("frame length disagrees with the header length"));
+        }
+        let n = 2 * rows * cols;
+        let mut raw = Vec::with_capacity(n);
+        zstd::stream::read::Decoder::with_buffer(&ext[10..])
+            .and_then(|d| {
+                std::io::Read::read_to_end(&mut std::io::Read::take(d, n as u64 + 1), &mut raw)
+            })
+            .map_err(|e| bad(&format!("zstd: {e}")))?;
+        if raw.len() != n {
+            return Err(bad("wrong number of values"));
+        }
+        let px = |h: &[u8]| {
+            h.iter()
+                .map(|&v| (v as i8) as f32 * DISPARITY_UNIT as f32)
+                .collect()
+        };
+        Ok(DisparityMap {
+            block,
+            rows,
+            cols,
+            px: [px(&raw[..n / 2]), px(&raw[n / 2..])],
+        })
     }
 
     /// The pyramid layout of the dims.
@@ -190,8 +270,12 @@ impl Header {
         } else {
             0
         });
-        // Bytes 61-63: a view shear (byte 63 = 0) or a disparity (byte 63 = 1).
-        if self.disparity != [0, 0] {
+        // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
+        // or a disparity map in the extension (byte 63 = 2).
+        let ext = self.disparity_map.as_ref().map(Self::map_extension);
+        if ext.is_some() {
+            b.extend_from_slice(&[0, 0, 2]);
+        } else if self.disparity != [0, 0] {
             b.extend_from_slice(&self.disparity.map(|v| v as u8));
             b.push(1);
         } else {
@@ -203,9 +287,13 @@ impl Header {
         }
         b.extend_from_slice(&self.total_nodes.to_le_bytes());
         b.extend_from_slice(&(self.total_chunks as u32).to_le_bytes());
+        if let Some(ext) = ext {
+            b.extend_from_slice(&ext);
+            let len = (b.len() + 4) as u32;
+            b[12..16].copy_from_slice(&len.to_le_bytes());
+        }
         let crc = crc32fast::hash(&b);
         b.extend_from_slice(&crc.to_le_bytes());
-        debug_assert_eq!(b.len(), HEADER_LEN);
         b
     }
 
@@ -327,15 +415,25 @@ impl Header {
             .map_err(|e| Error::format(64, e.to_string()))?;
         let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
         let pair = [bytes[61] as i8, bytes[62] as i8];
+        let mut disparity_map = None;
         let (shear, disparity) = match bytes[63] {
             0 => (pair, [0; 2]),
-            1 => {
+            1 | 2 => {
                 // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
                 if mode == Mode::Lossless || wavelets[0] == Wavelet::Haar {
                     return Err(Error::format(
                         63,
                         "a disparity needs lossy mode and CDF 5/3 or 9/7 on the camera axes",
                     ));
+                }
+                if bytes[63] == 2 {
+                    if pair != [0, 0] {
+                        return Err(Error::format(
+                            61,
+                            "bytes 61-62 must be 0 with a disparity map",
+                        ));
+                    }
+                    disparity_map = Some(Self::parse_map(&bytes[140..crc_at], dims)?);
                 }
                 ([0; 2], pair)
             }
@@ -389,6 +487,7 @@ impl Header {
             steps,
             shear,
             disparity,
+            disparity_map,
             geometry,
             total_nodes,
             total_chunks,

@@ -22,7 +22,7 @@ use crate::decode::Coefs;
 use crate::error::{Error, Result};
 use crate::quant::Quantiser;
 use crate::stream::chunk::{ChunkHeader, ChunkNodes, CHUNK_HEADER_LEN};
-use crate::stream::header::{Header, Mode, HEADER_LEN};
+use crate::stream::header::{Header, Mode};
 use crate::stream::reader::{ChunkInfo, StreamIndex};
 use crate::stream::writer::{self, EncodeOptions, EncodeStats};
 use crate::tree::{self, Layout};
@@ -139,13 +139,15 @@ pub(crate) fn serialise<S: tree::Source + ?Sized>(
     let mut total: Option<EncodeStats> = None;
     let mut layer_bytes = Vec::with_capacity(layers);
     let (mut nodes, mut chunks) = (0u64, 0u64);
+    // The header's length (a disparity map makes it longer than 1.0's).
+    let hl = header.to_bytes().len();
     for k in 0..layers {
         let mut h = header.clone();
         let (mut bytes, st) =
             writer::serialise(layout, &LayerSource { src, k, layers }, &mut h, opts)?;
-        stamp_layer(&mut bytes[HEADER_LEN..], k)?;
-        body.extend_from_slice(&bytes[HEADER_LEN..]);
-        layer_bytes.push((HEADER_LEN + body.len()) as u64);
+        stamp_layer(&mut bytes[hl..], k)?;
+        body.extend_from_slice(&bytes[hl..]);
+        layer_bytes.push((hl + body.len()) as u64);
         nodes += h.total_nodes;
         chunks += h.total_chunks;
         total = Some(match total {

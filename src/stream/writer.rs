@@ -190,6 +190,12 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     phase("start", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
     let disparity = choose_disparity(field, opts, lossless)?;
+    // A map only where the encoder chose the disparity itself.
+    let disparity_map = if disparity != [0, 0] && opts.disparity.is_none() {
+        shear::estimate_disparity_map(field, disparity)
+    } else {
+        None
+    };
     let shear = match (disparity, opts.shear) {
         ([0, 0], None) => shear::estimate(field),
         ([0, 0], Some(s)) => s,
@@ -251,13 +257,19 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         } else {
             shear
         },
-        disparity,
+        disparity: if disparity_map.is_some() {
+            [0, 0]
+        } else {
+            disparity
+        },
+        disparity_map,
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
-        len: crate::stream::header::HEADER_LEN,
+        len: 0,
         layers: opts.layers,
     };
+    header.len = header.to_bytes().len();
     let centre = header.centre();
     if lossless {
         if ty == SampleType::F32 {
@@ -285,14 +297,14 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
     phase("colour", &mut clock);
-    match header.disparity_px() {
+    match header.disparity() {
         None => planes
             .par_chunks_mut(n)
             .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
         // The compensated passes spread each level over threads themselves.
         Some(d) => planes
             .chunks_mut(n)
-            .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, d))?,
+            .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
     }
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.

@@ -99,75 +99,177 @@ struct Img {
     vertical: bool,
 }
 
-/// `dst += c * S(src)` for one view.
-fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, taps: &Taps, c: f32) {
-    let (h, w) = (img.h, img.w);
-    if img.vertical {
-        let clamp = |y: i64| y.clamp(0, h as i64 - 1) as usize;
-        for y in 0..h {
-            let out = &mut dst[y * w..(y + 1) * w];
-            if taps.whole {
-                let r = clamp(y as i64 + taps.q);
-                for (o, &v) in out.iter_mut().zip(&src[r * w..(r + 1) * w]) {
-                    *o += c * v;
-                }
-                continue;
-            }
-            for (k, &wk) in taps.w.iter().enumerate() {
-                let r = clamp(y as i64 + taps.q + k as i64 - 2);
-                let ck = c * wk;
-                for (o, &v) in out.iter_mut().zip(&src[r * w..(r + 1) * w]) {
-                    *o += ck * v;
-                }
-            }
+/// `dst[x] += c * Σ_k w_k row[clamp(x + q + k - 2)]` for `x` in `x0..x1`.
+fn add_row_shifted(dst: &mut [f32], row: &[f32], x0: usize, x1: usize, taps: &Taps, c: f32) {
+    let last = row.len() as i64 - 1;
+    let at = |x: usize, k: i64| (x as i64 + taps.q + k - 2).clamp(0, last) as usize;
+    if taps.whole {
+        for x in x0..x1 {
+            dst[x] += c * row[at(x, 2)];
         }
-    } else {
-        let last = w as i64 - 1;
-        for y in 0..h {
-            let out = &mut dst[y * w..(y + 1) * w];
-            let row = &src[y * w..(y + 1) * w];
-            // Interior columns read no clamped index: a plain loop that vectorises.
-            let lo = (2 - taps.q).clamp(0, w as i64) as usize;
-            let hi = (last - 3 - taps.q + 1).clamp(lo as i64, w as i64) as usize;
-            let at =
-                |x: usize, k: usize| (x as i64 + taps.q + k as i64 - 2).clamp(0, last) as usize;
-            if taps.whole {
-                for (x, o) in out.iter_mut().enumerate() {
-                    *o += c * row[(x as i64 + taps.q).clamp(0, last) as usize];
+        return;
+    }
+    // Interior columns read no clamped index: a plain loop that vectorises.
+    let lo = (2 - taps.q).clamp(x0 as i64, x1 as i64) as usize;
+    let hi = (last - 2 - taps.q).clamp(lo as i64, x1 as i64) as usize;
+    let edge = |x: usize| -> f32 {
+        let mut acc = 0f32;
+        for (k, &wk) in taps.w.iter().enumerate() {
+            acc += wk * row[at(x, k as i64)];
+        }
+        acc
+    };
+    for x in (x0..lo).chain(hi..x1) {
+        dst[x] += c * edge(x);
+    }
+    if hi > lo {
+        let base = (lo as i64 + taps.q - 2) as usize;
+        let w = taps.w;
+        for (j, o) in dst[lo..hi].iter_mut().enumerate() {
+            let r = &row[base + j..base + j + 6];
+            let acc =
+                w[0] * r[0] + w[1] * r[1] + w[2] * r[2] + w[3] * r[3] + w[4] * r[4] + w[5] * r[5];
+            *o += c * acc;
+        }
+    }
+}
+
+/// `dst += c * S(src)` for one view, with the taps of each pixel's block.
+fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool, c: f32) {
+    let (h, w) = (img.h, img.w);
+    let taps = if right { &sh.right } else { &sh.left };
+    for y in 0..h {
+        let row_taps = &taps[sh.rows[y] * sh.cols..];
+        let out = &mut dst[y * w..(y + 1) * w];
+        for &(x0, x1, bc) in &sh.runs {
+            let t = &row_taps[bc];
+            if img.vertical {
+                let clamp = |r: i64| r.clamp(0, h as i64 - 1) as usize;
+                if t.whole {
+                    let r = clamp(y as i64 + t.q) * w;
+                    for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
+                        *o += c * v;
+                    }
+                    continue;
                 }
-                continue;
-            }
-            let edge = |x: usize, o: &mut f32| {
-                let mut acc = 0f32;
-                for (k, &wk) in taps.w.iter().enumerate() {
-                    acc += wk * row[at(x, k)];
+                for (k, &wk) in t.w.iter().enumerate() {
+                    let r = clamp(y as i64 + t.q + k as i64 - 2) * w;
+                    let ck = c * wk;
+                    for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
+                        *o += ck * v;
+                    }
                 }
-                *o += c * acc;
-            };
-            for x in (0..lo).chain(hi..w) {
-                edge(x, &mut out[x]);
-            }
-            if hi > lo {
-                let base = (lo as i64 + taps.q - 2) as usize;
-                for (j, o) in out[lo..hi].iter_mut().enumerate() {
-                    let r = &row[base + j..base + j + 6];
-                    let acc = taps.w[0] * r[0]
-                        + taps.w[1] * r[1]
-                        + taps.w[2] * r[2]
-                        + taps.w[3] * r[3]
-                        + taps.w[4] * r[4]
-                        + taps.w[5] * r[5];
-                    *o += c * acc;
-                }
+            } else {
+                add_row_shifted(out, &src[y * w..(y + 1) * w], x0, x1, t, c);
             }
         }
     }
 }
 
-/// The two shift operators of a level: `S_{-δ}` (left neighbour) and `S_{+δ}`.
+/// The shift operators of one camera axis at one level: `S_{-t}` (left
+/// neighbour) and `S_{+t}` per disparity block, and which block each pixel
+/// of the level's views falls in.
 struct Shifts {
-    left: Taps,
-    right: Taps,
+    /// Block row of each view row.
+    rows: Vec<usize>,
+    /// Runs `(x0, x1, block column)` of view columns in one block.
+    runs: Vec<(usize, usize, usize)>,
+    cols: usize,
+    left: Vec<Taps>,
+    right: Vec<Taps>,
+}
+
+impl Shifts {
+    fn new(map: &DisparityMap, dims: [usize; 4], level: usize, axis: usize) -> Shifts {
+        let lo = low_dims(dims, level - 1);
+        let k = [2, 3].map(|a| splits_before(dims, level, a));
+        let rows = (0..lo[2])
+            .map(|y| ((y << k[0]) / map.block).min(map.rows - 1))
+            .collect();
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        for x in 0..lo[3] {
+            let bc = ((x << k[1]) / map.block).min(map.cols - 1);
+            match runs.last_mut() {
+                Some(r) if r.2 == bc => r.1 = x + 1,
+                _ => runs.push((x, x + 1, bc)),
+            }
+        }
+        let scale = (1u64 << (level - 1)) as f64 / (1u64 << k[axis]) as f64;
+        let t: Vec<f64> = map.px[axis].iter().map(|&d| d as f64 * scale).collect();
+        Shifts {
+            rows,
+            runs,
+            cols: map.cols,
+            left: t.iter().map(|&v| Taps::new(-v)).collect(),
+            right: t.iter().map(|&v| Taps::new(v)).collect(),
+        }
+    }
+}
+
+/// Levels before `level` at which axis `axis` split.
+fn splits_before(dims: [usize; 4], level: usize, axis: usize) -> usize {
+    (1..level)
+        .filter(|&l| low_dims(dims, l - 1)[axis] > 1)
+        .count()
+}
+
+/// The disparity of the compensated lifting: per camera axis, pixels per
+/// view step on a grid of square blocks of the full-resolution view
+/// (lfw §3.6). One block covering the view is a global disparity.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DisparityMap {
+    /// Block side in pixels of `d1` and `d2` at full resolution.
+    pub block: usize,
+    /// Block rows, `ceil(N3 / block)`.
+    pub rows: usize,
+    /// Block columns, `ceil(N4 / block)`.
+    pub cols: usize,
+    /// Disparity of camera axis `x1` (a shift along `d1`) and `x2` (along
+    /// `d2`) per block, row-major, pixels per view step.
+    pub px: [Vec<f32>; 2],
+}
+
+impl DisparityMap {
+    /// One disparity `d` for the whole view of a field of `dims`.
+    pub fn uniform(dims: [usize; 4], d: [f64; 2]) -> DisparityMap {
+        DisparityMap {
+            block: dims[2].max(dims[3]).max(1),
+            rows: 1,
+            cols: 1,
+            px: [vec![d[0] as f32], vec![d[1] as f32]],
+        }
+    }
+
+    /// Checks the grid against `dims` and the values against [`super::MAX_DISPARITY`].
+    pub fn validate(&self, dims: [usize; 4]) -> crate::Result<()> {
+        let ok = self.block >= 1
+            && self.rows == dims[2].div_ceil(self.block)
+            && self.cols == dims[3].div_ceil(self.block)
+            && self.px.iter().all(|v| v.len() == self.rows * self.cols);
+        if !ok {
+            return Err(crate::Error::param(format!(
+                "disparity grid {}x{} of {} px blocks does not fit views of {}x{}",
+                self.rows, self.cols, self.block, dims[2], dims[3]
+            )));
+        }
+        if self
+            .px
+            .iter()
+            .flatten()
+            .any(|d| !d.is_finite() || d.abs() as f64 > super::MAX_DISPARITY)
+        {
+            return Err(crate::Error::param(format!(
+                "a disparity is not finite or exceeds {} px per view step",
+                super::MAX_DISPARITY
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether every block has disparity 0 on both axes (plain lifting).
+    pub fn is_zero(&self) -> bool {
+        self.px.iter().flatten().all(|&d| d == 0.0)
+    }
 }
 
 /// `d_i += a (S_{-δ} s_i + S_{+δ} s_{i+1})`.
@@ -176,11 +278,11 @@ fn predict(s: &[f32], d: &mut [f32], img: Img, sh: &Shifts, a: f32) {
     let ns = s.len() / n;
     for (i, di) in d.chunks_exact_mut(n).enumerate() {
         let si = &s[i * n..(i + 1) * n];
-        add_shifted(di, si, img, &sh.left, a);
+        add_shifted(di, si, img, sh, false, a);
         if i + 1 < ns {
-            add_shifted(di, &s[(i + 1) * n..(i + 2) * n], img, &sh.right, a);
+            add_shifted(di, &s[(i + 1) * n..(i + 2) * n], img, sh, true, a);
         } else {
-            add_shifted(di, si, img, &sh.left, a);
+            add_shifted(di, si, img, sh, false, a);
         }
     }
 }
@@ -196,16 +298,16 @@ fn update(s: &mut [f32], d: &[f32], img: Img, sh: &Shifts, b: f32) {
         let view = |j: usize| &d[j * n..(j + 1) * n];
         match (i.checked_sub(1), i < nd) {
             (Some(p), true) => {
-                add_shifted(si, view(p), img, &sh.left, b);
-                add_shifted(si, view(i), img, &sh.right, b);
+                add_shifted(si, view(p), img, sh, false, b);
+                add_shifted(si, view(i), img, sh, true, b);
             }
             (None, _) => {
-                add_shifted(si, view(0), img, &sh.right, b);
-                add_shifted(si, view(0), img, &sh.right, b);
+                add_shifted(si, view(0), img, sh, true, b);
+                add_shifted(si, view(0), img, sh, true, b);
             }
             (Some(p), false) => {
-                add_shifted(si, view(p), img, &sh.left, b);
-                add_shifted(si, view(p), img, &sh.left, b);
+                add_shifted(si, view(p), img, sh, false, b);
+                add_shifted(si, view(p), img, sh, false, b);
             }
         }
     }
@@ -255,16 +357,15 @@ fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: 
 }
 
 /// Disparity of camera axis `axis` in the low block of `level` (module docs).
-pub(super) fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f64 {
-    let splits = (1..level)
-        .filter(|&l| low_dims(dims, l - 1)[axis + 2] > 1)
-        .count();
+#[cfg(test)]
+fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f64 {
+    let splits = splits_before(dims, level, axis + 2);
     delta * (1u64 << (level - 1)) as f64 / (1u64 << splits) as f64
 }
 
 /// One compensated camera-axis pass over the compact low block `blk` of
 /// dims `lo`, along axis `axis` (0 or 1), forward or inverse.
-fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, t: f64, fwd: bool) {
+fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &Shifts, fwd: bool) {
     let n = lo[2] * lo[3];
     let nv = lo[axis];
     if nv < 2 || n == 0 {
@@ -274,10 +375,6 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, t: f6
         h: lo[2],
         w: lo[3],
         vertical: axis == 0,
-    };
-    let sh = Shifts {
-        left: Taps::new(-t),
-        right: Taps::new(t),
     };
     let ns = nv.div_ceil(2);
     // One line of views: gather (evens first when forward), lift, scatter.
@@ -295,7 +392,7 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, t: f6
             line[slot * n..(slot + 1) * n].copy_from_slice(&src[get(v)..get(v) + n]);
         }
         let (s, d) = line.split_at_mut(ns * n);
-        lift(wav, s, d, img, &sh, fwd);
+        lift(wav, s, d, img, sh, fwd);
     };
     let slot_of = |v: usize| -> usize {
         // Where line slot `v` goes back: forward keeps the Mallat order,
@@ -357,38 +454,40 @@ fn camera_axes(
     dims: [usize; 4],
     level: usize,
     wav: [Wavelet; 2],
-    delta: [f64; 2],
+    map: &DisparityMap,
     fwd: bool,
 ) {
     let lo = low_dims(dims, level - 1);
-    let t = [0, 1].map(|a| level_disparity(dims, level, a, delta[a]));
     let order: [usize; 2] = if fwd { [0, 1] } else { [1, 0] };
     for axis in order {
-        camera_pass(blk, lo, axis, wav[axis], t[axis], fwd);
+        if lo[axis] > 1 {
+            let sh = Shifts::new(map, dims, level, axis);
+            camera_pass(blk, lo, axis, wav[axis], &sh, fwd);
+        }
     }
 }
 
 /// The forward pyramid of one channel plane with compensated camera axes:
 /// per level, axes 0 and 1 here, then the pixel axes as in the plain pyramid.
-pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], delta: [f64; 2]) {
+pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
     let mut work = Vec::new();
     for level in 1..=levels(dims) {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
-            camera_axes(blk, dims, level, [wav[0], wav[1]], delta, true);
+            camera_axes(blk, dims, level, [wav[0], wav[1]], map, true);
             pixel_axes(blk, lo, [wav[2], wav[3]], true, &F32Kernels);
         });
     }
 }
 
 /// Inverse of [`forward`].
-pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], delta: [f64; 2]) {
+pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
     let mut work = Vec::new();
     for level in (1..=levels(dims)).rev() {
         let lo = low_dims(dims, level - 1);
         with_low_block(data, dims, lo, &mut work, |blk| {
             pixel_axes(blk, lo, [wav[2], wav[3]], false, &F32Kernels);
-            camera_axes(blk, dims, level, [wav[0], wav[1]], delta, false);
+            camera_axes(blk, dims, level, [wav[0], wav[1]], map, false);
         });
     }
 }
@@ -409,7 +508,7 @@ mod tests {
     fn perfect_reconstruction_any_dims_and_disparity() {
         let mut seed = 7u64;
         for case in 0..40 {
-            let dims = [
+            let dims: [usize; 4] = [
                 1 + case % 7,
                 1 + (case * 5) % 6,
                 1 + (case * 3) % 13,
@@ -431,11 +530,24 @@ mod tests {
                 ]
             };
             let delta = [rng(&mut seed) as f64 * 6.0, rng(&mut seed) as f64 * 6.0];
+            let map = if case % 3 == 0 && dims[2] >= 4 && dims[3] >= 4 {
+                // A block map of random disparities.
+                let block = 4usize;
+                let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
+                DisparityMap {
+                    block,
+                    rows,
+                    cols,
+                    px: [0, 1].map(|_| (0..rows * cols).map(|_| rng(&mut seed) * 8.0).collect()),
+                }
+            } else {
+                DisparityMap::uniform(dims, delta)
+            };
             let n: usize = dims.iter().product();
             let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
             let mut x = orig.clone();
-            forward_f32_compensated(&mut x, dims, wav, delta).unwrap();
-            inverse_f32_compensated(&mut x, dims, wav, delta).unwrap();
+            forward_f32_compensated(&mut x, dims, wav, &map).unwrap();
+            inverse_f32_compensated(&mut x, dims, wav, &map).unwrap();
             let err = orig
                 .iter()
                 .zip(&x)
@@ -463,7 +575,7 @@ mod tests {
         let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
         let (mut a, mut b) = (orig.clone(), orig);
         forward_f32(&mut a, dims, wav).unwrap();
-        forward_f32_compensated(&mut b, dims, wav, [0.0, 0.0]).unwrap();
+        forward_f32_compensated(&mut b, dims, wav, &DisparityMap::uniform(dims, [0.0; 2])).unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 1e-3, "{x} vs {y}");
         }
@@ -523,7 +635,7 @@ mod tests {
         };
         let (mut plain, mut comp) = (f.clone(), f);
         forward_f32(&mut plain, dims, wav).unwrap();
-        forward_f32_compensated(&mut comp, dims, wav, delta).unwrap();
+        forward_f32_compensated(&mut comp, dims, wav, &DisparityMap::uniform(dims, delta)).unwrap();
         let (ep, ec) = (detail(&plain), detail(&comp));
         assert!(
             ec < ep / 100.0,
@@ -548,7 +660,7 @@ mod tests {
             inverse_f32(&mut plain, dims, w).unwrap();
             for d in [[1.0, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
                 let mut x = noise.clone();
-                inverse_f32_compensated(&mut x, dims, w, d).unwrap();
+                inverse_f32_compensated(&mut x, dims, w, &DisparityMap::uniform(dims, d)).unwrap();
                 let ratio = power(&x) / power(&plain);
                 assert!(
                     (0.93..1.08).contains(&ratio),
@@ -562,11 +674,16 @@ mod tests {
     fn refuses_haar_camera_axes_and_absurd_disparity() {
         let mut x = vec![0f32; 2 * 2 * 4 * 4];
         let d = [2, 2, 4, 4];
-        assert!(forward_f32_compensated(&mut x, d, [Wavelet::Haar; 4], [0.5, 0.5]).is_err());
+        let u = |v: [f64; 2]| DisparityMap::uniform(d, v);
+        assert!(forward_f32_compensated(&mut x, d, [Wavelet::Haar; 4], &u([0.5, 0.5])).is_err());
         let w = [Wavelet::Cdf53; 4];
-        assert!(forward_f32_compensated(&mut x, d, w, [f64::NAN, 0.0]).is_err());
-        assert!(forward_f32_compensated(&mut x, d, w, [0.0, 1e9]).is_err());
-        assert!(forward_f32_compensated(&mut x, d, w, [0.5, -0.25]).is_ok());
+        assert!(forward_f32_compensated(&mut x, d, w, &u([f64::NAN, 0.0])).is_err());
+        assert!(forward_f32_compensated(&mut x, d, w, &u([0.0, 1e9])).is_err());
+        assert!(forward_f32_compensated(&mut x, d, w, &u([0.5, -0.25])).is_ok());
+        // A grid that does not fit the views.
+        let mut bad = u([0.5, 0.5]);
+        bad.rows = 2;
+        assert!(forward_f32_compensated(&mut x, d, w, &bad).is_err());
     }
 
     #[test]

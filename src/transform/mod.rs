@@ -87,6 +87,7 @@
 //! random access matters.
 
 mod compensate;
+pub use compensate::DisparityMap;
 mod eval;
 mod haar;
 mod lifting;
@@ -214,37 +215,30 @@ pub fn inverse_f32(data: &mut [f32], dims: [usize; 4], wavelets: [Wavelet; 4]) -
 /// Largest disparity magnitude of [`forward_f32_compensated`], in pixels per view step.
 pub const MAX_DISPARITY: f64 = 16.0;
 
-fn check_compensated(wavelets: [Wavelet; 4], disparity: [f64; 2]) -> Result<()> {
+fn check_compensated(dims: [usize; 4], wavelets: [Wavelet; 4], map: &DisparityMap) -> Result<()> {
     if wavelets[0] == Wavelet::Haar || wavelets[1] == Wavelet::Haar {
         return Err(Error::param(
             "disparity-compensated lifting needs CDF 5/3 or 9/7 on the camera axes",
         ));
     }
-    if disparity
-        .iter()
-        .any(|d| !d.is_finite() || d.abs() > MAX_DISPARITY)
-    {
-        return Err(Error::param(format!(
-            "disparity {disparity:?} is not finite or exceeds {MAX_DISPARITY} px per view step"
-        )));
-    }
-    Ok(())
+    map.validate(dims)
 }
 
 /// [`forward_f32`] with disparity-compensated lifting along the camera
-/// axes (lfw §3.6): each lifting step along
-/// `x1` (`x2`) reads its neighbour views shifted by `disparity[0]`
-/// (`disparity[1]`) pixels of `d1` (`d2`) per view step, interpolated.
-/// Needs CDF 5/3 or 9/7 on axes 0 and 1; `[0.0, 0.0]` equals [`forward_f32`].
+/// axes (lfw §3.6): each lifting step along `x1` (`x2`) reads its
+/// neighbour views shifted by the disparity of the pixel's block in
+/// `map.px[0]` (`map.px[1]`), pixels of `d1` (`d2`) per view step,
+/// interpolated. Needs CDF 5/3 or 9/7 on axes 0 and 1; a zero map gives
+/// [`forward_f32`] up to rounding.
 pub fn forward_f32_compensated(
     data: &mut [f32],
     dims: [usize; 4],
     wavelets: [Wavelet; 4],
-    disparity: [f64; 2],
+    map: &DisparityMap,
 ) -> Result<()> {
     check_plane(data.len(), dims)?;
-    check_compensated(wavelets, disparity)?;
-    compensate::forward(data, dims, wavelets, disparity);
+    check_compensated(dims, wavelets, map)?;
+    compensate::forward(data, dims, wavelets, map);
     Ok(())
 }
 
@@ -253,11 +247,11 @@ pub fn inverse_f32_compensated(
     data: &mut [f32],
     dims: [usize; 4],
     wavelets: [Wavelet; 4],
-    disparity: [f64; 2],
+    map: &DisparityMap,
 ) -> Result<()> {
     check_plane(data.len(), dims)?;
-    check_compensated(wavelets, disparity)?;
-    compensate::inverse(data, dims, wavelets, disparity);
+    check_compensated(dims, wavelets, map)?;
+    compensate::inverse(data, dims, wavelets, map);
     Ok(())
 }
 

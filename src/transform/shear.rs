@@ -21,6 +21,7 @@
 
 use crate::error::{Error, Result};
 use crate::field::{LightField, Samples};
+use crate::transform::DisparityMap;
 use rayon::prelude::*;
 
 /// Largest shear magnitude the estimator tries, in pixels per view step.
@@ -148,79 +149,87 @@ impl Probe {
         Probe { g, d }
     }
 
+    /// `|S_t b - a|` on row `y` of views `a` and `b` into `acc[lo..hi]`,
+    /// the columns whose reads stay inside the view (`None` when the row's
+    /// reads leave it): the neighbour `b` read `t` pixels further along
+    /// pixel axis `axis + 2`, Lanczos-3 interpolated (lfw §3.6).
+    fn diff_row(
+        &self,
+        axis: usize,
+        taps: &Taps,
+        a: &[f32],
+        b: &[f32],
+        y: usize,
+        acc: &mut [f32],
+    ) -> Option<(usize, usize)> {
+        let (h, w) = (self.d[2], self.d[3]);
+        let ra = &a[y * w..(y + 1) * w];
+        acc.iter_mut().for_each(|x| *x = 0.0);
+        let (lo, hi) = if axis == 0 {
+            // Rows y + q + k of the neighbour.
+            let (y0, y1) = (
+                y as i64 + taps.q + taps.kmin(),
+                y as i64 + taps.q + taps.kmax(),
+            );
+            if y0 < 0 || y1 >= h as i64 {
+                return None;
+            }
+            for &(off, wk) in &taps.w {
+                let yy = (y as i64 + taps.q + off) as usize;
+                let rb = &b[yy * w..(yy + 1) * w];
+                acc.iter_mut().zip(rb).for_each(|(x, &v)| *x += wk * v);
+            }
+            (0, w)
+        } else {
+            // Columns x + q + k of the neighbour's row y.
+            let lo = (-(taps.q + taps.kmin())).clamp(0, w as i64) as usize;
+            let hi = (w as i64 - (taps.q + taps.kmax())).clamp(lo as i64, w as i64) as usize;
+            let rb = &b[y * w..(y + 1) * w];
+            for &(off, wk) in &taps.w {
+                let s0 = (lo as i64 + taps.q + off) as usize;
+                acc[lo..hi]
+                    .iter_mut()
+                    .zip(&rb[s0..s0 + (hi - lo)])
+                    .for_each(|(x, &v)| *x += wk * v);
+            }
+            (lo, hi)
+        };
+        acc[lo..hi]
+            .iter_mut()
+            .zip(&ra[lo..hi])
+            .for_each(|(p, a)| *p = (*p - a).abs());
+        Some((lo, hi))
+    }
+
+    /// View `v` on camera axis `axis` at index `o` of the other camera axis.
+    fn view(&self, axis: usize, v: usize, o: usize) -> &[f32] {
+        let d = self.d;
+        let img = d[2] * d[3];
+        let (i1, i2) = if axis == 0 { (v, o) } else { (o, v) };
+        &self.g[(i1 * d[1] + i2) * img..(i1 * d[1] + i2 + 1) * img]
+    }
+
     /// Mean absolute difference between each view and its neighbour on
     /// camera axis `axis`, read `t` pixels further along pixel axis
-    /// `axis + 2`, on every `r`-th row (about 2^20 pixel pairs); fractional
-    /// `t` interpolates the neighbour with the Lanczos-3 taps of the
-    /// compensated lifting (lfw §3.6). Reads that leave the view are
-    /// skipped; infinite when nothing is left.
+    /// `axis + 2` ([`Probe::diff_row`]), on every `r`-th row (about 2^20
+    /// pixel pairs). Infinite when no read stays inside the views.
     fn cost(&self, axis: usize, t: f64) -> f64 {
         let d = self.d;
-        let (h, w) = (d[2], d[3]);
-        let img = h * w;
-        let q = t.floor() as i64;
-        let f = t - t.floor();
-        // Lanczos-3 taps at offsets -2..=3 from floor(p + t).
-        let taps: Vec<(i64, f32)> = if f == 0.0 {
-            vec![(0, 1.0)]
-        } else {
-            let raw: Vec<f64> = (-2..=3).map(|k| lanczos3(f - k as f64)).collect();
-            let sum: f64 = raw.iter().sum();
-            (-2..=3)
-                .zip(raw)
-                .map(|(k, v)| (k, (v / sum) as f32))
-                .collect()
-        };
-        let (kmin, kmax) = (taps[0].0, taps[taps.len() - 1].0);
+        let taps = Taps::new(t);
         let pairs = (d[axis] - 1) * d[1 - axis];
-        let r = (pairs * img / (1 << 20)).max(1);
-        let view = |v: usize, o: usize| {
-            let (i1, i2) = if axis == 0 { (v, o) } else { (o, v) };
-            &self.g[(i1 * d[1] + i2) * img..(i1 * d[1] + i2 + 1) * img]
-        };
+        let r = (pairs * d[2] * d[3] / (1 << 20)).max(1);
         let (sum, count) = (0..pairs)
             .into_par_iter()
             .map(|k| {
                 let (v, o) = (k / d[1 - axis], k % d[1 - axis]);
-                let (a, b) = (view(v, o), view(v + 1, o));
+                let (a, b) = (self.view(axis, v, o), self.view(axis, v + 1, o));
                 let (mut sum, mut count) = (0f64, 0u64);
-                let mut acc = vec![0f32; w];
-                for y in (0..h).step_by(r) {
-                    let ra = &a[y * w..(y + 1) * w];
-                    acc.iter_mut().for_each(|x| *x = 0.0);
-                    let (lo, hi) = if axis == 0 {
-                        // Rows y + q + k of the neighbour.
-                        let (y0, y1) = (y as i64 + q + kmin, y as i64 + q + kmax);
-                        if y0 < 0 || y1 >= h as i64 {
-                            continue;
-                        }
-                        for &(off, wk) in &taps {
-                            let yy = (y as i64 + q + off) as usize;
-                            let rb = &b[yy * w..(yy + 1) * w];
-                            acc.iter_mut().zip(rb).for_each(|(x, &v)| *x += wk * v);
-                        }
-                        (0, w)
-                    } else {
-                        // Columns x + q + k of the neighbour's row y.
-                        let lo = (-(q + kmin)).clamp(0, w as i64) as usize;
-                        let hi = (w as i64 - (q + kmax)).clamp(lo as i64, w as i64) as usize;
-                        let rb = &b[y * w..(y + 1) * w];
-                        for &(off, wk) in &taps {
-                            let s0 = (lo as i64 + q + off) as usize;
-                            acc[lo..hi]
-                                .iter_mut()
-                                .zip(&rb[s0..s0 + (hi - lo)])
-                                .for_each(|(x, &v)| *x += wk * v);
-                        }
-                        (lo, hi)
-                    };
-                    let row: f32 = acc[lo..hi]
-                        .iter()
-                        .zip(&ra[lo..hi])
-                        .map(|(p, a)| (p - a).abs())
-                        .sum();
-                    sum += row as f64;
-                    count += (hi - lo) as u64;
+                let mut acc = vec![0f32; d[3]];
+                for y in (0..d[2]).step_by(r) {
+                    if let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) {
+                        sum += acc[lo..hi].iter().sum::<f32>() as f64;
+                        count += (hi - lo) as u64;
+                    }
                 }
                 (sum, count)
             })
@@ -230,6 +239,46 @@ impl Probe {
         } else {
             sum / count as f64
         }
+    }
+
+    /// Per block of `block` pixels: the sum and count of [`Probe::diff_row`]
+    /// over the view pairs on camera axis `axis` in the middle of the other
+    /// camera axis, every other row.
+    fn block_cost(&self, axis: usize, t: f64, block: usize) -> Vec<(f64, u64)> {
+        let d = self.d;
+        let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
+        let taps = Taps::new(t);
+        let o = d[1 - axis] / 2;
+        (0..d[axis] - 1)
+            .into_par_iter()
+            .map(|v| {
+                let (a, b) = (self.view(axis, v, o), self.view(axis, v + 1, o));
+                let mut out = vec![(0f64, 0u64); rows * cols];
+                let mut acc = vec![0f32; d[3]];
+                for y in (0..d[2]).step_by(2) {
+                    let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) else {
+                        continue;
+                    };
+                    let br = y / block;
+                    for bc in lo / block..hi.div_ceil(block) {
+                        let (x0, x1) = ((bc * block).max(lo), ((bc + 1) * block).min(hi));
+                        let e = &mut out[br * cols + bc];
+                        e.0 += acc[x0..x1].iter().sum::<f32>() as f64;
+                        e.1 += (x1 - x0) as u64;
+                    }
+                }
+                out
+            })
+            .reduce(
+                || vec![(0f64, 0u64); rows * cols],
+                |mut x, y| {
+                    x.iter_mut().zip(&y).for_each(|(p, q)| {
+                        p.0 += q.0;
+                        p.1 += q.1
+                    });
+                    x
+                },
+            )
     }
 
     /// The integer shift of [`estimate`] on camera axis `axis` (0 if none).
@@ -247,6 +296,37 @@ impl Probe {
             .find(|x| x.0 == 0)
             .map_or(f64::INFINITY, |x| x.1);
         pick(&costs, zero).unwrap_or(0)
+    }
+}
+
+/// Lanczos-3 interpolation taps of a shift `t`: `(offset, weight)` pairs
+/// relative to `q = floor(t)` (one tap for a whole-pixel `t`).
+struct Taps {
+    q: i64,
+    w: Vec<(i64, f32)>,
+}
+
+impl Taps {
+    fn new(t: f64) -> Taps {
+        let q = t.floor();
+        let f = t - q;
+        let w = if f == 0.0 {
+            vec![(0, 1.0)]
+        } else {
+            let raw: Vec<f64> = (-2..=3).map(|k| lanczos3(f - k as f64)).collect();
+            let sum: f64 = raw.iter().sum();
+            (-2..=3)
+                .zip(raw)
+                .map(|(k, v)| (k, (v / sum) as f32))
+                .collect()
+        };
+        Taps { q: q as i64, w }
+    }
+    fn kmin(&self) -> i64 {
+        self.w[0].0
+    }
+    fn kmax(&self) -> i64 {
+        self.w[self.w.len() - 1].0
     }
 }
 
@@ -304,4 +384,85 @@ pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
         *b = pick(&costs, zero).unwrap_or(0);
     }
     best
+}
+/// Block side of the disparity maps [`estimate_disparity_map`] builds, in pixels.
+pub const MAP_BLOCK: usize = 16;
+
+/// A disparity per block of [`MAP_BLOCK`] pixels (lfw §3.6) for a scene
+/// whose depth varies, or `None` when one disparity (`global`, eighths of a
+/// pixel, from [`estimate_disparity`]) does as well. Per camera axis and
+/// block: the quarter pixel within 4 px of `global` that minimises the
+/// interpolated mean absolute difference of the neighbouring views in the
+/// middle row (column) of the camera grid, kept only where it beats
+/// `global` by 3%, then a 3x3 median. The map is used when it lowers the
+/// total difference by 5% over `global`.
+pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<DisparityMap> {
+    let p = Probe::new(field);
+    let d = p.d;
+    let block = MAP_BLOCK;
+    let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
+    if rows < 2 || cols < 2 || rows * cols > crate::stream::header::MAX_MAP_BLOCKS {
+        return None;
+    }
+    let mut px: [Vec<f32>; 2] = [vec![0.0; rows * cols], vec![0.0; rows * cols]];
+    let (mut map_total, mut global_total) = (0f64, 0f64);
+    for axis in 0..2 {
+        let g = global[axis] as i32;
+        px[axis].fill(g as f32 / 8.0);
+        if d[axis] < 2 {
+            continue;
+        }
+        let cands: Vec<i32> = (g - 32..=g + 32)
+            .step_by(2)
+            .filter(|e| e.abs() <= 127)
+            .collect();
+        let costs: Vec<Vec<(f64, u64)>> = cands
+            .iter()
+            .map(|&e| p.block_cost(axis, e as f64 / 8.0, block))
+            .collect();
+        let gi = cands.iter().position(|&e| e == g)?;
+        let mean = |c: (f64, u64)| {
+            if c.1 == 0 {
+                f64::INFINITY
+            } else {
+                c.0 / c.1 as f64
+            }
+        };
+        let mut pick: Vec<usize> = (0..rows * cols)
+            .map(|b| {
+                let best = (0..cands.len())
+                    .min_by(|&x, &y| mean(costs[x][b]).total_cmp(&mean(costs[y][b])))
+                    .unwrap_or(gi);
+                if mean(costs[best][b]) < 0.97 * mean(costs[gi][b]) {
+                    best
+                } else {
+                    gi
+                }
+            })
+            .collect();
+        // 3x3 median of the candidate indices (ordered like the disparities).
+        let raw = pick.clone();
+        for r in 0..rows {
+            for c in 0..cols {
+                let mut nb: Vec<usize> = (r.saturating_sub(1)..(r + 2).min(rows))
+                    .flat_map(|rr| (c.saturating_sub(1)..(c + 2).min(cols)).map(move |cc| (rr, cc)))
+                    .map(|(rr, cc)| raw[rr * cols + cc])
+                    .collect();
+                nb.sort_unstable();
+                pick[r * cols + c] = nb[nb.len() / 2];
+            }
+        }
+        for (b, &k) in pick.iter().enumerate() {
+            px[axis][b] = cands[k] as f32 / 8.0;
+            map_total += costs[k][b].0;
+            global_total += costs[gi][b].0;
+        }
+    }
+    let map = DisparityMap {
+        block,
+        rows,
+        cols,
+        px,
+    };
+    (map_total < 0.95 * global_total).then_some(map)
 }

@@ -13,37 +13,55 @@ use lfw::transform::Wavelet;
 use std::time::Instant;
 
 /// A lossy series: name, wavelets on the axis pairs `[x1x2, d1d2]`, payload
-/// coder, and quantiser steps, coarse to fine (about 0.003 to 1 bpp on the
-/// shared fields).
-type Series = (&'static str, [Wavelet; 2], Coder, &'static [f32]);
+/// coder, disparity-compensated lifting (`None` = the encoder's estimate,
+/// `Some([0, 0])` = off, so a whole-pixel shear), and quantiser steps, coarse
+/// to fine (about 0.003 to 1 bpp on the shared fields).
+type Series = (
+    &'static str,
+    [Wavelet; 2],
+    Coder,
+    Option<[f64; 2]>,
+    &'static [f32],
+);
 
 /// Steps of the full sweeps.
 const STEPS: &[f32] = &[512.0, 256.0, 128.0, 64.0, 32.0, 16.0, 8.0, 4.0, 2.0, 1.0];
 
 /// The lossy series.
-const SERIES: [Series; 4] = [
+const SERIES: [Series; 5] = [
     (
         "lfw-97x97",
         [Wavelet::Cdf97, Wavelet::Cdf97],
         Coder::Range,
+        None,
         STEPS,
     ),
     (
         "lfw-53x97",
         [Wavelet::Cdf53, Wavelet::Cdf97],
         Coder::Range,
+        None,
+        STEPS,
+    ),
+    (
+        "lfw-53x97-shear",
+        [Wavelet::Cdf53, Wavelet::Cdf97],
+        Coder::Range,
+        Some([0.0, 0.0]),
         STEPS,
     ),
     (
         "lfw-53x97-zstd",
         [Wavelet::Cdf53, Wavelet::Cdf97],
         Coder::Zstd,
+        None,
         STEPS,
     ),
     (
         "lfw-haar",
         [Wavelet::Haar, Wavelet::Haar],
         Coder::Range,
+        None,
         &[512.0, 128.0, 32.0, 8.0],
     ),
 ];
@@ -61,13 +79,14 @@ pub fn run(views: &Views, quick: bool) -> Res<Vec<Point>> {
     )
     .map_err(|e| e.to_string())?;
     let mut out = Vec::new();
-    for (name, wavelets, coder, steps) in SERIES {
+    for (name, wavelets, coder, disparity, steps) in SERIES {
         let steps: &[f32] = if quick { &[64.0] } else { steps };
         for &step in steps {
             let opts = EncodeOptions {
                 wavelets,
                 rate: Rate::Step(step),
                 coder,
+                disparity,
                 ..EncodeOptions::default()
             };
             let p = one(views, &field, name, &format!("step={step}"), &opts)?;
