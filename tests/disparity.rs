@@ -160,6 +160,11 @@ fn header_mismatches_are_errors() {
     // A disparity on Haar camera axes (byte 36 = 0) or in lossless mode (byte 35 = 1).
     assert!(Decoder::new(&patch(&comp.bytes, 36, 0)).is_err());
     assert!(Decoder::new(&patch(&comp.bytes, 35, 1)).is_err());
+    // The other decomposition order (bit 2) decodes to something else.
+    let other = patch(&comp.bytes, 63, comp.bytes[63] ^ 4);
+    let o = Decoder::new(&other).unwrap().decode_values().unwrap();
+    let a0 = Decoder::new(&comp.bytes).unwrap().decode_values().unwrap();
+    assert!(a0.iter().zip(&o).any(|(x, y)| (x - y).abs() > 1.0));
     // The same stream read without compensation decodes to something else.
     let plain = patch(&comp.bytes, 63, 0);
     let a = Decoder::new(&comp.bytes).unwrap().decode_values().unwrap();
@@ -292,4 +297,30 @@ fn a_corrupt_disparity_map_is_an_error() {
     }
     // Header bytes without the map's: truncated.
     assert!(Decoder::new(&enc.bytes[..150]).is_err());
+}
+
+/// On the Lytro capture (uniform disparity) the encoder picks the
+/// camera-first order, which codes it far better than the 4D pyramid did
+/// (session 3: 0.0937 bpp at 34.3 dB PSNR-YUV with the pyramid at step 32;
+/// camera first 0.0723 bpp at 40.1 dB).
+#[test]
+fn lytro_codes_camera_first() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro-flowers1");
+    if !dir.exists() {
+        eprintln!("SKIP lytro_codes_camera_first: {} is absent", dir.display());
+        return;
+    }
+    let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
+    let enc = encode(&lf, &opts(32.0, None)).unwrap();
+    let h = Header::parse(&enc.bytes, &Limits::default()).unwrap();
+    assert!(h.camera_first && h.compensated());
+    let y = lfw::metrics::compare(
+        &lf,
+        &Decoder::new(&enc.bytes).unwrap().decode_field().unwrap(),
+    )
+    .unwrap()
+    .psnr_yuv
+    .unwrap();
+    let bpp = enc.stats.bpp;
+    assert!(bpp < 0.08 && y > 39.5, "{bpp} bpp at {y} dB");
 }

@@ -115,6 +115,9 @@ pub struct Header {
     /// A disparity per block instead (byte 63 = 2, lfw §3.6): values in
     /// eighths of a pixel, stored in the header extension at byte 140.
     pub disparity_map: Option<DisparityMap>,
+    /// Compensated streams only: the camera axes are transformed first, on
+    /// whole views, then the pixel axes (byte 63 bit 2, lfw §3.6).
+    pub camera_first: bool,
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -139,12 +142,15 @@ impl Header {
     /// lifting), as [`crate::transform::forward_f32_compensated`] takes it:
     /// the block map, or the global disparity as one block.
     pub fn disparity(&self) -> Option<DisparityMap> {
-        if let Some(m) = &self.disparity_map {
-            return Some(m.clone());
-        }
-        (self.disparity != [0, 0]).then(|| {
-            DisparityMap::uniform(self.dims, self.disparity.map(|v| v as f64 * DISPARITY_UNIT))
-        })
+        let mut m = match &self.disparity_map {
+            Some(m) => m.clone(),
+            None if self.disparity != [0, 0] => {
+                DisparityMap::uniform(self.dims, self.disparity.map(|v| v as f64 * DISPARITY_UNIT))
+            }
+            None => return None,
+        };
+        m.camera_first = self.camera_first;
+        Some(m)
     }
 
     /// Whether the stream uses disparity-compensated lifting (lfw §3.6).
@@ -211,6 +217,7 @@ impl Header {
             rows,
             cols,
             px: [px(&raw[..n / 2]), px(&raw[n / 2..])],
+            camera_first: false,
         })
     }
 
@@ -273,11 +280,12 @@ impl Header {
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
         // or a disparity map in the extension (byte 63 = 2).
         let ext = self.disparity_map.as_ref().map(Self::map_extension);
+        let order = if self.camera_first { 4 } else { 0 };
         if ext.is_some() {
-            b.extend_from_slice(&[0, 0, 2]);
+            b.extend_from_slice(&[0, 0, 2 | order]);
         } else if self.disparity != [0, 0] {
             b.extend_from_slice(&self.disparity.map(|v| v as u8));
-            b.push(1);
+            b.push(1 | order);
         } else {
             b.extend_from_slice(&self.shear.map(|v| v as u8));
             b.push(0);
@@ -416,9 +424,10 @@ impl Header {
         let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
         let pair = [bytes[61] as i8, bytes[62] as i8];
         let mut disparity_map = None;
+        let camera_first = bytes[63] & 4 != 0;
         let (shear, disparity) = match bytes[63] {
             0 => (pair, [0; 2]),
-            1 | 2 => {
+            1 | 2 | 5 | 6 => {
                 // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
                 if mode == Mode::Lossless || wavelets[0] == Wavelet::Haar {
                     return Err(Error::format(
@@ -426,7 +435,7 @@ impl Header {
                         "a disparity needs lossy mode and CDF 5/3 or 9/7 on the camera axes",
                     ));
                 }
-                if bytes[63] == 2 {
+                if bytes[63] & 3 == 2 {
                     if pair != [0, 0] {
                         return Err(Error::format(
                             61,
@@ -488,6 +497,7 @@ impl Header {
             shear,
             disparity,
             disparity_map,
+            camera_first,
             geometry,
             total_nodes,
             total_chunks,

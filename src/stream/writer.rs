@@ -8,7 +8,7 @@ use crate::stream::colour;
 use crate::stream::entropy::{self, ChunkShape};
 use crate::stream::header::{Coder, Colour, Header, Mode};
 use crate::transform::shear::{self, Shear};
-use crate::transform::{self, Wavelet};
+use crate::transform::{self, DisparityMap, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
 
@@ -263,6 +263,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             disparity
         },
         disparity_map,
+        camera_first: false,
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
@@ -302,9 +303,32 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             .par_chunks_mut(n)
             .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
         // The compensated passes spread each level over threads themselves.
-        Some(d) => planes
-            .chunks_mut(n)
-            .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
+        Some(mut d) => {
+            // lfw §3.6: the decomposition order whose luma coefficients have
+            // the smaller L1 norm (a proxy for their bits): camera-first wins
+            // where the disparity is uniform (no aliasing between halved
+            // views), the 4D pyramid where a map varies a lot.
+            let (first, rest) = planes.split_at_mut(n);
+            let mut alt = first.to_vec();
+            let alt_map = DisparityMap {
+                camera_first: !d.camera_first,
+                ..d.clone()
+            };
+            let (a, b) = rayon::join(
+                || transform::forward_f32_compensated(first, dims, axis_w, &d),
+                || transform::forward_f32_compensated(&mut alt, dims, axis_w, &alt_map),
+            );
+            a?;
+            b?;
+            let l1 = |p: &[f32]| p.iter().map(|v| v.abs() as f64).sum::<f64>();
+            if l1(&alt) < l1(first) {
+                first.copy_from_slice(&alt);
+                d = alt_map;
+            }
+            header.camera_first = d.camera_first;
+            rest.chunks_mut(n)
+                .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?;
+        }
     }
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.

@@ -180,9 +180,10 @@ struct Shifts {
 }
 
 impl Shifts {
-    fn new(map: &DisparityMap, dims: [usize; 4], level: usize, axis: usize) -> Shifts {
-        let lo = low_dims(dims, level - 1);
-        let k = [2, 3].map(|a| splits_before(dims, level, a));
+    /// The shifts of camera axis `axis` on views of `lo[2] x lo[3]` pixels
+    /// whose pixel axes were halved `k` times, `scale` original view steps
+    /// per step of the level.
+    fn new(map: &DisparityMap, lo: [usize; 4], k: [usize; 2], scale: f64, axis: usize) -> Shifts {
         let rows = (0..lo[2])
             .map(|y| ((y << k[0]) / map.block).min(map.rows - 1))
             .collect();
@@ -194,7 +195,7 @@ impl Shifts {
                 _ => runs.push((x, x + 1, bc)),
             }
         }
-        let scale = (1u64 << (level - 1)) as f64 / (1u64 << k[axis]) as f64;
+        let scale = scale / (1u64 << k[axis]) as f64;
         let t: Vec<f64> = map.px[axis].iter().map(|&d| d as f64 * scale).collect();
         Shifts {
             rows,
@@ -227,6 +228,11 @@ pub struct DisparityMap {
     /// Disparity of camera axis `x1` (a shift along `d1`) and `x2` (along
     /// `d2`) per block, row-major, pixels per view step.
     pub px: [Vec<f32>; 2],
+    /// Order of the decomposition: `false` is the 4D pyramid (camera and
+    /// pixel axes split level by level); `true` does every camera level on
+    /// whole views first, then the 2D pixel pyramid of each view. Same
+    /// Mallat layout of the coefficients either way.
+    pub camera_first: bool,
 }
 
 impl DisparityMap {
@@ -237,6 +243,7 @@ impl DisparityMap {
             rows: 1,
             cols: 1,
             px: [vec![d[0] as f32], vec![d[1] as f32]],
+            camera_first: false,
         }
     }
 
@@ -447,47 +454,95 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
     }
 }
 
-/// Forward (`fwd`) or inverse compensated camera axes 0 and 1 of `level` on
-/// its compact low block; the pixel axes are the caller's.
+/// Forward (`fwd`) or inverse compensated camera axes 0 and 1 on the
+/// compact block `blk` of dims `lo`, whose pixel axes were halved `k`
+/// times, `scale` original view steps per view step of the block.
 fn camera_axes(
     blk: &mut [f32],
-    dims: [usize; 4],
-    level: usize,
+    lo: [usize; 4],
+    k: [usize; 2],
+    scale: f64,
     wav: [Wavelet; 2],
     map: &DisparityMap,
     fwd: bool,
 ) {
-    let lo = low_dims(dims, level - 1);
     let order: [usize; 2] = if fwd { [0, 1] } else { [1, 0] };
     for axis in order {
         if lo[axis] > 1 {
-            let sh = Shifts::new(map, dims, level, axis);
+            let sh = Shifts::new(map, lo, k, scale, axis);
             camera_pass(blk, lo, axis, wav[axis], &sh, fwd);
         }
     }
 }
 
-/// The forward pyramid of one channel plane with compensated camera axes:
-/// per level, axes 0 and 1 here, then the pixel axes as in the plain pyramid.
+/// The camera pyramid's boxes: the low block of each camera level, with
+/// whole views (`(x1, x2)` as a 2D pyramid, pixel axes untouched).
+fn camera_boxes(dims: [usize; 4]) -> Vec<[usize; 4]> {
+    let cam = [dims[0], dims[1], 1, 1];
+    (1..=levels(cam))
+        .map(|l| {
+            let lo = low_dims(cam, l - 1);
+            [lo[0], lo[1], dims[2], dims[3]]
+        })
+        .collect()
+}
+
+/// The forward transform of one channel plane with compensated camera
+/// axes (lfw §3.6), in the map's [`DisparityMap::camera_first`] order.
 pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
     let mut work = Vec::new();
-    for level in 1..=levels(dims) {
-        let lo = low_dims(dims, level - 1);
+    let cam = [wav[0], wav[1]];
+    if !map.camera_first {
+        // The 4D pyramid: per level the camera axes on the level's
+        // (halved) views, then the pixel axes.
+        for level in 1..=levels(dims) {
+            let lo = low_dims(dims, level - 1);
+            let k = [2, 3].map(|a| splits_before(dims, level, a));
+            let scale = (1u64 << (level - 1)) as f64;
+            with_low_block(data, dims, lo, &mut work, |blk| {
+                camera_axes(blk, lo, k, scale, cam, map, true);
+                pixel_axes(blk, lo, [wav[2], wav[3]], true, &F32Kernels);
+            });
+        }
+        return;
+    }
+    // Camera first: every camera level on whole views at full resolution
+    // (where a shift is still a shift of the samples: halved views differ
+    // by aliasing as well), then the 2D pixel pyramid of every view.
+    for (l, lo) in camera_boxes(dims).into_iter().enumerate() {
+        let scale = (1u64 << l) as f64;
         with_low_block(data, dims, lo, &mut work, |blk| {
-            camera_axes(blk, dims, level, [wav[0], wav[1]], map, true);
-            pixel_axes(blk, lo, [wav[2], wav[3]], true, &F32Kernels);
+            camera_axes(blk, lo, [0, 0], scale, cam, map, true);
         });
     }
+    let view = [1, 1, dims[2], dims[3]];
+    data.par_chunks_mut(dims[2] * dims[3])
+        .for_each(|v| super::pyramid::forward(v, view, wav, &F32Kernels));
 }
 
 /// Inverse of [`forward`].
 pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
     let mut work = Vec::new();
-    for level in (1..=levels(dims)).rev() {
-        let lo = low_dims(dims, level - 1);
+    let cam = [wav[0], wav[1]];
+    if !map.camera_first {
+        for level in (1..=levels(dims)).rev() {
+            let lo = low_dims(dims, level - 1);
+            let k = [2, 3].map(|a| splits_before(dims, level, a));
+            let scale = (1u64 << (level - 1)) as f64;
+            with_low_block(data, dims, lo, &mut work, |blk| {
+                pixel_axes(blk, lo, [wav[2], wav[3]], false, &F32Kernels);
+                camera_axes(blk, lo, k, scale, cam, map, false);
+            });
+        }
+        return;
+    }
+    let view = [1, 1, dims[2], dims[3]];
+    data.par_chunks_mut(dims[2] * dims[3])
+        .for_each(|v| super::pyramid::inverse(v, view, wav, &F32Kernels));
+    for (l, lo) in camera_boxes(dims).into_iter().enumerate().rev() {
+        let scale = (1u64 << l) as f64;
         with_low_block(data, dims, lo, &mut work, |blk| {
-            pixel_axes(blk, lo, [wav[2], wav[3]], false, &F32Kernels);
-            camera_axes(blk, dims, level, [wav[0], wav[1]], map, false);
+            camera_axes(blk, lo, [0, 0], scale, cam, map, false);
         });
     }
 }
@@ -539,9 +594,13 @@ mod tests {
                     rows,
                     cols,
                     px: [0, 1].map(|_| (0..rows * cols).map(|_| rng(&mut seed) * 8.0).collect()),
+                    camera_first: case % 2 == 0,
                 }
             } else {
-                DisparityMap::uniform(dims, delta)
+                DisparityMap {
+                    camera_first: case % 4 == 1,
+                    ..DisparityMap::uniform(dims, delta)
+                }
             };
             let n: usize = dims.iter().product();
             let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
@@ -633,6 +692,12 @@ mod tests {
             }
             e
         };
+        let mut first = f.clone();
+        let map = DisparityMap {
+            camera_first: true,
+            ..DisparityMap::uniform(dims, delta)
+        };
+        forward_f32_compensated(&mut first, dims, wav, &map).unwrap();
         let (mut plain, mut comp) = (f.clone(), f);
         forward_f32(&mut plain, dims, wav).unwrap();
         forward_f32_compensated(&mut comp, dims, wav, &DisparityMap::uniform(dims, delta)).unwrap();
@@ -659,13 +724,19 @@ mod tests {
             let mut plain = noise.clone();
             inverse_f32(&mut plain, dims, w).unwrap();
             for d in [[1.0, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
-                let mut x = noise.clone();
-                inverse_f32_compensated(&mut x, dims, w, &DisparityMap::uniform(dims, d)).unwrap();
-                let ratio = power(&x) / power(&plain);
-                assert!(
-                    (0.93..1.08).contains(&ratio),
-                    "{cam:?} {d:?}: gain ratio {ratio}"
-                );
+                for camera_first in [false, true] {
+                    let map = DisparityMap {
+                        camera_first,
+                        ..DisparityMap::uniform(dims, d)
+                    };
+                    let mut x = noise.clone();
+                    inverse_f32_compensated(&mut x, dims, w, &map).unwrap();
+                    let ratio = power(&x) / power(&plain);
+                    assert!(
+                        (0.93..1.08).contains(&ratio),
+                        "{cam:?} {d:?} camera first {camera_first}: gain ratio {ratio}"
+                    );
+                }
             }
         }
     }

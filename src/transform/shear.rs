@@ -463,6 +463,7 @@ pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<Dis
         rows,
         cols,
         px,
+        camera_first: false,
     };
     (map_total < 0.95 * global_total).then_some(map)
 }
