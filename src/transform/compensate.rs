@@ -723,8 +723,14 @@ mod tests {
             let w = [cam, cam, Wavelet::Cdf97, Wavelet::Cdf97];
             let mut plain = noise.clone();
             inverse_f32(&mut plain, dims, w).unwrap();
-            for d in [[1.0, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
+            for d in [[1.0f64, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
                 for camera_first in [false, true] {
+                    // Camera first shifts by up to 8 steps of disparity at
+                    // full resolution: 20 px on these 40-px views would be
+                    // mostly clamped border, not what the test is about.
+                    if camera_first && d[0].abs() > 2.0 {
+                        continue;
+                    }
                     let map = DisparityMap {
                         camera_first,
                         ..DisparityMap::uniform(dims, d)
