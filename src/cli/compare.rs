@@ -1,4 +1,5 @@
 //! `lfw compare`: quality metrics between two light fields.
+use super::util::outln;
 use super::{util, view::load};
 use lfw::{metrics, Result};
 
@@ -43,17 +44,17 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         return util::print_json(&m);
     }
-    println!("mse            {:.6}", m.mse);
-    println!("psnr_rgb       {} dB", db(Some(m.psnr_rgb)));
-    println!("psnr_y         {} dB", db(m.psnr_y));
-    println!("psnr_u         {} dB", db(m.psnr_u));
-    println!("psnr_v         {} dB", db(m.psnr_v));
-    println!("psnr_yuv       {} dB", db(m.psnr_yuv));
-    println!("max_abs_error  {}", m.max_abs_error);
+    outln!("mse            {:.6}", m.mse)?;
+    outln!("psnr_rgb       {} dB", db(Some(m.psnr_rgb)))?;
+    outln!("psnr_y         {} dB", db(m.psnr_y))?;
+    outln!("psnr_u         {} dB", db(m.psnr_u))?;
+    outln!("psnr_v         {} dB", db(m.psnr_v))?;
+    outln!("psnr_yuv       {} dB", db(m.psnr_yuv))?;
+    outln!("max_abs_error  {}", m.max_abs_error)?;
     if let Some(views) = &m.views {
-        println!("\n x1  x2         mse   psnr_rgb     psnr_y   psnr_yuv    max_err");
+        outln!("\n x1  x2         mse   psnr_rgb     psnr_y   psnr_yuv    max_err")?;
         for v in views {
-            println!(
+            outln!(
                 "{:3} {:3} {:11.4} {:>10} {:>10} {:>10} {:10}",
                 v.x1,
                 v.x2,
@@ -62,7 +63,7 @@ pub fn run(a: Args) -> Result<()> {
                 db(v.psnr_y),
                 db(v.psnr_yuv),
                 v.max_abs_error
-            );
+            )?;
         }
     }
     Ok(())

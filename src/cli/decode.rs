@@ -1,6 +1,7 @@
 //! `lfw decode`: a `.lfw` stream (or a prefix of it) back to a light field.
 use super::progressive::{Input, PrefixArgs};
 use super::util;
+use super::util::outln;
 use lfw::decode::{DecodeOptions, Decoder, Usage};
 use lfw::{field, Result};
 use std::path::PathBuf;
@@ -88,22 +89,22 @@ pub fn run(a: Args) -> Result<()> {
         return util::print_json(&r);
     }
     let u = dec.usage();
-    println!("{} -> {}", r.input.display(), r.output.display());
-    println!("bytes used     {} of {}", u.bytes, r.bytes_total);
-    println!("chunks, nodes  {}, {}", u.chunks, u.nodes);
-    println!(
+    outln!("{} -> {}", r.input.display(), r.output.display())?;
+    outln!("bytes used     {} of {}", u.bytes, r.bytes_total)?;
+    outln!("chunks, nodes  {}, {}", u.chunks, u.nodes)?;
+    outln!(
         "levels         {} of {} complete{}",
         u.levels_complete,
         dec.header().levels,
         if u.complete { " (whole stream)" } else { "" }
-    );
+    )?;
     if !u.lost_chunks.is_empty() {
-        println!(
+        outln!(
             "lost chunks    {} (at byte offsets {:?})",
             u.lost_chunks.len(),
             u.lost_chunks
-        );
+        )?;
     }
-    println!("seconds        {seconds:.3}");
+    outln!("seconds        {seconds:.3}")?;
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! raw samples, from the whole stream and from a small prefix of it, and
 //! prints what each cost against the error it gave.
 use super::util;
+use super::util::outln;
 use lfw::decode::Decoder;
 use lfw::field::Samples;
 use lfw::optics::Bench;
@@ -218,10 +219,14 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         return util::print_json(&rows);
     }
-    println!(
+    outln!(
         "{:<52} {:>10} {:>8} {:>10} {:>10}",
-        "step", "bytes", "bpp", "time", "error"
-    );
+        "step",
+        "bytes",
+        "bpp",
+        "time",
+        "error"
+    )?;
     for r in &rows {
         let err = match (&r.psnr_db, r.what.starts_with("render")) {
             (Some(p), _) => format!("{p:.1} dB"),
@@ -234,20 +239,20 @@ pub fn run(a: Args) -> Result<()> {
         } else {
             format!("{:.2} s", r.seconds)
         };
-        println!(
+        outln!(
             "{:<52} {:>10} {:>8} {:>10} {:>10}",
             r.what,
             r.bytes.map_or(String::new(), |b| b.to_string()),
             r.bpp.map_or(String::new(), |b| format!("{b:.3}")),
             time,
             err
-        );
+        )?;
     }
-    println!("(render error: PSNR against the render from the raw samples; encode: the encoder's estimate for the whole field)");
-    println!("wrote:");
+    outln!("(render error: PSNR against the render from the raw samples; encode: the encoder's estimate for the whole field)")?;
+    outln!("wrote:")?;
     for r in &rows {
         if let Some(f) = &r.file {
-            println!("  {}", f.display());
+            outln!("  {}", f.display())?;
         }
     }
     Ok(())

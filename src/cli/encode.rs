@@ -1,4 +1,5 @@
 //! `lfw encode`: a light field into a `.lfw` stream.
+use super::util::outln;
 use super::{util, view::load};
 use lfw::stream::{encode, Coder, EncodeOptions, EncodeStats, Rate};
 use lfw::transform::Wavelet;
@@ -174,22 +175,25 @@ pub fn run(a: Args) -> Result<()> {
         return util::print_json(&r);
     }
     let s = &r.stats;
-    println!("{} -> {}", r.input, r.output.display());
-    println!("bytes          {}", s.bytes);
-    println!("bpp            {:.5}", s.bpp);
-    println!("step           {} (per channel {:?})", s.step, s.steps);
-    println!("shear          {:?} px per view step", r.shear);
+    outln!("{} -> {}", r.input, r.output.display())?;
+    outln!("bytes          {}", s.bytes)?;
+    outln!("bpp            {:.5}", s.bpp)?;
+    outln!("step           {} (per channel {:?})", s.step, s.steps)?;
+    outln!("shear          {:?} px per view step", r.shear)?;
     if let Some(p) = s.psnr_estimate {
-        println!("psnr_estimate  {p:.3} dB (transform domain, before rounding)");
+        outln!("psnr_estimate  {p:.3} dB (transform domain, before rounding)")?;
     }
-    println!(
+    outln!(
         "nodes          {} of {} kept, {} chunks, {} levels",
-        s.nodes_kept, s.nodes_full, s.chunks, s.levels
-    );
-    println!("coefficients   {}", s.coefficients);
+        s.nodes_kept,
+        s.nodes_full,
+        s.chunks,
+        s.levels
+    )?;
+    outln!("coefficients   {}", s.coefficients)?;
     if !s.layer_bytes.is_empty() {
-        println!("layers end at  {:?} bytes", s.layer_bytes);
+        outln!("layers end at  {:?} bytes", s.layer_bytes)?;
     }
-    println!("seconds        {seconds:.3}");
+    outln!("seconds        {seconds:.3}")?;
     Ok(())
 }

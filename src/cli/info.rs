@@ -1,5 +1,6 @@
 //! `lfw info`: header, levels, nodes and bytes per level of a `.lfw` stream.
 use super::util;
+use super::util::outln;
 use lfw::stream::{reader, Header, Limits};
 use lfw::{Error, Result};
 use rayon::prelude::*;
@@ -84,37 +85,47 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         return util::print_json(&r);
     }
-    println!(
+    outln!(
         "{}: {} bytes, {:.5} bpp{}",
         a.input.display(),
         r.bytes,
         r.bpp,
         if r.complete { "" } else { " (incomplete)" }
-    );
-    println!(
+    )?;
+    outln!(
         "dims {:?} x {} channels, {:?}, {:?} mode, colour {:?}, wavelets {:?}",
-        h.dims, h.channels, h.sample_type, h.mode, h.colour, h.wavelets
-    );
-    println!(
+        h.dims,
+        h.channels,
+        h.sample_type,
+        h.mode,
+        h.colour,
+        h.wavelets
+    )?;
+    outln!(
         "levels {}, steps {:?}, offset {}",
         h.levels,
         &h.steps[..h.channels],
         h.offset
-    );
-    println!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi);
+    )?;
+    outln!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi)?;
     if h.layers > 1 {
-        println!(
+        outln!(
             "quality layers {} (lfw §4.4): steps / 1 .. / 2^{}; the rows below sum over the layers",
             h.layers,
             h.layers - 1
-        );
+        )?;
     }
-    println!("\nlevel   chunks      nodes  of full       bytes   coefficients");
+    outln!("\nlevel   chunks      nodes  of full       bytes   coefficients")?;
     for l in &r.levels {
-        println!(
+        outln!(
             "{:5} {:8} {:10} {:10} {:11} {:14}",
-            l.level, l.chunks, l.nodes, l.full_nodes, l.bytes, l.coefficients
-        );
+            l.level,
+            l.chunks,
+            l.nodes,
+            l.full_nodes,
+            l.bytes,
+            l.coefficients
+        )?;
     }
     Ok(())
 }

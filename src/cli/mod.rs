@@ -11,6 +11,7 @@ mod util;
 mod view;
 
 use clap::{Parser, Subcommand};
+use std::io::Write;
 use std::process::ExitCode;
 
 /// lfw: progressive 4D wavelet codec and matrix-optics renderer for light fields.
@@ -85,8 +86,11 @@ pub fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of our stdout closed it (`| head`): not a failure.
+        Err(e) if util::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("lfw: {e}");
+            // `let _`: stderr may be a closed pipe too (`2>&1 | head`).
+            let _ = writeln!(std::io::stderr(), "lfw: {e}");
             ExitCode::from(2)
         }
     }

@@ -2,6 +2,7 @@
 //! stream, with the quality and time of each; and the `--bytes N` /
 //! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
 use super::util;
+use super::util::outln;
 use lfw::decode::Decoder;
 use lfw::field::{self, LightField, RaySource, Samples};
 use lfw::optics::Bench;
@@ -321,13 +322,19 @@ pub fn run(args: Args) -> Result<()> {
             frames: rows,
         });
     }
-    println!(
+    outln!(
         "{:>8} {:>12} {:>12} {:>7} {:>10} {:>10} {:>9}",
-        "prefix", "bytes", "used", "chunks", "PSNR full", "PSNR orig", "ms"
-    );
+        "prefix",
+        "bytes",
+        "used",
+        "chunks",
+        "PSNR full",
+        "PSNR orig",
+        "ms"
+    )?;
     for r in &rows {
         let orig = r.psnr_original.map_or("-".into(), |p| format!("{p:.2}"));
-        println!(
+        outln!(
             "{:>7.0}% {:>12} {:>12} {:>7} {:>10.2} {:>10} {:>9.1}",
             r.fraction * 100.0,
             r.bytes,
@@ -336,16 +343,21 @@ pub fn run(args: Args) -> Result<()> {
             r.psnr_full,
             orig,
             r.ms
-        );
+        )?;
     }
     if args.reencode {
-        println!(
+        outln!(
             "\n{:>8} {:>12} {:>12} {:>12} {:>12} {:>8}",
-            "prefix", "bytes", "PSNR-YUV", "re-encode", "PSNR-YUV", "gap dB"
-        );
+            "prefix",
+            "bytes",
+            "PSNR-YUV",
+            "re-encode",
+            "PSNR-YUV",
+            "gap dB"
+        )?;
         for r in &rows {
             if let Some(f) = &r.field {
-                println!(
+                outln!(
                     "{:>7.0}% {:>12} {:>12.2} {:>12} {:>12.2} {:>8.2}",
                     r.fraction * 100.0,
                     r.bytes,
@@ -353,7 +365,7 @@ pub fn run(args: Args) -> Result<()> {
                     f.reencode_bytes,
                     f.reencode_psnr_yuv,
                     f.gap_db
-                );
+                )?;
             }
         }
     }

@@ -1,5 +1,6 @@
 //! `lfw synth`: generate a synthetic light field into a `.npy` file.
 use super::util;
+use super::util::outln;
 use lfw::{field, metrics, synth, Error, Result};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -82,7 +83,7 @@ pub fn run(a: Args) -> Result<()> {
         return util::print_json(&report);
     }
     let s = &report.stats;
-    println!(
+    outln!(
         "{} -> {}: {}x{}x{}x{} x {} channels {:?}, {:.1} MB, generated in {:.2} s",
         report.scene,
         report.output.display(),
@@ -94,17 +95,19 @@ pub fn run(a: Args) -> Result<()> {
         s.sample_type,
         s.bytes as f64 / 1e6,
         seconds
-    );
-    print_stats(s);
-    Ok(())
+    )?;
+    print_stats(s)
 }
 
 /// Prints per-channel min / mean / max.
-pub fn print_stats(s: &metrics::Stats) {
+pub fn print_stats(s: &metrics::Stats) -> Result<()> {
     for c in 0..s.channels {
-        println!(
+        outln!(
             "  channel {c}: min {:.4}  mean {:.4}  max {:.4}",
-            s.min[c], s.mean[c], s.max[c]
-        );
+            s.min[c],
+            s.mean[c],
+            s.max[c]
+        )?;
     }
+    Ok(())
 }

@@ -49,8 +49,32 @@ fn temp_sibling(path: &Path) -> PathBuf {
 /// Prints a serde value as one line of JSON on stdout.
 pub fn print_json(value: &impl serde::Serialize) -> Result<()> {
     let s = serde_json::to_string(value).map_err(|e| Error::param(e.to_string()))?;
-    println!("{s}");
-    Ok(())
+    outln!("{s}")
+}
+
+/// `println!` that returns the write error instead of panicking, so a
+/// closed pipe (`lfw info x.lfw | head -1`) ends the command through
+/// [`is_broken_pipe`] rather than a panic.
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::cli::util::write_line(format_args!($($arg)*))
+    };
+}
+pub(crate) use outln;
+
+/// What [`outln!`] names as the path of its I/O errors.
+const STDOUT: &str = "<standard output>";
+
+/// Writes one line to stdout; the body of [`outln!`].
+pub fn write_line(args: std::fmt::Arguments) -> Result<()> {
+    writeln!(std::io::stdout().lock(), "{args}").map_err(|e| Error::io(STDOUT, e))
+}
+
+/// True for the error of a write to stdout after its reader went away
+/// (EPIPE): the reader has all it wanted, so the command ends quietly.
+pub fn is_broken_pipe(e: &Error) -> bool {
+    matches!(e, Error::Io { path: Some(p), source }
+        if p.as_os_str() == STDOUT && source.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
 /// A progress bar on stderr that hides itself when stderr is not a terminal.

@@ -1,5 +1,6 @@
 //! `lfw view`: export views of a light field as PNG.
 use super::util;
+use super::util::outln;
 use lfw::{field, Error, LightField, Result};
 use std::path::PathBuf;
 
@@ -96,12 +97,12 @@ pub fn run(a: Args) -> Result<()> {
     if a.json {
         return util::print_json(&report);
     }
-    println!(
+    outln!(
         "wrote {} view(s) of {}x{} pixels to {}",
         report.views,
         d[3],
         d[2],
         report.output.display()
-    );
+    )?;
     Ok(())
 }
