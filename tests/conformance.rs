@@ -32,6 +32,24 @@ fn sample_bytes(lf: &LightField) -> Vec<u8> {
     }
 }
 
+/// SHA-256 of a whole vector file, as 64 hex digits. Not CRC-32: the CRC of
+/// bytes followed by their own CRC-32 (the header, lfw §3.1 byte 140) is a
+/// constant, so a file CRC-32 cannot see a header change that keeps the
+/// header CRC valid.
+fn file_sha256(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Whether `bytes` are the file that the manifest entry `v` records.
+fn is_recorded_file(v: &Value, bytes: &[u8]) -> bool {
+    v["bytes"].as_u64() == Some(bytes.len() as u64)
+        && v["file_sha256"].as_str() == Some(file_sha256(bytes).as_str())
+}
+
 /// CRC-32 (ISO-HDLC, as in lfw §1.3) of the decoded samples, as 8 hex digits.
 fn decoded_crc(lf: &LightField) -> String {
     format!("{:08x}", crc32fast::hash(&sample_bytes(lf)))
@@ -182,7 +200,7 @@ fn bless() {
             "file": file,
             "what": what,
             "bytes": bytes.len(),
-            "file_crc32": format!("{:08x}", crc32fast::hash(&bytes)),
+            "file_sha256": file_sha256(&bytes),
             "dims": h.dims,
             "channels": h.channels,
             "wavelets": w.map(wavelet_name),
@@ -211,7 +229,7 @@ fn bless() {
         "file": "truncated.lfw",
         "what": format!("haar-lossy.lfw cut inside chunk {} ({} of {} bytes): a prefix decodes to the complete chunks before the cut", cut.index, t.len(), haar_lossy.len()),
         "bytes": t.len(),
-        "file_crc32": format!("{:08x}", crc32fast::hash(t)),
+        "file_sha256": file_sha256(t),
         "complete": false,
         "chunks_used": dec.usage().chunks,
         "bytes_used": dec.usage().bytes,
@@ -234,7 +252,7 @@ fn bless() {
         "file": "corrupt-payload.lfw",
         "what": format!("haar-lossy.lfw with bit 3 of payload byte 3 of chunk {} flipped", mid.index),
         "bytes": c.len(),
-        "file_crc32": format!("{:08x}", crc32fast::hash(&c)),
+        "file_sha256": file_sha256(&c),
         "error": "checksum",
         "error_offset": mid.offset,
         "salvage": {
@@ -250,7 +268,7 @@ fn bless() {
         "file": "corrupt-header.lfw",
         "what": "haar-lossy.lfw with bit 0 of header byte 20 (N2) flipped: the header CRC fails, in salvage mode too",
         "bytes": c.len(),
-        "file_crc32": format!("{:08x}", crc32fast::hash(&c)),
+        "file_sha256": file_sha256(&c),
         "error": "format",
         "error_offset": 140,
     }));
@@ -286,7 +304,7 @@ fn layered_vectors(d: &Path) -> Vec<Value> {
         "file": "layered.lfw",
         "what": "u8 RGB 4x4x8x8, Haar, quality 60, 3 quality layers (lfw §4.4): decodes to the same samples as the single-layer stream at the final step",
         "bytes": bytes.len(),
-        "file_crc32": format!("{:08x}", crc32fast::hash(&bytes)),
+        "file_sha256": file_sha256(&bytes),
         "dims": h.dims,
         "channels": h.channels,
         "wavelets": h.wavelets.map(wavelet_name),
@@ -311,7 +329,7 @@ fn layered_vectors(d: &Path) -> Vec<Value> {
         "file": "layered-prefix.lfw",
         "what": format!("layered.lfw cut inside chunk {} (layer 2): layers 0 and 1 complete, the root level of layer 2 refined", cut.index),
         "bytes": t.len(),
-        "file_crc32": format!("{:08x}", crc32fast::hash(t)),
+        "file_sha256": file_sha256(t),
         "complete": false,
         "chunks_used": dec.usage().chunks,
         "bytes_used": dec.usage().bytes,
@@ -342,9 +360,8 @@ fn conformance_vectors_decode_as_recorded() {
         let bytes = std::fs::read(dir().join(&file)).unwrap();
         assert_eq!(bytes.len() as u64, u(v, "bytes"), "{file}");
         assert!(bytes.len() <= 8192, "{file}: keep vectors small");
-        assert_eq!(
-            format!("{:08x}", crc32fast::hash(&bytes)),
-            s(v, "file_crc32"),
+        assert!(
+            is_recorded_file(v, &bytes),
             "{file}: the file itself changed"
         );
         if let Some(kind) = v["error"].as_str() {
@@ -463,5 +480,39 @@ fn conformance_vectors_decode_as_recorded() {
     assert!(
         u(pruned, "nodes") * 4 < u(pruned, "full_nodes"),
         "pruned.lfw keeps under a quarter of the tree"
+    );
+}
+
+/// A header edited with its CRC fixed (here the minor version, bytes 10-11)
+/// is still a valid header, and a CRC-32 of the whole file does not change
+/// (the CRC of bytes followed by their own CRC is a constant), so the
+/// manifest records a SHA-256, which sees it.
+#[test]
+fn the_manifest_sees_a_header_change_with_a_valid_header_crc() {
+    let text = std::fs::read_to_string(dir().join("manifest.json")).unwrap();
+    let m: Value = serde_json::from_str(&text).unwrap();
+    let v = m["vectors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|v| v["file"] == "haar-lossy.lfw")
+        .unwrap();
+    let bytes = std::fs::read(dir().join("haar-lossy.lfw")).unwrap();
+    assert!(is_recorded_file(v, &bytes));
+    let mut edited = bytes.clone();
+    edited[10] ^= 1;
+    let crc = crc32fast::hash(&edited[..140]);
+    edited[140..144].copy_from_slice(&crc.to_le_bytes());
+    assert_ne!(edited, bytes);
+    let h = lfw::stream::Header::parse(&edited, &Limits::default()).unwrap();
+    assert_ne!(h.version_minor, u16::from_le_bytes([bytes[10], bytes[11]]));
+    assert_eq!(
+        crc32fast::hash(&edited),
+        crc32fast::hash(&bytes),
+        "CRC-32 residue: a file CRC-32 cannot tell these apart"
+    );
+    assert!(
+        !is_recorded_file(v, &edited),
+        "the manifest must see the edit"
     );
 }
