@@ -432,6 +432,9 @@ fn conformance_vectors_decode_as_recorded() {
             );
             assert_eq!(h.total_nodes, u(v, "nodes"), "{file}");
             assert_eq!(h.layers as u64, v["layers"].as_u64().unwrap_or(1), "{file}");
+            if h.layers > 1 {
+                assert_eq!(h.version_minor, 1, "{file}: layers are 1.1 (lfw §3.1)");
+            }
             assert_eq!(h.layout().full_nodes(), u(v, "full_nodes"), "{file}");
             if s(v, "mode") == "lossless" {
                 assert_eq!(

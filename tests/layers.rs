@@ -344,6 +344,29 @@ fn single_layer_streams_are_unchanged() {
     assert!(a.stats.layer_bytes.is_empty());
 }
 
+/// A layered stream says minor version 1 (lfw §3.1, bytes 10-11), the
+/// version that introduced layers, so a 1.0 reader (which stops at layer 1's
+/// root chunk, §4.4) is told; a single-layer unsheared stream stays at 0.
+#[test]
+fn layered_streams_say_minor_version_1() {
+    let lf = field([3, 5, 6, 7], 3);
+    let minor = |b: &[u8]| u16::from_le_bytes([b[10], b[11]]);
+    // No shear (the other 1.1 feature, which says minor 1 by itself).
+    let unsheared = |layers| EncodeOptions {
+        shear: Some([0, 0]),
+        ..opts(3.0, layers, Coder::Range)
+    };
+    for layers in [2, 3] {
+        let e = encode(&lf, &unsheared(layers)).unwrap();
+        assert_eq!(&e.bytes[61..63], &[0, 0], "no shear");
+        assert_eq!(minor(&e.bytes), 1, "{layers} layers");
+        let h = lfw::stream::Header::parse(&e.bytes, &Limits::default()).unwrap();
+        assert_eq!((h.version_minor, h.layers), (1, layers));
+    }
+    let e = encode(&lf, &unsheared(1)).unwrap();
+    assert_eq!(minor(&e.bytes), 0, "single layer, no shear");
+}
+
 /// Damaged layered streams: strict decoding fails cleanly, salvage decodes,
 /// and no corruption panics.
 #[test]

@@ -32,6 +32,11 @@ use rayon::prelude::*;
 /// step is then `Δ * 2^15`, far coarser than any useful preview.
 pub const MAX_LAYERS: usize = 16;
 
+/// The minor version that introduced quality layers (lfw §3.1, §4.4): a
+/// layered stream says at least this, so a 1.0 reader, which decodes layer
+/// 0 and then rejects layer 1's root chunk, is told why.
+pub const VERSION_MINOR_LAYERS: u16 = 1;
+
 /// The layer count of header byte 60 (lfw §3.1): 0 and 1 both mean a
 /// single layer; more than [`MAX_LAYERS`], or layers in lossless mode, is an
 /// error.
@@ -163,6 +168,7 @@ pub(crate) fn serialise<S: tree::Source + ?Sized>(
     }
     header.total_nodes = nodes;
     header.total_chunks = chunks;
+    header.version_minor = header.version_minor.max(VERSION_MINOR_LAYERS);
     // The header holds layer 0's steps (lfw §4.4): a reader that predates
     // layers decodes a prefix of layer 0 correctly and stops, with a format
     // error, at layer 1's root chunk.
