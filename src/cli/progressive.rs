@@ -103,26 +103,29 @@ struct FieldRow {
     gap_db: f64,
 }
 
-/// A random-access source over a stream prefix: the chunk-lazy reader, or
-/// the in-memory decoder for quality-layered streams (lfw §4.4), which the
-/// lazy reader does not walk.
+/// A random-access source over a stream prefix, chosen by its header: the
+/// chunk-lazy reader for Haar streams (point queries, lfw §6.2), the
+/// in-memory decoder for quality-layered ones (lfw §4.4), which the lazy
+/// reader does not walk, or a whole decode for streams with CDF axes. The
+/// one place that makes this choice, for `progressive` and (through
+/// [`Input::with_source`]) `render` and `sequence`.
 enum Opened<'a> {
     Lazy(Box<LazyDecoder<&'a [u8]>>),
-    Memory(Box<lfw::decode::Decoder>),
+    Memory(Box<Decoder>),
     /// A stream with CDF axes, decoded whole once: a per-ray biorthogonal
     /// query reads thousands of coefficients, a whole decode a few per sample.
-    Field(Box<lfw::decode::Decoder>, Box<LightField>),
+    Field(Box<Decoder>, Box<LightField>),
 }
 
 impl<'a> Opened<'a> {
     fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
-        let h = lfw::stream::Header::parse(bytes, &Limits::default())?;
+        let h = Header::parse(bytes, &Limits::default())?;
         if !is_haar(&h) {
-            let d = lfw::decode::Decoder::new(bytes)?;
+            let d = Decoder::new(bytes)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))
         } else if h.layers > 1 {
-            Ok(Opened::Memory(Box::new(lfw::decode::Decoder::new(bytes)?)))
+            Ok(Opened::Memory(Box::new(Decoder::new(bytes)?)))
         } else {
             Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
         }
@@ -134,7 +137,7 @@ impl<'a> Opened<'a> {
             Opened::Field(_, f) => f.as_ref(),
         }
     }
-    fn header(&self) -> &lfw::stream::Header {
+    fn header(&self) -> &Header {
         match self {
             Opened::Lazy(d) => d.header(),
             Opened::Memory(d) | Opened::Field(d, _) => d.header(),
@@ -159,7 +162,7 @@ fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
 /// `orig` of at most `n` bytes with the stream's other settings.
 fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
     use lfw::stream::{EncodeOptions, Rate};
-    let dec = lfw::decode::Decoder::new(prefix)?;
+    let dec = Decoder::new(prefix)?;
     let h = dec.header().clone();
     let psnr_yuv = field_psnr(orig, &dec.decode_field()?)?;
     drop(dec);
@@ -179,7 +182,7 @@ fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
             ..EncodeOptions::default()
         },
     )?;
-    let re = lfw::decode::Decoder::new(&enc.bytes)?.decode_field()?;
+    let re = Decoder::new(&enc.bytes)?.decode_field()?;
     let reencode_psnr_yuv = field_psnr(orig, &re)?;
     Ok(FieldRow {
         psnr_yuv,
@@ -462,9 +465,8 @@ impl Input {
     }
 
     /// Calls `f` with a random-access source over the (prefix of the)
-    /// stream, its header and the bytes it uses: the chunk-lazy decoder for
-    /// Haar streams (point queries, lfw §6.2), the whole-buffer decoder for
-    /// streams with CDF axes.
+    /// stream, its header and the bytes it uses: the incremental decoder's
+    /// view for a Haar stream on stdin, else the source [`Opened`] picks.
     pub fn with_source<R>(
         &self,
         f: impl FnOnce(&dyn RaySource, &Header, u64) -> Result<R>,
@@ -473,21 +475,8 @@ impl Input {
             let v = dec.view()?;
             return f(&v, v.header(), dec.bytes_used());
         }
-        let bytes = self.bytes().unwrap_or_default();
-        let h = Header::parse(bytes, &Limits::default())?;
-        // Layered streams (lfw §4.4) need the in-memory decoder.
-        if is_haar(&h) && h.layers <= 1 {
-            let dec = LazyDecoder::new(bytes)?;
-            f(&dec, dec.header(), dec.index().bytes_used)
-        } else if is_haar(&h) {
-            let dec = Decoder::new(bytes)?;
-            f(&dec, dec.header(), dec.usage().bytes)
-        } else {
-            // CDF axes: one whole decode, not a biorthogonal query per ray.
-            let dec = Decoder::new(bytes)?;
-            let field = dec.decode_field()?;
-            f(&field, dec.header(), dec.usage().bytes)
-        }
+        let opened = Opened::open(self.bytes().unwrap_or_default())?;
+        f(opened.source(), opened.header(), opened.used().0)
     }
 }
 
