@@ -1,45 +1,32 @@
 //! Random access: the chunk-lazy decoder over a slice, a memory map and a
 //! `Read + Seek` answers exactly what the in-memory decoder answers, its
 //! cache stays inside its budget, and bad input gives clean errors.
+mod common;
+
 use lfw::decode::Decoder;
-use lfw::field::{LightField, Samples};
+use lfw::field::LightField;
 use lfw::stream::lazy::{LazyDecoder, LazyOptions, SeekSource};
 use lfw::stream::{encode, mmap, EncodeOptions, Limits, Rate};
 use lfw::{Error, RaySource};
 use std::io::Cursor;
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 /// A smooth scene with some texture, so every level has coefficients.
 fn field(dims: [usize; 4], c: usize) -> LightField {
-    let mut rng = Rng(0x5eed);
-    let n: usize = dims.iter().product();
-    let mut v = Vec::with_capacity(n * c);
-    for i in 0..n {
-        let t3 = i % dims[3];
-        let t2 = (i / dims[3]) % dims[2];
-        let t1 = (i / (dims[3] * dims[2])) % dims[1];
-        let t0 = i / (dims[3] * dims[2] * dims[1]);
-        for ch in 0..c {
-            let s = 120.0
-                + 60.0 * ((t2 as f64 + 0.7 * t0 as f64) * 0.4 + ch as f64).sin()
-                + 40.0 * ((t3 as f64 - 0.5 * t1 as f64) * 0.3).cos()
-                + (rng.below(21) as f64 - 10.0);
-            v.push(s.round().clamp(0.0, 255.0) as u8);
-        }
-    }
-    LightField::new(dims, c, Samples::U8(v)).unwrap()
+    common::waves_u8(
+        dims,
+        c,
+        &common::Waves {
+            seed: 0x5eed,
+            mean: 120.0,
+            a: 60.0,
+            a_view: 0.7,
+            a_freq: 0.4,
+            b: 40.0,
+            b_view: 0.5,
+            b_freq: 0.3,
+            noise: 21,
+        },
+    )
 }
 
 fn opts(rate: Rate) -> EncodeOptions {
@@ -89,7 +76,7 @@ fn lazy_sources_equal_the_in_memory_decoder_on_random_queries() {
         .unwrap();
         let file = mmap::open_read(&path, LazyOptions::default()).unwrap();
         let d = lf.dims();
-        let mut rng = Rng(11);
+        let mut rng = common::Rng(11);
         let (mut a, mut b) = ([0f32; 4], [0f32; 4]);
         for _ in 0..3000 {
             let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));
@@ -156,7 +143,7 @@ fn the_cache_stays_inside_its_budget() {
     for budget in [total / 10, total / 3, total / 2] {
         let dec = LazyDecoder::with_options(&enc.bytes[..], small_cache(budget)).unwrap();
         let d = lf.dims();
-        let mut rng = Rng(3);
+        let mut rng = common::Rng(3);
         let mut out = [0f32; 4];
         let mut peak = 0;
         for _ in 0..20_000 {
@@ -225,7 +212,7 @@ fn one_damaged_chunk_fails_only_the_queries_through_it() {
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
     let (mut ok, mut failed) = (0, 0);
     let d = lf.dims();
-    let mut rng = Rng(5);
+    let mut rng = common::Rng(5);
     for _ in 0..2000 {
         let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));
         match dec.query(i, &mut b) {
@@ -302,7 +289,7 @@ fn shared_between_threads() {
         for t in 0..4 {
             let (mem, lazy) = (&mem, &lazy);
             s.spawn(move || {
-                let mut rng = Rng(100 + t);
+                let mut rng = common::Rng(100 + t);
                 let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
                 for _ in 0..5000 {
                     let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));

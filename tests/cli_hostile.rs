@@ -3,9 +3,9 @@
 //! full disk) is a clear error that leaves nothing under the output name.
 //! Damaged streams: a clear error naming the chunk, or `--salvage`.
 
-mod hostile_common;
+mod common;
 
-use hostile_common::field_u8;
+use common::field_u8;
 use std::path::Path;
 use std::process::{Command, Output};
 

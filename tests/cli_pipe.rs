@@ -1,16 +1,10 @@
 //! The `lfw` binary when the reader of its standard output goes away early
 //! (`lfw decode ... | head -c 100`): it ends quietly with status 0, no panic.
+mod common;
+
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-
-fn lfw(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_lfw"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
-}
 
 /// Runs `lfw args` with `input` on stdin and the read end of its stdout
 /// closed before the input is sent: the command only writes its report
@@ -34,7 +28,7 @@ fn with_stdout_closed(dir: &Path, args: &[&str], input: &[u8]) -> Output {
 #[test]
 fn a_closed_stdout_ends_decode_quietly() {
     let d = tempfile::tempdir().unwrap();
-    let o = lfw(
+    let o = common::lfw_cli(
         d.path(),
         &[
             "encode",
@@ -44,6 +38,7 @@ fn a_closed_stdout_ends_decode_quietly() {
             "--step",
             "4",
         ],
+        None,
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = std::fs::read(d.path().join("s.lfw")).unwrap();

@@ -1,28 +1,17 @@
 //! End-to-end tests of the codec: encode -> bytes -> Decoder.
 
+mod common;
+
+use common::mse;
 use lfw::decode::{DecodeOptions, Decoder};
 use lfw::field::{LightField, Samples};
 use lfw::stream::{encode, EncodeOptions, Rate};
 use lfw::Error;
 
-/// A small deterministic generator (xorshift), so tests need no crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 /// Synthetic scenes computed here from their definitions.
 fn scene(name: &str, dims: [usize; 4], c: usize, peak: f64) -> Vec<f64> {
     let n: usize = dims.iter().product();
-    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut rng = common::Rng(0x9e37_79b9_7f4a_7c15);
     let mut v = Vec::with_capacity(n * c);
     for i in 0..n {
         let t = lfw_unravel(i, dims);
@@ -119,7 +108,7 @@ fn lossless_round_trip_is_bit_exact() {
         // Point queries are bit-exact too.
         let mut out = [0f32; 4];
         let d = lf.dims();
-        let mut rng = Rng(7);
+        let mut rng = common::Rng(7);
         for _ in 0..200 {
             let i = [0, 1, 2, 3].map(|k| rng.below(d[k]));
             dec.query(i, &mut out).unwrap();
@@ -128,18 +117,6 @@ fn lossless_round_trip_is_bit_exact() {
             }
         }
     }
-}
-
-fn mse(a: &[f32], b: &LightField) -> f64 {
-    let s: f64 = a
-        .iter()
-        .enumerate()
-        .map(|(i, &x)| {
-            let e = x as f64 - b.samples().get(i) as f64;
-            e * e
-        })
-        .sum();
-    s / a.len() as f64
 }
 
 /// Squared Frobenius norm of the inverse BT.601 YCbCr matrix of lfw §3.2
@@ -221,7 +198,7 @@ fn point_query_equals_full_decode() {
         let full = dec.decode_values().unwrap();
         let d = lf.dims();
         let c = lf.channels();
-        let mut rng = Rng(99);
+        let mut rng = common::Rng(99);
         let mut out = [0f32; 4];
         let idx: Vec<[usize; 4]> = (0..300)
             .map(|_| [0, 1, 2, 3].map(|k| rng.below(d[k])))
@@ -246,7 +223,7 @@ fn point_query_equals_full_decode() {
         let (lo, hi) = ([0, 1, 2, 3].map(|k| d[k] / 3), [0, 1, 2, 3].map(|k| d[k]));
         let reg = dec.decode_region(lo, hi).unwrap();
         let f = dec.decode_field().unwrap();
-        let mut rng = Rng(5);
+        let mut rng = common::Rng(5);
         for _ in 0..100 {
             let r = [0, 1, 2, 3].map(|k| rng.below(hi[k] - lo[k]));
             let g = [0, 1, 2, 3].map(|k| lo[k] + r[k]);

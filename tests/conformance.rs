@@ -7,9 +7,9 @@
 //! on purpose (a format change), since a later lfw must keep decoding the
 //! committed files exactly as recorded.
 
-mod hostile_common;
+mod common;
 
-use hostile_common::{field_u8, opts};
+use common::{field_u8, opts};
 use lfw::decode::{DecodeOptions, Decoder};
 use lfw::field::{LightField, Samples};
 use lfw::stream::reader::scan;

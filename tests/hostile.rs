@@ -2,9 +2,9 @@
 //! sweeps with salvage, and hand-crafted streams that claim absurd sizes
 //! (formats/lfw.md §3, §4, §6, §7).
 
-mod hostile_common;
+mod common;
 
-use hostile_common::{cases, field_f32, mse, opts, Case};
+use common::{cases, field_f32, mse, opts, Case};
 use lfw::decode::{DecodeOptions, Decoder};
 use lfw::stream::chunk::{ChunkHeader, CHUNK_HEADER_LEN};
 use lfw::stream::header::HEADER_LEN;

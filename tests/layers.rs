@@ -2,45 +2,33 @@
 //! single-layer stream at the final step, every chunk-boundary prefix
 //! decodes with quality growing, point queries agree with the full decode,
 //! and bad layer counts are errors.
+mod common;
+
+use common::{lfw_cli, mse};
 use lfw::decode::{DecodeOptions, Decoder};
-use lfw::field::{LightField, Samples};
+use lfw::field::LightField;
 use lfw::stream::lazy::LazyDecoder;
 use lfw::stream::reader;
 use lfw::stream::{encode, Coder, EncodeOptions, Limits, Rate};
 use lfw::Error;
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 /// Smooth waves plus noise, 8-bit, odd sizes on some axes (edge nodes).
 fn field(dims: [usize; 4], c: usize) -> LightField {
-    let mut rng = Rng(0x1a7e);
-    let n: usize = dims.iter().product();
-    let mut v = Vec::with_capacity(n * c);
-    for i in 0..n {
-        let t3 = i % dims[3];
-        let t2 = (i / dims[3]) % dims[2];
-        let t1 = (i / (dims[3] * dims[2])) % dims[1];
-        let t0 = i / (dims[3] * dims[2] * dims[1]);
-        for ch in 0..c {
-            let s = 128.0
-                + 60.0 * ((t2 as f64 + 0.7 * t0 as f64) * 0.45 + ch as f64).sin()
-                + 35.0 * ((t3 as f64 - 0.5 * t1 as f64) * 0.3).cos()
-                + (rng.below(21) as f64 - 10.0);
-            v.push(s.round().clamp(0.0, 255.0) as u8);
-        }
-    }
-    LightField::new(dims, c, Samples::U8(v)).unwrap()
+    common::waves_u8(
+        dims,
+        c,
+        &common::Waves {
+            seed: 0x1a7e,
+            mean: 128.0,
+            a: 60.0,
+            a_view: 0.7,
+            a_freq: 0.45,
+            b: 35.0,
+            b_view: 0.5,
+            b_freq: 0.3,
+            noise: 21,
+        },
+    )
 }
 
 /// Largest eigenvalue of `M^-T M^-1` for the inverse BT.601 YCbCr matrix
@@ -59,19 +47,6 @@ fn opts(step: f32, layers: usize, coder: Coder) -> EncodeOptions {
         chroma: Some(1.0),
         ..EncodeOptions::default()
     }
-}
-
-/// Mean squared error of decoded values against the original samples.
-fn mse(vals: &[f32], lf: &LightField) -> f64 {
-    let Samples::U8(o) = lf.samples() else {
-        panic!("u8 field")
-    };
-    let se: f64 = vals
-        .iter()
-        .zip(o)
-        .map(|(&a, &b)| (a as f64 - b as f64).powi(2))
-        .sum();
-    se / o.len() as f64
 }
 
 #[test]
@@ -236,7 +211,7 @@ fn point_queries_equal_the_full_decode_on_layered_streams_and_prefixes() {
     ] {
         let dec = Decoder::new(&enc.bytes[..cut]).unwrap();
         let full = dec.decode_values().unwrap();
-        let mut rng = Rng(7);
+        let mut rng = common::Rng(7);
         let idx: Vec<[usize; 4]> = (0..500)
             .map(|_| [0, 1, 2, 3].map(|k| rng.below(d[k])))
             .collect();
@@ -389,7 +364,7 @@ fn damaged_layered_streams_fail_cleanly_or_salvage() {
     let m = mse(&d.decode_values().unwrap(), &lf);
     assert!(m.is_finite() && m < 200.0, "{m}");
     // Random byte flips anywhere: an error or a decode, never a panic.
-    let mut rng = Rng(3);
+    let mut rng = common::Rng(3);
     for _ in 0..300 {
         let mut b = enc.bytes.clone();
         for _ in 0..1 + rng.below(3) {
@@ -402,14 +377,6 @@ fn damaged_layered_streams_fail_cleanly_or_salvage() {
             }
         }
     }
-}
-
-fn lfw_cli(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
-    std::process::Command::new(env!("CARGO_BIN_EXE_lfw"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 fn json_of(o: &std::process::Output) -> serde_json::Value {
@@ -430,6 +397,7 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
         &[
             "encode", src, "-o", "l.lfw", "--step", "2", "--layers", "4", "--json",
         ],
+        None,
     ));
     let ends: Vec<u64> = j["layer_bytes"]
         .as_array()
@@ -443,6 +411,7 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     let j1 = json_of(&lfw_cli(
         p,
         &["encode", src, "-o", "s.lfw", "--step", "2", "--json"],
+        None,
     ));
     assert!(j1.get("layer_bytes").is_none());
     assert!(j1["bytes"].as_u64().unwrap() < ends[3]);
@@ -452,22 +421,28 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     ] {
         let mut a = vec!["encode", src, "-o", "bad.lfw"];
         a.extend_from_slice(bad);
-        let o = lfw_cli(p, &a);
+        let o = lfw_cli(p, &a, None);
         assert_eq!(o.status.code(), Some(2), "{bad:?}");
     }
     let b0 = ends[0].to_string();
     let dj = json_of(&lfw_cli(
         p,
         &["decode", "l.lfw", "-o", "l0.npy", "--bytes", &b0, "--json"],
+        None,
     ));
     assert_eq!(dj["bytes_used"].as_u64(), Some(ends[0]));
     assert_eq!(dj["layers_complete"].as_u64(), Some(1));
     json_of(&lfw_cli(
         p,
         &["encode", src, "-o", "c.lfw", "--step", "16", "--json"],
+        None,
     ));
-    json_of(&lfw_cli(p, &["decode", "c.lfw", "-o", "c.npy", "--json"]));
-    let cj = json_of(&lfw_cli(p, &["compare", "c.npy", "l0.npy", "--json"]));
+    json_of(&lfw_cli(
+        p,
+        &["decode", "c.lfw", "-o", "c.npy", "--json"],
+        None,
+    ));
+    let cj = json_of(&lfw_cli(p, &["compare", "c.npy", "l0.npy", "--json"], None));
     assert!(cj["max_abs_error"].as_f64().unwrap() <= 1.0, "{cj}");
     let bench = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -479,6 +454,7 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
             "render", "l.lfw", "--bench", bench, "--size", "32x32", "-o", "r.png", "--bytes", &b0,
             "--json",
         ],
+        None,
     ));
     assert_eq!(rj["bytes_used"].as_u64(), Some(ends[0]));
     let pj = json_of(&lfw_cli(
@@ -492,6 +468,7 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
             "frames",
             "--json",
         ],
+        None,
     ));
     let frames = pj["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 7);

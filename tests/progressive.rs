@@ -1,45 +1,35 @@
 //! Streaming input and progressive prefixes: the incremental decoder fed in
 //! pieces of any size equals the whole-buffer decoder, every chunk-boundary
 //! prefix renders, and short or bad input gives clear errors.
+mod common;
+
+use common::lfw_cli;
 use glam::{DMat4, DVec4};
 use lfw::decode::Decoder;
-use lfw::field::{LightField, Samples};
+use lfw::field::LightField;
 use lfw::optics::RayOp;
 use lfw::render::{render_f32, Frame};
 use lfw::stream::incremental::{read_from, IncrementalDecoder, Status};
 use lfw::stream::{encode, EncodeOptions, Limits, Rate};
 use lfw::Error;
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
+/// Waves plus noise; the `d2` wave does not move with the view.
 fn field(dims: [usize; 4], c: usize) -> LightField {
-    let mut rng = Rng(0xfeed);
-    let n: usize = dims.iter().product();
-    let mut v = Vec::with_capacity(n * c);
-    for i in 0..n {
-        let t3 = i % dims[3];
-        let t2 = (i / dims[3]) % dims[2];
-        let t0 = i / (dims[3] * dims[2] * dims[1]);
-        for ch in 0..c {
-            let s = 128.0
-                + 70.0 * ((t2 as f64 + 0.5 * t0 as f64) * 0.5 + ch as f64).sin()
-                + 30.0 * (t3 as f64 * 0.35).cos()
-                + (rng.below(15) as f64 - 7.0);
-            v.push(s.round().clamp(0.0, 255.0) as u8);
-        }
-    }
-    LightField::new(dims, c, Samples::U8(v)).unwrap()
+    common::waves_u8(
+        dims,
+        c,
+        &common::Waves {
+            seed: 0xfeed,
+            mean: 128.0,
+            a: 70.0,
+            a_view: 0.5,
+            a_freq: 0.5,
+            b: 30.0,
+            b_view: 0.0,
+            b_freq: 0.35,
+            noise: 15,
+        },
+    )
 }
 
 fn opts(rate: Rate) -> EncodeOptions {
@@ -105,7 +95,7 @@ fn split_feeding_equals_the_whole_buffer() {
         let want = all_queries(d, c, |i, o| whole.query(i, o).unwrap());
         let idx = lfw::stream::reader::scan(&enc.bytes, &Limits::default(), false).unwrap();
         let chunk = (idx.bytes_used as usize - idx.header.len) / idx.chunks.len();
-        let mut rng = Rng(9);
+        let mut rng = common::Rng(9);
         let ways: Vec<(&str, IncrementalDecoder)> = vec![
             ("1-byte", feed_in(&enc.bytes, || 1)),
             ("random", feed_in(&enc.bytes, || 1 + rng.below(200))),
@@ -279,7 +269,7 @@ fn short_and_bad_input_gives_clear_errors() {
     assert_eq!(dec.received(), n);
     assert_eq!(dec.chunks(), 3);
     // Random garbage in random pieces never panics.
-    let mut rng = Rng(77);
+    let mut rng = common::Rng(77);
     for _ in 0..200 {
         let mut b = enc.bytes.clone();
         for _ in 0..1 + rng.below(4) {
@@ -379,29 +369,6 @@ fn prefix_quality_against_reencodes_on_hci_antinous() {
             );
         }
     }
-}
-
-/// The `lfw` binary with `args` in `dir`, `stdin` piped in when given.
-fn lfw_cli(dir: &std::path::Path, args: &[&str], stdin: Option<&[u8]>) -> std::process::Output {
-    use std::io::Write;
-    use std::process::{Command, Stdio};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_lfw"))
-        .current_dir(dir)
-        .args(args)
-        .stdin(if stdin.is_some() {
-            Stdio::piped()
-        } else {
-            Stdio::null()
-        })
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    if let Some(b) = stdin {
-        // The child may stop reading early (a --bytes prefix): ignore a broken pipe.
-        let _ = child.stdin.take().unwrap().write_all(b);
-    }
-    child.wait_with_output().unwrap()
 }
 
 fn ok(o: &std::process::Output) {

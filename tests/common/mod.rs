@@ -1,10 +1,14 @@
-//! Small deterministic fields and streams shared by the hostile-input tests
-//! (`tests/hostile.rs`, `tests/conformance.rs`, `tests/fuzz_regressions.rs`).
+//! Builders shared by the integration tests (`mod common;` in each): a
+//! deterministic generator, small deterministic fields, the small streams
+//! of the hostile-input sweeps, the error of decoded values against their
+//! source, and the `lfw` binary. Each test file uses a part of it.
 #![allow(dead_code)]
 
 use lfw::field::{LightField, Samples};
 use lfw::stream::{encode, EncodeOptions, Rate};
 use lfw::transform::Wavelet;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
 
 /// xorshift64: deterministic, no crate needed.
 pub struct Rng(pub u64);
@@ -20,6 +24,55 @@ impl Rng {
     pub fn below(&mut self, n: usize) -> usize {
         (self.next() % n as u64) as usize
     }
+}
+
+/// An 8-bit field of two waves plus integer noise ([`waves_u8`]), sample
+/// `mean + a sin((d1 + a_view x1) a_freq + ch) + b cos((d2 - b_view x2) b_freq) + u`
+/// with `u` uniform in `-(noise / 2) ..= noise - 1 - noise / 2`, rounded
+/// and clamped to 0..=255. The waves slide with the view (`a_view`,
+/// `b_view` pixels per view step), so the camera axes carry detail too and
+/// every level has coefficients.
+pub struct Waves {
+    /// Seed of the noise ([`Rng`]).
+    pub seed: u64,
+    /// Mean level.
+    pub mean: f64,
+    /// Amplitude, view slope and frequency of the sine along `d1`.
+    pub a: f64,
+    /// See [`Waves::a`].
+    pub a_view: f64,
+    /// See [`Waves::a`].
+    pub a_freq: f64,
+    /// Amplitude, view slope and frequency of the cosine along `d2`.
+    pub b: f64,
+    /// See [`Waves::b`].
+    pub b_view: f64,
+    /// See [`Waves::b`].
+    pub b_freq: f64,
+    /// Number of noise levels (odd: symmetric around 0).
+    pub noise: usize,
+}
+
+/// The 8-bit field that `w` describes, channel-interleaved in the layout of
+/// `src/lib.rs`.
+pub fn waves_u8(dims: [usize; 4], c: usize, w: &Waves) -> LightField {
+    let mut rng = Rng(w.seed);
+    let n: usize = dims.iter().product();
+    let mut v = Vec::with_capacity(n * c);
+    for i in 0..n {
+        let t3 = i % dims[3];
+        let t2 = (i / dims[3]) % dims[2];
+        let t1 = (i / (dims[3] * dims[2])) % dims[1];
+        let t0 = i / (dims[3] * dims[2] * dims[1]);
+        for ch in 0..c {
+            let s = w.mean
+                + w.a * ((t2 as f64 + w.a_view * t0 as f64) * w.a_freq + ch as f64).sin()
+                + w.b * ((t3 as f64 - w.b_view * t1 as f64) * w.b_freq).cos()
+                + (rng.below(w.noise) as f64 - (w.noise / 2) as f64);
+            v.push(s.round().clamp(0.0, 255.0) as u8);
+        }
+    }
+    LightField::new(dims, c, Samples::U8(v)).unwrap()
 }
 
 /// A smooth pattern plus a little noise, in `[0, 1]`, channel-interleaved.
@@ -153,4 +206,27 @@ pub fn mse(values: &[f32], field: &LightField) -> f64 {
         })
         .sum();
     s / values.len() as f64
+}
+
+/// Runs the `lfw` binary with `args` in `dir`, `stdin` piped in when given
+/// (else an empty stdin), and collects its output.
+pub fn lfw_cli(dir: &Path, args: &[&str], stdin: Option<&[u8]>) -> Output {
+    use std::io::Write;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(dir)
+        .args(args)
+        .stdin(if stdin.is_some() {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    if let Some(b) = stdin {
+        // The child may stop reading early (a --bytes prefix): ignore a broken pipe.
+        let _ = child.stdin.take().unwrap().write_all(b);
+    }
+    child.wait_with_output().unwrap()
 }
