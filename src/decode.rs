@@ -971,6 +971,58 @@ impl<T> NodeStore<T> for Arrays<'_, T> {
     }
 }
 
+/// The value type of a Haar chain walk (lfw §6.2): `f32` for the
+/// orthonormal (lossy) pyramid, `i32` for the S-transform (lossless) one.
+pub(crate) trait ChainValue: Copy + Default {
+    /// One level of the chain ([`Chain::step_f32`], [`Chain::step_i32`]).
+    fn step(
+        chain: &Chain,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> Self,
+        s: &mut [Self; 4],
+    );
+    /// The levels `l..=1` below the last node found, whose details are zero.
+    fn missing_below(chain: &Chain, l: usize, s: &mut [Self; 4]);
+}
+
+impl ChainValue for f32 {
+    #[inline]
+    fn step(
+        chain: &Chain,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> f32,
+        s: &mut [f32; 4],
+    ) {
+        chain.step_f32(l, slot, sig, val, s);
+    }
+    #[inline]
+    fn missing_below(chain: &Chain, l: usize, s: &mut [f32; 4]) {
+        chain.missing_below(l, s);
+    }
+}
+
+impl ChainValue for i32 {
+    #[inline]
+    fn step(
+        chain: &Chain,
+        l: usize,
+        slot: u32,
+        sig: &[u16; 4],
+        val: impl Fn(usize) -> i32,
+        s: &mut [i32; 4],
+    ) {
+        chain.step_i32(l, slot, sig, val, s);
+    }
+    /// Zero details leave an S-transform scaling value as it is
+    /// (`b = l - floor(0/2)`, `a = b + 0`).
+    #[inline]
+    fn missing_below(_: &Chain, _: usize, _: &mut [i32; 4]) {}
+}
+
 impl Chain {
     /// The per-level constants of `header`'s pyramid.
     pub(crate) fn new(header: &Header) -> Chain {
@@ -1104,27 +1156,29 @@ impl Chain {
     }
 
     #[cfg_attr(not(test), allow(dead_code))]
-    /// Top-down walk over any [`NodeStore`] for the float (orthonormal Haar)
-    /// pyramid: returns the transformed-domain value of every channel at `idx`.
+    /// Top-down walk over any [`NodeStore`] (lfw §6.2): the
+    /// transformed-domain value of every channel at `idx`, for the float
+    /// (orthonormal Haar, `T = f32`) or integer (S-transform, `T = i32`)
+    /// pyramid.
     #[inline]
-    pub(crate) fn walk_f32(&self, store: &impl NodeStore<f32>, idx: [usize; 4]) -> [f32; 4] {
+    pub(crate) fn walk<T: ChainValue>(&self, store: &impl NodeStore<T>, idx: [usize; 4]) -> [T; 4] {
         if self.header.levels == 0 {
             return self.root_only(store);
         }
-        self.walk_f32_from(store, idx, self.header.levels, 0, [0.0; 4])
+        self.walk_from(store, idx, self.header.levels, 0, [T::default(); 4])
     }
 
-    /// [`walk_f32`](Self::walk_f32) from node `node` of level `l`, entered
-    /// with scaling values `s` (the lazy reader's start table begins there).
+    /// [`walk`](Self::walk) from node `node` of level `l`, entered with
+    /// scaling values `s` (the lazy reader's start table begins there).
     #[inline]
-    pub(crate) fn walk_f32_from(
+    pub(crate) fn walk_from<T: ChainValue>(
         &self,
-        store: &impl NodeStore<f32>,
+        store: &impl NodeStore<T>,
         idx: [usize; 4],
         mut l: usize,
         node: usize,
-        mut s: [f32; 4],
-    ) -> [f32; 4] {
+        mut s: [T; 4],
+    ) -> [T; 4] {
         let mut node = Some(node);
         while l >= 1 {
             let Some(ni) = node else { break };
@@ -1134,11 +1188,12 @@ impl Chain {
                 if let Some(n) = next {
                     store.prefetch(n, l - 1);
                 }
-                self.step_f32(
+                T::step(
+                    self,
                     l,
                     slot,
                     &nd.sig,
-                    |p| vals.get(p).copied().unwrap_or(0.0),
+                    |p| vals.get(p).copied().unwrap_or_default(),
                     &mut s,
                 );
                 next
@@ -1147,52 +1202,7 @@ impl Chain {
             node = next;
             l -= 1;
         }
-        self.missing_below(l, &mut s);
-        s
-    }
-
-    #[cfg_attr(not(test), allow(dead_code))]
-    /// Top-down walk over any [`NodeStore`] for the integer S-transform pyramid.
-    #[inline]
-    pub(crate) fn walk_i32(&self, store: &impl NodeStore<i32>, idx: [usize; 4]) -> [i32; 4] {
-        if self.header.levels == 0 {
-            return self.root_only(store);
-        }
-        self.walk_i32_from(store, idx, self.header.levels, 0, [0; 4])
-    }
-
-    /// [`walk_i32`](Self::walk_i32) from node `node` of level `top`,
-    /// entered with scaling values `s`.
-    #[inline]
-    pub(crate) fn walk_i32_from(
-        &self,
-        store: &impl NodeStore<i32>,
-        idx: [usize; 4],
-        top: usize,
-        node: usize,
-        mut s: [i32; 4],
-    ) -> [i32; 4] {
-        let mut node = Some(node);
-        for l in (1..=top).rev() {
-            let Some(ni) = node else { break };
-            let slot = slot_of(idx, l);
-            let next = store.with_node(ni, l, |nd, vals| {
-                let next = child(nd, slot);
-                if let Some(n) = next {
-                    store.prefetch(n, l - 1);
-                }
-                self.step_i32(
-                    l,
-                    slot,
-                    &nd.sig,
-                    |p| vals.get(p).copied().unwrap_or(0),
-                    &mut s,
-                );
-                next
-            });
-            let Some(next) = next else { break };
-            node = next;
-        }
+        T::missing_below(self, l, &mut s);
         s
     }
 
@@ -1291,7 +1301,7 @@ mod tests {
             for i in 0..n {
                 let t = [i / 210, (i / 42) % 5, (i / 7) % 6, i % 7];
                 if rate == Rate::Lossless {
-                    let a = chain.walk_i32(
+                    let a = chain.walk(
                         &Arrays {
                             nodes: &nodes,
                             vals: &vi,
@@ -1300,7 +1310,7 @@ mod tests {
                     );
                     assert_eq!(a, dec.chain_i32(t), "{t:?}");
                 } else {
-                    let a = chain.walk_f32(
+                    let a = chain.walk(
                         &Arrays {
                             nodes: &nodes,
                             vals: &vf,

@@ -520,10 +520,10 @@ pub(crate) fn query_chunks<C: Chunks>(
     let store = Store::new(chunks);
     let idx = chain.shear.stored(idx);
     if header.mode == crate::stream::Mode::Lossless {
-        let s = chain.walk_i32(&store, idx);
+        let s = chain.walk(&store, idx);
         chain.finish_i32(s, out);
     } else {
-        let s = chain.walk_f32(&store, idx);
+        let s = chain.walk(&store, idx);
         chain.finish_f32(s, out);
     }
     store.err.into_inner()
@@ -1001,7 +1001,7 @@ impl<B: ByteSource> LazyDecoder<B> {
         }
     }
 
-    /// The walk of [`Chain::walk_f32`] / [`Chain::walk_i32`] from the table
+    /// The walk of [`Chain::walk`] from the table
     /// entry `e` of level `level` down.
     #[inline]
     fn query_from(
@@ -1019,7 +1019,7 @@ impl<B: ByteSource> LazyDecoder<B> {
                 *x = w as i32;
             }
             if e[0] < BROKEN {
-                s = chain.walk_i32_from(&store, idx, level, e[0] as usize, s);
+                s = chain.walk_from(&store, idx, level, e[0] as usize, s);
             }
             chain.finish_i32(s, out);
         } else {
@@ -1030,7 +1030,7 @@ impl<B: ByteSource> LazyDecoder<B> {
             if e[0] >= BROKEN {
                 chain.missing_below((e[0] - BROKEN) as usize, &mut s);
             } else {
-                s = chain.walk_f32_from(&store, idx, level, e[0] as usize, s);
+                s = chain.walk_from(&store, idx, level, e[0] as usize, s);
             }
             chain.finish_f32(s, out);
         }
