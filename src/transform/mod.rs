@@ -86,6 +86,8 @@
 //! 5/3 on the camera axes with 9/7 on the pixel axes is the compromise when
 //! random access matters.
 
+mod compensate;
+pub use compensate::DisparityMap;
 mod eval;
 mod haar;
 mod lifting;
@@ -207,6 +209,49 @@ pub fn forward_f32(data: &mut [f32], dims: [usize; 4], wavelets: [Wavelet; 4]) -
 pub fn inverse_f32(data: &mut [f32], dims: [usize; 4], wavelets: [Wavelet; 4]) -> Result<()> {
     check_plane(data.len(), dims)?;
     pyramid::inverse(data, dims, wavelets, &pyramid::F32Kernels);
+    Ok(())
+}
+
+/// Largest disparity magnitude of [`forward_f32_compensated`], in pixels per view step.
+pub const MAX_DISPARITY: f64 = 16.0;
+
+fn check_compensated(dims: [usize; 4], wavelets: [Wavelet; 4], map: &DisparityMap) -> Result<()> {
+    if wavelets[0] == Wavelet::Haar || wavelets[1] == Wavelet::Haar {
+        return Err(Error::param(
+            "disparity-compensated lifting needs CDF 5/3 or 9/7 on the camera axes",
+        ));
+    }
+    map.validate(dims)
+}
+
+/// [`forward_f32`] with disparity-compensated lifting along the camera
+/// axes (lfw §3.6): each lifting step along `x1` (`x2`) reads its
+/// neighbour views shifted by the disparity of the pixel's block in
+/// `map.px[0]` (`map.px[1]`), pixels of `d1` (`d2`) per view step,
+/// interpolated. Needs CDF 5/3 or 9/7 on axes 0 and 1; a zero map gives
+/// [`forward_f32`] up to rounding.
+pub fn forward_f32_compensated(
+    data: &mut [f32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+) -> Result<()> {
+    check_plane(data.len(), dims)?;
+    check_compensated(dims, wavelets, map)?;
+    compensate::forward(data, dims, wavelets, map);
+    Ok(())
+}
+
+/// Inverse of [`forward_f32_compensated`].
+pub fn inverse_f32_compensated(
+    data: &mut [f32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+) -> Result<()> {
+    check_plane(data.len(), dims)?;
+    check_compensated(dims, wavelets, map)?;
+    compensate::inverse(data, dims, wavelets, map);
     Ok(())
 }
 

@@ -21,6 +21,7 @@
 
 use crate::error::{Error, Result};
 use crate::field::{LightField, Samples};
+use crate::transform::DisparityMap;
 use rayon::prelude::*;
 
 /// Largest shear magnitude the estimator tries, in pixels per view step.
@@ -129,80 +130,339 @@ impl Shear {
     }
 }
 
-/// The integer shear `[s1, s2]` in `-MAX_SHEAR..=MAX_SHEAR` that best aligns
-/// neighbouring views of `field`: per axis pair, the shift minimising the
-/// mean absolute difference between each view and its neighbour on that
-/// camera axis (all channels, on a subsample of about 2^20 pixel pairs per
-/// candidate). A candidate must beat no shear by 3%, so fields without a
-/// dominant disparity (or with dense camera axes) keep `[0, 0]`.
-pub fn estimate(field: &LightField) -> [i8; 2] {
-    let d = field.dims();
-    let c = field.channels();
-    let s = field.samples();
-    let at = |i: [usize; 4], ch: usize| {
-        s.get((((i[0] * d[1] + i[1]) * d[2] + i[2]) * d[3] + i[3]) * c + ch)
-    };
-    let mut best = [0i8; 2];
-    for axis in 0..2 {
-        let (nv, np) = (d[axis], d[axis + 2]);
-        if nv < 2 || np < 4 {
-            continue;
-        }
-        let pairs = (nv - 1) * d[1 - axis] * d[2] * d[3];
-        let stride = (pairs / (1 << 20)).max(1);
-        let max = (MAX_SHEAR as usize).min((np - 1) / 4) as i8;
-        let cost = |sh: i8| -> f64 {
-            let (mut sum, mut count) = (0f64, 0u64);
-            let mut k = 0usize;
-            while k < pairs {
-                // k enumerates (view pair, other camera index, i3, i4).
-                let i4 = k % d[3];
-                let i3 = (k / d[3]) % d[2];
-                let o = (k / (d[3] * d[2])) % d[1 - axis];
-                let v = k / (d[3] * d[2] * d[1 - axis]);
-                k += stride;
-                let a = if axis == 0 {
-                    [v, o, i3, i4]
-                } else {
-                    [o, v, i3, i4]
-                };
-                let mut b = a;
-                b[axis] += 1;
-                // The neighbour view at pixel + shift (inside the view only):
-                // content that moves by `sh` per view step is aligned by shear `sh`.
-                let p = a[axis + 2] as i64 + sh as i64;
-                if p < 0 || p >= np as i64 {
-                    continue;
-                }
-                b[axis + 2] = p as usize;
-                for ch in 0..c {
-                    sum += (at(b, ch) - at(a, ch)).abs() as f64;
-                }
-                count += 1;
-            }
-            if count == 0 {
-                f64::INFINITY
-            } else {
-                sum / count as f64
-            }
-        };
-        let costs: Vec<(i8, f64)> = (-max..=max)
+/// One float plane of a field (the mean of its channels) for the shift
+/// estimators, which compare neighbouring views row by row.
+struct Probe {
+    g: Vec<f32>,
+    d: [usize; 4],
+}
+
+impl Probe {
+    fn new(field: &LightField) -> Probe {
+        let (d, c) = (field.dims(), field.channels());
+        let s = field.samples();
+        let n: usize = d.iter().product();
+        let g = (0..n)
             .into_par_iter()
-            .map(|sh| (sh, cost(sh)))
+            .map(|i| (0..c).map(|ch| s.get(i * c + ch)).sum::<f32>() / c as f32)
+            .collect();
+        Probe { g, d }
+    }
+
+    /// `|S_t b - a|` on row `y` of views `a` and `b` into `acc[lo..hi]`,
+    /// the columns whose reads stay inside the view (`None` when the row's
+    /// reads leave it): the neighbour `b` read `t` pixels further along
+    /// pixel axis `axis + 2`, Lanczos-3 interpolated (lfw §3.6).
+    fn diff_row(
+        &self,
+        axis: usize,
+        taps: &Taps,
+        a: &[f32],
+        b: &[f32],
+        y: usize,
+        acc: &mut [f32],
+    ) -> Option<(usize, usize)> {
+        let (h, w) = (self.d[2], self.d[3]);
+        let ra = &a[y * w..(y + 1) * w];
+        acc.iter_mut().for_each(|x| *x = 0.0);
+        let (lo, hi) = if axis == 0 {
+            // Rows y + q + k of the neighbour.
+            let (y0, y1) = (
+                y as i64 + taps.q + taps.kmin(),
+                y as i64 + taps.q + taps.kmax(),
+            );
+            if y0 < 0 || y1 >= h as i64 {
+                return None;
+            }
+            for &(off, wk) in &taps.w {
+                let yy = (y as i64 + taps.q + off) as usize;
+                let rb = &b[yy * w..(yy + 1) * w];
+                acc.iter_mut().zip(rb).for_each(|(x, &v)| *x += wk * v);
+            }
+            (0, w)
+        } else {
+            // Columns x + q + k of the neighbour's row y.
+            let lo = (-(taps.q + taps.kmin())).clamp(0, w as i64) as usize;
+            let hi = (w as i64 - (taps.q + taps.kmax())).clamp(lo as i64, w as i64) as usize;
+            let rb = &b[y * w..(y + 1) * w];
+            for &(off, wk) in &taps.w {
+                let s0 = (lo as i64 + taps.q + off) as usize;
+                acc[lo..hi]
+                    .iter_mut()
+                    .zip(&rb[s0..s0 + (hi - lo)])
+                    .for_each(|(x, &v)| *x += wk * v);
+            }
+            (lo, hi)
+        };
+        acc[lo..hi]
+            .iter_mut()
+            .zip(&ra[lo..hi])
+            .for_each(|(p, a)| *p = (*p - a).abs());
+        Some((lo, hi))
+    }
+
+    /// View `v` on camera axis `axis` at index `o` of the other camera axis.
+    fn view(&self, axis: usize, v: usize, o: usize) -> &[f32] {
+        let d = self.d;
+        let img = d[2] * d[3];
+        let (i1, i2) = if axis == 0 { (v, o) } else { (o, v) };
+        &self.g[(i1 * d[1] + i2) * img..(i1 * d[1] + i2 + 1) * img]
+    }
+
+    /// Mean absolute difference between each view and its neighbour on
+    /// camera axis `axis`, read `t` pixels further along pixel axis
+    /// `axis + 2` ([`Probe::diff_row`]), on every `r`-th row (about 2^20
+    /// pixel pairs). Infinite when no read stays inside the views.
+    fn cost(&self, axis: usize, t: f64) -> f64 {
+        let d = self.d;
+        let taps = Taps::new(t);
+        let pairs = (d[axis] - 1) * d[1 - axis];
+        let r = (pairs * d[2] * d[3] / (1 << 20)).max(1);
+        let (sum, count) = (0..pairs)
+            .into_par_iter()
+            .map(|k| {
+                let (v, o) = (k / d[1 - axis], k % d[1 - axis]);
+                let (a, b) = (self.view(axis, v, o), self.view(axis, v + 1, o));
+                let (mut sum, mut count) = (0f64, 0u64);
+                let mut acc = vec![0f32; d[3]];
+                for y in (0..d[2]).step_by(r) {
+                    if let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) {
+                        sum += acc[lo..hi].iter().sum::<f32>() as f64;
+                        count += (hi - lo) as u64;
+                    }
+                }
+                (sum, count)
+            })
+            .reduce(|| (0.0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
+        if count == 0 {
+            f64::INFINITY
+        } else {
+            sum / count as f64
+        }
+    }
+
+    /// Per block of `block` pixels: the sum and count of [`Probe::diff_row`]
+    /// over the view pairs on camera axis `axis` in the middle of the other
+    /// camera axis, every other row.
+    fn block_cost(&self, axis: usize, t: f64, block: usize) -> Vec<(f64, u64)> {
+        let d = self.d;
+        let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
+        let taps = Taps::new(t);
+        let o = d[1 - axis] / 2;
+        (0..d[axis] - 1)
+            .into_par_iter()
+            .map(|v| {
+                let (a, b) = (self.view(axis, v, o), self.view(axis, v + 1, o));
+                let mut out = vec![(0f64, 0u64); rows * cols];
+                let mut acc = vec![0f32; d[3]];
+                for y in (0..d[2]).step_by(2) {
+                    let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) else {
+                        continue;
+                    };
+                    let br = y / block;
+                    for bc in lo / block..hi.div_ceil(block) {
+                        let (x0, x1) = ((bc * block).max(lo), ((bc + 1) * block).min(hi));
+                        let e = &mut out[br * cols + bc];
+                        e.0 += acc[x0..x1].iter().sum::<f32>() as f64;
+                        e.1 += (x1 - x0) as u64;
+                    }
+                }
+                out
+            })
+            .reduce(
+                || vec![(0f64, 0u64); rows * cols],
+                |mut x, y| {
+                    x.iter_mut().zip(&y).for_each(|(p, q)| {
+                        p.0 += q.0;
+                        p.1 += q.1
+                    });
+                    x
+                },
+            )
+    }
+
+    /// The integer shift of [`estimate`] on camera axis `axis` (0 if none).
+    fn whole(&self, axis: usize) -> i8 {
+        let (nv, np) = (self.d[axis], self.d[axis + 2]);
+        if nv < 2 || np < 4 {
+            return 0;
+        }
+        let max = (MAX_SHEAR as usize).min((np - 1) / 4) as i8;
+        let costs: Vec<(i8, f64)> = (-max..=max)
+            .map(|sh| (sh, self.cost(axis, sh as f64)))
             .collect();
         let zero = costs
             .iter()
             .find(|x| x.0 == 0)
             .map_or(f64::INFINITY, |x| x.1);
-        if let Some(&(sh, v)) = costs
-            .iter()
-            .filter(|x| x.1.is_finite())
-            .min_by(|x, y| x.1.total_cmp(&y.1))
-        {
-            if v < 0.97 * zero {
-                best[axis] = sh;
-            }
+        pick(&costs, zero).unwrap_or(0)
+    }
+}
+
+/// Lanczos-3 interpolation taps of a shift `t`: `(offset, weight)` pairs
+/// relative to `q = floor(t)` (one tap for a whole-pixel `t`).
+struct Taps {
+    q: i64,
+    w: Vec<(i64, f32)>,
+}
+
+impl Taps {
+    fn new(t: f64) -> Taps {
+        let q = t.floor();
+        let f = t - q;
+        let w = if f == 0.0 {
+            vec![(0, 1.0)]
+        } else {
+            let raw: Vec<f64> = (-2..=3).map(|k| lanczos3(f - k as f64)).collect();
+            let sum: f64 = raw.iter().sum();
+            (-2..=3)
+                .zip(raw)
+                .map(|(k, v)| (k, (v / sum) as f32))
+                .collect()
+        };
+        Taps { q: q as i64, w }
+    }
+    fn kmin(&self) -> i64 {
+        self.w[0].0
+    }
+    fn kmax(&self) -> i64 {
+        self.w[self.w.len() - 1].0
+    }
+}
+
+fn lanczos3(u: f64) -> f64 {
+    if u.abs() < 1e-12 {
+        return 1.0;
+    }
+    if u.abs() >= 3.0 {
+        return 0.0;
+    }
+    let p = std::f64::consts::PI * u;
+    3.0 * p.sin() * (p / 3.0).sin() / (p * p)
+}
+
+/// The candidate of `costs` with the least finite cost, if it beats shift 0 by 3%.
+fn pick<T: Copy>(costs: &[(T, f64)], zero: f64) -> Option<T> {
+    costs
+        .iter()
+        .filter(|x| x.1.is_finite())
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .filter(|x| x.1 < 0.97 * zero)
+        .map(|x| x.0)
+}
+
+/// The integer shear `[s1, s2]` in `-MAX_SHEAR..=MAX_SHEAR` that best aligns
+/// neighbouring views of `field`: per axis pair, the shift minimising the
+/// mean absolute difference between each view and its neighbour on that
+/// camera axis (the mean of the channels, on about 2^20 pixel pairs per
+/// candidate). A candidate must beat no shear by 3%, so fields without a
+/// dominant disparity (or with dense camera axes) keep `[0, 0]`.
+pub fn estimate(field: &LightField) -> [i8; 2] {
+    let p = Probe::new(field);
+    [p.whole(0), p.whole(1)]
+}
+
+/// The disparity `[δ1, δ2]` of the compensated lifting (lfw §3.6), in
+/// eighths of a pixel per view step: per camera axis the integer shear of
+/// [`estimate`], refined to the eighth of a pixel within one pixel of it
+/// that minimises the interpolated mean absolute difference of
+/// neighbouring views. `[0, 0]` where no shift beats none by 3%.
+pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
+    let p = Probe::new(field);
+    let mut best = [0i8; 2];
+    for (axis, b) in best.iter_mut().enumerate() {
+        let (nv, np) = (p.d[axis], p.d[axis + 2]);
+        if nv < 2 || np < 16 {
+            continue;
         }
+        let centre = p.whole(axis) as i32 * 8;
+        let costs: Vec<(i8, f64)> = (centre - 7..=centre + 7)
+            .filter(|e| e.abs() <= 127)
+            .map(|e| (e as i8, p.cost(axis, e as f64 / 8.0)))
+            .collect();
+        let zero = p.cost(axis, 0.0);
+        *b = pick(&costs, zero).unwrap_or(0);
     }
     best
+}
+/// Block side of the disparity maps [`estimate_disparity_map`] builds, in pixels.
+pub const MAP_BLOCK: usize = 16;
+
+/// A disparity per block of [`MAP_BLOCK`] pixels (lfw §3.6) for a scene
+/// whose depth varies, or `None` when one disparity (`global`, eighths of a
+/// pixel, from [`estimate_disparity`]) does as well. Per camera axis and
+/// block: the quarter pixel within 4 px of `global` that minimises the
+/// interpolated mean absolute difference of the neighbouring views in the
+/// middle row (column) of the camera grid, kept only where it beats
+/// `global` by 3%, then a 3x3 median. The map is used when it lowers the
+/// total difference by 5% over `global`.
+pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<DisparityMap> {
+    let p = Probe::new(field);
+    let d = p.d;
+    let block = MAP_BLOCK;
+    let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
+    if rows < 2 || cols < 2 || rows * cols > crate::stream::header::MAX_MAP_BLOCKS {
+        return None;
+    }
+    let mut px: [Vec<f32>; 2] = [vec![0.0; rows * cols], vec![0.0; rows * cols]];
+    let (mut map_total, mut global_total) = (0f64, 0f64);
+    for axis in 0..2 {
+        let g = global[axis] as i32;
+        px[axis].fill(g as f32 / 8.0);
+        if d[axis] < 2 {
+            continue;
+        }
+        let cands: Vec<i32> = (g - 32..=g + 32)
+            .step_by(2)
+            .filter(|e| e.abs() <= 127)
+            .collect();
+        let costs: Vec<Vec<(f64, u64)>> = cands
+            .iter()
+            .map(|&e| p.block_cost(axis, e as f64 / 8.0, block))
+            .collect();
+        let gi = cands.iter().position(|&e| e == g)?;
+        let mean = |c: (f64, u64)| {
+            if c.1 == 0 {
+                f64::INFINITY
+            } else {
+                c.0 / c.1 as f64
+            }
+        };
+        let mut pick: Vec<usize> = (0..rows * cols)
+            .map(|b| {
+                let best = (0..cands.len())
+                    .min_by(|&x, &y| mean(costs[x][b]).total_cmp(&mean(costs[y][b])))
+                    .unwrap_or(gi);
+                if mean(costs[best][b]) < 0.97 * mean(costs[gi][b]) {
+                    best
+                } else {
+                    gi
+                }
+            })
+            .collect();
+        // 3x3 median of the candidate indices (ordered like the disparities).
+        let raw = pick.clone();
+        for r in 0..rows {
+            for c in 0..cols {
+                let mut nb: Vec<usize> = (r.saturating_sub(1)..(r + 2).min(rows))
+                    .flat_map(|rr| (c.saturating_sub(1)..(c + 2).min(cols)).map(move |cc| (rr, cc)))
+                    .map(|(rr, cc)| raw[rr * cols + cc])
+                    .collect();
+                nb.sort_unstable();
+                pick[r * cols + c] = nb[nb.len() / 2];
+            }
+        }
+        for (b, &k) in pick.iter().enumerate() {
+            px[axis][b] = cands[k] as f32 / 8.0;
+            map_total += costs[k][b].0;
+            global_total += costs[gi][b].0;
+        }
+    }
+    let map = DisparityMap {
+        block,
+        rows,
+        cols,
+        px,
+    };
+    (map_total < 0.95 * global_total).then_some(map)
 }
