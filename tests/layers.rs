@@ -326,9 +326,11 @@ fn single_layer_streams_are_unchanged() {
 fn layered_streams_say_minor_version_1() {
     let lf = field([3, 5, 6, 7], 3);
     let minor = |b: &[u8]| u16::from_le_bytes([b[10], b[11]]);
-    // No shear (the other 1.1 feature, which says minor 1 by itself).
+    // No shear (the other 1.1 feature, which says minor 1 by itself) and
+    // no disparity (1.2, minor 2).
     let unsheared = |layers| EncodeOptions {
         shear: Some([0, 0]),
+        disparity: Some([0.0, 0.0]),
         ..opts(3.0, layers, Coder::Range)
     };
     for layers in [2, 3] {
@@ -340,6 +342,18 @@ fn layered_streams_say_minor_version_1() {
     }
     let e = encode(&lf, &unsheared(1)).unwrap();
     assert_eq!(minor(&e.bytes), 0, "single layer, no shear");
+    // Layers do not lower the minor version of a 1.2 feature.
+    let e = encode(
+        &lf,
+        &EncodeOptions {
+            wavelets: [lfw::transform::Wavelet::Cdf53; 2],
+            disparity: Some([1.0, 0.0]),
+            ..unsheared(2)
+        },
+    )
+    .unwrap();
+    assert_eq!(e.bytes[60], 2, "two layers");
+    assert_eq!(minor(&e.bytes), 2, "layers with a disparity");
 }
 
 /// Damaged layered streams: strict decoding fails cleanly, salvage decodes,
