@@ -2,6 +2,7 @@
 //! stream, with the quality and time of each; and the `--bytes N` /
 //! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
 use super::util;
+use super::util::outln;
 use lfw::decode::Decoder;
 use lfw::field::{self, LightField, RaySource, Samples};
 use lfw::optics::Bench;
@@ -102,26 +103,29 @@ struct FieldRow {
     gap_db: f64,
 }
 
-/// A random-access source over a stream prefix: the chunk-lazy reader, or
-/// the in-memory decoder for quality-layered streams (lfw §4.4), which the
-/// lazy reader does not walk.
+/// A random-access source over a stream prefix, chosen by its header: the
+/// chunk-lazy reader for Haar streams (point queries, lfw §6.2), the
+/// in-memory decoder for quality-layered ones (lfw §4.4), which the lazy
+/// reader does not walk, or a whole decode for streams with CDF axes. The
+/// one place that makes this choice, for `progressive` and (through
+/// [`Input::with_source`]) `render` and `sequence`.
 enum Opened<'a> {
     Lazy(Box<LazyDecoder<&'a [u8]>>),
-    Memory(Box<lfw::decode::Decoder>),
+    Memory(Box<Decoder>),
     /// A stream with CDF axes, decoded whole once: a per-ray biorthogonal
     /// query reads thousands of coefficients, a whole decode a few per sample.
-    Field(Box<lfw::decode::Decoder>, Box<LightField>),
+    Field(Box<Decoder>, Box<LightField>),
 }
 
 impl<'a> Opened<'a> {
     fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
-        let h = lfw::stream::Header::parse(bytes, &Limits::default())?;
+        let h = Header::parse(bytes, &Limits::default())?;
         if !is_haar(&h) {
-            let d = lfw::decode::Decoder::new(bytes)?;
+            let d = Decoder::new(bytes)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))
         } else if h.layers > 1 {
-            Ok(Opened::Memory(Box::new(lfw::decode::Decoder::new(bytes)?)))
+            Ok(Opened::Memory(Box::new(Decoder::new(bytes)?)))
         } else {
             Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
         }
@@ -133,7 +137,7 @@ impl<'a> Opened<'a> {
             Opened::Field(_, f) => f.as_ref(),
         }
     }
-    fn header(&self) -> &lfw::stream::Header {
+    fn header(&self) -> &Header {
         match self {
             Opened::Lazy(d) => d.header(),
             Opened::Memory(d) | Opened::Field(d, _) => d.header(),
@@ -158,7 +162,7 @@ fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
 /// `orig` of at most `n` bytes with the stream's other settings.
 fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
     use lfw::stream::{EncodeOptions, Rate};
-    let dec = lfw::decode::Decoder::new(prefix)?;
+    let dec = Decoder::new(prefix)?;
     let h = dec.header().clone();
     let psnr_yuv = field_psnr(orig, &dec.decode_field()?)?;
     drop(dec);
@@ -182,7 +186,7 @@ fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
             ..EncodeOptions::default()
         },
     )?;
-    let re = lfw::decode::Decoder::new(&enc.bytes)?.decode_field()?;
+    let re = Decoder::new(&enc.bytes)?.decode_field()?;
     let reencode_psnr_yuv = field_psnr(orig, &re)?;
     Ok(FieldRow {
         psnr_yuv,
@@ -325,13 +329,19 @@ pub fn run(args: Args) -> Result<()> {
             frames: rows,
         });
     }
-    println!(
+    outln!(
         "{:>8} {:>12} {:>12} {:>7} {:>10} {:>10} {:>9}",
-        "prefix", "bytes", "used", "chunks", "PSNR full", "PSNR orig", "ms"
-    );
+        "prefix",
+        "bytes",
+        "used",
+        "chunks",
+        "PSNR full",
+        "PSNR orig",
+        "ms"
+    )?;
     for r in &rows {
         let orig = r.psnr_original.map_or("-".into(), |p| format!("{p:.2}"));
-        println!(
+        outln!(
             "{:>7.0}% {:>12} {:>12} {:>7} {:>10.2} {:>10} {:>9.1}",
             r.fraction * 100.0,
             r.bytes,
@@ -340,16 +350,21 @@ pub fn run(args: Args) -> Result<()> {
             r.psnr_full,
             orig,
             r.ms
-        );
+        )?;
     }
     if args.reencode {
-        println!(
+        outln!(
             "\n{:>8} {:>12} {:>12} {:>12} {:>12} {:>8}",
-            "prefix", "bytes", "PSNR-YUV", "re-encode", "PSNR-YUV", "gap dB"
-        );
+            "prefix",
+            "bytes",
+            "PSNR-YUV",
+            "re-encode",
+            "PSNR-YUV",
+            "gap dB"
+        )?;
         for r in &rows {
             if let Some(f) = &r.field {
-                println!(
+                outln!(
                     "{:>7.0}% {:>12} {:>12.2} {:>12} {:>12.2} {:>8.2}",
                     r.fraction * 100.0,
                     r.bytes,
@@ -357,7 +372,7 @@ pub fn run(args: Args) -> Result<()> {
                     f.reencode_bytes,
                     f.reencode_psnr_yuv,
                     f.gap_db
-                );
+                )?;
             }
         }
     }
@@ -454,9 +469,8 @@ impl Input {
     }
 
     /// Calls `f` with a random-access source over the (prefix of the)
-    /// stream, its header and the bytes it uses: the chunk-lazy decoder for
-    /// Haar streams (point queries, lfw §6.2), the whole-buffer decoder for
-    /// streams with CDF axes.
+    /// stream, its header and the bytes it uses: the incremental decoder's
+    /// view for a Haar stream on stdin, else the source [`Opened`] picks.
     pub fn with_source<R>(
         &self,
         f: impl FnOnce(&dyn RaySource, &Header, u64) -> Result<R>,
@@ -465,21 +479,8 @@ impl Input {
             let v = dec.view()?;
             return f(&v, v.header(), dec.bytes_used());
         }
-        let bytes = self.bytes().unwrap_or_default();
-        let h = Header::parse(bytes, &Limits::default())?;
-        // Layered streams (lfw §4.4) need the in-memory decoder.
-        if is_haar(&h) && h.layers <= 1 {
-            let dec = LazyDecoder::new(bytes)?;
-            f(&dec, dec.header(), dec.index().bytes_used)
-        } else if is_haar(&h) {
-            let dec = Decoder::new(bytes)?;
-            f(&dec, dec.header(), dec.usage().bytes)
-        } else {
-            // CDF axes: one whole decode, not a biorthogonal query per ray.
-            let dec = Decoder::new(bytes)?;
-            let field = dec.decode_field()?;
-            f(&field, dec.header(), dec.usage().bytes)
-        }
+        let opened = Opened::open(self.bytes().unwrap_or_default())?;
+        f(opened.source(), opened.header(), opened.used().0)
     }
 }
 
