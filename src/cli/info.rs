@@ -108,6 +108,30 @@ pub fn run(a: Args) -> Result<()> {
         h.offset
     )?;
     outln!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi)?;
+    outln!("version 1.{}, header {} bytes", h.version_minor, h.len)?;
+    if h.shear != [0, 0] {
+        outln!("view shear {:?} px per view step (lfw §3.5)", h.shear)?;
+    }
+    if let Some(m) = h.disparity() {
+        let order = if m.camera_first {
+            "camera axes first"
+        } else {
+            "4D pyramid order"
+        };
+        let span = |v: &[f32]| {
+            let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            format!("{lo}..{hi}")
+        };
+        outln!(
+            "disparity-compensated lifting (lfw §3.6), {order}: {}x{} blocks of {} px, x1 {} px, x2 {} px per view step",
+            m.rows,
+            m.cols,
+            m.block,
+            span(&m.px[0]),
+            span(&m.px[1])
+        )?;
+    }
     if h.layers > 1 {
         outln!(
             "quality layers {} (lfw §4.4): steps / 1 .. / 2^{}; the rows below sum over the layers",
