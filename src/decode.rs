@@ -791,7 +791,13 @@ impl Decoder {
         let mut out = vec![T::default(); n * c];
         let mut clock = std::time::Instant::now();
         if self.lossless {
-            let planes = self.planes(|w| w as i32, transform::inverse_i32)?;
+            let planes = match self.header.disparity() {
+                None => self.planes(|w| w as i32, transform::inverse_i32)?,
+                Some(d) => self.planes(
+                    |w| w as i32,
+                    |p, dims, w| transform::inverse_i32_compensated(p, dims, w, &d),
+                )?,
+            };
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
                 let (lo, len) = (b * 4096, o.len() / c);

@@ -118,12 +118,12 @@ fn explicit_disparity_is_checked() {
         ..opts(4.0, Some([0.5, 0.5]))
     };
     assert!(encode(&lf, &haar).is_err(), "Haar camera axes");
-    let lossless = EncodeOptions {
+    let lossless97 = EncodeOptions {
         rate: Rate::Lossless,
-        wavelets: [Wavelet::Cdf53; 2],
+        wavelets: [Wavelet::Cdf97; 2],
         ..opts(4.0, Some([0.5, 0.5]))
     };
-    assert!(encode(&lf, &lossless).is_err(), "lossless");
+    assert!(encode(&lf, &lossless97).is_err(), "lossless 9/7");
     assert!(encode(&lf, &opts(4.0, Some([f64::NAN, 0.0]))).is_err());
     assert!(encode(&lf, &opts(4.0, Some([100.0, 0.0]))).is_err());
     let both = EncodeOptions {
@@ -157,7 +157,8 @@ fn header_mismatches_are_errors() {
     assert!(Decoder::new(&comp.bytes).is_ok());
     // An unknown alignment code.
     assert!(Decoder::new(&patch(&comp.bytes, 63, 2)).is_err());
-    // A disparity on Haar camera axes (byte 36 = 0) or in lossless mode (byte 35 = 1).
+    // A disparity on Haar camera axes (byte 36 = 0); lossless mode (byte 35
+    // = 1) with this lossy stream's 9/7 pixel axes and BT.601 colour.
     assert!(Decoder::new(&patch(&comp.bytes, 36, 0)).is_err());
     assert!(Decoder::new(&patch(&comp.bytes, 35, 1)).is_err());
     // The other decomposition order (bit 2) decodes to something else.
@@ -323,4 +324,38 @@ fn lytro_codes_camera_first() {
     .unwrap();
     let bpp = enc.stats.bpp;
     assert!(bpp < 0.08 && y > 39.5, "{bpp} bpp at {y} dB");
+}
+
+/// Lossless mode compensates with the reversible 5/3 (lfw §3.6): bit-exact,
+/// and fewer bytes than the whole-pixel shear on a fractional disparity.
+#[test]
+fn lossless_compensated_streams_are_exact_and_smaller() {
+    let dims = [6, 5, 32, 40];
+    let lf = plane(dims, [0.625, -0.75]);
+    let lossless = |disparity| EncodeOptions {
+        rate: Rate::Lossless,
+        wavelets: [Wavelet::Cdf53; 2],
+        disparity,
+        ..EncodeOptions::default()
+    };
+    let comp = encode(&lf, &lossless(None)).unwrap();
+    let plain = encode(&lf, &lossless(Some([0.0, 0.0]))).unwrap();
+    let h = Header::parse(&comp.bytes, &Limits::default()).unwrap();
+    assert!(h.compensated(), "auto compensates in lossless mode too");
+    let dec = Decoder::new(&comp.bytes).unwrap();
+    let out = dec.decode_field().unwrap();
+    assert_eq!(out.samples(), lf.samples(), "bit-exact");
+    let mut a = [0f32; 3];
+    dec.query([3, 2, 17, 29], &mut a).unwrap();
+    let o = lf.offset([3, 2, 17, 29]);
+    let Samples::U8(v) = lf.samples() else {
+        unreachable!()
+    };
+    assert_eq!(a, [v[o] as f32, v[o + 1] as f32, v[o + 2] as f32]);
+    assert!(
+        comp.bytes.len() * 10 < plain.bytes.len() * 9,
+        "compensated {} bytes vs plain {}",
+        comp.bytes.len(),
+        plain.bytes.len()
+    );
 }

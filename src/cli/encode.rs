@@ -61,7 +61,7 @@ pub struct Args {
     #[arg(long, default_value = "auto")]
     shear: String,
     /// Disparity-compensated lifting along the camera axes (lfw §3.6), for
-    /// lossy streams with cdf53 or cdf97 camera axes: `auto` (estimated to an
+    /// streams with cdf53 or cdf97 camera axes: `auto` (estimated to an
     /// eighth of a pixel, used instead of a whole-pixel shear; only when
     /// `--shear` is `auto`), `off`, `D` for both camera axes or `D1,D2`
     /// (pixels per view step).

@@ -139,7 +139,8 @@ impl Header {
     }
 
     /// The disparity of the compensated lifting (`None` for plain
-    /// lifting), as [`crate::transform::forward_f32_compensated`] takes it:
+    /// lifting), as [`crate::transform::forward_f32_compensated`] and
+    /// [`crate::transform::forward_i32_compensated`] take it:
     /// the block map, or the global disparity as one block.
     pub fn disparity(&self) -> Option<DisparityMap> {
         let mut m = match &self.disparity_map {
@@ -429,10 +430,11 @@ impl Header {
             0 => (pair, [0; 2]),
             1 | 2 | 5 | 6 => {
                 // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
-                if mode == Mode::Lossless || wavelets[0] == Wavelet::Haar {
+                // Lossless mode has already refused 9/7 (checked below too).
+                if wavelets[0] == Wavelet::Haar {
                     return Err(Error::format(
                         63,
-                        "a disparity needs lossy mode and CDF 5/3 or 9/7 on the camera axes",
+                        "a disparity needs CDF 5/3 or 9/7 on the camera axes",
                     ));
                 }
                 if bytes[63] & 3 == 2 {

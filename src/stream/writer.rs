@@ -8,7 +8,7 @@ use crate::stream::colour;
 use crate::stream::entropy::{self, ChunkShape};
 use crate::stream::header::{Coder, Colour, Header, Mode};
 use crate::transform::shear::{self, Shear};
-use crate::transform::{self, DisparityMap, Wavelet};
+use crate::transform::{self, Wavelet};
 use crate::tree::{self, Layout};
 use rayon::prelude::*;
 
@@ -59,7 +59,7 @@ pub struct EncodeOptions {
     /// Disparity-compensated lifting along the camera axes (lfw §3.6):
     /// `[δ1, δ2]` in pixels per view step (rounded to eighths). `None`
     /// estimates it ([`shear::estimate_disparity`]) when the camera axes use
-    /// CDF 5/3 or 9/7 in lossy mode and `shear` is `None`; otherwise a stream
+    /// CDF 5/3 or 9/7 (5/3 in lossless mode) and `shear` is `None`; otherwise a stream
     /// has no disparity. `Some([0.0, 0.0])` turns it off.
     pub disparity: Option<[f64; 2]>,
 }
@@ -162,9 +162,9 @@ fn choose_disparity(field: &LightField, opts: &EncodeOptions, lossless: bool) ->
     match opts.disparity {
         Some([0.0, 0.0]) => Ok([0, 0]),
         Some(d) => {
-            if lossless || !cdf {
+            if !cdf {
                 return Err(Error::param(
-                    "a disparity needs lossy mode and cdf53 or cdf97 on the camera axes",
+                    "a disparity needs cdf53 or cdf97 on the camera axes",
                 ));
             }
             if opts.shear.is_some_and(|s| s != [0, 0]) {
@@ -179,7 +179,13 @@ fn choose_disparity(field: &LightField, opts: &EncodeOptions, lossless: bool) ->
             }
             Ok(d.map(|v| (v / unit).round() as i8))
         }
-        None if cdf && !lossless && opts.shear.is_none() => Ok(shear::estimate_disparity(field)),
+        // 9/7 in lossless mode is refused later, with its own message.
+        None if cdf
+            && opts.shear.is_none()
+            && !(lossless && opts.wavelets[0] == Wavelet::Cdf97) =>
+        {
+            Ok(shear::estimate_disparity(field))
+        }
         None => Ok([0, 0]),
     }
 }
@@ -262,8 +268,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         } else {
             disparity
         },
+        // lfw §3.6: one disparity is best served camera first (halved views
+        // alias differently, so the 4D pyramid's deeper camera levels
+        // predict badly), a map in the 4D pyramid (camera first scales its
+        // block disparities by up to the camera grid's size, which breaks
+        // at depth edges). Measured: lytro (one disparity) 40.1 against 34.3
+        // dB at step 32, lossless 8.21 bpp; hci (a map) 0.3 dB better and
+        // lossless 5.86 against 6.28 bpp in the pyramid (docs/DISPARITY.md).
+        camera_first: disparity_map.is_none(),
         disparity_map,
-        camera_first: false,
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
@@ -284,9 +297,15 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         let mut planes = vec![0i32; n * c];
         fill_planes_i32(field, colour, centre as i32, &mut planes);
         phase("colour", &mut clock);
-        planes
-            .par_chunks_mut(n)
-            .try_for_each(|p| transform::forward_i32(p, dims, axis_w))?;
+        match header.disparity() {
+            None => planes
+                .par_chunks_mut(n)
+                .try_for_each(|p| transform::forward_i32(p, dims, axis_w))?,
+            // The compensated passes spread each level over threads themselves.
+            Some(d) => planes
+                .chunks_mut(n)
+                .try_for_each(|p| transform::forward_i32_compensated(p, dims, axis_w, &d))?,
+        }
         phase("transform", &mut clock);
         header.steps = [1.0; 4];
         let views: Vec<&[i32]> = planes.chunks(n).collect();
@@ -303,32 +322,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             .par_chunks_mut(n)
             .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
         // The compensated passes spread each level over threads themselves.
-        Some(mut d) => {
-            // lfw §3.6: the decomposition order whose luma coefficients have
-            // the smaller L1 norm (a proxy for their bits): camera-first wins
-            // where the disparity is uniform (no aliasing between halved
-            // views), the 4D pyramid where a map varies a lot.
-            let (first, rest) = planes.split_at_mut(n);
-            let mut alt = first.to_vec();
-            let alt_map = DisparityMap {
-                camera_first: !d.camera_first,
-                ..d.clone()
-            };
-            let (a, b) = rayon::join(
-                || transform::forward_f32_compensated(first, dims, axis_w, &d),
-                || transform::forward_f32_compensated(&mut alt, dims, axis_w, &alt_map),
-            );
-            a?;
-            b?;
-            let l1 = |p: &[f32]| p.iter().map(|v| v.abs() as f64).sum::<f64>();
-            if l1(&alt) < l1(first) {
-                first.copy_from_slice(&alt);
-                d = alt_map;
-            }
-            header.camera_first = d.camera_first;
-            rest.chunks_mut(n)
-                .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?;
-        }
+        Some(d) => planes
+            .chunks_mut(n)
+            .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
     }
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.

@@ -43,7 +43,7 @@ use super::lifting::{
     CDF53_HIGH_GAIN, CDF53_LOW_GAIN, CDF53_PREDICT, CDF53_UPDATE, CDF97_ALPHA, CDF97_BETA,
     CDF97_DELTA, CDF97_GAMMA, CDF97_HIGH_GAIN, CDF97_LOW_GAIN,
 };
-use super::pyramid::{pixel_axes, with_low_block, F32Kernels};
+use super::pyramid::{pixel_axes, with_low_block, Kernels};
 use super::{levels, low_dims, Wavelet};
 use rayon::prelude::*;
 
@@ -93,7 +93,7 @@ impl Taps {
 /// Shape of the views of one line: `h x w` pixels, shifts along rows
 /// (`vertical`, pixel axis `d1`) or along columns (`d2`).
 #[derive(Clone, Copy)]
-struct Img {
+pub(super) struct Img {
     h: usize,
     w: usize,
     vertical: bool,
@@ -169,7 +169,7 @@ fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool,
 /// The shift operators of one camera axis at one level: `S_{-t}` (left
 /// neighbour) and `S_{+t}` per disparity block, and which block each pixel
 /// of the level's views falls in.
-struct Shifts {
+pub(super) struct Shifts {
     /// Block row of each view row.
     rows: Vec<usize>,
     /// Runs `(x0, x1, block column)` of view columns in one block.
@@ -363,6 +363,104 @@ fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: 
     }
 }
 
+/// The sample types of the compensated transform: float lifting (lossy)
+/// or the reversible integer 5/3 (lossless).
+pub(super) trait Sample: Copy + Default + Send + Sync {
+    /// One compensated lifting of even views `s` and odd views `d`.
+    fn lift(wav: Wavelet, s: &mut [Self], d: &mut [Self], img: Img, sh: &Shifts, fwd: bool);
+}
+
+impl Sample for f32 {
+    fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: bool) {
+        lift(wav, s, d, img, sh, fwd)
+    }
+}
+
+impl Sample for i32 {
+    /// The reversible 5/3 with shifted reads (lfw §3.6): predict
+    /// `d_i -= floor((S_{-t} s_i + S_{+t} s_{i+1}) / 2)`, update
+    /// `s_i += floor((S_{-t} d_{i-1} + S_{+t} d_i + 2) / 4)`, the shifted
+    /// values summed in f32 from the integers. Each step adds a function of
+    /// the other band only, computed the same way both ways, so the inverse
+    /// is exact; with a whole-pixel `t` it is JPEG 2000's 5/3 along the
+    /// sheared lines of views.
+    fn lift(_wav: Wavelet, s: &mut [i32], d: &mut [i32], img: Img, sh: &Shifts, fwd: bool) {
+        if d.is_empty() {
+            return;
+        }
+        if fwd {
+            predict_i32(s, d, img, sh, false);
+            update_i32(s, d, img, sh, false);
+        } else {
+            update_i32(s, d, img, sh, true);
+            predict_i32(s, d, img, sh, true);
+        }
+    }
+}
+
+/// `d_i -/+= floor((S_{-t} s_i + S_{+t} s_{i+1}) / 2)`.
+fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool) {
+    let n = img.h * img.w;
+    let sf: Vec<f32> = s.iter().map(|&v| v as f32).collect();
+    let mut pred = vec![0f32; n];
+    let ns = s.len() / n;
+    for (i, di) in d.chunks_exact_mut(n).enumerate() {
+        pred.fill(0.0);
+        let si = &sf[i * n..(i + 1) * n];
+        add_shifted(&mut pred, si, img, sh, false, 1.0);
+        if i + 1 < ns {
+            add_shifted(&mut pred, &sf[(i + 1) * n..(i + 2) * n], img, sh, true, 1.0);
+        } else {
+            add_shifted(&mut pred, si, img, sh, false, 1.0);
+        }
+        for (x, &p) in di.iter_mut().zip(&pred) {
+            let t = (p * 0.5).floor() as i32;
+            *x = if undo {
+                x.wrapping_add(t)
+            } else {
+                x.wrapping_sub(t)
+            };
+        }
+    }
+}
+
+/// `s_i +/-= floor((S_{-t} d_{i-1} + S_{+t} d_i + 2) / 4)`.
+fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool) {
+    let n = img.h * img.w;
+    let nd = d.len() / n;
+    if nd == 0 {
+        return;
+    }
+    let df: Vec<f32> = d.iter().map(|&v| v as f32).collect();
+    let view = |j: usize| &df[j * n..(j + 1) * n];
+    let mut u = vec![0f32; n];
+    for (i, si) in s.chunks_exact_mut(n).enumerate() {
+        u.fill(0.0);
+        match (i.checked_sub(1), i < nd) {
+            (Some(p), true) => {
+                add_shifted(&mut u, view(p), img, sh, false, 1.0);
+                add_shifted(&mut u, view(i), img, sh, true, 1.0);
+            }
+            (None, _) => {
+                add_shifted(&mut u, view(0), img, sh, true, 1.0);
+                add_shifted(&mut u, view(0), img, sh, true, 1.0);
+            }
+            (Some(p), false) => {
+                add_shifted(&mut u, view(p), img, sh, false, 1.0);
+                add_shifted(&mut u, view(p), img, sh, false, 1.0);
+            }
+        }
+        for (x, &v) in si.iter_mut().zip(&u) {
+            let t = ((v + 2.0) * 0.25).floor() as i32;
+            *x = if undo {
+                x.wrapping_sub(t)
+            } else {
+                x.wrapping_add(t)
+            };
+        }
+    }
+}
+
 /// Disparity of camera axis `axis` in the low block of `level` (module docs).
 #[cfg(test)]
 fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f64 {
@@ -372,7 +470,14 @@ fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f
 
 /// One compensated camera-axis pass over the compact low block `blk` of
 /// dims `lo`, along axis `axis` (0 or 1), forward or inverse.
-fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &Shifts, fwd: bool) {
+fn camera_pass<T: Sample>(
+    blk: &mut [T],
+    lo: [usize; 4],
+    axis: usize,
+    wav: Wavelet,
+    sh: &Shifts,
+    fwd: bool,
+) {
     let n = lo[2] * lo[3];
     let nv = lo[axis];
     if nv < 2 || n == 0 {
@@ -385,7 +490,7 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
     };
     let ns = nv.div_ceil(2);
     // One line of views: gather (evens first when forward), lift, scatter.
-    let run = |line: &mut [f32], get: &dyn Fn(usize) -> usize, src: &[f32]| {
+    let run = |line: &mut [T], get: &dyn Fn(usize) -> usize, src: &[T]| {
         for v in 0..nv {
             let slot = if fwd {
                 if v % 2 == 0 {
@@ -399,7 +504,7 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
             line[slot * n..(slot + 1) * n].copy_from_slice(&src[get(v)..get(v) + n]);
         }
         let (s, d) = line.split_at_mut(ns * n);
-        lift(wav, s, d, img, sh, fwd);
+        T::lift(wav, s, d, img, sh, fwd);
     };
     let slot_of = |v: usize| -> usize {
         // Where line slot `v` goes back: forward keeps the Mallat order,
@@ -416,7 +521,7 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
         // The views of one x1 slab are contiguous: transform in place per slab.
         blk.par_chunks_mut(nv * n)
             .for_each_init(Vec::new, |line, slab| {
-                line.resize(nv * n, 0.0);
+                line.resize(nv * n, T::default());
                 run(line, &|v| v * n, slab);
                 for (v, out) in line.chunks_exact(n).enumerate() {
                     let o = slot_of(v) * n;
@@ -427,11 +532,11 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
         // Lines along x1 interleave with x2: transform each into its own
         // buffer, then write the slabs back.
         let b = lo[1];
-        let src: &[f32] = blk;
-        let lines: Vec<Vec<f32>> = (0..b)
+        let src: &[T] = blk;
+        let lines: Vec<Vec<T>> = (0..b)
             .into_par_iter()
             .map(|i2| {
-                let mut line = vec![0f32; nv * n];
+                let mut line = vec![T::default(); nv * n];
                 run(&mut line, &|v| (v * b + i2) * n, src);
                 line
             })
@@ -457,8 +562,8 @@ fn camera_pass(blk: &mut [f32], lo: [usize; 4], axis: usize, wav: Wavelet, sh: &
 /// Forward (`fwd`) or inverse compensated camera axes 0 and 1 on the
 /// compact block `blk` of dims `lo`, whose pixel axes were halved `k`
 /// times, `scale` original view steps per view step of the block.
-fn camera_axes(
-    blk: &mut [f32],
+fn camera_axes<T: Sample>(
+    blk: &mut [T],
     lo: [usize; 4],
     k: [usize; 2],
     scale: f64,
@@ -489,7 +594,13 @@ fn camera_boxes(dims: [usize; 4]) -> Vec<[usize; 4]> {
 
 /// The forward transform of one channel plane with compensated camera
 /// axes (lfw §3.6), in the map's [`DisparityMap::camera_first`] order.
-pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
+pub(super) fn forward<T: Sample, K: Kernels<T = T>>(
+    data: &mut [T],
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    map: &DisparityMap,
+    kern: &K,
+) {
     let mut work = Vec::new();
     let cam = [wav[0], wav[1]];
     if !map.camera_first {
@@ -501,7 +612,7 @@ pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map
             let scale = (1u64 << (level - 1)) as f64;
             with_low_block(data, dims, lo, &mut work, |blk| {
                 camera_axes(blk, lo, k, scale, cam, map, true);
-                pixel_axes(blk, lo, [wav[2], wav[3]], true, &F32Kernels);
+                pixel_axes(blk, lo, [wav[2], wav[3]], true, kern);
             });
         }
         return;
@@ -517,11 +628,17 @@ pub(super) fn forward(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map
     }
     let view = [1, 1, dims[2], dims[3]];
     data.par_chunks_mut(dims[2] * dims[3])
-        .for_each(|v| super::pyramid::forward(v, view, wav, &F32Kernels));
+        .for_each(|v| super::pyramid::forward(v, view, wav, kern));
 }
 
 /// Inverse of [`forward`].
-pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map: &DisparityMap) {
+pub(super) fn inverse<T: Sample, K: Kernels<T = T>>(
+    data: &mut [T],
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    map: &DisparityMap,
+    kern: &K,
+) {
     let mut work = Vec::new();
     let cam = [wav[0], wav[1]];
     if !map.camera_first {
@@ -530,7 +647,7 @@ pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map
             let k = [2, 3].map(|a| splits_before(dims, level, a));
             let scale = (1u64 << (level - 1)) as f64;
             with_low_block(data, dims, lo, &mut work, |blk| {
-                pixel_axes(blk, lo, [wav[2], wav[3]], false, &F32Kernels);
+                pixel_axes(blk, lo, [wav[2], wav[3]], false, kern);
                 camera_axes(blk, lo, k, scale, cam, map, false);
             });
         }
@@ -538,7 +655,7 @@ pub(super) fn inverse(data: &mut [f32], dims: [usize; 4], wav: [Wavelet; 4], map
     }
     let view = [1, 1, dims[2], dims[3]];
     data.par_chunks_mut(dims[2] * dims[3])
-        .for_each(|v| super::pyramid::inverse(v, view, wav, &F32Kernels));
+        .for_each(|v| super::pyramid::inverse(v, view, wav, kern));
     for (l, lo) in camera_boxes(dims).into_iter().enumerate().rev() {
         let scale = (1u64 << l) as f64;
         with_low_block(data, dims, lo, &mut work, |blk| {
@@ -618,6 +735,53 @@ mod tests {
                 "dims {dims:?} delta {delta:?}: max error {err}"
             );
         }
+    }
+
+    #[test]
+    fn integer_form_is_bit_exact() {
+        use super::super::{forward_i32_compensated, inverse_i32_compensated};
+        let mut seed = 5u64;
+        for case in 0..30 {
+            let dims: [usize; 4] = [
+                1 + case % 6,
+                1 + (case * 5) % 7,
+                4 + (case * 3) % 11,
+                4 + (case * 7) % 13,
+            ];
+            let pix = if case % 2 == 0 {
+                Wavelet::Cdf53
+            } else {
+                Wavelet::Haar
+            };
+            let wav = [Wavelet::Cdf53, Wavelet::Cdf53, pix, pix];
+            let block = 4usize;
+            let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
+            let map = DisparityMap {
+                block,
+                rows,
+                cols,
+                // Eighths of a pixel, as streams hold them.
+                px: [0, 1].map(|_| {
+                    (0..rows * cols)
+                        .map(|_| (rng(&mut seed) * 64.0).round() / 8.0)
+                        .collect()
+                }),
+                camera_first: case % 3 == 0,
+            };
+            let n: usize = dims.iter().product();
+            let orig: Vec<i32> = (0..n).map(|_| (rng(&mut seed) * 65535.0) as i32).collect();
+            let mut x = orig.clone();
+            forward_i32_compensated(&mut x, dims, wav, &map).unwrap();
+            if dims[0] > 1 && n > 16 {
+                assert_ne!(x, orig, "dims {dims:?}: the transform did something");
+            }
+            inverse_i32_compensated(&mut x, dims, wav, &map).unwrap();
+            assert_eq!(x, orig, "dims {dims:?} map {map:?}");
+        }
+        let mut x = vec![0i32; 16];
+        let w97 = [Wavelet::Cdf97; 4];
+        let m = DisparityMap::uniform([1, 2, 2, 4], [0.5, 0.5]);
+        assert!(forward_i32_compensated(&mut x, [1, 2, 2, 4], w97, &m).is_err());
     }
 
     #[test]

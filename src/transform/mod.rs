@@ -238,7 +238,7 @@ pub fn forward_f32_compensated(
 ) -> Result<()> {
     check_plane(data.len(), dims)?;
     check_compensated(dims, wavelets, map)?;
-    compensate::forward(data, dims, wavelets, map);
+    compensate::forward(data, dims, wavelets, map, &pyramid::F32Kernels);
     Ok(())
 }
 
@@ -251,7 +251,38 @@ pub fn inverse_f32_compensated(
 ) -> Result<()> {
     check_plane(data.len(), dims)?;
     check_compensated(dims, wavelets, map)?;
-    compensate::inverse(data, dims, wavelets, map);
+    compensate::inverse(data, dims, wavelets, map, &pyramid::F32Kernels);
+    Ok(())
+}
+
+/// Integer form of [`forward_f32_compensated`] for lossless streams: the
+/// reversible 5/3 with shifted reads on the camera axes (lfw §3.6), exact
+/// with [`inverse_i32_compensated`]. Needs CDF 5/3 on axes 0 and 1 (Haar
+/// or 5/3 on the pixel axes).
+pub fn forward_i32_compensated(
+    data: &mut [i32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+) -> Result<()> {
+    check_integer(wavelets)?;
+    check_plane(data.len(), dims)?;
+    check_compensated(dims, wavelets, map)?;
+    compensate::forward(data, dims, wavelets, map, &pyramid::I32Kernels);
+    Ok(())
+}
+
+/// Inverse of [`forward_i32_compensated`]; bit-exact.
+pub fn inverse_i32_compensated(
+    data: &mut [i32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+) -> Result<()> {
+    check_integer(wavelets)?;
+    check_plane(data.len(), dims)?;
+    check_compensated(dims, wavelets, map)?;
+    compensate::inverse(data, dims, wavelets, map, &pyramid::I32Kernels);
     Ok(())
 }
 
