@@ -104,6 +104,26 @@ fn u16_field() -> LightField {
     LightField::new(f.dims(), 1, Samples::U16(w)).unwrap()
 }
 
+/// Views of textured planes moving by `p` pixels per view step on both
+/// camera axes above row `split` and by `q` below (lfw §3.6 vectors).
+fn two_depths(dims: [usize; 4], split: usize, p: f64, q: f64) -> LightField {
+    let [n1, n2, h, w] = dims;
+    let mut v = Vec::with_capacity(n1 * n2 * h * w);
+    for i1 in 0..n1 {
+        for i2 in 0..n2 {
+            for y in 0..h {
+                for x in 0..w {
+                    let (d, off) = if y < split { (p, 0.0) } else { (q, 31.0) };
+                    let (yy, xx) = (y as f64 - d * i1 as f64 + off, x as f64 - d * i2 as f64);
+                    let t = 128.0 + 60.0 * (0.45 * yy).sin() * (0.33 * xx).cos() + 30.0 * (0.8 * xx + 0.2 * yy).sin();
+                    v.push(t.round().clamp(0.0, 255.0) as u8);
+                }
+            }
+        }
+    }
+    LightField::new(dims, 1, Samples::U8(v)).unwrap()
+}
+
 /// What each vector is made of: name, description, field, rate, wavelets.
 fn sources() -> Vec<(&'static str, &'static str, LightField, Rate, [Wavelet; 2])> {
     use Wavelet::*;
@@ -163,6 +183,20 @@ fn sources() -> Vec<(&'static str, &'static str, LightField, Rate, [Wavelet; 2])
             field_u8([4, 4, 8, 8], 3, 9),
             Rate::Quality(60),
             [Cdf53, Cdf97],
+        ),
+        (
+            "disparity-map",
+            "u8 grey 3x3x32x32, two planes at disparities +1.5 and -1.0 px per view step: CDF 5/3 x 9/7 with a 2x2 disparity map (lfw §3.6, byte 63 = 2, 4D pyramid order), quality 40",
+            two_depths([3, 3, 32, 32], 16, 1.5, -1.0),
+            Rate::Quality(40),
+            [Cdf53, Cdf97],
+        ),
+        (
+            "disparity-lossless",
+            "u8 grey 4x3x16x16, one plane at 0.625 px per view step: reversible 5/3 with one disparity, camera-first order (lfw §3.6, byte 63 = 5)",
+            two_depths([4, 3, 16, 16], 16, 0.625, 0.625),
+            Rate::Lossless,
+            [Cdf53, Cdf53],
         ),
         (
             "pruned",
@@ -473,6 +507,8 @@ fn conformance_vectors_decode_as_recorded() {
         "corrupt-header",
         "layered",
         "layered-prefix",
+        "disparity-map",
+        "disparity-lossless",
     ] {
         assert!(
             names.contains(&format!("{want}.lfw")),
