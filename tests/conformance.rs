@@ -115,7 +115,9 @@ fn two_depths(dims: [usize; 4], split: usize, p: f64, q: f64) -> LightField {
                 for x in 0..w {
                     let (d, off) = if y < split { (p, 0.0) } else { (q, 31.0) };
                     let (yy, xx) = (y as f64 - d * i1 as f64 + off, x as f64 - d * i2 as f64);
-                    let t = 128.0 + 60.0 * (0.45 * yy).sin() * (0.33 * xx).cos() + 30.0 * (0.8 * xx + 0.2 * yy).sin();
+                    let t = 128.0
+                        + 60.0 * (0.45 * yy).sin() * (0.33 * xx).cos()
+                        + 30.0 * (0.8 * xx + 0.2 * yy).sin();
                     v.push(t.round().clamp(0.0, 255.0) as u8);
                 }
             }
