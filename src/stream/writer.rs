@@ -275,7 +275,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         // at depth edges). Measured: lytro (one disparity) 40.1 against 34.3
         // dB at step 32, lossless 8.21 bpp; hci (a map) 0.3 dB better and
         // lossless 5.86 against 6.28 bpp in the pyramid (docs/DISPARITY.md).
-        camera_first: disparity_map.is_none(),
+        camera_first: disparity != [0, 0] && disparity_map.is_none(),
         disparity_map,
         geometry: field.geometry,
         total_nodes: 0,
