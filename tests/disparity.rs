@@ -222,6 +222,12 @@ fn a_disparity_map_follows_the_depths_and_pays() {
     let auto = encode(&lf, &opts(4.0, None)).unwrap();
     let h = Header::parse(&auto.bytes, &Limits::default()).unwrap();
     let m = h.disparity_map.clone().expect("a map for two depths");
+    // The encoder's one-pass estimate is the two estimates in turn.
+    let g = lfw::transform::shear::estimate_disparity(&lf);
+    let (g2, m2) = lfw::transform::shear::estimate_alignment(&lf);
+    assert_eq!(g, g2);
+    assert_eq!(m2, lfw::transform::shear::estimate_disparity_map(&lf, g));
+    assert_eq!(m2.map(|x| x.px), Some(m.px.clone()));
     assert_eq!((m.block, m.rows, m.cols), (16, 4, 4));
     assert_eq!(h.version_minor, 2);
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);

@@ -156,11 +156,16 @@ pub fn process_cpu_ticks() -> u64 {
 }
 
 /// The disparity of the compensated lifting (lfw §3.6) in eighths of a
-/// pixel: [`EncodeOptions::disparity`] or the estimate, `[0, 0]` for none.
-fn choose_disparity(field: &LightField, opts: &EncodeOptions, lossless: bool) -> Result<[i8; 2]> {
+/// pixel, `[0, 0]` for none, and the disparity map if the encoder estimated
+/// one that pays: [`EncodeOptions::disparity`] (never a map) or the estimates.
+fn choose_disparity(
+    field: &LightField,
+    opts: &EncodeOptions,
+    lossless: bool,
+) -> Result<([i8; 2], Option<crate::transform::DisparityMap>)> {
     let cdf = opts.wavelets[0] != Wavelet::Haar;
     match opts.disparity {
-        Some([0.0, 0.0]) => Ok([0, 0]),
+        Some([0.0, 0.0]) => Ok(([0, 0], None)),
         Some(d) => {
             if !cdf {
                 return Err(Error::param(
@@ -177,16 +182,16 @@ fn choose_disparity(field: &LightField, opts: &EncodeOptions, lossless: bool) ->
                     "disparity {d:?} must be finite and within +-{lim} px per view step"
                 )));
             }
-            Ok(d.map(|v| (v / unit).round() as i8))
+            Ok((d.map(|v| (v / unit).round() as i8), None))
         }
         // 9/7 in lossless mode is refused later, with its own message.
         None if cdf
             && opts.shear.is_none()
             && !(lossless && opts.wavelets[0] == Wavelet::Cdf97) =>
         {
-            Ok(shear::estimate_disparity(field))
+            Ok(shear::estimate_alignment(field))
         }
-        None => Ok([0, 0]),
+        None => Ok(([0, 0], None)),
     }
 }
 
@@ -195,13 +200,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
-    let disparity = choose_disparity(field, opts, lossless)?;
-    // A map only where the encoder chose the disparity itself.
-    let disparity_map = if disparity != [0, 0] && opts.disparity.is_none() {
-        shear::estimate_disparity_map(field, disparity)
-    } else {
-        None
-    };
+    let (disparity, disparity_map) = choose_disparity(field, opts, lossless)?;
     let shear = match (disparity, opts.shear) {
         ([0, 0], None) => shear::estimate(field),
         ([0, 0], Some(s)) => s,

@@ -368,7 +368,20 @@ pub fn estimate(field: &LightField) -> [i8; 2] {
 /// that minimises the interpolated mean absolute difference of
 /// neighbouring views. `[0, 0]` where no shift beats none by 3%.
 pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
+    disparity_of(&Probe::new(field))
+}
+
+/// [`estimate_disparity`] and then [`estimate_disparity_map`] on one
+/// reading of the field (what the encoder asks for): the global disparity
+/// in eighths of a pixel and the map, if one pays.
+pub fn estimate_alignment(field: &LightField) -> ([i8; 2], Option<DisparityMap>) {
     let p = Probe::new(field);
+    let g = disparity_of(&p);
+    let map = if g != [0, 0] { map_of(&p, g) } else { None };
+    (g, map)
+}
+
+fn disparity_of(p: &Probe) -> [i8; 2] {
     let mut best = [0i8; 2];
     for (axis, b) in best.iter_mut().enumerate() {
         let (nv, np) = (p.d[axis], p.d[axis + 2]);
@@ -397,7 +410,10 @@ pub const MAP_BLOCK: usize = 16;
 /// `global` by 3%, then a 3x3 median. The map is used when it lowers the
 /// total difference by 5% over `global`.
 pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<DisparityMap> {
-    let p = Probe::new(field);
+    map_of(&Probe::new(field), global)
+}
+
+fn map_of(p: &Probe, global: [i8; 2]) -> Option<DisparityMap> {
     let d = p.d;
     let block = MAP_BLOCK;
     let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
