@@ -48,9 +48,11 @@ use super::{levels, low_dims, Wavelet};
 use rayon::prelude::*;
 
 /// Interpolation taps of one shift `t`: `out[p] = Σ w[k] x[clamp(p + q + k - 2)]`.
+/// Also the shift estimators' (super::shear), so both read the same way.
 #[derive(Clone, Copy, Debug)]
-struct Taps {
-    q: i64,
+pub(super) struct Taps {
+    /// `floor(t)`.
+    pub(super) q: i64,
     w: [f32; 6],
     /// Whole-pixel shift: only `w[2] = 1` is used.
     whole: bool,
@@ -68,7 +70,22 @@ fn lanczos3(u: f64) -> f64 {
 }
 
 impl Taps {
-    fn new(t: f64) -> Taps {
+    /// `(offset from q, weight)` of every tap used.
+    pub(super) fn offsets(&self) -> impl Iterator<Item = (i64, f32)> + '_ {
+        let (lo, hi) = if self.whole { (2, 2) } else { (0, 5) };
+        (lo..=hi).map(move |k| (k as i64 - 2, self.w[k]))
+    }
+
+    /// The least and the largest offset from `q` read.
+    pub(super) fn span(&self) -> (i64, i64) {
+        if self.whole {
+            (0, 0)
+        } else {
+            (-2, 3)
+        }
+    }
+
+    pub(super) fn new(t: f64) -> Taps {
         let q = t.floor();
         let f = t - q;
         if f == 0.0 {
@@ -181,8 +198,8 @@ pub(super) struct Shifts {
 
 impl Shifts {
     /// The shifts of camera axis `axis` on views of `lo[2] x lo[3]` pixels
-    /// whose pixel axes were halved `k` times, `scale` original view steps
-    /// per step of the level.
+    /// whose pixel axes were halved `k` times; a disparity of the map is
+    /// `scale` pixels of these views per view step of the level.
     fn new(map: &DisparityMap, lo: [usize; 4], k: [usize; 2], scale: f64, axis: usize) -> Shifts {
         let rows = (0..lo[2])
             .map(|y| ((y << k[0]) / map.block).min(map.rows - 1))
@@ -195,7 +212,6 @@ impl Shifts {
                 _ => runs.push((x, x + 1, bc)),
             }
         }
-        let scale = scale / (1u64 << k[axis]) as f64;
         let t: Vec<f64> = map.px[axis].iter().map(|&d| d as f64 * scale).collect();
         Shifts {
             rows,
@@ -461,13 +477,6 @@ fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool) {
     }
 }
 
-/// Disparity of camera axis `axis` in the low block of `level` (module docs).
-#[cfg(test)]
-fn level_disparity(dims: [usize; 4], level: usize, axis: usize, delta: f64) -> f64 {
-    let splits = splits_before(dims, level, axis + 2);
-    delta * (1u64 << (level - 1)) as f64 / (1u64 << splits) as f64
-}
-
 /// One compensated camera-axis pass over the compact low block `blk` of
 /// dims `lo`, along axis `axis` (0 or 1), forward or inverse.
 fn camera_pass<T: Sample>(
@@ -561,12 +570,12 @@ fn camera_pass<T: Sample>(
 
 /// Forward (`fwd`) or inverse compensated camera axes 0 and 1 on the
 /// compact block `blk` of dims `lo`, whose pixel axes were halved `k`
-/// times, `scale` original view steps per view step of the block.
+/// times; `scale[a]` turns a disparity of axis `a` into pixels of the block.
 fn camera_axes<T: Sample>(
     blk: &mut [T],
     lo: [usize; 4],
     k: [usize; 2],
-    scale: f64,
+    scale: [f64; 2],
     wav: [Wavelet; 2],
     map: &DisparityMap,
     fwd: bool,
@@ -574,26 +583,100 @@ fn camera_axes<T: Sample>(
     let order: [usize; 2] = if fwd { [0, 1] } else { [1, 0] };
     for axis in order {
         if lo[axis] > 1 {
-            let sh = Shifts::new(map, lo, k, scale, axis);
+            let sh = Shifts::new(map, lo, k, scale[axis], axis);
             camera_pass(blk, lo, axis, wav[axis], &sh, fwd);
         }
     }
 }
 
-/// The camera pyramid's boxes: the low block of each camera level, with
-/// whole views (`(x1, x2)` as a 2D pyramid, pixel axes untouched).
-fn camera_boxes(dims: [usize; 4]) -> Vec<[usize; 4]> {
-    let cam = [dims[0], dims[1], 1, 1];
-    (1..=levels(cam))
-        .map(|l| {
-            let lo = low_dims(cam, l - 1);
-            [lo[0], lo[1], dims[2], dims[3]]
+/// One pass of the compensated transform, forward in this order.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Pass {
+    /// Camera axes 0 and 1 on the low block `lo`, whose pixel axes were
+    /// halved `k` times; `scale` per camera axis (see [`camera_axes`]).
+    Camera {
+        lo: [usize; 4],
+        k: [usize; 2],
+        scale: [f64; 2],
+    },
+    /// The pixel axes of one 4D-pyramid level on the low block `lo`.
+    Pixels { lo: [usize; 4] },
+    /// The whole 2D pixel pyramid of every view.
+    Views,
+}
+
+/// The passes of the compensated transform (lfw §3.6). The 4D pyramid: per
+/// level the camera axes on the level's (halved) views, disparities scaled
+/// by `2^(L-1) / 2^(splits of the pixel axis before L)`, then the pixel
+/// axes. Camera first: every camera level on whole views at full
+/// resolution, disparities scaled by `2^(L-1)` (a shift is still a shift of
+/// the samples there; halved views differ by aliasing as well), then the
+/// pixel pyramid of every view.
+fn passes(dims: [usize; 4], camera_first: bool) -> Vec<Pass> {
+    let step = |l: usize| (1u64 << (l - 1)) as f64;
+    if camera_first {
+        let cam = [dims[0], dims[1], 1, 1];
+        let mut p: Vec<Pass> = (1..=levels(cam))
+            .map(|l| {
+                let c = low_dims(cam, l - 1);
+                Pass::Camera {
+                    lo: [c[0], c[1], dims[2], dims[3]],
+                    k: [0, 0],
+                    scale: [step(l); 2],
+                }
+            })
+            .collect();
+        p.push(Pass::Views);
+        return p;
+    }
+    (1..=levels(dims))
+        .flat_map(|l| {
+            let lo = low_dims(dims, l - 1);
+            let k = [2, 3].map(|a| splits_before(dims, l, a));
+            let scale = k.map(|s| step(l) / (1u64 << s) as f64);
+            [Pass::Camera { lo, k, scale }, Pass::Pixels { lo }]
         })
         .collect()
 }
 
-/// The forward transform of one channel plane with compensated camera
-/// axes (lfw §3.6), in the map's [`DisparityMap::camera_first`] order.
+/// The compensated transform of one channel plane (lfw §3.6), forward or
+/// inverse, in the map's [`DisparityMap::camera_first`] order.
+fn transform<T: Sample, K: Kernels<T = T>>(
+    data: &mut [T],
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    map: &DisparityMap,
+    kern: &K,
+    fwd: bool,
+) {
+    let mut work = Vec::new();
+    let mut passes = passes(dims, map.camera_first);
+    if !fwd {
+        passes.reverse();
+    }
+    for pass in passes {
+        match pass {
+            Pass::Camera { lo, k, scale } => with_low_block(data, dims, lo, &mut work, |blk| {
+                camera_axes(blk, lo, k, scale, [wav[0], wav[1]], map, fwd)
+            }),
+            Pass::Pixels { lo } => with_low_block(data, dims, lo, &mut work, |blk| {
+                pixel_axes(blk, lo, [wav[2], wav[3]], fwd, kern)
+            }),
+            Pass::Views => {
+                let view = [1, 1, dims[2], dims[3]];
+                data.par_chunks_mut(dims[2] * dims[3]).for_each(|v| {
+                    if fwd {
+                        super::pyramid::forward(v, view, wav, kern)
+                    } else {
+                        super::pyramid::inverse(v, view, wav, kern)
+                    }
+                });
+            }
+        }
+    }
+}
+
+/// The forward transform of one channel plane with compensated camera axes.
 pub(super) fn forward<T: Sample, K: Kernels<T = T>>(
     data: &mut [T],
     dims: [usize; 4],
@@ -601,34 +684,7 @@ pub(super) fn forward<T: Sample, K: Kernels<T = T>>(
     map: &DisparityMap,
     kern: &K,
 ) {
-    let mut work = Vec::new();
-    let cam = [wav[0], wav[1]];
-    if !map.camera_first {
-        // The 4D pyramid: per level the camera axes on the level's
-        // (halved) views, then the pixel axes.
-        for level in 1..=levels(dims) {
-            let lo = low_dims(dims, level - 1);
-            let k = [2, 3].map(|a| splits_before(dims, level, a));
-            let scale = (1u64 << (level - 1)) as f64;
-            with_low_block(data, dims, lo, &mut work, |blk| {
-                camera_axes(blk, lo, k, scale, cam, map, true);
-                pixel_axes(blk, lo, [wav[2], wav[3]], true, kern);
-            });
-        }
-        return;
-    }
-    // Camera first: every camera level on whole views at full resolution
-    // (where a shift is still a shift of the samples: halved views differ
-    // by aliasing as well), then the 2D pixel pyramid of every view.
-    for (l, lo) in camera_boxes(dims).into_iter().enumerate() {
-        let scale = (1u64 << l) as f64;
-        with_low_block(data, dims, lo, &mut work, |blk| {
-            camera_axes(blk, lo, [0, 0], scale, cam, map, true);
-        });
-    }
-    let view = [1, 1, dims[2], dims[3]];
-    data.par_chunks_mut(dims[2] * dims[3])
-        .for_each(|v| super::pyramid::forward(v, view, wav, kern));
+    transform(data, dims, wav, map, kern, true)
 }
 
 /// Inverse of [`forward`].
@@ -639,29 +695,7 @@ pub(super) fn inverse<T: Sample, K: Kernels<T = T>>(
     map: &DisparityMap,
     kern: &K,
 ) {
-    let mut work = Vec::new();
-    let cam = [wav[0], wav[1]];
-    if !map.camera_first {
-        for level in (1..=levels(dims)).rev() {
-            let lo = low_dims(dims, level - 1);
-            let k = [2, 3].map(|a| splits_before(dims, level, a));
-            let scale = (1u64 << (level - 1)) as f64;
-            with_low_block(data, dims, lo, &mut work, |blk| {
-                pixel_axes(blk, lo, [wav[2], wav[3]], false, kern);
-                camera_axes(blk, lo, k, scale, cam, map, false);
-            });
-        }
-        return;
-    }
-    let view = [1, 1, dims[2], dims[3]];
-    data.par_chunks_mut(dims[2] * dims[3])
-        .for_each(|v| super::pyramid::inverse(v, view, wav, kern));
-    for (l, lo) in camera_boxes(dims).into_iter().enumerate().rev() {
-        let scale = (1u64 << l) as f64;
-        with_low_block(data, dims, lo, &mut work, |blk| {
-            camera_axes(blk, lo, [0, 0], scale, cam, map, false);
-        });
-    }
+    transform(data, dims, wav, map, kern, false)
 }
 
 #[cfg(test)]
@@ -929,14 +963,28 @@ mod tests {
 
     #[test]
     fn level_disparity_scales_with_the_pyramid() {
-        // Both axes split at every level: the disparity stays constant.
-        let dims = [9, 9, 512, 512];
-        for level in 1..=4 {
-            assert_eq!(level_disparity(dims, level, 0, 0.75), 0.75);
-        }
+        let scales = |dims, camera_first| -> Vec<[f64; 2]> {
+            passes(dims, camera_first)
+                .into_iter()
+                .filter_map(|p| match p {
+                    Pass::Camera { scale, .. } => Some(scale),
+                    _ => None,
+                })
+                .collect()
+        };
+        // Both axes split at every level: the disparity stays constant in
+        // the level's pixels (views 2^(L-1) apart, pixels halved L-1 times).
+        let s = scales([9, 9, 512, 512], false);
+        assert_eq!(s.len(), 9);
+        assert!(s.iter().all(|&v| v == [1.0, 1.0]), "{s:?}");
         // A pixel axis of length 2 splits once: at level 3 the views are 4
         // steps apart and the pixels 2 apart.
-        let dims = [8, 8, 2, 2];
-        assert_eq!(level_disparity(dims, 3, 0, 0.5), 1.0);
+        assert_eq!(scales([8, 8, 2, 2], false)[2], [2.0, 2.0]);
+        // Camera first: full-resolution pixels, views 1, 2, 4, 8 apart.
+        assert_eq!(
+            scales([9, 9, 512, 512], true),
+            vec![[1.0; 2], [2.0; 2], [4.0; 2], [8.0; 2]]
+        );
+        assert_eq!(passes([9, 9, 512, 512], true).last(), Some(&Pass::Views));
     }
 }

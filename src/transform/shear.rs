@@ -21,6 +21,7 @@
 
 use crate::error::{Error, Result};
 use crate::field::{LightField, Samples};
+use crate::transform::compensate::Taps;
 use crate::transform::DisparityMap;
 use rayon::prelude::*;
 
@@ -168,13 +169,13 @@ impl Probe {
         let (lo, hi) = if axis == 0 {
             // Rows y + q + k of the neighbour.
             let (y0, y1) = (
-                y as i64 + taps.q + taps.kmin(),
-                y as i64 + taps.q + taps.kmax(),
+                y as i64 + taps.q + taps.span().0,
+                y as i64 + taps.q + taps.span().1,
             );
             if y0 < 0 || y1 >= h as i64 {
                 return None;
             }
-            for &(off, wk) in &taps.w {
+            for (off, wk) in taps.offsets() {
                 let yy = (y as i64 + taps.q + off) as usize;
                 let rb = &b[yy * w..(yy + 1) * w];
                 acc.iter_mut().zip(rb).for_each(|(x, &v)| *x += wk * v);
@@ -182,10 +183,10 @@ impl Probe {
             (0, w)
         } else {
             // Columns x + q + k of the neighbour's row y.
-            let lo = (-(taps.q + taps.kmin())).clamp(0, w as i64) as usize;
-            let hi = (w as i64 - (taps.q + taps.kmax())).clamp(lo as i64, w as i64) as usize;
+            let lo = (-(taps.q + taps.span().0)).clamp(0, w as i64) as usize;
+            let hi = (w as i64 - (taps.q + taps.span().1)).clamp(lo as i64, w as i64) as usize;
             let rb = &b[y * w..(y + 1) * w];
-            for &(off, wk) in &taps.w {
+            for (off, wk) in taps.offsets() {
                 let s0 = (lo as i64 + taps.q + off) as usize;
                 acc[lo..hi]
                     .iter_mut()
@@ -297,48 +298,6 @@ impl Probe {
             .map_or(f64::INFINITY, |x| x.1);
         pick(&costs, zero).unwrap_or(0)
     }
-}
-
-/// Lanczos-3 interpolation taps of a shift `t`: `(offset, weight)` pairs
-/// relative to `q = floor(t)` (one tap for a whole-pixel `t`).
-struct Taps {
-    q: i64,
-    w: Vec<(i64, f32)>,
-}
-
-impl Taps {
-    fn new(t: f64) -> Taps {
-        let q = t.floor();
-        let f = t - q;
-        let w = if f == 0.0 {
-            vec![(0, 1.0)]
-        } else {
-            let raw: Vec<f64> = (-2..=3).map(|k| lanczos3(f - k as f64)).collect();
-            let sum: f64 = raw.iter().sum();
-            (-2..=3)
-                .zip(raw)
-                .map(|(k, v)| (k, (v / sum) as f32))
-                .collect()
-        };
-        Taps { q: q as i64, w }
-    }
-    fn kmin(&self) -> i64 {
-        self.w[0].0
-    }
-    fn kmax(&self) -> i64 {
-        self.w[self.w.len() - 1].0
-    }
-}
-
-fn lanczos3(u: f64) -> f64 {
-    if u.abs() < 1e-12 {
-        return 1.0;
-    }
-    if u.abs() >= 3.0 {
-        return 0.0;
-    }
-    let p = std::f64::consts::PI * u;
-    3.0 * p.sin() * (p / 3.0).sin() / (p * p)
 }
 
 /// The candidate of `costs` with the least finite cost, if it beats shift 0 by 3%.
