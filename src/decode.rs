@@ -220,11 +220,57 @@ impl Decoder {
     /// Opens with explicit limits and salvage mode.
     pub fn with_options(bytes: &[u8], opts: DecodeOptions) -> Result<Decoder> {
         let mut clock = std::time::Instant::now();
+        let header = Header::parse(bytes, &opts.limits)?;
+        if header.embedded() {
+            return Self::from_embedded(bytes, header, opts);
+        }
         let index = reader::scan(bytes, &opts.limits, opts.salvage)?;
         crate::stream::writer::phase("scan", &mut clock);
         let d = Self::from_index(bytes, index, opts);
         crate::stream::writer::phase("chunks + link", &mut clock);
         d
+    }
+
+    /// Opens a version 2 stream (lfw §9): reads the tables, decodes every
+    /// usable block and places its coefficients.
+    fn from_embedded(bytes: &[u8], header: Header, opts: DecodeOptions) -> Result<Decoder> {
+        let mut clock = std::time::Instant::now();
+        let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
+        crate::stream::writer::phase("tables", &mut clock);
+        let lossless = header.mode == Mode::Lossless;
+        let placed = if lossless {
+            Placed::I32(crate::stream::embedded::decode_planes_i32(
+                bytes, &header, &index,
+            )?)
+        } else {
+            Placed::F32(crate::stream::embedded::decode_planes_f32(
+                bytes, &header, &index,
+            )?)
+        };
+        crate::stream::writer::phase("blocks", &mut clock);
+        let usage = Usage {
+            bytes: index.bytes_used,
+            chunks: index.packets,
+            nodes: index.blocks.iter().filter(|b| b.passes > 0).count() as u64,
+            levels_complete: if index.complete { header.levels } else { 0 },
+            complete: index.complete,
+            layers_complete: index.layers_complete,
+            lost_chunks: index.lost.clone(),
+        };
+        let c = header.channels;
+        Ok(Decoder {
+            chain: Chain::new(&header),
+            layout: header.layout(),
+            header,
+            arena: Vec::new(),
+            spans: Vec::new(),
+            root: NONE,
+            lossless,
+            hw: 1 + c / 2,
+            usage,
+            placed: std::sync::OnceLock::from(placed),
+            decoded: std::sync::OnceLock::new(),
+        })
     }
 
     /// Decodes every chunk of a parsed index and links the records.
@@ -492,7 +538,9 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        if self.header.compensated() {
+        // Version 2 streams are read from their decoded field: a whole
+        // decode costs about what the blocks' entropy decoding does.
+        if self.header.compensated() || self.header.embedded() {
             return self.query_compensated(idx, out);
         }
         let idx = self.chain.shear.stored(idx);
@@ -744,6 +792,18 @@ impl Decoder {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
         let mut clock = std::time::Instant::now();
+        if self.header.embedded() {
+            let mut planes: Vec<T> = match self.placed.get() {
+                Some(Placed::F32(p)) => p.iter().map(|v| conv(v.to_bits())).collect(),
+                Some(Placed::I32(p)) => p.iter().map(|&v| conv(v as u32)).collect(),
+                None => vec![T::default(); n * c],
+            };
+            planes
+                .par_chunks_mut(n)
+                .try_for_each(|p| inverse(p, self.header.dims, self.header.axis_wavelets()))?;
+            crate::stream::writer::phase("inverse", &mut clock);
+            return Ok(planes);
+        }
         let mut nodes = Vec::new();
         self.walk(|l, t, o| nodes.push((l as u8, t, o)))?;
         crate::stream::writer::phase("walk", &mut clock);
@@ -881,8 +941,13 @@ impl Decoder {
                 "bad region {lo:?}..{hi:?} for dims {d:?}"
             )));
         }
-        if self.header.wavelets != [Wavelet::Haar; 2] {
-            return Err(Error::param("decode_region needs a Haar stream"));
+        if self.header.wavelets != [Wavelet::Haar; 2]
+            && !self.header.compensated()
+            && !self.header.embedded()
+        {
+            return Err(Error::param(
+                "decode_region needs a Haar, compensated or version 2 stream",
+            ));
         }
         let c = self.header.channels;
         let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];

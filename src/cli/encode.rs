@@ -30,8 +30,10 @@ pub struct Args {
     #[arg(short, long)]
     output: PathBuf,
     /// Wavelet: one name for all axes, or `X1X2,D1D2` (haar, cdf53, cdf97).
-    #[arg(long, default_value = "haar")]
-    wavelet: String,
+    /// Default `cdf53,cdf97`, and `cdf53` with `--lossless` (9/7 has no
+    /// reversible form).
+    #[arg(long)]
+    wavelet: Option<String>,
     /// Quantiser step (luma channel), in sample units.
     #[arg(long, group = "rate")]
     step: Option<f32>,
@@ -47,8 +49,9 @@ pub struct Args {
     /// Exact coding (integer transform, reversible colour).
     #[arg(long, group = "rate")]
     lossless: bool,
-    /// Coder of the chunk payloads: `zstd` or `range` (lfw §4.2); default
-    /// that of `EncodeOptions::default()`.
+    /// Coder: `embedded` (the default: a version 2 stream of code-blocks
+    /// in bit-planes, layered by rate, lfw §9), or `range` / `zstd` for a
+    /// version 1 tree stream (lfw §4.2).
     #[arg(long)]
     coder: Option<String>,
     /// Quality layers (lfw §4.4): the field at step * 2^(K-1), then K-1
@@ -150,7 +153,11 @@ struct Report<'a> {
 /// Runs `lfw encode`.
 pub fn run(a: Args) -> Result<()> {
     util::check_output(&a.output, a.force)?;
-    let wavelets = parse_wavelets(&a.wavelet)?;
+    let wavelets = match (&a.wavelet, a.lossless) {
+        (Some(w), _) => parse_wavelets(w)?,
+        (None, true) => [Wavelet::Cdf53; 2],
+        (None, false) => EncodeOptions::default().wavelets,
+    };
     let rate = if a.lossless {
         Rate::Lossless
     } else if let Some(s) = a.step {
@@ -168,7 +175,12 @@ pub fn run(a: Args) -> Result<()> {
         None => EncodeOptions::default().coder,
         Some("zstd") => Coder::Zstd,
         Some("range") => Coder::Range,
-        Some(o) => return Err(Error::param(format!("unknown coder '{o}' (zstd, range)"))),
+        Some("embedded") => Coder::Embedded,
+        Some(o) => {
+            return Err(Error::param(format!(
+                "unknown coder '{o}' (embedded, range, zstd)"
+            )))
+        }
     };
     let shear = parse_shear(&a.shear)?;
     let disparity = parse_disparity(&a.disparity)?;

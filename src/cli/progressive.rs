@@ -430,8 +430,10 @@ pub enum Input {
     Bytes(Vec<u8>),
 }
 
+/// A version 1 Haar stream: the kind the chunk-lazy and incremental
+/// readers walk (lfw §6.2).
 fn is_haar(h: &Header) -> bool {
-    h.wavelets == [Wavelet::Haar; 2]
+    h.wavelets == [Wavelet::Haar; 2] && !h.embedded()
 }
 
 impl Input {

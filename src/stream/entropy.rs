@@ -186,6 +186,12 @@ impl Encoder {
         self.out.len() + self.pending as usize + usize::from(self.started)
     }
 
+    /// The bytes emitted or held (as [`len`](Self::len)) and the low 32
+    /// bits of the interval's base: what a truncation length needs (lfw §9.4).
+    pub fn state(&self) -> (usize, u32) {
+        (self.len(), self.low as u32)
+    }
+
     /// Whether nothing has been written yet.
     pub fn is_empty(&self) -> bool {
         self.len() == 0

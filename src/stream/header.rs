@@ -8,8 +8,12 @@ use crate::tree::Layout;
 
 /// The 8 magic bytes that open every `.lfw` stream (lfw §3).
 pub const MAGIC: [u8; 8] = *b"\x89LFW\r\n\x1a\n";
-/// Major version written and read: a reader rejects any other major version.
+/// Major version of tree streams (lfw §4-§5); a reader rejects major
+/// versions other than this and [`VERSION_MAJOR_EMBEDDED`].
 pub const VERSION_MAJOR: u16 = 1;
+/// Major version of embedded block streams (lfw §9), written with
+/// [`Coder::Embedded`].
+pub const VERSION_MAJOR_EMBEDDED: u16 = 2;
 /// Minor version of streams that use no 1.1 feature: readers accept any
 /// minor version of their major one and skip header bytes they do not know.
 pub const VERSION_MINOR: u16 = 0;
@@ -65,6 +69,9 @@ pub enum Coder {
     /// Id 1: the adaptive binary range coder of
     /// [`crate::stream::entropy::encode_nodes`] (lfw §4.2a).
     Range,
+    /// Id 2: code-blocks in bit-planes, in quality layers by
+    /// rate-distortion slope: a version 2 stream (lfw §9).
+    Embedded,
 }
 
 impl Coder {
@@ -73,6 +80,7 @@ impl Coder {
         match self {
             Coder::Zstd => 0,
             Coder::Range => 1,
+            Coder::Embedded => 2,
         }
     }
 }
@@ -132,6 +140,20 @@ pub struct Header {
 }
 
 impl Header {
+    /// The major version: 2 for an embedded stream (lfw §9), else 1.
+    pub fn version_major(&self) -> u16 {
+        if self.coder == Coder::Embedded {
+            VERSION_MAJOR_EMBEDDED
+        } else {
+            VERSION_MAJOR
+        }
+    }
+
+    /// Whether this is a version 2 stream of code-blocks (lfw §9).
+    pub fn embedded(&self) -> bool {
+        self.coder == Coder::Embedded
+    }
+
     /// The wavelet per axis, as the transform takes it.
     pub fn axis_wavelets(&self) -> [Wavelet; 4] {
         let [a, b] = self.wavelets;
@@ -240,7 +262,7 @@ impl Header {
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut b = Vec::with_capacity(HEADER_LEN);
         b.extend_from_slice(&MAGIC);
-        b.extend_from_slice(&VERSION_MAJOR.to_le_bytes());
+        b.extend_from_slice(&self.version_major().to_le_bytes());
         b.extend_from_slice(&self.version_minor.to_le_bytes());
         b.extend_from_slice(&(HEADER_LEN as u32).to_le_bytes());
         for d in self.dims {
@@ -326,14 +348,16 @@ impl Header {
         }
         let major = u16::from_le_bytes([bytes[8], bytes[9]]);
         let minor = u16::from_le_bytes([bytes[10], bytes[11]]);
-        if major != VERSION_MAJOR {
+        if major != VERSION_MAJOR && major != VERSION_MAJOR_EMBEDDED {
             return Err(Error::format(
                 8,
                 format!(
-                    "unsupported .lfw major version {major} (this reader reads {VERSION_MAJOR})"
+                    "unsupported .lfw major version {major} (this reader reads \
+                     {VERSION_MAJOR} and {VERSION_MAJOR_EMBEDDED})"
                 ),
             ));
         }
+        let v2 = major == VERSION_MAJOR_EMBEDDED;
         let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
         if len < HEADER_LEN || len as u64 > limits.max_header_bytes {
             return Err(Error::format(12, format!("bad header length {len}")));
@@ -378,10 +402,16 @@ impl Header {
             v => return Err(Error::format(35, format!("unknown mode {v}"))),
         };
         let wavelets = [wavelet_from(bytes[36], 36)?, wavelet_from(bytes[37], 37)?];
-        let coder = match bytes[38] {
-            0 => Coder::Zstd,
-            1 => Coder::Range,
-            v => return Err(Error::format(38, format!("unknown entropy coder {v}"))),
+        let coder = match (bytes[38], v2) {
+            (0, false) => Coder::Zstd,
+            (1, false) => Coder::Range,
+            (2, true) => Coder::Embedded,
+            (v, _) => {
+                return Err(Error::format(
+                    38,
+                    format!("unknown entropy coder {v} for major version {major}"),
+                ))
+            }
         };
         let levels = bytes[39] as usize;
         let layout = Layout::new(dims);
@@ -422,7 +452,14 @@ impl Header {
         geometry
             .validate(dims)
             .map_err(|e| Error::format(64, e.to_string()))?;
-        let layers = crate::stream::layers::parse_count(bytes[60], mode)?;
+        let layers = if v2 {
+            if bytes[60] != 0 {
+                return Err(Error::format(60, "byte 60 must be 0 in a version 2 stream"));
+            }
+            1
+        } else {
+            crate::stream::layers::parse_count(bytes[60], mode)?
+        };
         let pair = [bytes[61] as i8, bytes[62] as i8];
         let mut disparity_map = None;
         let camera_first = bytes[63] & 4 != 0;
@@ -453,8 +490,12 @@ impl Header {
         let mut a = [0u8; 8];
         a.copy_from_slice(&bytes[128..136]);
         let total_nodes = u64::from_le_bytes(a);
-        // Each layer is a tree of at most the full tree's nodes (lfw §4.4).
-        if total_nodes == 0 || total_nodes > layout.full_nodes().saturating_mul(layers as u64) {
+        // Each layer is a tree of at most the full tree's nodes (lfw §4.4);
+        // a version 2 stream counts its blocks here, checked against the
+        // dims by the block reader (lfw §9.1).
+        if !v2
+            && (total_nodes == 0 || total_nodes > layout.full_nodes().saturating_mul(layers as u64))
+        {
             return Err(Error::format(128, format!("bad node count {total_nodes}")));
         }
         if total_nodes > limits.max_nodes {
@@ -465,7 +506,12 @@ impl Header {
             });
         }
         let total_chunks = u32_at(bytes, 136) as u64;
-        if total_chunks == 0 || total_chunks > total_nodes {
+        let chunks_ok = if v2 {
+            (1..=crate::stream::embedded::MAX_LAYERS).contains(&total_chunks)
+        } else {
+            total_chunks <= total_nodes
+        };
+        if total_chunks == 0 || !chunks_ok {
             return Err(Error::format(
                 136,
                 format!("bad chunk count {total_chunks}"),

@@ -7,8 +7,10 @@
 //! without touching payloads; [`reader::decode_chunk`] decodes one chunk.
 //! [`crate::decode::Decoder`] puts them together.
 
+pub mod blocks;
 pub mod chunk;
 pub mod colour;
+pub mod embedded;
 pub mod entropy;
 pub mod header;
 pub mod incremental;

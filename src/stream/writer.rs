@@ -28,8 +28,10 @@ pub enum Rate {
     Lossless,
 }
 
-/// Encoder settings (plain data; [`Default`] is Haar at quality 75 with
-/// range-coded payloads and automatic chroma steps).
+/// Encoder settings (plain data; [`Default`] is CDF 5/3 on the camera
+/// axes and 9/7 on the pixel axes, disparity-compensated where it pays, at
+/// quality 75, as a version 2 embedded stream (lfw §9) with automatic
+/// chroma steps).
 #[derive(Clone, Debug, PartialEq)]
 pub struct EncodeOptions {
     /// Wavelet on the axis pairs `[x1x2, d1d2]`.
@@ -67,14 +69,14 @@ pub struct EncodeOptions {
 impl Default for EncodeOptions {
     fn default() -> Self {
         EncodeOptions {
-            wavelets: [Wavelet::Haar; 2],
+            wavelets: [Wavelet::Cdf53, Wavelet::Cdf97],
             rate: Rate::Quality(75),
             chroma: None,
             offset: quant::DEFAULT_OFFSET,
             chunk_nodes: 4096,
             chunk_bytes: 64 << 10,
             zstd_level: 3,
-            coder: Coder::Range,
+            coder: Coder::Embedded,
             layers: 1,
             shear: None,
             disparity: None,
@@ -307,6 +309,16 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         }
         phase("transform", &mut clock);
         header.steps = [1.0; 4];
+        if opts.coder == Coder::Embedded {
+            let (bytes, mut stats) = serialise_embedded(
+                &mut header,
+                &crate::stream::embedded::Planes::Lossless { planes: &planes },
+                crate::stream::embedded::Budget::All,
+            )?;
+            stats.step = 1.0;
+            stats.steps = vec![1.0; c];
+            return Ok(Encoded { bytes, stats });
+        }
         let views: Vec<&[i32]> = planes.chunks(n).collect();
         let (bytes, mut stats) = serialise(&layout, &views[..], &mut header, opts)?;
         stats.step = 1.0;
@@ -409,6 +421,20 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             .0
         }
         Rate::Psnr(p) => return Err(Error::param(format!("psnr target must be > 0, got {p}"))),
+        Rate::Bpp(b) if b.is_finite() && b > 0.0 && opts.coder == Coder::Embedded => {
+            // One embedded code, cut at the budget (lfw §9.7): its base step
+            // only needs to be fine enough, so a rate proxy on a sample of
+            // the coefficients, with one plane to spare, picks it.
+            let target_bits = b * n as f64;
+            let (s, _) =
+                quant::search_step(unit / 64.0, unit * 4096.0, 20, target_bits, false, |s| {
+                    let st = steps_for(s);
+                    Ok((0..c)
+                        .map(|ch| rate_proxy(&planes[ch * n..(ch + 1) * n], st[ch]))
+                        .sum::<f64>())
+                })?;
+            s / 2.0
+        }
         Rate::Bpp(b) if b.is_finite() && b > 0.0 => {
             let mut tries = 0;
             let (s, _) = quant::search_step(unit / 16.0, unit * 4096.0, 12, b, false, |s| {
@@ -428,6 +454,48 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let steps = steps_for(step);
     phase("step search", &mut clock);
     header.steps = steps;
+    if opts.coder == Coder::Embedded {
+        if opts.layers > 1 {
+            return Err(Error::param(
+                "--layers is for version 1 streams (--coder range or zstd); \
+                 version 2 streams are always layered by rate",
+            ));
+        }
+        let budget = match opts.rate {
+            Rate::Bpp(b) => crate::stream::embedded::Budget::Bytes((b * n as f64 / 8.0) as u64),
+            _ => crate::stream::embedded::Budget::All,
+        };
+        let mut step = step;
+        let mut steps = steps;
+        let mut trials = 0;
+        loop {
+            trials += 1;
+            let src = crate::stream::embedded::Planes::Lossy {
+                planes: &planes,
+                steps,
+                offset: opts.offset,
+            };
+            let (bytes, mut stats) = serialise_embedded(&mut header, &src, budget)?;
+            // A base step too coarse for the budget: refine it (rare; the
+            // rate proxy has a plane to spare).
+            if let crate::stream::embedded::Budget::Bytes(t) = budget {
+                if (bytes.len() as f64) < 0.99 * t as f64 && trials < 4 && step > unit / 256.0 {
+                    step /= 4.0;
+                    steps = steps_for(step);
+                    header.steps = steps;
+                    continue;
+                }
+            }
+            stats.step = step;
+            stats.steps = steps[..c].to_vec();
+            stats.psnr_estimate = match budget {
+                crate::stream::embedded::Budget::All => Some(psnr_of(&steps)),
+                crate::stream::embedded::Budget::Bytes(_) => None,
+            };
+            stats.trials = trials;
+            return Ok(Encoded { bytes, stats });
+        }
+    }
     let src = Quantised::new(&planes, n, &steps, opts.offset);
     let (bytes, mut stats) = crate::stream::layers::serialise(&layout, &src, &mut header, opts)?;
     stats.step = step;
@@ -435,6 +503,64 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     stats.psnr_estimate = Some(psnr_of(&steps));
     stats.trials = trials;
     Ok(Encoded { bytes, stats })
+}
+
+/// A rough size in bits of a plane's coefficients at `step`, from every
+/// [`CHROMA_STRIDE`]-th one: about `log2 |q| + 2` bits for a nonzero index
+/// and a twentieth of a bit for a zero. Only used to pick the base step of
+/// an embedded code, which is then cut at the exact size.
+fn rate_proxy(plane: &[f32], step: f32) -> f64 {
+    let inv = 1.0 / step;
+    let bits: f64 = plane
+        .par_chunks(1 << 16)
+        .map(|b| {
+            b.iter()
+                .step_by(CHROMA_STRIDE)
+                .map(|&w| {
+                    let m = (w.abs() * inv) as u32;
+                    if m == 0 {
+                        0.05
+                    } else {
+                        (32 - m.leading_zeros()) as f64 + 1.5
+                    }
+                })
+                .sum::<f64>()
+        })
+        .sum();
+    bits * CHROMA_STRIDE as f64
+}
+
+/// Writes a version 2 stream (lfw §9): header, block table, layers. Sets
+/// the header's block and layer counts.
+fn serialise_embedded(
+    header: &mut Header,
+    src: &crate::stream::embedded::Planes,
+    budget: crate::stream::embedded::Budget,
+) -> Result<(Vec<u8>, EncodeStats)> {
+    let mut clock = std::time::Instant::now();
+    let head_len = header.to_bytes().len();
+    let coded = crate::stream::embedded::encode(header, src, budget, head_len)?;
+    phase("blocks + layers", &mut clock);
+    header.total_nodes = coded.blocks;
+    header.total_chunks = coded.layers;
+    let mut out = header.to_bytes();
+    out.extend_from_slice(&coded.body);
+    let n: usize = header.dims.iter().product();
+    let stats = EncodeStats {
+        bytes: out.len() as u64,
+        bpp: 8.0 * out.len() as f64 / n as f64,
+        step: 0.0,
+        steps: Vec::new(),
+        psnr_estimate: None,
+        levels: header.levels,
+        nodes_full: coded.blocks,
+        nodes_kept: coded.blocks,
+        coefficients: 0,
+        chunks: coded.layers,
+        trials: 1,
+        layer_bytes: coded.layer_bytes,
+    };
+    Ok((out, stats))
 }
 
 /// Every how many coefficients the automatic chroma steps look at (odd, so
@@ -763,7 +889,8 @@ fn encode_piece(p: &Piece, c: usize, split: u8, opts: &EncodeOptions) -> Result<
         let payload = match opts.coder {
             Coder::Zstd => zstd::bulk::compress(&raw, opts.zstd_level)
                 .map_err(|e| Error::param(format!("zstd: {e}")))?,
-            Coder::Range => {
+            // Embedded streams are written by `serialise_embedded`, never here.
+            Coder::Range | Coder::Embedded => {
                 let shape = ChunkShape {
                     level,
                     channels: c,

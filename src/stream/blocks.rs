@@ -1,0 +1,841 @@
+//! Code-blocks of a version 2 stream (lfw §9.2-§9.4): where they lie in
+//! the coefficient planes, and their bit-plane coder.
+//!
+//! One function ([`code_block`]) is both the encoder and the decoder, as
+//! in [`crate::stream::entropy`], so that the two cannot drift apart: the
+//! encoder passes the true magnitudes and records, after every pass, the
+//! truncation state and the decrease in squared error; the decoder passes
+//! none and stops after the passes it has bytes for.
+
+use crate::stream::entropy::{Context, Decoder, Encoder};
+use crate::transform;
+
+/// Block side on the camera axes (lfw §9.2).
+pub const CAMERA_SIDE: usize = 4;
+/// Block side on the pixel axes (lfw §9.2).
+pub const PIXEL_SIDE: usize = 64;
+/// Most bit-planes of a block: magnitudes stay below `2^30` (lfw §3.3).
+pub const MAX_PLANES: u32 = 31;
+
+/// One code-block: a box of one channel's coefficient plane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BlockDesc {
+    /// Channel.
+    pub ch: u8,
+    /// Level `m` of the block (lfw §9.2): `levels + 1` for the DC block.
+    pub level: u8,
+    /// First coefficient on each axis.
+    pub lo: [u32; 4],
+    /// Extent on each axis (each >= 1).
+    pub ext: [u32; 4],
+}
+
+impl BlockDesc {
+    /// Coefficients in the block.
+    pub fn len(&self) -> usize {
+        self.ext.iter().map(|&e| e as usize).product()
+    }
+
+    /// Whether the block is empty (never: extents are >= 1).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Passes of a block with `planes` bit-planes (lfw §9.4).
+    pub fn passes(planes: u32) -> u32 {
+        if planes == 0 {
+            0
+        } else {
+            3 * planes - 2
+        }
+    }
+}
+
+/// Segments of one axis of length `n` with block side `side` (lfw §9.2):
+/// `(start, end, band level)` with level 0 for the merged low corner.
+fn segments(n: usize, side: usize) -> Vec<(usize, usize, usize)> {
+    let mut g = vec![n];
+    while *g.last().unwrap_or(&1) > 1 {
+        let m = g[g.len() - 1];
+        g.push(m.div_ceil(2));
+    }
+    // g[j] = G_j; band j = [g[j], g[j-1]).
+    let mut corner = 1;
+    for &e in g.iter().rev() {
+        if e <= side {
+            corner = e;
+        }
+    }
+    let mut out = vec![(0, corner, 0)];
+    for j in (1..g.len()).rev() {
+        if g[j - 1] > side {
+            out.push((g[j], g[j - 1], j));
+        }
+    }
+    out
+}
+
+/// Band level of position `x` on an axis of length `n` (0 for band 0,
+/// the last low coefficient; else the level `j` of `[G_j, G_{j-1})`).
+fn band_level(n: usize, x: usize) -> usize {
+    if x == 0 {
+        return 0;
+    }
+    let mut hi = n;
+    let mut j = 1;
+    loop {
+        let lo = hi.div_ceil(2);
+        if x >= lo {
+            return j;
+        }
+        hi = lo;
+        j += 1;
+    }
+}
+
+/// Every code-block of a field of `dims` with `channels` channels, in
+/// block order (lfw §9.2).
+pub fn blocks(dims: [usize; 4], channels: usize) -> Vec<BlockDesc> {
+    let levels = transform::levels(dims);
+    let sides = [CAMERA_SIDE, CAMERA_SIDE, PIXEL_SIDE, PIXEL_SIDE];
+    let segs: Vec<Vec<(usize, usize, usize)>> =
+        (0..4).map(|k| segments(dims[k], sides[k])).collect();
+    // Pieces per axis: (segment index, piece index, start, extent).
+    let pieces: Vec<Vec<(usize, usize, usize, usize)>> = (0..4)
+        .map(|k| {
+            let mut v = Vec::new();
+            for (si, &(a, b, _)) in segs[k].iter().enumerate() {
+                let mut s = a;
+                let mut pi = 0;
+                while s < b {
+                    let e = (b - s).min(sides[k]);
+                    v.push((si, pi, s, e));
+                    s += e;
+                    pi += 1;
+                }
+            }
+            v
+        })
+        .collect();
+    let mut keyed = Vec::new();
+    for ch in 0..channels {
+        for p0 in &pieces[0] {
+            for p1 in &pieces[1] {
+                for p2 in &pieces[2] {
+                    for p3 in &pieces[3] {
+                        let ps = [p0, p1, p2, p3];
+                        let m = (0..4)
+                            .map(|k| band_level(dims[k], ps[k].2))
+                            .filter(|&j| j > 0)
+                            .min()
+                            .unwrap_or(levels + 1);
+                        let key = (
+                            std::cmp::Reverse(m),
+                            ch,
+                            [ps[0].0, ps[1].0, ps[2].0, ps[3].0],
+                            [ps[0].1, ps[1].1, ps[2].1, ps[3].1],
+                        );
+                        let d = BlockDesc {
+                            ch: ch as u8,
+                            level: m as u8,
+                            lo: ps.map(|p| p.2 as u32),
+                            ext: ps.map(|p| p.3 as u32),
+                        };
+                        keyed.push((key, d));
+                    }
+                }
+            }
+        }
+    }
+    keyed.sort_by(|a, b| a.0.cmp(&b.0));
+    keyed.into_iter().map(|(_, d)| d).collect()
+}
+
+/// Copies block `b` out of plane `plane` (C order of `dims`) into `out`.
+pub fn gather<T: Copy>(plane: &[T], dims: [usize; 4], b: &BlockDesc, out: &mut Vec<T>) {
+    out.clear();
+    let st = [dims[1] * dims[2] * dims[3], dims[2] * dims[3], dims[3]];
+    let [l0, l1, l2, l3] = b.lo.map(|v| v as usize);
+    let [e0, e1, e2, e3] = b.ext.map(|v| v as usize);
+    for i0 in l0..l0 + e0 {
+        for i1 in l1..l1 + e1 {
+            for i2 in l2..l2 + e2 {
+                let o = i0 * st[0] + i1 * st[1] + i2 * st[2] + l3;
+                out.extend_from_slice(&plane[o..o + e3]);
+            }
+        }
+    }
+}
+
+/// Writes `vals` (block `b`'s coefficients in C order) into `plane`.
+pub fn scatter<T: Copy>(plane: &mut [T], dims: [usize; 4], b: &BlockDesc, vals: &[T]) {
+    let st = [dims[1] * dims[2] * dims[3], dims[2] * dims[3], dims[3]];
+    let [l0, l1, l2, l3] = b.lo.map(|v| v as usize);
+    let [e0, e1, e2, e3] = b.ext.map(|v| v as usize);
+    let mut r = vals.chunks_exact(e3);
+    for i0 in l0..l0 + e0 {
+        for i1 in l1..l1 + e1 {
+            for i2 in l2..l2 + e2 {
+                let o = i0 * st[0] + i1 * st[1] + i2 * st[2] + l3;
+                if let Some(row) = r.next() {
+                    plane[o..o + e3].copy_from_slice(row);
+                }
+            }
+        }
+    }
+}
+
+// Flags per coefficient.
+const SIG: u8 = 1;
+const VISITED: u8 = 2;
+const REFINED: u8 = 4;
+const NEG: u8 = 8;
+
+const SIG_CTX: usize = 33;
+const SIGN_CTX: usize = 27;
+const REF_CTX: usize = 3;
+
+/// The contexts of one block (lfw §9.4), all new at the block's start.
+struct Models {
+    sig: [Context; SIG_CTX],
+    sign: [Context; SIGN_CTX],
+    refine: [Context; REF_CTX],
+    run: Context,
+}
+
+impl Models {
+    fn new() -> Self {
+        Models {
+            sig: [Context::new(); SIG_CTX],
+            sign: [Context::new(); SIGN_CTX],
+            refine: [Context::new(); REF_CTX],
+            run: Context::new(),
+        }
+    }
+}
+
+/// One binary decision in either direction.
+pub(crate) trait BlockIo {
+    /// Encodes `bit` with `ctx` (or decodes one).
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool;
+    /// Encodes the low `n` bits of `v` at p = 1/2 (or decodes them).
+    fn bypass(&mut self, v: u32, n: u32) -> u32;
+    /// The encoder's state for truncation lengths (lfw §9.4): bytes
+    /// emitted or held, and the low 32 bits of the interval's base.
+    fn mark(&self) -> (usize, u32) {
+        (0, 0)
+    }
+}
+
+impl BlockIo for Encoder {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool {
+        self.encode_bit(ctx, bit);
+        bit
+    }
+    #[inline(always)]
+    fn bypass(&mut self, v: u32, n: u32) -> u32 {
+        self.encode_bits_bypass(v, n);
+        v & ((1u64 << n) - 1) as u32
+    }
+    fn mark(&self) -> (usize, u32) {
+        self.state()
+    }
+}
+
+impl BlockIo for Decoder<'_> {
+    #[inline(always)]
+    fn bit(&mut self, ctx: &mut Context, _bit: bool) -> bool {
+        self.decode_bit(ctx)
+    }
+    #[inline(always)]
+    fn bypass(&mut self, _v: u32, n: u32) -> u32 {
+        self.decode_bits_bypass(n)
+    }
+}
+
+/// What the coder tells its caller as it goes.
+pub(crate) trait Observer {
+    /// Coefficient `i` became significant at plane `p`.
+    fn significant(&mut self, i: usize, p: u32);
+    /// Coefficient `i` had bit `p` refined.
+    fn refined(&mut self, i: usize, p: u32);
+    /// A pass ended.
+    fn pass_end<I: BlockIo>(&mut self, io: &I);
+}
+
+/// The state a block's coder keeps: known magnitude bits, flags and, per
+/// coefficient, the lowest plane its magnitude is known to.
+pub(crate) struct BlockState {
+    /// Extents of the block.
+    pub ext: [usize; 4],
+    /// Magnitude bits known so far (the encoder's truth is separate).
+    pub mag: Vec<u32>,
+    /// Flags (significant, visited, refined, negative).
+    pub flags: Vec<u8>,
+    /// Lowest plane each significant coefficient is known to.
+    pub plane: Vec<u8>,
+}
+
+impl BlockState {
+    /// A block of `ext` with nothing known.
+    pub fn new(ext: [usize; 4]) -> Self {
+        let n = ext.iter().product();
+        BlockState {
+            ext,
+            mag: vec![0; n],
+            flags: vec![0; n],
+            plane: vec![0; n],
+        }
+    }
+
+    /// Whether coefficient `i` is negative.
+    pub fn negative(&self, i: usize) -> bool {
+        self.flags[i] & NEG != 0
+    }
+
+    /// Whether coefficient `i` is significant.
+    pub fn significant(&self, i: usize) -> bool {
+        self.flags[i] & SIG != 0
+    }
+}
+
+/// Neighbourhood of coefficient `(i0, i1, i2, i3)` at linear index `i`:
+/// significant neighbours along d2, d1, diagonal and camera, and the sign
+/// sums of the d2, d1 and camera sets.
+#[inline(always)]
+fn neighbours(f: &[u8], ext: [usize; 4], st: [usize; 3], pos: [usize; 4], i: usize) -> [i32; 7] {
+    let [e0, e1, e2, e3] = ext;
+    let [i0, i1, i2, i3] = pos;
+    let mut h = 0;
+    let mut v = 0;
+    let mut d = 0;
+    let mut k = 0;
+    let mut sh = 0i32;
+    let mut sv = 0i32;
+    let mut sk = 0i32;
+    let sgn = |x: u8| if x & NEG != 0 { -1 } else { 1 };
+    let left = i3 > 0;
+    let right = i3 + 1 < e3;
+    if left {
+        let x = f[i - 1];
+        if x & SIG != 0 {
+            h += 1;
+            sh += sgn(x);
+        }
+    }
+    if right {
+        let x = f[i + 1];
+        if x & SIG != 0 {
+            h += 1;
+            sh += sgn(x);
+        }
+    }
+    if i2 > 0 {
+        let u = i - st[2];
+        let x = f[u];
+        if x & SIG != 0 {
+            v += 1;
+            sv += sgn(x);
+        }
+        if left && f[u - 1] & SIG != 0 {
+            d += 1;
+        }
+        if right && f[u + 1] & SIG != 0 {
+            d += 1;
+        }
+    }
+    if i2 + 1 < e2 {
+        let u = i + st[2];
+        let x = f[u];
+        if x & SIG != 0 {
+            v += 1;
+            sv += sgn(x);
+        }
+        if left && f[u - 1] & SIG != 0 {
+            d += 1;
+        }
+        if right && f[u + 1] & SIG != 0 {
+            d += 1;
+        }
+    }
+    let mut cam = |u: usize| {
+        let x = f[u];
+        if x & SIG != 0 {
+            k += 1;
+            sk += sgn(x);
+        }
+    };
+    if i1 > 0 {
+        cam(i - st[1]);
+    }
+    if i1 + 1 < e1 {
+        cam(i + st[1]);
+    }
+    if i0 > 0 {
+        cam(i - st[0]);
+    }
+    if i0 + 1 < e0 {
+        cam(i + st[0]);
+    }
+    [h, v, d, k, sh, sv, sk]
+}
+
+#[inline(always)]
+fn sig_ctx(n: &[i32; 7]) -> usize {
+    let a = (2 * (n[0] + n[1]) + n[2].min(2)).min(10) as usize;
+    3 * a + n[3].min(2) as usize
+}
+
+#[inline(always)]
+fn sign_ctx(n: &[i32; 7]) -> usize {
+    let c = |s: i32| (s.signum() + 1) as usize;
+    9 * c(n[4]) + 3 * c(n[5]) + c(n[6])
+}
+
+/// Codes (encoder: `truth` holds the block's values) or decodes
+/// (`truth = None`) the first `max_passes` passes of a block with `planes`
+/// bit-planes (lfw §9.4), updating `state` and telling `obs` as it goes.
+pub(crate) fn code_block<I: BlockIo, O: Observer>(
+    io: &mut I,
+    state: &mut BlockState,
+    truth: Option<&[i32]>,
+    planes: u32,
+    max_passes: u32,
+    obs: &mut O,
+) {
+    let ext = state.ext;
+    let st = [ext[1] * ext[2] * ext[3], ext[2] * ext[3], ext[3]];
+    let mut m = Models::new();
+    let mut pass = 0u32;
+    let bit_of =
+        |i: usize, p: u32| -> bool { truth.is_some_and(|t| (t[i].unsigned_abs() >> p) & 1 != 0) };
+    let neg_of = |i: usize| -> bool { truth.is_some_and(|t| t[i] < 0) };
+    for p in (0..planes).rev() {
+        let top = p + 1 == planes;
+        if !top {
+            // Significance propagation.
+            if pass >= max_passes {
+                return;
+            }
+            let mut i = 0;
+            for i0 in 0..ext[0] {
+                for i1 in 0..ext[1] {
+                    for i2 in 0..ext[2] {
+                        for i3 in 0..ext[3] {
+                            let fl = state.flags[i];
+                            if fl & SIG == 0 {
+                                let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
+                                if nb[0] + nb[1] + nb[2] + nb[3] > 0 {
+                                    let b = io.bit(&mut m.sig[sig_ctx(&nb)], bit_of(i, p));
+                                    let mut f = fl | VISITED;
+                                    if b {
+                                        let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(i));
+                                        f |= SIG | if n { NEG } else { 0 };
+                                        state.mag[i] = 1;
+                                        state.plane[i] = p as u8;
+                                        obs.significant(i, p);
+                                    }
+                                    state.flags[i] = f;
+                                }
+                            }
+                            i += 1;
+                        }
+                    }
+                }
+            }
+            obs.pass_end(io);
+            pass += 1;
+            // Refinement.
+            if pass >= max_passes {
+                return;
+            }
+            let mut i = 0;
+            for i0 in 0..ext[0] {
+                for i1 in 0..ext[1] {
+                    for i2 in 0..ext[2] {
+                        for i3 in 0..ext[3] {
+                            let fl = state.flags[i];
+                            if fl & SIG != 0 && fl & VISITED == 0 {
+                                let c = if fl & REFINED != 0 {
+                                    2
+                                } else {
+                                    let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
+                                    usize::from(nb[0] + nb[1] + nb[2] + nb[3] > 0)
+                                };
+                                let b = io.bit(&mut m.refine[c], bit_of(i, p));
+                                state.mag[i] = state.mag[i] << 1 | u32::from(b);
+                                state.plane[i] = p as u8;
+                                state.flags[i] = fl | REFINED;
+                                obs.refined(i, p);
+                            }
+                            i += 1;
+                        }
+                    }
+                }
+            }
+            obs.pass_end(io);
+            pass += 1;
+        }
+        // Cleanup.
+        if pass >= max_passes {
+            return;
+        }
+        let mut i = 0;
+        for i0 in 0..ext[0] {
+            for i1 in 0..ext[1] {
+                for i2 in 0..ext[2] {
+                    let mut i3 = 0;
+                    while i3 < ext[3] {
+                        // Run mode over four coefficients along d2.
+                        if i3 % 4 == 0 && i3 + 4 <= ext[3] {
+                            let quiet = (0..4).all(|r| {
+                                state.flags[i + r] & (SIG | VISITED) == 0
+                                    && neighbours(
+                                        &state.flags,
+                                        ext,
+                                        st,
+                                        [i0, i1, i2, i3 + r],
+                                        i + r,
+                                    )[..4]
+                                        .iter()
+                                        .all(|&x| x == 0)
+                            });
+                            if quiet {
+                                let first = (0..4).find(|&r| bit_of(i + r, p));
+                                let any = io.bit(&mut m.run, first.is_some());
+                                if !any {
+                                    i += 4;
+                                    i3 += 4;
+                                    continue;
+                                }
+                                let r = io.bypass(first.unwrap_or(0) as u32, 2) as usize;
+                                let j = i + r;
+                                let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3 + r], j);
+                                let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(j));
+                                state.flags[j] |= SIG | if n { NEG } else { 0 };
+                                state.mag[j] = 1;
+                                state.plane[j] = p as u8;
+                                obs.significant(j, p);
+                                i += r + 1;
+                                i3 += r + 1;
+                                continue;
+                            }
+                        }
+                        let fl = state.flags[i];
+                        if fl & (SIG | VISITED) == 0 {
+                            let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
+                            let b = io.bit(&mut m.sig[sig_ctx(&nb)], bit_of(i, p));
+                            if b {
+                                let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(i));
+                                state.flags[i] = fl | SIG | if n { NEG } else { 0 };
+                                state.mag[i] = 1;
+                                state.plane[i] = p as u8;
+                                obs.significant(i, p);
+                            }
+                        }
+                        i += 1;
+                        i3 += 1;
+                    }
+                }
+            }
+        }
+        // Clear the visited marks for the next plane.
+        for f in state.flags.iter_mut() {
+            *f &= !VISITED;
+        }
+        obs.pass_end(io);
+        pass += 1;
+    }
+}
+
+/// An [`Observer`] that does nothing (the decoder).
+pub(crate) struct Quiet;
+
+impl Observer for Quiet {
+    #[inline(always)]
+    fn significant(&mut self, _i: usize, _p: u32) {}
+    #[inline(always)]
+    fn refined(&mut self, _i: usize, _p: u32) {}
+    #[inline(always)]
+    fn pass_end<I: BlockIo>(&mut self, _io: &I) {}
+}
+
+/// Number of bit-planes of the largest magnitude of `q`.
+pub fn plane_count(q: &[i32]) -> u32 {
+    let m = q.iter().fold(0u32, |a, &v| a | v.unsigned_abs());
+    32 - m.leading_zeros()
+}
+
+/// A block's code and, per pass, its truncation length and the decrease
+/// of (weighted) squared error that pass brings.
+#[derive(Clone, Debug, Default)]
+pub struct BlockCode {
+    /// Bit-planes.
+    pub planes: u32,
+    /// The whole code.
+    pub bytes: Vec<u8>,
+    /// Per pass: bytes needed to decode passes up to it (lfw §9.4).
+    pub lens: Vec<u32>,
+    /// Per pass: decrease of squared error.
+    pub dist: Vec<f64>,
+}
+
+/// Encoder-side observer: the coder's state and the distortion per pass.
+struct Recorder<'a, F: Fn(usize, u32, u32) -> f64> {
+    gain: F,
+    truth: &'a [i32],
+    /// Per pass: (bytes emitted or held, the low 32 bits of `low`).
+    ends: Vec<(usize, u32)>,
+    dist: Vec<f64>,
+    acc: f64,
+}
+
+impl<F: Fn(usize, u32, u32) -> f64> Observer for Recorder<'_, F> {
+    #[inline(always)]
+    fn significant(&mut self, i: usize, p: u32) {
+        self.acc += (self.gain)(i, p, self.truth[i].unsigned_abs() >> p);
+    }
+    #[inline(always)]
+    fn refined(&mut self, i: usize, p: u32) {
+        self.acc += (self.gain)(i, p, self.truth[i].unsigned_abs() >> p);
+    }
+    fn pass_end<I: BlockIo>(&mut self, io: &I) {
+        self.ends.push(io.mark());
+        self.dist.push(self.acc);
+        self.acc = 0.0;
+    }
+}
+
+/// Encodes a block's indices `q` (C order of `ext`). `gain(i, p, m)` is
+/// the decrease of squared error when coefficient `i` becomes known to
+/// plane `p` with magnitude bits `m = |q| >> p`, from its previous
+/// reconstruction (0, or that of plane `p + 1`).
+pub fn encode_block(
+    q: &[i32],
+    ext: [usize; 4],
+    gain: impl Fn(usize, u32, u32) -> f64,
+) -> BlockCode {
+    let planes = plane_count(q);
+    if planes == 0 {
+        return BlockCode::default();
+    }
+    let mut state = BlockState::new(ext);
+    let mut enc = Encoder::new();
+    let passes = BlockDesc::passes(planes);
+    let mut rec = Recorder {
+        gain,
+        truth: q,
+        ends: Vec::with_capacity(passes as usize),
+        dist: Vec::with_capacity(passes as usize),
+        acc: 0.0,
+    };
+    code_block(&mut enc, &mut state, Some(q), planes, passes, &mut rec);
+    let bytes = enc.finish();
+    let mut lens: Vec<u32> = rec
+        .ends
+        .iter()
+        .map(|&(e, low4)| trunc_len(&bytes, e, low4))
+        .collect();
+    if let Some(l) = lens.last_mut() {
+        *l = bytes.len() as u32;
+    }
+    for k in 1..lens.len() {
+        lens[k] = lens[k].max(lens[k - 1]);
+    }
+    BlockCode {
+        planes,
+        bytes,
+        lens,
+        dist: rec.dist,
+    }
+}
+
+/// Shortest prefix of the final code `s` that decodes every symbol coded
+/// before the state `(e, low4)` (lfw §9.4). With `S4` the four bytes of
+/// `s` after the first `e`: when `S4 >= low4` no carry reached those `e`
+/// bytes after that state, and `k` bytes more suffice when `S4` with its
+/// low `4 - k` bytes cleared is still `>= low4`; otherwise a carry did
+/// reach them, and the first `e` bytes alone lie inside the interval.
+fn trunc_len(s: &[u8], e: usize, low4: u32) -> u32 {
+    let byte = |j: usize| u32::from(s.get(j).copied().unwrap_or(0));
+    let s4 = byte(e) << 24 | byte(e + 1) << 16 | byte(e + 2) << 8 | byte(e + 3);
+    let need = if s4 < low4 {
+        0
+    } else {
+        (0..=4u32)
+            .find(|&k| {
+                let mask = if k == 0 { 0 } else { u32::MAX << (32 - 8 * k) };
+                s4 & mask >= low4
+            })
+            .unwrap_or(4)
+    };
+    ((e + need as usize).min(s.len())) as u32
+}
+
+/// Decodes the first `passes` passes of a block with `planes` planes from
+/// `bytes` into `state`.
+pub(crate) fn decode_block(bytes: &[u8], planes: u32, passes: u32, state: &mut BlockState) {
+    let mut dec = Decoder::new(bytes);
+    code_block(&mut dec, state, None, planes, passes, &mut Quiet);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rng(seed: &mut u64) -> u64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        *seed
+    }
+
+    /// Laplacian-ish indices with clusters, as wavelet detail looks.
+    fn sample_block(ext: [usize; 4], seed: u64, scale: f64) -> Vec<i32> {
+        let mut s = seed | 1;
+        let n: usize = ext.iter().product();
+        (0..n)
+            .map(|i| {
+                let u = (rng(&mut s) % 1_000_000) as f64 / 1e6;
+                let near = ((i / 7) % 3 == 0) as u8 as f64;
+                let mag = (-(1.0 - u).ln() * scale * (0.2 + near)).floor() as i32;
+                if rng(&mut s) & 1 == 0 {
+                    mag
+                } else {
+                    -mag
+                }
+            })
+            .collect()
+    }
+
+    fn decoded(state: &BlockState, q: &[i32]) -> Vec<i32> {
+        (0..q.len())
+            .map(|i| {
+                let m = (state.mag[i] << state.plane[i]) as i32;
+                if state.negative(i) {
+                    -m
+                } else {
+                    m
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn full_decode_is_exact() {
+        for (k, ext) in [
+            [1, 1, 1, 1],
+            [2, 3, 5, 7],
+            [4, 4, 16, 16],
+            [1, 1, 64, 64],
+            [3, 1, 9, 4],
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for scale in [0.3, 2.0, 40.0, 3000.0] {
+                let q = sample_block(ext, 17 + k as u64, scale);
+                let code = encode_block(&q, ext, |_, _, _| 1.0);
+                let mut st = BlockState::new(ext);
+                decode_block(
+                    &code.bytes,
+                    code.planes,
+                    BlockDesc::passes(code.planes),
+                    &mut st,
+                );
+                assert_eq!(decoded(&st, &q), q, "ext {ext:?} scale {scale}");
+                assert_eq!(code.lens.len(), BlockDesc::passes(code.planes) as usize);
+                assert_eq!(code.dist.len(), code.lens.len());
+            }
+        }
+    }
+
+    #[test]
+    fn every_truncation_length_decodes_its_passes() {
+        for (k, ext) in [[2, 2, 8, 8], [1, 1, 32, 32], [4, 3, 5, 12]]
+            .into_iter()
+            .enumerate()
+        {
+            for scale in [0.5, 5.0, 300.0] {
+                let q = sample_block(ext, 99 + k as u64, scale);
+                let code = encode_block(&q, ext, |_, _, _| 1.0);
+                for (pi, &len) in code.lens.iter().enumerate() {
+                    let passes = pi as u32 + 1;
+                    let mut full = BlockState::new(ext);
+                    decode_block(&code.bytes, code.planes, passes, &mut full);
+                    let mut cut = BlockState::new(ext);
+                    decode_block(&code.bytes[..len as usize], code.planes, passes, &mut cut);
+                    assert_eq!(full.mag, cut.mag, "ext {ext:?} scale {scale} pass {pi}");
+                    assert_eq!(full.flags, cut.flags);
+                    assert_eq!(full.plane, cut.plane);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn truncated_magnitudes_are_the_top_bits() {
+        let ext = [2, 2, 16, 16];
+        let q = sample_block(ext, 5, 60.0);
+        let code = encode_block(&q, ext, |_, _, _| 1.0);
+        // After the cleanup pass of plane p every |q| >= 2^p is significant
+        // and known to p: its bits are |q| >> p.
+        for p in 0..code.planes {
+            let passes = BlockDesc::passes(code.planes) - 3 * p;
+            let mut st = BlockState::new(ext);
+            decode_block(&code.bytes, code.planes, passes, &mut st);
+            for (i, &v) in q.iter().enumerate() {
+                let m = v.unsigned_abs() >> p;
+                if m > 0 {
+                    assert!(st.significant(i));
+                    assert_eq!(st.mag[i], m);
+                    assert_eq!(u32::from(st.plane[i]), p);
+                    assert_eq!(st.negative(i), v < 0);
+                } else {
+                    assert!(!st.significant(i));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn blocks_partition_the_planes() {
+        for dims in [
+            [9, 9, 512, 512],
+            [1, 1, 1, 1],
+            [3, 3, 70, 130],
+            [10, 1, 5, 200],
+            [17, 2, 64, 65],
+        ] {
+            let bs = blocks(dims, 2);
+            let n: usize = dims.iter().product();
+            let mut seen = vec![0u8; 2 * n];
+            let st = [dims[1] * dims[2] * dims[3], dims[2] * dims[3], dims[3]];
+            for b in &bs {
+                assert!(b
+                    .ext
+                    .iter()
+                    .zip([CAMERA_SIDE, CAMERA_SIDE, PIXEL_SIDE, PIXEL_SIDE])
+                    .all(|(&e, s)| e >= 1 && e as usize <= s));
+                for i0 in 0..b.ext[0] as usize {
+                    for i1 in 0..b.ext[1] as usize {
+                        for i2 in 0..b.ext[2] as usize {
+                            for i3 in 0..b.ext[3] as usize {
+                                let o = (b.lo[0] as usize + i0) * st[0]
+                                    + (b.lo[1] as usize + i1) * st[1]
+                                    + (b.lo[2] as usize + i2) * st[2]
+                                    + b.lo[3] as usize
+                                    + i3;
+                                seen[b.ch as usize * n + o] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&s| s == 1), "dims {dims:?}");
+            // Coarse first: levels never increase along the order.
+            assert!(bs.windows(2).all(|w| w[0].level >= w[1].level));
+        }
+    }
+}

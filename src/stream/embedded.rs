@@ -1,0 +1,967 @@
+//! Version 2 streams (lfw §9): code-blocks in bit-planes, quality layers
+//! formed by rate-distortion slope, and the tables that locate every
+//! block's bytes.
+//!
+//! The encoder codes every block down to plane 0 at the base step
+//! ([`blocks::encode_block`]), keeps each block's passes on their convex
+//! hull of (bytes, squared error), and cuts the hulls at decreasing slope
+//! thresholds into layers whose cumulative sizes follow a geometric series
+//! (post-compression rate-distortion optimisation, JPEG 2000 Annex J). A
+//! byte prefix therefore holds, at each layer boundary, the best stream of
+//! its size that these codes allow; inside a layer it holds the complete
+//! packets, coarse blocks first.
+
+use crate::error::{Error, Result};
+use crate::stream::blocks::{self, BlockCode, BlockDesc, BlockState};
+use crate::stream::entropy::{Context, Decoder, Encoder, UIntModel};
+use crate::stream::header::Header;
+use crate::stream::Limits;
+use rayon::prelude::*;
+
+/// Magic of the block table (lfw §9.5).
+pub const TABLE_MAGIC: [u8; 4] = *b"LFWB";
+/// Magic of a layer chunk (lfw §9.5).
+pub const LAYER_MAGIC: [u8; 4] = *b"LFWL";
+/// Fixed part of the block table.
+pub const TABLE_HEAD: usize = 16;
+/// Fixed part of a layer chunk.
+pub const LAYER_HEAD: usize = 32;
+/// A packet closes once it holds this many bytes (lfw §9.5).
+pub const PACKET_BYTES: u64 = 4096;
+/// Most layers of a stream (lfw §9.1).
+pub const MAX_LAYERS: u64 = 4096;
+/// Smallest layer target of the reference encoder, in bytes.
+const FIRST_TARGET: f64 = 256.0;
+/// Layer targets per octave of the reference encoder.
+const PER_OCTAVE: f64 = 4.0;
+
+/// The coefficients a stream codes: weighted float planes at base steps
+/// (lossy), or integer transform coefficients (lossless).
+pub enum Planes<'a> {
+    /// Weighted planes (lfw §3.3 mode 2) and the base step per channel.
+    Lossy {
+        /// `C` planes of `n` coefficients.
+        planes: &'a [f32],
+        /// Base step `Δ_c`.
+        steps: [f32; 4],
+        /// Reconstruction offset `δ`.
+        offset: f32,
+    },
+    /// Integer coefficients and the weight of each position's subband
+    /// (for the distortion of lossy prefixes).
+    Lossless {
+        /// `C` planes of `n` coefficients.
+        planes: &'a [i32],
+    },
+}
+
+/// What the encoder targets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// Every pass of every block.
+    All,
+    /// At most this many bytes in all.
+    Bytes(u64),
+}
+
+/// The result of [`encode`]: the stream bytes after the header, and figures.
+pub struct Coded {
+    /// Block table and layer chunks.
+    pub body: Vec<u8>,
+    /// Number of blocks.
+    pub blocks: u64,
+    /// Number of layers.
+    pub layers: u64,
+    /// Stream bytes (header included) at the end of each layer.
+    pub layer_bytes: Vec<u64>,
+}
+
+/// Per-axis band level of every position (0 for the last low coefficient),
+/// for the weights of lossless distortions (lfw §3.3).
+fn position_weights(
+    dims: [usize; 4],
+    wavelets: [crate::transform::Wavelet; 2],
+) -> impl Fn([usize; 4]) -> f32 {
+    let wt = crate::quant::cached_subband_weights(dims, wavelets);
+    let levels = wt.len().saturating_sub(1);
+    let lev: Vec<Vec<usize>> = (0..4)
+        .map(|k| {
+            let mut v = vec![usize::MAX; dims[k]];
+            for l in 1..=levels {
+                let (lo, hi) = (
+                    crate::transform::low_dims(dims, l)[k],
+                    crate::transform::low_dims(dims, l - 1)[k],
+                );
+                v[lo..hi].iter_mut().for_each(|x| *x = l);
+            }
+            v
+        })
+        .collect();
+    move |p: [usize; 4]| {
+        let a = [lev[0][p[0]], lev[1][p[1]], lev[2][p[2]], lev[3][p[3]]];
+        let m = a.iter().copied().min().unwrap_or(usize::MAX);
+        if m == usize::MAX {
+            return wt[levels][0];
+        }
+        let s = (0..4).fold(0usize, |s, k| s | usize::from(a[k] == m) << (3 - k));
+        wt[m][s]
+    }
+}
+
+/// Position of coefficient `j` of block `b` in the plane, per axis.
+#[inline]
+fn pos_in(b: &BlockDesc, j: usize) -> [usize; 4] {
+    let e = b.ext.map(|v| v as usize);
+    let i3 = j % e[3];
+    let i2 = (j / e[3]) % e[2];
+    let i1 = (j / (e[3] * e[2])) % e[1];
+    let i0 = j / (e[3] * e[2] * e[1]);
+    [
+        b.lo[0] as usize + i0,
+        b.lo[1] as usize + i1,
+        b.lo[2] as usize + i2,
+        b.lo[3] as usize + i3,
+    ]
+}
+
+/// Codes every block of the planes.
+fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockCode> {
+    let dims = header.dims;
+    let n: usize = dims.iter().product();
+    // Channel weights so that equal slopes keep the chroma step ratio (lfw §9.7).
+    let alpha: [f64; 4] = std::array::from_fn(|c| {
+        (header.steps[0] as f64 / header.steps[c].max(1e-30) as f64).powi(2)
+    });
+    match src {
+        Planes::Lossy {
+            planes,
+            steps,
+            offset,
+        } => descs
+            .par_iter()
+            .map_init(Vec::new, |buf: &mut Vec<f32>, b| {
+                let ch = b.ch as usize;
+                blocks::gather(&planes[ch * n..(ch + 1) * n], dims, b, buf);
+                let step = steps[ch];
+                let quant = crate::quant::Quantiser::new(step);
+                let inv = 1.0 / step;
+                let q: Vec<i32> = buf
+                    .iter()
+                    .map(|&w| quant.quantise_with_inverse(w, inv))
+                    .collect();
+                let (d, a) = (*offset as f64, alpha[ch]);
+                let st = step as f64;
+                let ext = b.ext.map(|v| v as usize);
+                let w = &*buf;
+                blocks::encode_block(&q, ext, |i, p, m| {
+                    let x = (w[i] as f64).abs();
+                    let sc = st * (1u64 << p) as f64;
+                    let new = (m as f64 + d) * sc;
+                    let old = if m == 1 {
+                        0.0
+                    } else {
+                        ((m >> 1) as f64 + d) * 2.0 * sc
+                    };
+                    a * ((x - old).powi(2) - (x - new).powi(2))
+                })
+            })
+            .collect(),
+        Planes::Lossless { planes } => {
+            let weight = position_weights(dims, header.wavelets);
+            descs
+                .par_iter()
+                .map_init(Vec::new, |buf: &mut Vec<i32>, b| {
+                    let ch = b.ch as usize;
+                    blocks::gather(&planes[ch * n..(ch + 1) * n], dims, b, buf);
+                    let ext = b.ext.map(|v| v as usize);
+                    let w2: Vec<f32> = (0..buf.len())
+                        .map(|j| weight(pos_in(b, j)).powi(2))
+                        .collect();
+                    let a = alpha[ch];
+                    let q = &*buf;
+                    blocks::encode_block(q, ext, |i, p, m| {
+                        let x = q[i].unsigned_abs() as f64;
+                        let new = lossless_value(m, p) as f64;
+                        let old = if m == 1 {
+                            0.0
+                        } else {
+                            lossless_value(m >> 1, p + 1) as f64
+                        };
+                        a * w2[i] as f64 * ((x - old).powi(2) - (x - new).powi(2))
+                    })
+                })
+                .collect()
+        }
+    }
+}
+
+/// Reconstructed magnitude of a lossless coefficient known to plane `p`
+/// with bits `m` (lfw §9.4).
+#[inline]
+fn lossless_value(m: u32, p: u32) -> u32 {
+    if p == 0 {
+        m
+    } else {
+        (m << p) + (1 << (p - 1))
+    }
+}
+
+/// The convex hull of a block's (bytes, distortion decrease) points: the
+/// pass counts on it and the slope of the segment ending at each, the
+/// slopes strictly decreasing.
+fn hull(code: &BlockCode) -> Vec<(u32, f64)> {
+    let mut h: Vec<(u32, f64, f64)> = Vec::new();
+    let mut cum = 0.0;
+    let slope = |a: (f64, f64), b: (f64, f64)| {
+        if b.0 > a.0 {
+            (b.1 - a.1) / (b.0 - a.0)
+        } else if b.1 >= a.1 {
+            f64::INFINITY
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
+    for (i, (&len, &d)) in code.lens.iter().zip(&code.dist).enumerate() {
+        cum += d;
+        let p = (len as f64, cum);
+        while let Some(&(_, r, dd)) = h.last() {
+            let prev = if h.len() >= 2 {
+                (h[h.len() - 2].1, h[h.len() - 2].2)
+            } else {
+                (0.0, 0.0)
+            };
+            if slope((r, dd), p) >= slope(prev, (r, dd)) {
+                h.pop();
+            } else {
+                break;
+            }
+        }
+        h.push((i as u32 + 1, p.0, p.1));
+    }
+    let mut prev = (0.0, 0.0);
+    h.iter()
+        .map(|&(k, r, d)| {
+            let s = slope(prev, (r, d));
+            prev = (r, d);
+            (k, s)
+        })
+        .collect()
+}
+
+/// Passes of a block kept at slope threshold `lambda`.
+#[inline]
+fn passes_at(h: &[(u32, f64)], lambda: f64) -> u32 {
+    let mut k = 0;
+    for &(p, s) in h {
+        if s >= lambda {
+            k = p;
+        } else {
+            break;
+        }
+    }
+    k
+}
+
+/// Bytes of a block's code up to `passes`.
+#[inline]
+fn bytes_at(code: &BlockCode, passes: u32) -> u64 {
+    if passes == 0 {
+        0
+    } else {
+        code.lens[passes as usize - 1] as u64
+    }
+}
+
+/// Encodes the planes into the block table and layers (lfw §9.5). The
+/// header's steps must be set; `head_len` is the header's length, counted
+/// in the budget.
+pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) -> Result<Coded> {
+    let descs = blocks::blocks(header.dims, header.channels);
+    let codes = code_blocks(header, src, &descs);
+    let hulls: Vec<Vec<(u32, f64)>> = codes.par_iter().map(hull).collect();
+    let size_at = |lambda: f64| -> u64 {
+        codes
+            .iter()
+            .zip(&hulls)
+            .map(|(c, h)| bytes_at(c, passes_at(h, lambda)))
+            .sum()
+    };
+    let full: u64 = codes.iter().map(|c| c.bytes.len() as u64).sum();
+    // Overhead outside the bodies, estimated for the layer schedule.
+    let fixed = head_len as u64 + TABLE_HEAD as u64 + descs.len() as u64 / 4;
+    let cap = match budget {
+        Budget::All => u64::MAX,
+        Budget::Bytes(b) => b,
+    };
+    // The final slope: 0 keeps all passes; with a budget, bisect.
+    let plan_for = |cap: u64| -> (Vec<Vec<u32>>, f64) {
+        let body_cap = cap.saturating_sub(fixed);
+        let last = if full <= body_cap {
+            -1.0
+        } else {
+            bisect(|l| size_at(l) <= body_cap)
+        };
+        let total = if last < 0.0 { full } else { size_at(last) };
+        // Layer targets: geometric up to the total, then the total.
+        let mut targets = Vec::new();
+        let mut t = FIRST_TARGET;
+        while (t as u64) < total && (targets.len() as u64) < MAX_LAYERS - 1 {
+            targets.push(t as u64);
+            t *= 2f64.powf(1.0 / PER_OCTAVE);
+        }
+        let mut lambdas: Vec<f64> = targets
+            .iter()
+            .map(|&t| bisect(|l| size_at(l) <= t))
+            .collect();
+        lambdas.push(last);
+        // Layers that add nothing are dropped.
+        let mut plans: Vec<Vec<u32>> = Vec::new();
+        let mut prev: Option<Vec<u32>> = None;
+        for &l in &lambdas {
+            let p: Vec<u32> = codes
+                .iter()
+                .zip(&hulls)
+                .map(|(c, h)| {
+                    if l < 0.0 {
+                        c.lens.len() as u32
+                    } else {
+                        passes_at(h, l)
+                    }
+                })
+                .collect();
+            if prev.as_ref() != Some(&p) {
+                plans.push(p.clone());
+                prev = Some(p);
+            }
+        }
+        if plans.is_empty() {
+            plans.push(vec![0; codes.len()]);
+        }
+        (plans, last)
+    };
+    let (mut plans, _) = plan_for(cap);
+    let mut out = write(&descs, &codes, &plans)?;
+    // The tables' true size may overshoot a budget: shrink once or twice.
+    if let Budget::Bytes(b) = budget {
+        let mut cap2 = b;
+        for _ in 0..3 {
+            let total = head_len as u64 + out.0.len() as u64;
+            if total <= b {
+                break;
+            }
+            cap2 = cap2.saturating_sub(total - b + 16);
+            plans = plan_for(cap2).0;
+            out = write(&descs, &codes, &plans)?;
+        }
+    }
+    let (body, ends) = out;
+    Ok(Coded {
+        body,
+        blocks: descs.len() as u64,
+        layers: plans.len() as u64,
+        layer_bytes: ends.iter().map(|&e| e + head_len as u64).collect(),
+    })
+}
+
+/// The largest slope threshold for which `fits` holds (`fits` is monotone:
+/// true for large thresholds).
+fn bisect(fits: impl Fn(f64) -> bool) -> f64 {
+    let (mut lo, mut hi) = (1e-30f64, 1e30f64);
+    if fits(lo) {
+        return lo;
+    }
+    for _ in 0..90 {
+        let mid = (lo * hi).sqrt();
+        if fits(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// Serialises the block table and the layers of `plans` (cumulative passes
+/// per block at the end of each layer). Returns the bytes and the offset
+/// (from the end of the header) of each layer's end.
+fn write(
+    descs: &[BlockDesc],
+    codes: &[BlockCode],
+    plans: &[Vec<u32>],
+) -> Result<(Vec<u8>, Vec<u64>)> {
+    let mut out = Vec::new();
+    // Block table.
+    let mut enc = Encoder::new();
+    let mut tm = TableModels::new();
+    let mut prev = 0u32;
+    for c in codes {
+        tm.encode_planes(&mut enc, prev, c.planes);
+        prev = c.planes;
+    }
+    let t = enc.finish();
+    out.extend_from_slice(&TABLE_MAGIC);
+    out.extend_from_slice(&(t.len() as u32).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&t).to_le_bytes());
+    let crc = crc32fast::hash(&out[..12]);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out.extend_from_slice(&t);
+    let _ = descs;
+    // Layers.
+    let mut done = vec![0u32; codes.len()];
+    let mut um = UnitModels::new(codes.len());
+    let mut ends = Vec::with_capacity(plans.len());
+    for (k, plan) in plans.iter().enumerate() {
+        let mut enc = Encoder::new();
+        let mut body = Vec::new();
+        let mut packets = Vec::new();
+        let mut pk_start = 0usize;
+        let mut prev_in = false;
+        for (b, c) in codes.iter().enumerate() {
+            let total = blocks::BlockDesc::passes(c.planes);
+            if total == 0 || done[b] >= total {
+                continue;
+            }
+            let add = plan[b].saturating_sub(done[b]);
+            let inc = add > 0;
+            um.encode_unit(
+                &mut enc,
+                b,
+                prev_in,
+                inc.then(|| {
+                    let lo = bytes_at(c, done[b]);
+                    let hi = bytes_at(c, plan[b]);
+                    (add, (hi - lo) as u32)
+                }),
+            );
+            prev_in = inc;
+            if inc {
+                let lo = bytes_at(c, done[b]) as usize;
+                let hi = bytes_at(c, plan[b]) as usize;
+                body.extend_from_slice(&c.bytes[lo..hi]);
+                done[b] = plan[b];
+                if (body.len() - pk_start) as u64 >= PACKET_BYTES {
+                    packets.push(crc32fast::hash(&body[pk_start..]));
+                    pk_start = body.len();
+                }
+            }
+        }
+        if body.len() > pk_start || packets.is_empty() {
+            packets.push(crc32fast::hash(&body[pk_start..]));
+        }
+        let table = enc.finish();
+        let mut h = Vec::with_capacity(LAYER_HEAD);
+        h.extend_from_slice(&LAYER_MAGIC);
+        h.extend_from_slice(&(k as u32).to_le_bytes());
+        h.extend_from_slice(&(table.len() as u32).to_le_bytes());
+        h.extend_from_slice(&(packets.len() as u32).to_le_bytes());
+        h.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        h.extend_from_slice(&crc32fast::hash(&table).to_le_bytes());
+        let crc = crc32fast::hash(&h);
+        h.extend_from_slice(&crc.to_le_bytes());
+        out.extend_from_slice(&h);
+        out.extend_from_slice(&table);
+        for p in &packets {
+            out.extend_from_slice(&p.to_le_bytes());
+        }
+        out.extend_from_slice(&body);
+        ends.push(out.len() as u64);
+    }
+    Ok((out, ends))
+}
+
+/// Models of the block table (lfw §9.6).
+struct TableModels {
+    planes: [UIntModel; 4],
+}
+
+impl TableModels {
+    fn new() -> Self {
+        TableModels {
+            planes: std::array::from_fn(|_| UIntModel::new()),
+        }
+    }
+    fn encode_planes(&mut self, enc: &mut Encoder, prev: u32, p: u32) {
+        let d = p as i32 - prev as i32;
+        let z = ((d << 1) ^ (d >> 31)) as u32;
+        self.planes[prev.min(3) as usize].encode(enc, z);
+    }
+    fn decode_planes(&mut self, dec: &mut Decoder, prev: u32) -> Result<u32> {
+        let z = self.planes[prev.min(3) as usize].decode(dec)?;
+        let d = (z >> 1) as i32 ^ -((z & 1) as i32);
+        let p = prev as i64 + d as i64;
+        if !(0..=blocks::MAX_PLANES as i64).contains(&p) {
+            return Err(Error::format(0, "block table: plane count out of range"));
+        }
+        Ok(p as u32)
+    }
+}
+
+/// Models of the unit tables (lfw §9.6), kept across layers, with each
+/// block's previous unit.
+struct UnitModels {
+    incl: [Context; 4],
+    passes: [UIntModel; 4],
+    len: Vec<UIntModel>,
+    /// Per block: passes and bytes of its previous unit (0, 0 for none).
+    last: Vec<(u32, u32)>,
+}
+
+/// Half-octave class of a length (0 for none).
+fn len_class(b: u32) -> usize {
+    if b == 0 {
+        return 0;
+    }
+    let l = 31 - b.leading_zeros();
+    let half = if l >= 1 { (b >> (l - 1)) & 1 } else { 0 };
+    ((1 + 2 * l + half) as usize).min(31)
+}
+
+fn pass_class(n: u32) -> usize {
+    match n {
+        0 => 0,
+        1 | 2 => 1,
+        3..=5 => 2,
+        _ => 3,
+    }
+}
+
+impl UnitModels {
+    fn new(blocks: usize) -> Self {
+        UnitModels {
+            incl: [Context::new(); 4],
+            passes: std::array::from_fn(|_| UIntModel::new()),
+            len: (0..32).map(|_| UIntModel::new()).collect(),
+            last: vec![(0, 0); blocks],
+        }
+    }
+
+    fn encode_unit(
+        &mut self,
+        enc: &mut Encoder,
+        b: usize,
+        prev_in: bool,
+        unit: Option<(u32, u32)>,
+    ) {
+        let (lp, lb) = self.last[b];
+        let ctx = 2 * usize::from(lp > 0) + usize::from(prev_in);
+        enc.encode_bit(&mut self.incl[ctx], unit.is_some());
+        if let Some((n, bytes)) = unit {
+            self.passes[pass_class(lp)].encode(enc, n - 1);
+            self.len[len_class(lb)].encode(enc, bytes);
+            self.last[b] = (n, bytes);
+        }
+    }
+
+    fn decode_unit(
+        &mut self,
+        dec: &mut Decoder,
+        b: usize,
+        prev_in: bool,
+    ) -> Result<Option<(u32, u32)>> {
+        let (lp, lb) = self.last[b];
+        let ctx = 2 * usize::from(lp > 0) + usize::from(prev_in);
+        if !dec.decode_bit(&mut self.incl[ctx]) {
+            return Ok(None);
+        }
+        let n = self.passes[pass_class(lp)].decode(dec)?.saturating_add(1);
+        let bytes = self.len[len_class(lb)].decode(dec)?;
+        self.last[b] = (n, bytes);
+        Ok(Some((n, bytes)))
+    }
+}
+
+/// One block as a reader sees it: its plane count, the passes usable and
+/// where their bytes lie in the stream (one range per layer).
+#[derive(Clone, Debug, Default)]
+pub struct BlockRead {
+    /// Bit-planes.
+    pub planes: u32,
+    /// Passes whose bytes are usable.
+    pub passes: u32,
+    /// Byte ranges `(offset, len)` in the stream, layer by layer.
+    pub parts: Vec<(u64, u32)>,
+    /// Set once a unit of the block was lost: later units are unusable.
+    broken: bool,
+}
+
+/// A parsed version 2 stream (or prefix): the blocks and what is usable.
+#[derive(Clone, Debug)]
+pub struct Index {
+    /// Blocks in block order.
+    pub descs: Vec<BlockDesc>,
+    /// What each block has.
+    pub blocks: Vec<BlockRead>,
+    /// Layers whose every packet is usable.
+    pub layers_complete: usize,
+    /// Layers in the stream (header).
+    pub layers: usize,
+    /// Bytes up to the end of the last usable packet.
+    pub bytes_used: u64,
+    /// Packets decoded.
+    pub packets: u64,
+    /// Byte offsets of damaged packets or tables (salvage mode).
+    pub lost: Vec<u64>,
+    /// Whether the whole stream was present and intact.
+    pub complete: bool,
+}
+
+/// Parses the block table and every layer chunk of `bytes` after the
+/// header (lfw §9.7).
+pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Result<Index> {
+    let descs = blocks::blocks(header.dims, header.channels);
+    if descs.len() as u64 != header.total_nodes {
+        return Err(Error::format(
+            128,
+            format!(
+                "{} code-blocks recorded, the dims have {}",
+                header.total_nodes,
+                descs.len()
+            ),
+        ));
+    }
+    let _ = limits;
+    let at = header.len;
+    let truncated = |needed: usize| Error::Truncated {
+        offset: at as u64,
+        needed: needed as u64,
+        available: bytes.len() as u64,
+    };
+    // Block table.
+    if bytes.len() < at + TABLE_HEAD {
+        return Err(truncated(at + TABLE_HEAD));
+    }
+    let th = &bytes[at..at + TABLE_HEAD];
+    if th[..4] != TABLE_MAGIC || u32_at(th, 12) != crc32fast::hash(&th[..12]) {
+        return Err(Error::format(at as u64, "bad block table header"));
+    }
+    let tlen = u32_at(th, 4) as usize;
+    let tend = at + TABLE_HEAD + tlen;
+    if bytes.len() < tend {
+        return Err(truncated(tend));
+    }
+    let table = &bytes[at + TABLE_HEAD..tend];
+    if crc32fast::hash(table) != u32_at(th, 8) {
+        return Err(Error::Checksum {
+            chunk: 0,
+            offset: at as u64,
+        });
+    }
+    let mut dec = Decoder::new(table);
+    let mut tm = TableModels::new();
+    let mut reads: Vec<BlockRead> = Vec::with_capacity(descs.len());
+    let mut prev = 0;
+    for _ in 0..descs.len() {
+        let p = tm.decode_planes(&mut dec, prev)?;
+        dec.check()
+            .map_err(|_| Error::format(at as u64, "block table too short"))?;
+        reads.push(BlockRead {
+            planes: p,
+            ..BlockRead::default()
+        });
+        prev = p;
+    }
+    // Layers.
+    let layers = header.total_chunks as usize;
+    let mut pos = tend;
+    let mut um = UnitModels::new(descs.len());
+    let mut index = Index {
+        descs,
+        blocks: Vec::new(),
+        layers_complete: 0,
+        layers,
+        bytes_used: tend as u64,
+        packets: 0,
+        lost: Vec::new(),
+        complete: false,
+    };
+    let mut done = vec![0u32; reads.len()];
+    let mut all_complete = true;
+    for k in 0..layers {
+        if bytes.len() < pos + LAYER_HEAD {
+            all_complete = false;
+            break;
+        }
+        let h = &bytes[pos..pos + LAYER_HEAD];
+        if h[..4] != LAYER_MAGIC || u32_at(h, 28) != crc32fast::hash(&h[..28]) {
+            if salvage {
+                index.lost.push(pos as u64);
+                all_complete = false;
+                break;
+            }
+            return Err(Error::format(
+                pos as u64,
+                format!("bad header of layer {k}"),
+            ));
+        }
+        if u32_at(h, 4) as usize != k {
+            return Err(Error::format(
+                pos as u64,
+                format!("layer {} where {k} was expected", u32_at(h, 4)),
+            ));
+        }
+        let alen = u32_at(h, 8) as u64;
+        let npk = u32_at(h, 12) as u64;
+        let dlen = u64::from_le_bytes(h[16..24].try_into().unwrap_or([0; 8]));
+        let tstart = pos + LAYER_HEAD;
+        let avail = (bytes.len() - tstart) as u64;
+        // Every count is bounded by the bytes present before use.
+        if alen > avail || npk > (avail - alen) / 4 + 1 {
+            all_complete = false;
+            break;
+        }
+        let table = &bytes[tstart..tstart + alen as usize];
+        if crc32fast::hash(table) != u32_at(h, 24) {
+            if salvage {
+                index.lost.push(pos as u64);
+                all_complete = false;
+                break;
+            }
+            return Err(Error::Checksum {
+                chunk: k as u64 + 1,
+                offset: pos as u64,
+            });
+        }
+        let crcs_at = tstart + alen as usize;
+        if bytes.len() < crcs_at + 4 * npk as usize {
+            all_complete = false;
+            break;
+        }
+        let body_at = crcs_at + 4 * npk as usize;
+        // Units of this layer.
+        let mut dec = Decoder::new(table);
+        let mut units: Vec<(usize, u32, u32)> = Vec::new();
+        let mut prev_in = false;
+        for (b, r) in reads.iter().enumerate() {
+            let total = BlockDesc::passes(r.planes);
+            if total == 0 || done[b] >= total {
+                continue;
+            }
+            let u = um.decode_unit(&mut dec, b, prev_in)?;
+            prev_in = u.is_some();
+            if let Some((n, len)) = u {
+                if done[b] + n > total {
+                    return Err(Error::format(
+                        pos as u64,
+                        format!("block {b}: more passes than planes allow"),
+                    ));
+                }
+                done[b] += n;
+                units.push((b, n, len));
+            }
+        }
+        dec.check()
+            .map_err(|_| Error::format(pos as u64, "layer table too short"))?;
+        let sum: u64 = units.iter().map(|u| u.2 as u64).sum();
+        if sum != dlen {
+            return Err(Error::format(
+                pos as u64,
+                "unit lengths disagree with the body length",
+            ));
+        }
+        // Packets, as the writer closed them.
+        let mut off = body_at as u64;
+        let mut pk = 0usize;
+        let mut pk_units: Vec<(usize, u32, u32, u64)> = Vec::new();
+        let mut pk_len = 0u64;
+        let mut layer_ok = true;
+        let flush = |pk_units: &mut Vec<(usize, u32, u32, u64)>,
+                     pk_len: u64,
+                     pk: usize,
+                     index: &mut Index,
+                     reads: &mut [BlockRead]|
+         -> Result<bool> {
+            let start = pk_units.first().map_or(body_at as u64, |u| u.3);
+            let end = start + pk_len;
+            let present = end <= bytes.len() as u64;
+            let crc_ok = present
+                && crc32fast::hash(&bytes[start as usize..end as usize])
+                    == u32_at(bytes, crcs_at + 4 * pk);
+            if present && !crc_ok && !salvage {
+                return Err(Error::Checksum {
+                    chunk: k as u64 + 1,
+                    offset: start,
+                });
+            }
+            for &(b, n, len, o) in pk_units.iter() {
+                let r = &mut reads[b];
+                if crc_ok && !r.broken {
+                    r.passes += n;
+                    r.parts.push((o, len));
+                } else {
+                    r.broken = true;
+                }
+            }
+            if crc_ok {
+                index.packets += 1;
+                index.bytes_used = end;
+            } else if present {
+                index.lost.push(start);
+            }
+            pk_units.clear();
+            Ok(crc_ok)
+        };
+        for (b, n, len) in units {
+            pk_units.push((b, n, len, off));
+            off += len as u64;
+            pk_len += len as u64;
+            if pk_len >= PACKET_BYTES {
+                if pk as u64 >= npk {
+                    return Err(Error::format(
+                        pos as u64,
+                        "more packets than the layer declares",
+                    ));
+                }
+                layer_ok &= flush(&mut pk_units, pk_len, pk, &mut index, &mut reads)?;
+                pk += 1;
+                pk_len = 0;
+            }
+        }
+        if !pk_units.is_empty() || pk == 0 {
+            if pk as u64 >= npk {
+                return Err(Error::format(
+                    pos as u64,
+                    "more packets than the layer declares",
+                ));
+            }
+            layer_ok &= flush(&mut pk_units, pk_len, pk, &mut index, &mut reads)?;
+            pk += 1;
+        }
+        if pk as u64 != npk {
+            return Err(Error::format(
+                pos as u64,
+                "packet count disagrees with the units",
+            ));
+        }
+        if layer_ok && index.layers_complete == k {
+            index.layers_complete = k + 1;
+        }
+        all_complete &= layer_ok;
+        pos = body_at + dlen as usize;
+        if pos > bytes.len() {
+            all_complete = false;
+            break;
+        }
+    }
+    index.complete = all_complete && index.layers_complete == layers && index.lost.is_empty();
+    index.blocks = reads;
+    Ok(index)
+}
+
+fn u32_at(b: &[u8], o: usize) -> u32 {
+    b.get(o..o + 4)
+        .map_or(0, |s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
+}
+
+/// Decodes every usable block of `index` into coefficient planes in the
+/// transform domain (lossy: dequantised and divided by the subband weights;
+/// lossless: integers).
+pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
+    let dims = header.dims;
+    let n: usize = dims.iter().product();
+    let c = header.channels;
+    let weight = position_weights(dims, header.wavelets);
+    let lossy_w = header.mode == crate::stream::header::Mode::LossyWeighted;
+    let mut planes = zeroed::<f32>(n * c)?;
+    let decoded: Vec<(usize, Vec<f32>)> = index
+        .blocks
+        .par_iter()
+        .enumerate()
+        .filter(|(_, r)| r.passes > 0)
+        .map(|(b, r)| {
+            let d = &index.descs[b];
+            let st = decode_state(bytes, d, r);
+            let step = header.steps[d.ch as usize] as f64;
+            let off = header.offset as f64;
+            let vals = (0..d.len())
+                .map(|j| {
+                    if !st.significant(j) {
+                        return 0.0;
+                    }
+                    let v = (st.mag[j] as f64 + off) * step * (1u64 << st.plane[j]) as f64;
+                    let w = if lossy_w {
+                        weight(pos_in(d, j)) as f64
+                    } else {
+                        1.0
+                    };
+                    let v = (v / w) as f32;
+                    if st.negative(j) {
+                        -v
+                    } else {
+                        v
+                    }
+                })
+                .collect();
+            (b, vals)
+        })
+        .collect();
+    for (b, vals) in decoded {
+        let d = &index.descs[b];
+        let ch = d.ch as usize;
+        blocks::scatter(&mut planes[ch * n..(ch + 1) * n], dims, d, &vals);
+    }
+    Ok(planes)
+}
+
+/// [`decode_planes_f32`] for lossless streams: exact integers where every
+/// pass is present, the approximation of lfw §9.4 elsewhere.
+pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
+    let dims = header.dims;
+    let n: usize = dims.iter().product();
+    let c = header.channels;
+    let mut planes = zeroed::<i32>(n * c)?;
+    let decoded: Vec<(usize, Vec<i32>)> = index
+        .blocks
+        .par_iter()
+        .enumerate()
+        .filter(|(_, r)| r.passes > 0)
+        .map(|(b, r)| {
+            let d = &index.descs[b];
+            let st = decode_state(bytes, d, r);
+            let vals = (0..d.len())
+                .map(|j| {
+                    if !st.significant(j) {
+                        return 0;
+                    }
+                    let v = lossless_value(st.mag[j], u32::from(st.plane[j])) as i32;
+                    if st.negative(j) {
+                        -v
+                    } else {
+                        v
+                    }
+                })
+                .collect();
+            (b, vals)
+        })
+        .collect();
+    for (b, vals) in decoded {
+        let d = &index.descs[b];
+        let ch = d.ch as usize;
+        blocks::scatter(&mut planes[ch * n..(ch + 1) * n], dims, d, &vals);
+    }
+    Ok(planes)
+}
+
+/// Decodes one block's usable passes.
+fn decode_state(bytes: &[u8], d: &BlockDesc, r: &BlockRead) -> BlockState {
+    let mut code = Vec::with_capacity(r.parts.iter().map(|p| p.1 as usize).sum());
+    for &(o, l) in &r.parts {
+        if let Some(s) = bytes.get(o as usize..o as usize + l as usize) {
+            code.extend_from_slice(s);
+        }
+    }
+    let mut st = BlockState::new(d.ext.map(|v| v as usize));
+    blocks::decode_block(&code, r.planes, r.passes, &mut st);
+    st
+}
+
+/// A zeroed vector, or an error instead of an abort when memory is short.
+fn zeroed<T: Default + Clone>(n: usize) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| Error::Limit {
+        what: "bytes of decoded coefficient planes",
+        value: (n as u64).saturating_mul(std::mem::size_of::<T>() as u64),
+        limit: isize::MAX as u64,
+    })?;
+    v.resize(n, T::default());
+    Ok(v)
+}
