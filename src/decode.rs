@@ -1373,7 +1373,7 @@ mod tests {
             let opts = EncodeOptions {
                 rate,
                 chunk_nodes: 5,
-                ..EncodeOptions::default()
+                ..EncodeOptions::haar_tree()
             };
             let bytes = encode(&lf, &opts).unwrap().bytes;
             let dec = Decoder::new(&bytes).unwrap();

@@ -33,7 +33,7 @@ fn opts(rate: Rate) -> EncodeOptions {
     EncodeOptions {
         rate,
         chunk_nodes: 7, // many chunks
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 

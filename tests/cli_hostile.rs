@@ -227,6 +227,10 @@ fn damaged_stream_names_the_chunk_and_salvages() {
         enc.to_str().unwrap(),
         "--quality",
         "60",
+        "--wavelet",
+        "haar",
+        "--coder",
+        "range",
     ]);
     assert!(r.status.success(), "{}", stderr(&r));
     let mut b = std::fs::read(&enc).unwrap();

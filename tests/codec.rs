@@ -77,7 +77,7 @@ fn opts(rate: Rate) -> EncodeOptions {
         rate,
         // Small chunks, so that streams here have many.
         chunk_nodes: 7,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 

@@ -67,7 +67,8 @@ fn encode_decode_info_round_trip() {
     let i = json(&out);
     let lv = i["levels"].as_array().unwrap();
     let sum: u64 = lv.iter().map(|l| l["bytes"].as_u64().unwrap()).sum();
-    assert_eq!(sum + i["header"]["len"].as_u64().unwrap(), bytes);
+    let tables = i["table_bytes"].as_u64().unwrap_or(0);
+    assert_eq!(sum + tables + i["header"]["len"].as_u64().unwrap(), bytes);
     let nodes: u64 = lv.iter().map(|l| l["nodes"].as_u64().unwrap()).sum();
     assert_eq!(nodes, i["header"]["total_nodes"].as_u64().unwrap());
     // A rate target: the achieved bpp is reported and below the target.

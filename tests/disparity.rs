@@ -342,6 +342,8 @@ fn lossless_compensated_streams_are_exact_and_smaller() {
         rate: Rate::Lossless,
         wavelets: [Wavelet::Cdf53; 2],
         disparity,
+        // The transform's gain, measured with the version 1 coder.
+        coder: lfw::stream::Coder::Range,
         ..EncodeOptions::default()
     };
     let comp = encode(&lf, &lossless(None)).unwrap();

@@ -132,7 +132,7 @@ fn generate_seeds() {
             rate,
             wavelets,
             chunk_nodes: 3,
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         };
         let bytes = encode(&lf, &opts).unwrap().bytes;
         // split: piece sizes (one piece; 1, 7, 64 bytes in turn; 1 byte

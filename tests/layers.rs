@@ -45,7 +45,7 @@ fn opts(step: f32, layers: usize, coder: Coder) -> EncodeOptions {
         // A fixed chroma ratio: the automatic one depends on the step, and
         // layer 0 is compared with an encode at its own (coarser) step.
         chroma: Some(1.0),
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 
@@ -266,14 +266,14 @@ fn bad_layer_counts_and_orders_are_errors() {
     let lossless = EncodeOptions {
         rate: Rate::Lossless,
         layers: 2,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     };
     assert!(matches!(encode(&lf, &lossless), Err(Error::Param(_))));
     let ll = encode(
         &lf,
         &EncodeOptions {
             rate: Rate::Lossless,
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         },
     )
     .unwrap();
@@ -302,14 +302,14 @@ fn bad_layer_counts_and_orders_are_errors() {
 #[test]
 fn single_layer_streams_are_unchanged() {
     let lf = field([3, 5, 6, 7], 3);
-    let a = encode(&lf, &opts(3.0, 1, EncodeOptions::default().coder)).unwrap();
+    let a = encode(&lf, &opts(3.0, 1, EncodeOptions::haar_tree().coder)).unwrap();
     let b = encode(
         &lf,
         &EncodeOptions {
             rate: Rate::Step(3.0),
             chunk_nodes: 7,
             chroma: Some(1.0),
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         },
     )
     .unwrap();
@@ -409,7 +409,19 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     let j = json_of(&lfw_cli(
         p,
         &[
-            "encode", src, "-o", "l.lfw", "--step", "2", "--layers", "4", "--json",
+            "encode",
+            src,
+            "-o",
+            "l.lfw",
+            "--step",
+            "2",
+            "--layers",
+            "4",
+            "--json",
+            "--wavelet",
+            "haar",
+            "--coder",
+            "range",
         ],
         None,
     ));
@@ -424,7 +436,19 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     // --layers 1 prints no layer_bytes; 17 and --lossless are refused.
     let j1 = json_of(&lfw_cli(
         p,
-        &["encode", src, "-o", "s.lfw", "--step", "2", "--json"],
+        &[
+            "encode",
+            src,
+            "-o",
+            "s.lfw",
+            "--step",
+            "2",
+            "--json",
+            "--wavelet",
+            "haar",
+            "--coder",
+            "range",
+        ],
         None,
     ));
     assert!(j1.get("layer_bytes").is_none());
@@ -433,7 +457,7 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
         &["--layers", "17", "--step", "2"][..],
         &["--layers", "2", "--lossless"][..],
     ] {
-        let mut a = vec!["encode", src, "-o", "bad.lfw"];
+        let mut a = vec!["encode", src, "-o", "bad.lfw", "--coder", "range"];
         a.extend_from_slice(bad);
         let o = lfw_cli(p, &a, None);
         assert_eq!(o.status.code(), Some(2), "{bad:?}");
@@ -448,7 +472,19 @@ fn cli_encode_layers_decode_render_and_progressive_prefixes() {
     assert_eq!(dj["layers_complete"].as_u64(), Some(1));
     json_of(&lfw_cli(
         p,
-        &["encode", src, "-o", "c.lfw", "--step", "16", "--json"],
+        &[
+            "encode",
+            src,
+            "-o",
+            "c.lfw",
+            "--step",
+            "16",
+            "--json",
+            "--wavelet",
+            "haar",
+            "--coder",
+            "range",
+        ],
         None,
     ));
     json_of(&lfw_cli(

@@ -36,7 +36,7 @@ fn opts(rate: Rate) -> EncodeOptions {
     EncodeOptions {
         rate,
         chunk_nodes: 5,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 
@@ -320,7 +320,7 @@ fn prefix_quality_against_reencodes_on_hci_antinous() {
         &lf,
         &EncodeOptions {
             rate: Rate::Step(step),
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         },
     )
     .unwrap();
@@ -344,7 +344,7 @@ fn prefix_quality_against_reencodes_on_hci_antinous() {
             &lf,
             &EncodeOptions {
                 rate: Rate::Bpp(bpp),
-                ..EncodeOptions::default()
+                ..EncodeOptions::haar_tree()
             },
         )
         .unwrap();
@@ -392,6 +392,8 @@ fn cli_stream(dir: &std::path::Path, wavelet: &str) -> Vec<u8> {
             "4",
             "--wavelet",
             wavelet,
+            "--coder",
+            "range",
         ],
         None,
     ));

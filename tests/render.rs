@@ -592,7 +592,7 @@ fn stream_source_renders_like_the_field_and_prefixes_degrade() {
     let opts = EncodeOptions {
         rate: Rate::Lossless,
         chunk_nodes: 16,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     };
     let enc = encode(&lf, &opts).unwrap();
     let mut fr = perspective(48, 48).frame().unwrap();

@@ -49,7 +49,7 @@ fn opts(rate: Rate, wavelets: [Wavelet; 2], shear: Option<[i8; 2]>) -> EncodeOpt
         rate,
         shear,
         disparity: Some([0.0, 0.0]),
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 

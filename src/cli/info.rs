@@ -40,11 +40,58 @@ struct Report {
     bpp: f64,
     header: Header,
     levels: Vec<Level>,
+    /// Version 2 (lfw §9): bytes of the block table and the layer headers
+    /// and unit tables, outside the levels' rows.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    table_bytes: Option<u64>,
+    /// Version 2: quality layers whose packets are all present.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    layers_complete: Option<usize>,
+}
+
+/// The levels of a version 2 stream (lfw §9): per block level, the units
+/// (`chunks`), the blocks with usable passes (`nodes`), all blocks
+/// (`full_nodes`) and their bytes.
+fn embedded_report(bytes: &[u8], h: &Header) -> Result<Report> {
+    let index = lfw::stream::embedded::scan(bytes, h, &Limits::default(), false)?;
+    let mut levels: Vec<Level> = (1..=h.levels + 1)
+        .rev()
+        .map(|l| Level {
+            level: l,
+            ..Level::default()
+        })
+        .collect();
+    let mut body = 0u64;
+    for (d, r) in index.descs.iter().zip(&index.blocks) {
+        let lv = &mut levels[h.levels + 1 - d.level as usize];
+        lv.full_nodes += 1;
+        lv.nodes += 1;
+        lv.chunks += r.parts.len() as u64;
+        let b: u64 = r.parts.iter().map(|p| p.1 as u64).sum();
+        lv.bytes += b;
+        body += b;
+    }
+    let rays: usize = h.dims.iter().product();
+    Ok(Report {
+        bytes: bytes.len() as u64,
+        bytes_used: index.bytes_used,
+        complete: index.complete,
+        bpp: 8.0 * bytes.len() as f64 / rays as f64,
+        header: h.clone(),
+        levels,
+        table_bytes: Some(index.bytes_used.saturating_sub(body + h.len as u64)),
+        layers_complete: Some(index.layers_complete),
+    })
 }
 
 /// Runs `lfw info`.
 pub fn run(a: Args) -> Result<()> {
     let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
+    let head = Header::parse(&bytes, &Limits::default())?;
+    if head.embedded() {
+        let r = embedded_report(&bytes, &head)?;
+        return print(&a, &r);
+    }
     let index = reader::scan(&bytes, &Limits::default(), false)?;
     let h = &index.header;
     let layout = h.layout();
@@ -81,7 +128,15 @@ pub fn run(a: Args) -> Result<()> {
         bpp: 8.0 * bytes.len() as f64 / rays as f64,
         header: h.clone(),
         levels,
+        table_bytes: None,
+        layers_complete: None,
     };
+    print(&a, &r)
+}
+
+/// Prints a report as text or JSON.
+fn print(a: &Args, r: &Report) -> Result<()> {
+    let h = &r.header;
     if a.json {
         return util::print_json(&r);
     }
@@ -108,7 +163,30 @@ pub fn run(a: Args) -> Result<()> {
         h.offset
     )?;
     outln!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi)?;
-    outln!("version 1.{}, header {} bytes", h.version_minor, h.len)?;
+    outln!(
+        "version {}.{}, header {} bytes",
+        h.version_major(),
+        h.version_minor,
+        h.len
+    )?;
+    if let (Some(t), Some(lc)) = (r.table_bytes, r.layers_complete) {
+        outln!(
+            "code-blocks {}, quality layers {} ({lc} complete), tables {t} bytes (lfw §9)",
+            h.total_nodes,
+            h.total_chunks
+        )?;
+        outln!("\nlevel    units     blocks       bytes")?;
+        for l in &r.levels {
+            outln!(
+                "{:5} {:8} {:10} {:11}",
+                l.level,
+                l.chunks,
+                l.full_nodes,
+                l.bytes
+            )?;
+        }
+        return Ok(());
+    }
     if h.shear != [0, 0] {
         outln!("view shear {:?} px per view step (lfw §3.5)", h.shear)?;
     }

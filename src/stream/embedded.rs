@@ -621,14 +621,19 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
     }
     let _ = limits;
     let at = header.len;
-    let truncated = |needed: usize| Error::Truncated {
-        offset: at as u64,
-        needed: needed as u64,
-        available: bytes.len() as u64,
+    // Block table. A prefix that ends inside it holds no coefficients.
+    let empty = |descs: Vec<BlockDesc>| Index {
+        blocks: vec![BlockRead::default(); descs.len()],
+        descs,
+        layers_complete: 0,
+        layers: header.total_chunks as usize,
+        bytes_used: at as u64,
+        packets: 0,
+        lost: Vec::new(),
+        complete: false,
     };
-    // Block table.
     if bytes.len() < at + TABLE_HEAD {
-        return Err(truncated(at + TABLE_HEAD));
+        return Ok(empty(descs));
     }
     let th = &bytes[at..at + TABLE_HEAD];
     if th[..4] != TABLE_MAGIC || u32_at(th, 12) != crc32fast::hash(&th[..12]) {
@@ -637,7 +642,7 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
     let tlen = u32_at(th, 4) as usize;
     let tend = at + TABLE_HEAD + tlen;
     if bytes.len() < tend {
-        return Err(truncated(tend));
+        return Ok(empty(descs));
     }
     let table = &bytes[at + TABLE_HEAD..tend];
     if crc32fast::hash(table) != u32_at(th, 8) {

@@ -84,6 +84,21 @@ impl Default for EncodeOptions {
     }
 }
 
+impl EncodeOptions {
+    /// The version 1 default: Haar on every axis, range-coded node trees
+    /// (lfw §4-§5), the rest as [`Default`]. These are the streams the
+    /// chunk-lazy, memory-mapped and incremental readers answer point
+    /// queries from without a whole decode (lfw §6.2); they are several dB
+    /// worse at the same size than the default.
+    pub fn haar_tree() -> Self {
+        EncodeOptions {
+            wavelets: [Wavelet::Haar; 2],
+            coder: Coder::Range,
+            ..EncodeOptions::default()
+        }
+    }
+}
+
 /// What the encoder did.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct EncodeStats {

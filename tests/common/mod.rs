@@ -121,7 +121,7 @@ pub fn opts(rate: Rate, wavelets: [Wavelet; 2]) -> EncodeOptions {
         rate,
         wavelets,
         chunk_nodes: 6,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     }
 }
 
