@@ -294,63 +294,86 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
         Budget::Bytes(b) => b,
     };
     // The final slope: 0 keeps all passes; with a budget, bisect.
-    let plan_for = |cap: u64| -> (Vec<Vec<u32>>, f64) {
+    let plan_for = |cap: u64| -> Vec<Vec<u32>> {
         let body_cap = cap.saturating_sub(fixed);
-        let last = if full <= body_cap {
-            -1.0
+        // The last layer: every pass, or the hulls cut at the budget and
+        // the bytes left filled with the steepest next segments.
+        let last: Vec<u32> = if full <= body_cap {
+            codes.iter().map(|c| c.lens.len() as u32).collect()
         } else {
-            bisect(|l| size_at(l) <= body_cap)
+            let l = bisect(|l| size_at(l) <= body_cap);
+            let mut p: Vec<u32> = hulls.iter().map(|h| passes_at(h, l)).collect();
+            let mut left = body_cap.saturating_sub(size_at(l));
+            for _ in 0..4 {
+                let mut next: Vec<(f64, usize, u32, u64)> = Vec::new();
+                for (b, (c, h)) in codes.iter().zip(&hulls).enumerate() {
+                    if let Some(&(k, s)) = h.iter().find(|x| x.0 > p[b]) {
+                        next.push((s, b, k, bytes_at(c, k) - bytes_at(c, p[b])));
+                    }
+                }
+                next.sort_by(|x, y| y.0.total_cmp(&x.0));
+                let mut took = false;
+                for (_, b, k, extra) in next {
+                    if extra <= left {
+                        left -= extra;
+                        p[b] = k;
+                        took = true;
+                    }
+                }
+                if !took {
+                    break;
+                }
+            }
+            p
         };
-        let total = if last < 0.0 { full } else { size_at(last) };
+        let total: u64 = codes.iter().zip(&last).map(|(c, &k)| bytes_at(c, k)).sum();
         // Layer targets: geometric up to the total, then the total.
-        let mut targets = Vec::new();
+        let mut plans: Vec<Vec<u32>> = Vec::new();
         let mut t = FIRST_TARGET;
-        while (t as u64) < total && (targets.len() as u64) < MAX_LAYERS - 1 {
-            targets.push(t as u64);
+        while (t as u64) < total && (plans.len() as u64) < MAX_LAYERS - 1 {
+            let l = bisect(|l| size_at(l) <= t as u64);
+            let p: Vec<u32> = hulls
+                .iter()
+                .zip(&last)
+                .map(|(h, &m)| passes_at(h, l).min(m))
+                .collect();
+            // Layers that add nothing are dropped.
+            if plans.last() != Some(&p) {
+                plans.push(p);
+            }
             t *= 2f64.powf(1.0 / PER_OCTAVE);
         }
-        let mut lambdas: Vec<f64> = targets
-            .iter()
-            .map(|&t| bisect(|l| size_at(l) <= t))
-            .collect();
-        lambdas.push(last);
-        // Layers that add nothing are dropped.
-        let mut plans: Vec<Vec<u32>> = Vec::new();
-        let mut prev: Option<Vec<u32>> = None;
-        for &l in &lambdas {
-            let p: Vec<u32> = codes
-                .iter()
-                .zip(&hulls)
-                .map(|(c, h)| {
-                    if l < 0.0 {
-                        c.lens.len() as u32
-                    } else {
-                        passes_at(h, l)
-                    }
-                })
-                .collect();
-            if prev.as_ref() != Some(&p) {
-                plans.push(p.clone());
-                prev = Some(p);
-            }
+        if plans.last() != Some(&last) {
+            plans.push(last);
         }
-        if plans.is_empty() {
-            plans.push(vec![0; codes.len()]);
-        }
-        (plans, last)
+        plans
     };
-    let (mut plans, _) = plan_for(cap);
+    let mut plans = plan_for(cap);
     let mut out = write(&descs, &codes, &plans)?;
-    // The tables' true size may overshoot a budget: shrink once or twice.
+    // The tables' true size differs from the estimate: correct the body's
+    // budget by the miss, a few times, to land in [0.99, 1] of the budget.
     if let Budget::Bytes(b) = budget {
         let mut cap2 = b;
-        for _ in 0..3 {
+        for _ in 0..4 {
             let total = head_len as u64 + out.0.len() as u64;
-            if total <= b {
+            let short = b.saturating_sub(total);
+            if total <= b && (short as f64) < 0.005 * b as f64 {
                 break;
             }
-            cap2 = cap2.saturating_sub(total - b + 16);
-            plans = plan_for(cap2).0;
+            if total > b {
+                cap2 = cap2.saturating_sub(total - b);
+            } else if plans.last().map(|p| p.iter().zip(&codes).all(|(&k, c)| k as usize == c.lens.len())) == Some(true) {
+                break;
+            } else {
+                cap2 += short;
+            }
+            plans = plan_for(cap2);
+            out = write(&descs, &codes, &plans)?;
+        }
+        if head_len as u64 + out.0.len() as u64 > b {
+            // Never above the budget: fall back a little further.
+            cap2 = cap2.saturating_sub(b / 50 + 64);
+            plans = plan_for(cap2);
             out = write(&descs, &codes, &plans)?;
         }
     }
