@@ -55,7 +55,11 @@ fn default_is_a_version_2_stream_of_the_best_mode() {
 #[test]
 fn lossless_is_bit_exact_for_every_reversible_setting() {
     for (dims, c) in [([3, 4, 20, 24], 3), ([1, 5, 9, 70], 1), ([6, 5, 32, 40], 3)] {
-        for w in [[Wavelet::Haar; 2], [Wavelet::Cdf53; 2], [Wavelet::Haar, Wavelet::Cdf53]] {
+        for w in [
+            [Wavelet::Haar; 2],
+            [Wavelet::Cdf53; 2],
+            [Wavelet::Haar, Wavelet::Cdf53],
+        ] {
             for lf in [field_u8(dims, c, 7), shifted(dims, c)] {
                 let e = encode(&lf, &v2(Rate::Lossless, w)).unwrap();
                 let d = Decoder::new(&e.bytes).unwrap();
@@ -68,7 +72,9 @@ fn lossless_is_bit_exact_for_every_reversible_setting() {
     // u16 samples.
     let dims = [2, 3, 17, 19];
     let n: usize = dims.iter().product();
-    let v: Vec<u16> = (0..n).map(|i| ((i * 7919) % 65536) as u16 ^ (i as u16) << 3).collect();
+    let v: Vec<u16> = (0..n)
+        .map(|i| ((i * 7919) % 65536) as u16 ^ (i as u16) << 3)
+        .collect();
     let lf = LightField::new(dims, 1, Samples::U16(v)).unwrap();
     let e = encode(&lf, &v2(Rate::Lossless, [Wavelet::Cdf53; 2])).unwrap();
     let out = Decoder::new(&e.bytes).unwrap().decode_field().unwrap();
@@ -81,7 +87,11 @@ fn lossless_is_bit_exact_for_every_reversible_setting() {
 fn full_stream_equals_the_tree_at_the_same_step_and_is_smaller() {
     for lf in [field_u8([4, 4, 32, 32], 3, 3), shifted([5, 5, 40, 36], 3)] {
         for step in [2.0, 8.0] {
-            let a = encode(&lf, &v2(Rate::Step(step), EncodeOptions::default().wavelets)).unwrap();
+            let a = encode(
+                &lf,
+                &v2(Rate::Step(step), EncodeOptions::default().wavelets),
+            )
+            .unwrap();
             let b = encode(
                 &lf,
                 &EncodeOptions {
@@ -92,7 +102,11 @@ fn full_stream_equals_the_tree_at_the_same_step_and_is_smaller() {
             .unwrap();
             let va = Decoder::new(&a.bytes).unwrap().decode_values().unwrap();
             let vb = Decoder::new(&b.bytes).unwrap().decode_values().unwrap();
-            let max = va.iter().zip(&vb).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+            let max = va
+                .iter()
+                .zip(&vb)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0f32, f32::max);
             assert!(max < 0.01, "step {step}: largest difference {max}");
             // On the shared light fields the block code is 8-18% smaller;
             // on a tiny noisy field, one block per channel, about even.
@@ -122,7 +136,10 @@ fn prefixes_improve_monotonically() {
         let mut last = f64::INFINITY;
         for &n in ends {
             let m = err(n as usize);
-            assert!(m <= last * (1.0 + 1e-9), "mse {m} after {n} bytes, {last} before");
+            assert!(
+                m <= last * (1.0 + 1e-9),
+                "mse {m} after {n} bytes, {last} before"
+            );
             last = m;
         }
         // Cuts between layer ends: never worse than the previous end.
@@ -156,7 +173,10 @@ fn bpp_targets_are_met_within_one_percent() {
     for bpp in [0.05, 0.3, 1.0, 2.5] {
         let e = encode(&lf, &v2(Rate::Bpp(bpp), EncodeOptions::default().wavelets)).unwrap();
         let got = 8.0 * e.bytes.len() as f64 / n;
-        assert!(got <= bpp * 1.0 + 1e-9 && got >= bpp * 0.99, "target {bpp}, got {got}");
+        assert!(
+            got <= bpp * 1.0 + 1e-9 && got >= bpp * 0.99,
+            "target {bpp}, got {got}"
+        );
     }
 }
 
@@ -254,7 +274,11 @@ fn every_door_gives_the_same_values() {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("s.lfw"), &e.bytes).unwrap();
         let nb = cut.to_string();
-        let o = lfw_cli(dir.path(), &["decode", "s.lfw", "-o", "s.npy", "--bytes", &nb], None);
+        let o = lfw_cli(
+            dir.path(),
+            &["decode", "s.lfw", "-o", "s.npy", "--bytes", &nb],
+            None,
+        );
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let f = lfw::field::open(dir.path().join("s.npy").to_str().unwrap()).unwrap();
         assert_eq!(f.samples(), d.decode_field().unwrap().samples());
@@ -278,6 +302,10 @@ fn version_1_streams_still_decode() {
     let a = Decoder::new(&e.bytes).unwrap().decode_values().unwrap();
     let f = encode(&lf, &v2(Rate::Step(3.0), [Wavelet::Haar; 2])).unwrap();
     let b = Decoder::new(&f.bytes).unwrap().decode_values().unwrap();
-    let max = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    let max = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max);
     assert!(max < 0.01, "{max}");
 }

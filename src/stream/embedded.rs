@@ -124,14 +124,11 @@ fn pos_in(b: &BlockDesc, j: usize) -> [usize; 4] {
     ]
 }
 
-/// Codes every block of the planes.
-fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockCode> {
+/// Codes every block of the planes; with each code, the block's squared
+/// error with no pass decoded (its energy, weighted as the gains are).
+fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<(BlockCode, f64)> {
     let dims = header.dims;
     let n: usize = dims.iter().product();
-    // Channel weights so that equal slopes keep the chroma step ratio (lfw §9.7).
-    let alpha: [f64; 4] = std::array::from_fn(|c| {
-        (header.steps[0] as f64 / header.steps[c].max(1e-30) as f64).powi(2)
-    });
     match src {
         Planes::Lossy {
             planes,
@@ -149,11 +146,12 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockC
                     .iter()
                     .map(|&w| quant.quantise_with_inverse(w, inv))
                     .collect();
-                let (d, a) = (*offset as f64, alpha[ch]);
+                let d = *offset as f64;
                 let st = step as f64;
                 let ext = b.ext.map(|v| v as usize);
                 let w = &*buf;
-                blocks::encode_block(&q, ext, |i, p, m| {
+                let energy: f64 = w.iter().map(|&x| (x as f64).powi(2)).sum();
+                let code = blocks::encode_block(&q, ext, |i, p, m| {
                     let x = (w[i] as f64).abs();
                     let sc = st * (1u64 << p) as f64;
                     let new = (m as f64 + d) * sc;
@@ -162,8 +160,9 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockC
                     } else {
                         ((m >> 1) as f64 + d) * 2.0 * sc
                     };
-                    a * ((x - old).powi(2) - (x - new).powi(2))
-                })
+                    (x - old).powi(2) - (x - new).powi(2)
+                });
+                (code, energy)
             })
             .collect(),
         Planes::Lossless { planes } => {
@@ -177,9 +176,13 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockC
                     let w2: Vec<f32> = (0..buf.len())
                         .map(|j| weight(pos_in(b, j)).powi(2))
                         .collect();
-                    let a = alpha[ch];
                     let q = &*buf;
-                    blocks::encode_block(q, ext, |i, p, m| {
+                    let energy: f64 = q
+                        .iter()
+                        .zip(&w2)
+                        .map(|(&x, &w)| w as f64 * (x as f64).powi(2))
+                        .sum();
+                    let code = blocks::encode_block(q, ext, |i, p, m| {
                         let x = q[i].unsigned_abs() as f64;
                         let new = lossless_value(m, p) as f64;
                         let old = if m == 1 {
@@ -187,8 +190,9 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<BlockC
                         } else {
                             lossless_value(m >> 1, p + 1) as f64
                         };
-                        a * w2[i] as f64 * ((x - old).powi(2) - (x - new).powi(2))
-                    })
+                        w2[i] as f64 * ((x - old).powi(2) - (x - new).powi(2))
+                    });
+                    (code, energy)
                 })
                 .collect()
         }
@@ -248,18 +252,14 @@ fn hull(code: &BlockCode) -> Vec<(u32, f64)> {
         .collect()
 }
 
-/// Passes of a block kept at slope threshold `lambda`.
+/// Passes of a block kept at slope threshold `lambda` (the hull's slopes
+/// decrease).
 #[inline]
 fn passes_at(h: &[(u32, f64)], lambda: f64) -> u32 {
-    let mut k = 0;
-    for &(p, s) in h {
-        if s >= lambda {
-            k = p;
-        } else {
-            break;
-        }
+    match h.partition_point(|x| x.1 >= lambda) {
+        0 => 0,
+        k => h[k - 1].0,
     }
-    k
 }
 
 /// Bytes of a block's code up to `passes`.
@@ -272,19 +272,116 @@ fn bytes_at(code: &BlockCode, passes: u32) -> u64 {
     }
 }
 
+/// The weight of each coded channel's error in the metric the layers
+/// serve: PSNR-YUV of JPEG Pleno, `(6 PSNR_Y + PSNR_U + PSNR_V) / 8`, for
+/// colour streams (its channels are the coded ones, lfw §3.2); plain PSNR
+/// over all channels, that is equal weights on the squared error, else.
+fn metric_weights(header: &Header) -> Option<[f64; 4]> {
+    (header.colour != crate::stream::header::Colour::None && header.channels >= 3)
+        .then_some([6.0, 1.0, 1.0, 1.0])
+}
+
+/// The rate-distortion state of every block: its code, hull and energy.
+struct Rd<'a> {
+    descs: &'a [BlockDesc],
+    codes: &'a [BlockCode],
+    hulls: &'a [Vec<(u32, f64)>],
+    energy: &'a [f64],
+    /// Metric weights of a log-domain metric (PSNR-YUV), or `None` for
+    /// plain squared error.
+    metric: Option<[f64; 4]>,
+}
+
+impl Rd<'_> {
+    /// Body bytes of a plan (passes per block).
+    fn size(&self, plan: &[u32]) -> u64 {
+        self.codes
+            .iter()
+            .zip(plan)
+            .map(|(c, &k)| bytes_at(c, k))
+            .sum()
+    }
+
+    /// Squared error per channel after a plan.
+    fn dist(&self, plan: &[u32]) -> [f64; 4] {
+        let mut d = [0f64; 4];
+        for (b, &k) in plan.iter().enumerate() {
+            let gain: f64 = self.codes[b].dist[..k as usize].iter().sum();
+            d[self.descs[b].ch as usize] += (self.energy[b] - gain).max(0.0);
+        }
+        d
+    }
+
+    /// Passes per block at slope `lambda`, channel `c`'s slopes scaled by
+    /// `alpha[c]`, at most `cap[b]`.
+    fn plan(&self, lambda: f64, alpha: &[f64; 4], cap: &[u32]) -> Vec<u32> {
+        self.hulls
+            .iter()
+            .zip(self.descs)
+            .zip(cap)
+            .map(|((h, d), &m)| passes_at(h, lambda / alpha[d.ch as usize]).min(m))
+            .collect()
+    }
+
+    /// The plan of at most `bytes` body bytes (within `cap` per block)
+    /// that serves the metric best: the hulls cut at one slope, the
+    /// channels' slopes weighted by the metric's marginal value of their
+    /// error (`w_c / D_c` for PSNR-YUV, found by iterating on `D_c`), then
+    /// the bytes left filled with the steepest next segments.
+    fn solve(&self, bytes: u64, cap: &[u32]) -> Vec<u32> {
+        let mut alpha = [1f64; 4];
+        let mut plan = Vec::new();
+        for round in 0..4 {
+            let l = bisect(|l| self.size(&self.plan(l, &alpha, cap)) <= bytes);
+            plan = self.plan(l, &alpha, cap);
+            let Some(w) = self.metric else { break };
+            if round == 3 {
+                break;
+            }
+            let d = self.dist(&plan);
+            let base = w[0] / d[0].max(1e-12);
+            alpha = std::array::from_fn(|c| w[c] / d[c].max(1e-12) / base);
+        }
+        let mut left = bytes.saturating_sub(self.size(&plan));
+        for _ in 0..4 {
+            let mut next: Vec<(f64, usize, u32, u64)> = Vec::new();
+            for (b, (c, h)) in self.codes.iter().zip(self.hulls).enumerate() {
+                if let Some(&(k, s)) = h.iter().find(|x| x.0 > plan[b] && x.0 <= cap[b]) {
+                    let a = alpha[self.descs[b].ch as usize];
+                    next.push((s * a, b, k, bytes_at(c, k) - bytes_at(c, plan[b])));
+                }
+            }
+            next.sort_by(|x, y| y.0.total_cmp(&x.0));
+            let mut took = false;
+            for (_, b, k, extra) in next {
+                if extra <= left {
+                    left -= extra;
+                    plan[b] = k;
+                    took = true;
+                }
+            }
+            if !took {
+                break;
+            }
+        }
+        plan
+    }
+}
+
 /// Encodes the planes into the block table and layers (lfw §9.5). The
 /// header's steps must be set; `head_len` is the header's length, counted
 /// in the budget.
 pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) -> Result<Coded> {
     let descs = blocks::blocks(header.dims, header.channels);
-    let codes = code_blocks(header, src, &descs);
+    let coded = code_blocks(header, src, &descs);
+    let (codes, energy): (Vec<BlockCode>, Vec<f64>) = coded.into_iter().unzip();
     let hulls: Vec<Vec<(u32, f64)>> = codes.par_iter().map(hull).collect();
-    let size_at = |lambda: f64| -> u64 {
-        codes
-            .iter()
-            .zip(&hulls)
-            .map(|(c, h)| bytes_at(c, passes_at(h, lambda)))
-            .sum()
+    let rd = Rd {
+        descs: &descs,
+        codes: &codes,
+        hulls: &hulls,
+        energy: &energy,
+        metric: metric_weights(header),
     };
     let full: u64 = codes.iter().map(|c| c.bytes.len() as u64).sum();
     // Overhead outside the bodies, estimated for the layer schedule.
@@ -293,50 +390,27 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
         Budget::All => u64::MAX,
         Budget::Bytes(b) => b,
     };
-    // The final slope: 0 keeps all passes; with a budget, bisect.
+    let all: Vec<u32> = codes.iter().map(|c| c.lens.len() as u32).collect();
     let plan_for = |cap: u64| -> Vec<Vec<u32>> {
         let body_cap = cap.saturating_sub(fixed);
-        // The last layer: every pass, or the hulls cut at the budget and
-        // the bytes left filled with the steepest next segments.
+        // The last layer: every pass, or the best plan within the budget.
         let last: Vec<u32> = if full <= body_cap {
-            codes.iter().map(|c| c.lens.len() as u32).collect()
+            all.clone()
         } else {
-            let l = bisect(|l| size_at(l) <= body_cap);
-            let mut p: Vec<u32> = hulls.iter().map(|h| passes_at(h, l)).collect();
-            let mut left = body_cap.saturating_sub(size_at(l));
-            for _ in 0..4 {
-                let mut next: Vec<(f64, usize, u32, u64)> = Vec::new();
-                for (b, (c, h)) in codes.iter().zip(&hulls).enumerate() {
-                    if let Some(&(k, s)) = h.iter().find(|x| x.0 > p[b]) {
-                        next.push((s, b, k, bytes_at(c, k) - bytes_at(c, p[b])));
-                    }
-                }
-                next.sort_by(|x, y| y.0.total_cmp(&x.0));
-                let mut took = false;
-                for (_, b, k, extra) in next {
-                    if extra <= left {
-                        left -= extra;
-                        p[b] = k;
-                        took = true;
-                    }
-                }
-                if !took {
-                    break;
-                }
-            }
-            p
+            rd.solve(body_cap, &all)
         };
-        let total: u64 = codes.iter().zip(&last).map(|(c, &k)| bytes_at(c, k)).sum();
+        let total = rd.size(&last);
         // Layer targets: geometric up to the total, then the total.
         let mut plans: Vec<Vec<u32>> = Vec::new();
         let mut t = FIRST_TARGET;
         while (t as u64) < total && (plans.len() as u64) < MAX_LAYERS - 1 {
-            let l = bisect(|l| size_at(l) <= t as u64);
-            let p: Vec<u32> = hulls
-                .iter()
-                .zip(&last)
-                .map(|(h, &m)| passes_at(h, l).min(m))
-                .collect();
+            let mut p = rd.solve(t as u64, &last);
+            // Embedded: a layer never takes back what an earlier one gave.
+            if let Some(prev) = plans.last() {
+                for (x, &y) in p.iter_mut().zip(prev) {
+                    *x = (*x).max(y);
+                }
+            }
             // Layers that add nothing are dropped.
             if plans.last() != Some(&p) {
                 plans.push(p);
@@ -362,7 +436,12 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
             }
             if total > b {
                 cap2 = cap2.saturating_sub(total - b);
-            } else if plans.last().map(|p| p.iter().zip(&codes).all(|(&k, c)| k as usize == c.lens.len())) == Some(true) {
+            } else if plans.last().map(|p| {
+                p.iter()
+                    .zip(&codes)
+                    .all(|(&k, c)| k as usize == c.lens.len())
+            }) == Some(true)
+            {
                 break;
             } else {
                 cap2 += short;
@@ -393,7 +472,7 @@ fn bisect(fits: impl Fn(f64) -> bool) -> f64 {
     if fits(lo) {
         return lo;
     }
-    for _ in 0..90 {
+    for _ in 0..64 {
         let mid = (lo * hi).sqrt();
         if fits(mid) {
             hi = mid;

@@ -522,8 +522,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
 
 /// A rough size in bits of a plane's coefficients at `step`, from every
 /// [`CHROMA_STRIDE`]-th one: about `log2 |q| + 2` bits for a nonzero index
-/// and a twentieth of a bit for a zero. Only used to pick the base step of
-/// an embedded code, which is then cut at the exact size.
+/// and none for a zero (zeros cost little in a context-coded bit-plane and
+/// any fixed cost would swamp the budget at low rates). Only used to pick
+/// the base step of an embedded code, which is then cut at the exact size.
 fn rate_proxy(plane: &[f32], step: f32) -> f64 {
     let inv = 1.0 / step;
     let bits: f64 = plane
@@ -534,9 +535,9 @@ fn rate_proxy(plane: &[f32], step: f32) -> f64 {
                 .map(|&w| {
                     let m = (w.abs() * inv) as u32;
                     if m == 0 {
-                        0.05
+                        0.0
                     } else {
-                        (32 - m.leading_zeros()) as f64 + 1.5
+                        (32 - m.leading_zeros()) as f64 + 2.0
                     }
                 })
                 .sum::<f64>()
