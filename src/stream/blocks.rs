@@ -264,8 +264,9 @@ pub(crate) trait Observer {
     fn pass_end<I: BlockIo>(&mut self, io: &I);
 }
 
-/// The state a block's coder keeps: known magnitude bits, flags and, per
-/// coefficient, the lowest plane its magnitude is known to.
+/// The state a block's coder keeps: known magnitude bits, flags, per
+/// coefficient the lowest plane its magnitude is known to, and its
+/// neighbourhood word (see [`NB_BIAS`]).
 pub(crate) struct BlockState {
     /// Extents of the block.
     pub ext: [usize; 4],
@@ -275,7 +276,26 @@ pub(crate) struct BlockState {
     pub flags: Vec<u8>,
     /// Lowest plane each significant coefficient is known to.
     pub plane: Vec<u8>,
+    /// Per coefficient: its significant neighbours and their sign sums,
+    /// kept up to date as coefficients become significant, so a context
+    /// costs one load instead of twelve.
+    nb: Vec<u32>,
 }
+
+// Neighbourhood word: counts of significant neighbours along d2 (bits
+// 0-1), d1 (2-3), diagonal (4-6), camera (7-9), then the sign sums plus a
+// bias: d2 (10-12, +2), d1 (13-15, +2), camera (16-19, +4).
+const NB_H: u32 = 1;
+const NB_V: u32 = 1 << 2;
+const NB_D: u32 = 1 << 4;
+const NB_K: u32 = 1 << 7;
+const NB_SH: u32 = 1 << 10;
+const NB_SV: u32 = 1 << 13;
+const NB_SK: u32 = 1 << 16;
+/// The word of a coefficient with no significant neighbour.
+const NB_BIAS: u32 = 2 * NB_SH + 2 * NB_SV + 4 * NB_SK;
+/// The count bits: nonzero when any neighbour is significant.
+const NB_ANY: u32 = (1 << 10) - 1;
 
 impl BlockState {
     /// A block of `ext` with nothing known.
@@ -286,6 +306,7 @@ impl BlockState {
             mag: vec![0; n],
             flags: vec![0; n],
             plane: vec![0; n],
+            nb: vec![NB_BIAS; n],
         }
     }
 
@@ -298,99 +319,85 @@ impl BlockState {
     pub fn significant(&self, i: usize) -> bool {
         self.flags[i] & SIG != 0
     }
+
+    /// Marks coefficient `i` at `pos` significant at plane `p` with its
+    /// sign, and tells its neighbours.
+    #[inline(always)]
+    fn set_significant(&mut self, i: usize, pos: [usize; 4], st: [usize; 3], neg: bool, p: u32) {
+        self.flags[i] |= SIG | if neg { NEG } else { 0 };
+        self.mag[i] = 1;
+        self.plane[i] = p as u8;
+        let [e0, e1, e2, e3] = self.ext;
+        let [i0, i1, i2, i3] = pos;
+        let nb = &mut self.nb;
+        // Add `count + sign * sum` (wrapping: the biased sums never leave their fields).
+        let add = |w: &mut u32, count: u32, sum: u32| {
+            *w = w.wrapping_add(count);
+            *w = if neg {
+                w.wrapping_sub(sum)
+            } else {
+                w.wrapping_add(sum)
+            };
+        };
+        let left = i3 > 0;
+        let right = i3 + 1 < e3;
+        if left {
+            add(&mut nb[i - 1], NB_H, NB_SH);
+        }
+        if right {
+            add(&mut nb[i + 1], NB_H, NB_SH);
+        }
+        if i2 > 0 {
+            let u = i - st[2];
+            add(&mut nb[u], NB_V, NB_SV);
+            if left {
+                nb[u - 1] += NB_D;
+            }
+            if right {
+                nb[u + 1] += NB_D;
+            }
+        }
+        if i2 + 1 < e2 {
+            let u = i + st[2];
+            add(&mut nb[u], NB_V, NB_SV);
+            if left {
+                nb[u - 1] += NB_D;
+            }
+            if right {
+                nb[u + 1] += NB_D;
+            }
+        }
+        if i1 > 0 {
+            add(&mut nb[i - st[1]], NB_K, NB_SK);
+        }
+        if i1 + 1 < e1 {
+            add(&mut nb[i + st[1]], NB_K, NB_SK);
+        }
+        if i0 > 0 {
+            add(&mut nb[i - st[0]], NB_K, NB_SK);
+        }
+        if i0 + 1 < e0 {
+            add(&mut nb[i + st[0]], NB_K, NB_SK);
+        }
+    }
 }
 
-/// Neighbourhood of coefficient `(i0, i1, i2, i3)` at linear index `i`:
-/// significant neighbours along d2, d1, diagonal and camera, and the sign
-/// sums of the d2, d1 and camera sets.
+/// Significance context of a neighbourhood word (lfw §9.4).
 #[inline(always)]
-fn neighbours(f: &[u8], ext: [usize; 4], st: [usize; 3], pos: [usize; 4], i: usize) -> [i32; 7] {
-    let [e0, e1, e2, e3] = ext;
-    let [i0, i1, i2, i3] = pos;
-    let mut h = 0;
-    let mut v = 0;
-    let mut d = 0;
-    let mut k = 0;
-    let mut sh = 0i32;
-    let mut sv = 0i32;
-    let mut sk = 0i32;
-    let sgn = |x: u8| if x & NEG != 0 { -1 } else { 1 };
-    let left = i3 > 0;
-    let right = i3 + 1 < e3;
-    if left {
-        let x = f[i - 1];
-        if x & SIG != 0 {
-            h += 1;
-            sh += sgn(x);
-        }
-    }
-    if right {
-        let x = f[i + 1];
-        if x & SIG != 0 {
-            h += 1;
-            sh += sgn(x);
-        }
-    }
-    if i2 > 0 {
-        let u = i - st[2];
-        let x = f[u];
-        if x & SIG != 0 {
-            v += 1;
-            sv += sgn(x);
-        }
-        if left && f[u - 1] & SIG != 0 {
-            d += 1;
-        }
-        if right && f[u + 1] & SIG != 0 {
-            d += 1;
-        }
-    }
-    if i2 + 1 < e2 {
-        let u = i + st[2];
-        let x = f[u];
-        if x & SIG != 0 {
-            v += 1;
-            sv += sgn(x);
-        }
-        if left && f[u - 1] & SIG != 0 {
-            d += 1;
-        }
-        if right && f[u + 1] & SIG != 0 {
-            d += 1;
-        }
-    }
-    let mut cam = |u: usize| {
-        let x = f[u];
-        if x & SIG != 0 {
-            k += 1;
-            sk += sgn(x);
-        }
-    };
-    if i1 > 0 {
-        cam(i - st[1]);
-    }
-    if i1 + 1 < e1 {
-        cam(i + st[1]);
-    }
-    if i0 > 0 {
-        cam(i - st[0]);
-    }
-    if i0 + 1 < e0 {
-        cam(i + st[0]);
-    }
-    [h, v, d, k, sh, sv, sk]
+fn sig_ctx(w: u32) -> usize {
+    let (h, v, d, k) = (w & 3, (w >> 2) & 3, (w >> 4) & 7, (w >> 7) & 7);
+    let a = (2 * (h + v) + d.min(2)).min(10) as usize;
+    3 * a + k.min(2) as usize
 }
 
+/// Sign context of a neighbourhood word (lfw §9.4).
 #[inline(always)]
-fn sig_ctx(n: &[i32; 7]) -> usize {
-    let a = (2 * (n[0] + n[1]) + n[2].min(2)).min(10) as usize;
-    3 * a + n[3].min(2) as usize
-}
-
-#[inline(always)]
-fn sign_ctx(n: &[i32; 7]) -> usize {
+fn sign_ctx(w: u32) -> usize {
     let c = |s: i32| (s.signum() + 1) as usize;
-    9 * c(n[4]) + 3 * c(n[5]) + c(n[6])
+    let sh = ((w >> 10) & 7) as i32 - 2;
+    let sv = ((w >> 13) & 7) as i32 - 2;
+    let sk = ((w >> 16) & 15) as i32 - 4;
+    9 * c(sh) + 3 * c(sv) + c(sk)
 }
 
 /// Codes (encoder: `truth` holds the block's values) or decodes
@@ -423,20 +430,14 @@ pub(crate) fn code_block<I: BlockIo, O: Observer>(
                 for i1 in 0..ext[1] {
                     for i2 in 0..ext[2] {
                         for i3 in 0..ext[3] {
-                            let fl = state.flags[i];
-                            if fl & SIG == 0 {
-                                let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
-                                if nb[0] + nb[1] + nb[2] + nb[3] > 0 {
-                                    let b = io.bit(&mut m.sig[sig_ctx(&nb)], bit_of(i, p));
-                                    let mut f = fl | VISITED;
-                                    if b {
-                                        let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(i));
-                                        f |= SIG | if n { NEG } else { 0 };
-                                        state.mag[i] = 1;
-                                        state.plane[i] = p as u8;
-                                        obs.significant(i, p);
-                                    }
-                                    state.flags[i] = f;
+                            let w = state.nb[i];
+                            if state.flags[i] & SIG == 0 && w & NB_ANY != 0 {
+                                let b = io.bit(&mut m.sig[sig_ctx(w)], bit_of(i, p));
+                                state.flags[i] |= VISITED;
+                                if b {
+                                    let n = io.bit(&mut m.sign[sign_ctx(w)], neg_of(i));
+                                    state.set_significant(i, [i0, i1, i2, i3], st, n, p);
+                                    obs.significant(i, p);
                                 }
                             }
                             i += 1;
@@ -450,28 +451,19 @@ pub(crate) fn code_block<I: BlockIo, O: Observer>(
             if pass >= max_passes {
                 return;
             }
-            let mut i = 0;
-            for i0 in 0..ext[0] {
-                for i1 in 0..ext[1] {
-                    for i2 in 0..ext[2] {
-                        for i3 in 0..ext[3] {
-                            let fl = state.flags[i];
-                            if fl & SIG != 0 && fl & VISITED == 0 {
-                                let c = if fl & REFINED != 0 {
-                                    2
-                                } else {
-                                    let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
-                                    usize::from(nb[0] + nb[1] + nb[2] + nb[3] > 0)
-                                };
-                                let b = io.bit(&mut m.refine[c], bit_of(i, p));
-                                state.mag[i] = state.mag[i] << 1 | u32::from(b);
-                                state.plane[i] = p as u8;
-                                state.flags[i] = fl | REFINED;
-                                obs.refined(i, p);
-                            }
-                            i += 1;
-                        }
-                    }
+            for i in 0..state.flags.len() {
+                let fl = state.flags[i];
+                if fl & SIG != 0 && fl & VISITED == 0 {
+                    let c = if fl & REFINED != 0 {
+                        2
+                    } else {
+                        usize::from(state.nb[i] & NB_ANY != 0)
+                    };
+                    let b = io.bit(&mut m.refine[c], bit_of(i, p));
+                    state.mag[i] = state.mag[i] << 1 | u32::from(b);
+                    state.plane[i] = p as u8;
+                    state.flags[i] = fl | REFINED;
+                    obs.refined(i, p);
                 }
             }
             obs.pass_end(io);
@@ -491,15 +483,7 @@ pub(crate) fn code_block<I: BlockIo, O: Observer>(
                         if i3 % 4 == 0 && i3 + 4 <= ext[3] {
                             let quiet = (0..4).all(|r| {
                                 state.flags[i + r] & (SIG | VISITED) == 0
-                                    && neighbours(
-                                        &state.flags,
-                                        ext,
-                                        st,
-                                        [i0, i1, i2, i3 + r],
-                                        i + r,
-                                    )[..4]
-                                        .iter()
-                                        .all(|&x| x == 0)
+                                    && state.nb[i + r] & NB_ANY == 0
                             });
                             if quiet {
                                 let first = (0..4).find(|&r| bit_of(i + r, p));
@@ -511,26 +495,20 @@ pub(crate) fn code_block<I: BlockIo, O: Observer>(
                                 }
                                 let r = io.bypass(first.unwrap_or(0) as u32, 2) as usize;
                                 let j = i + r;
-                                let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3 + r], j);
-                                let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(j));
-                                state.flags[j] |= SIG | if n { NEG } else { 0 };
-                                state.mag[j] = 1;
-                                state.plane[j] = p as u8;
+                                let n = io.bit(&mut m.sign[sign_ctx(state.nb[j])], neg_of(j));
+                                state.set_significant(j, [i0, i1, i2, i3 + r], st, n, p);
                                 obs.significant(j, p);
                                 i += r + 1;
                                 i3 += r + 1;
                                 continue;
                             }
                         }
-                        let fl = state.flags[i];
-                        if fl & (SIG | VISITED) == 0 {
-                            let nb = neighbours(&state.flags, ext, st, [i0, i1, i2, i3], i);
-                            let b = io.bit(&mut m.sig[sig_ctx(&nb)], bit_of(i, p));
+                        if state.flags[i] & (SIG | VISITED) == 0 {
+                            let w = state.nb[i];
+                            let b = io.bit(&mut m.sig[sig_ctx(w)], bit_of(i, p));
                             if b {
-                                let n = io.bit(&mut m.sign[sign_ctx(&nb)], neg_of(i));
-                                state.flags[i] = fl | SIG | if n { NEG } else { 0 };
-                                state.mag[i] = 1;
-                                state.plane[i] = p as u8;
+                                let n = io.bit(&mut m.sign[sign_ctx(w)], neg_of(i));
+                                state.set_significant(i, [i0, i1, i2, i3], st, n, p);
                                 obs.significant(i, p);
                             }
                         }
