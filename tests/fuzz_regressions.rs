@@ -7,6 +7,8 @@
 mod bench_file;
 #[path = "../fuzz/bodies/decode.rs"]
 mod decode;
+#[path = "../fuzz/bodies/embedded.rs"]
+mod embedded;
 #[path = "../fuzz/bodies/roundtrip.rs"]
 mod roundtrip;
 #[path = "../fuzz/bodies/split.rs"]
@@ -48,6 +50,27 @@ fn replay(target: &str, body: fn(&[u8])) -> usize {
 #[test]
 fn decode_inputs() {
     assert!(replay("decode", decode::run) > 0);
+}
+
+#[test]
+fn embedded_inputs() {
+    assert!(replay("embedded", embedded::run) > 0);
+}
+
+/// Every single edit of each kind at a spread of places: the embedded
+/// target's space, walked deterministically.
+#[test]
+fn embedded_edit_sweep() {
+    for pick in 0..3u8 {
+        for op in 0..5u8 {
+            for at in (0..2000u16).step_by(7) {
+                for v in [0u8, 1, 7, 200] {
+                    let a = at.to_le_bytes();
+                    embedded::run(&[pick, op, a[0], a[1], v]);
+                }
+            }
+        }
+    }
 }
 
 #[test]
