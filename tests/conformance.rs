@@ -557,3 +557,210 @@ fn the_manifest_sees_a_header_change_with_a_valid_header_crc() {
         "the manifest must see the edit"
     );
 }
+
+fn dir_v2() -> PathBuf {
+    dir().join("v2")
+}
+
+/// Writes the version 2 vectors (lfw §9) and their manifest. Kept apart
+/// from the 1.x vectors so that blessing one never rewrites the other.
+fn bless_v2() {
+    use Wavelet::*;
+    let d = dir_v2();
+    std::fs::create_dir_all(&d).unwrap();
+    let best = EncodeOptions::default().wavelets;
+    let sources: Vec<(&str, &str, LightField, Rate, [Wavelet; 2])> = vec![
+        (
+            "v2-lossy",
+            "u8 RGB 4x4x16x16, CDF 5/3 x 9/7 (the default), step 4",
+            field_u8([4, 4, 16, 16], 3, 21),
+            Rate::Step(4.0),
+            best,
+        ),
+        (
+            "v2-haar",
+            "u8 grey 3x5x7x9 (odd on every axis), Haar, step 2",
+            field_u8([3, 5, 7, 9], 1, 22),
+            Rate::Step(2.0),
+            [Haar, Haar],
+        ),
+        (
+            "v2-lossless",
+            "u8 RGB 4x3x16x16, reversible 5/3, YCoCg-R",
+            field_u8([4, 3, 16, 16], 3, 23),
+            Rate::Lossless,
+            [Cdf53, Cdf53],
+        ),
+        (
+            "v2-lossless-u16",
+            "u16 grey 2x4x8x6, reversible 5/3",
+            u16_field(),
+            Rate::Lossless,
+            [Cdf53, Cdf53],
+        ),
+        (
+            "v2-disparity-map",
+            "u8 grey 3x3x32x32, two planes at +1.5 and -1.0 px per view step: a disparity map (byte 63 = 2), quality 40",
+            two_depths([3, 3, 32, 32], 16, 1.5, -1.0),
+            Rate::Quality(40),
+            best,
+        ),
+        (
+            "v2-bpp",
+            "u8 RGB 4x4x16x16, CDF 5/3 x 9/7, cut at 0.5 bpp",
+            field_u8([4, 4, 16, 16], 3, 24),
+            Rate::Bpp(0.5),
+            best,
+        ),
+    ];
+    let mut entries = Vec::new();
+    let mut lossy = Vec::new();
+    for (name, what, field, rate, w) in sources {
+        let e = encode(
+            &field,
+            &EncodeOptions {
+                rate,
+                wavelets: w,
+                ..EncodeOptions::default()
+            },
+        )
+        .unwrap();
+        let bytes = e.bytes;
+        let dec = Decoder::new(&bytes).unwrap();
+        let file = format!("{name}.lfw");
+        std::fs::write(d.join(&file), &bytes).unwrap();
+        entries.push(json!({
+            "file": file,
+            "what": what,
+            "bytes": bytes.len(),
+            "file_sha256": file_sha256(&bytes),
+            "blocks": dec.header().total_nodes,
+            "layers": dec.header().total_chunks,
+            "layer_bytes": e.stats.layer_bytes,
+            "complete": true,
+            "source_crc32": decoded_crc(&field),
+            "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+        }));
+        if name == "v2-lossy" {
+            lossy = bytes;
+        }
+    }
+    // A prefix cut between two layer ends.
+    let t = &lossy[..lossy.len() * 2 / 5];
+    let dec = Decoder::new(t).unwrap();
+    std::fs::write(d.join("v2-prefix.lfw"), t).unwrap();
+    entries.push(json!({
+        "file": "v2-prefix.lfw",
+        "what": format!("v2-lossy.lfw cut to {} of {} bytes: decodes the complete packets before the cut", t.len(), lossy.len()),
+        "bytes": t.len(),
+        "file_sha256": file_sha256(t),
+        "complete": false,
+        "bytes_used": dec.usage().bytes,
+        "layers_complete": dec.usage().layers_complete,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    }));
+    // A damaged packet: one bit of the last byte.
+    let mut c = lossy.clone();
+    let at = c.len() - 1;
+    c[at] ^= 0x10;
+    let salv = Decoder::with_options(
+        &c,
+        DecodeOptions {
+            salvage: true,
+            ..DecodeOptions::default()
+        },
+    )
+    .unwrap();
+    std::fs::write(d.join("v2-corrupt-packet.lfw"), &c).unwrap();
+    entries.push(json!({
+        "file": "v2-corrupt-packet.lfw",
+        "what": "v2-lossy.lfw with bit 4 of its last byte flipped: the last packet's CRC fails",
+        "bytes": c.len(),
+        "file_sha256": file_sha256(&c),
+        "error": "checksum",
+        "salvage": {
+            "lost_chunks": salv.usage().lost_chunks,
+            "decoded_crc32": decoded_crc(&salv.decode_field().unwrap()),
+        },
+    }));
+    let manifest = json!({
+        "format": "lfw 2.0 (formats/lfw.md §9)",
+        "decoded_crc32": "as in ../manifest.json",
+        "vectors": entries,
+    });
+    std::fs::write(
+        d.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
+    )
+    .unwrap();
+}
+
+#[test]
+fn version_2_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2").is_some() {
+        bless_v2();
+        eprintln!("LFW_BLESS_V2: regenerated {}", dir_v2().display());
+    }
+    let text = std::fs::read_to_string(dir_v2().join("manifest.json"))
+        .expect("formats/vectors/v2/manifest.json");
+    let m: Value = serde_json::from_str(&text).unwrap();
+    let vectors = m["vectors"].as_array().unwrap();
+    assert!(vectors.len() >= 8, "{} vectors", vectors.len());
+    for v in vectors {
+        let file = v["file"].as_str().unwrap();
+        let bytes = std::fs::read(dir_v2().join(file)).unwrap();
+        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
+        assert!(
+            is_recorded_file(v, &bytes),
+            "{file}: the file itself changed"
+        );
+        assert_eq!(&bytes[8..10], &[2, 0], "{file}: major version 2");
+        if v["error"].is_string() {
+            let e = Decoder::new(&bytes)
+                .err()
+                .unwrap_or_else(|| panic!("{file} decoded"));
+            assert_eq!(
+                error_kind(&e).0,
+                v["error"].as_str().unwrap(),
+                "{file}: {e}"
+            );
+            let s = Decoder::with_options(
+                &bytes,
+                DecodeOptions {
+                    salvage: true,
+                    ..DecodeOptions::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(
+                serde_json::to_value(&s.usage().lost_chunks).unwrap(),
+                v["salvage"]["lost_chunks"],
+                "{file}"
+            );
+            assert_eq!(
+                decoded_crc(&s.decode_field().unwrap()),
+                v["salvage"]["decoded_crc32"].as_str().unwrap(),
+                "{file}"
+            );
+            continue;
+        }
+        let dec = Decoder::new(&bytes).unwrap();
+        assert_eq!(
+            dec.usage().complete,
+            v["complete"].as_bool().unwrap(),
+            "{file}"
+        );
+        if let Some(b) = v["bytes_used"].as_u64() {
+            assert_eq!(dec.usage().bytes, b, "{file}");
+        }
+        let out = dec.decode_field().unwrap();
+        assert_eq!(
+            decoded_crc(&out),
+            v["decoded_crc32"].as_str().unwrap(),
+            "{file}"
+        );
+        if file.contains("lossless") {
+            assert_eq!(v["decoded_crc32"], v["source_crc32"], "{file}: lossless");
+        }
+    }
+}

@@ -31,7 +31,7 @@ pub const PACKET_BYTES: u64 = 4096;
 /// Most layers of a stream (lfw §9.1).
 pub const MAX_LAYERS: u64 = 4096;
 /// Smallest layer target of the reference encoder, in bytes.
-const FIRST_TARGET: f64 = 256.0;
+const FIRST_TARGET: f64 = 32.0;
 /// Layer targets per octave of the reference encoder.
 const PER_OCTAVE: f64 = 4.0;
 
