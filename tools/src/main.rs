@@ -1,7 +1,7 @@
 //! lfw-bench: speed against error (issue 7).
 //!
 //! ```text
-//! cargo run --release -p lfw-tools --bin lfw-bench -- [--quick] [--out docs/]
+//! cargo run --release -p lfw-tools --bin lfw-bench -- [--quick] [--out DIR] [--force]
 //! ```
 //!
 //! Measures, with warm-up and repetitions (median and min-max): Table 1 of
@@ -11,7 +11,10 @@
 //! throughput per wavelet and step on one and all cores; point queries;
 //! progressive prefixes; scaling with field size. Every speed carries the
 //! error it was bought with, measured in the same run. Writes
-//! `results.json`, `RESULTS.md` and SVG plots into `--out`.
+//! `results.json`, `RESULTS.md` and SVG plots into `--out` (default `out/`),
+//! and refuses, before measuring anything, when one of them is already there
+//! unless `--force` is given: the committed report is regenerated only with
+//! an explicit `--out docs --force`.
 
 mod measure;
 mod report;
@@ -42,11 +45,14 @@ pub struct Results {
     pub cpu_s: f64,
 }
 
-const USAGE: &str = "usage: lfw-bench [--quick] [--tiny] [--out DIR]
+const USAGE: &str = "usage: lfw-bench [--quick] [--tiny] [--only S] [--out DIR] [--force]
   --quick   about a minute: fewer steps, sizes and repetitions
   --tiny    the smallest sizes (for the test; numbers are not meaningful)
   --only S  run one section: render, codec, queries, progressive or scaling
-  --out DIR where results.json, RESULTS.md and the SVG plots go (default: docs/)";
+  --out DIR where results.json, RESULTS.md and the SVG plots go (default: out/;
+            the committed report is regenerated with --out docs --force)
+  --force   overwrite those files if they exist (otherwise lfw-bench refuses
+            before measuring anything)";
 
 fn main() -> std::process::ExitCode {
     match run() {
@@ -61,13 +67,15 @@ fn main() -> std::process::ExitCode {
 fn run() -> lfw::Result<()> {
     let mut quick = false;
     let mut tiny = false;
-    let mut out = PathBuf::from("docs");
+    let mut out = PathBuf::from("out");
+    let mut force = false;
     let mut only: Option<String> = None;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--quick" => quick = true,
             "--tiny" => tiny = true,
+            "--force" => force = true,
             "--out" => {
                 out = args
                     .next()
@@ -84,6 +92,16 @@ fn run() -> lfw::Result<()> {
                     "unknown argument '{a}'\n{USAGE}"
                 )))
             }
+        }
+    }
+    if !force {
+        // Refuse before spending minutes on the measurements.
+        if let Some(p) = report::FILES
+            .iter()
+            .map(|f| out.join(f))
+            .find(|p| p.exists())
+        {
+            return Err(lfw::Error::Exists(p));
         }
     }
     let mode = if tiny {

@@ -1,4 +1,4 @@
-//! docs/RESULTS.md, results.json and the SVG plots, from one run's [`Results`].
+//! RESULTS.md, results.json and the SVG plots, from one run's [`Results`].
 
 use crate::measure::{ErrorFig, Rate, Timing};
 use crate::sections::RenderRow;
@@ -47,7 +47,19 @@ fn find<'a>(rows: &'a [RenderRow], side: usize, source: &str, aa: &str) -> Optio
         .find(|r| r.side == side && r.source == source && r.aa == aa)
 }
 
-/// Writes everything into `dir`; returns the paths written.
+/// The names of every file [`write`] writes into its folder.
+pub const FILES: [&str; 7] = [
+    "results.json",
+    "psnr_vs_bpp.svg",
+    "fps_vs_psnr.svg",
+    "queries_vs_psnr.svg",
+    "scaling.svg",
+    "progressive.svg",
+    "RESULTS.md",
+];
+
+/// Writes everything into `dir` (the caller has checked, or was told to
+/// overwrite, the [`FILES`] there); returns the paths written.
 pub fn write(res: &Results, dir: &Path) -> lfw::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     let json = serde_json::to_string_pretty(res).map_err(|e| lfw::Error::param(e.to_string()))?;

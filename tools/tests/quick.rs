@@ -157,5 +157,64 @@ fn quick_tiny_run_writes_well_formed_results() {
             "{svg} draws nothing"
         );
     }
+
+    // A second run into the same folder refuses before measuring, exit 2,
+    // one line, and leaves the report as it was.
+    let before = std::fs::read(out.join("results.json")).unwrap();
+    let again = Command::new(env!("CARGO_BIN_EXE_lfw-bench"))
+        .args(["--quick", "--tiny", "--out"])
+        .arg(&out)
+        .output()
+        .expect("run lfw-bench");
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert!(err.contains("exists (use --force"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert_eq!(std::fs::read(out.join("results.json")).unwrap(), before);
+    // What the first run printed is exactly what it wrote.
+    let printed: Vec<String> = String::from_utf8_lossy(&st.stdout)
+        .lines()
+        .map(|l| {
+            let p = PathBuf::from(l.trim());
+            p.file_name().unwrap().to_string_lossy().into_owned()
+        })
+        .collect();
+    let mut listed: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    listed.sort();
+    let mut printed_sorted = printed.clone();
+    printed_sorted.sort();
+    assert_eq!(printed_sorted, listed, "files written vs printed");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn default_output_is_out_not_docs() {
+    // Refusal is checked before any measurement, so this is instant: a
+    // folder holding a results.json is refused, whatever else it holds.
+    let d = tempfile_dir("default-out");
+    std::fs::create_dir_all(d.join("out")).unwrap();
+    std::fs::write(d.join("out/results.json"), "{}").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_lfw-bench"))
+        .current_dir(&d)
+        .args(["--tiny"])
+        .output()
+        .expect("run lfw-bench");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("out/results.json exists"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("out/results.json")).unwrap(),
+        "{}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+fn tempfile_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("lfw-bench-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
 }
