@@ -50,12 +50,36 @@ pub enum AaArg {
 
 /// Arguments of `lfw render`.
 #[derive(clap::Args)]
+#[command(after_help = "\
+Refocusing: --focus-disparity D and --focus-depth Z move the bench's first
+element, a transport (the image plane's distance to the optics, as in
+formats/benches/refocus.toml), so that the content at disparity D or depth Z is
+sharp. D is in pixels per view step along x1, positive when content moves
+towards higher pixel indices as the view index grows (the convention of the
+README and lfw §3.6): content in front of a camera array has D < 0, D = 0 is
+infinity. Z is in world units beyond the light field plane (the scene side).
+Focus shows only with an aperture (--aperture R, or the bench's).
+
+Examples:
+  lfw render ../shared/data/hci-antinous --bench formats/benches/perspective.toml -o view.png
+  lfw render ../shared/data/lytro-flowers1 --bench formats/benches/refocus.toml --focus-disparity 0.625 -o focused.png")]
 pub struct Args {
     #[command(flatten)]
     common: Common,
     /// Output PNG.
     #[arg(short, long)]
     output: PathBuf,
+    /// Focus on the content that moves D pixels per view step (see below).
+    #[arg(
+        long,
+        value_name = "D",
+        allow_hyphen_values = true,
+        conflicts_with = "focus_depth"
+    )]
+    focus_disparity: Option<f64>,
+    /// Focus on the plane Z world units beyond the light field plane (`inf`: infinity).
+    #[arg(long, value_name = "Z", allow_hyphen_values = true)]
+    focus_depth: Option<f64>,
 }
 
 /// Arguments of `lfw sequence`.
@@ -80,6 +104,9 @@ struct Report {
     output: String,
     width: usize,
     height: usize,
+    /// Reading (and, for streams that need it, decoding) the source, ms.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    load_ms: Option<f64>,
     ms_per_frame: f64,
     pixels: u64,
     hits: u64,
@@ -90,6 +117,70 @@ struct Report {
     bytes_used: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     value: Option<f64>,
+    /// Where `--focus-*` put the focus.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    focus: Option<Focus>,
+}
+
+/// The focus `--focus-disparity` / `--focus-depth` asked for.
+#[derive(serde::Serialize, Clone, Copy)]
+struct Focus {
+    /// Pixels per view step along x1 (the README's convention).
+    disparity: f64,
+    /// World units beyond the light field plane (`null`: infinity).
+    depth: Option<f64>,
+    /// The image plane's distance to the optics (the first transport's v3).
+    image_distance: f64,
+}
+
+/// Applies `--focus-disparity` / `--focus-depth` for a field of `dims`
+/// with `geometry` (the bench's `[field]` placement wins, as in rendering).
+fn focus_bench(
+    bench: &Bench,
+    disparity: Option<f64>,
+    depth: Option<f64>,
+    lf: &dyn RaySource,
+) -> Result<(Bench, Option<Focus>)> {
+    if disparity.is_none() && depth.is_none() {
+        return Ok((bench.clone(), None));
+    }
+    let dims = lf.dims();
+    let geometry = bench
+        .field
+        .map_or_else(|| lf.geometry(), |p| lfw::Geometry { lo: p.lo, hi: p.hi });
+    let (z, d) = match (disparity, depth) {
+        (Some(d), _) => (lfw::optics::depth_of_disparity(&geometry, dims, d)?, d),
+        (None, Some(z)) => {
+            if z == 0.0 {
+                return Err(Error::param(
+                    "--focus-depth 0 is the light field plane itself: every disparity is infinite there",
+                ));
+            }
+            // Invert depth_of_disparity: d = -dx / (z dd).
+            let d1 = lfw::optics::depth_of_disparity(&geometry, dims, 1.0)?;
+            (z, if z.is_infinite() { 0.0 } else { d1 / z })
+        }
+        (None, None) => unreachable!(),
+    };
+    let b = bench.with_focus_depth(z)?;
+    let s = match b.elements[0] {
+        lfw::optics::Element::Transport { v } => v[2],
+        _ => unreachable!("with_focus_depth checked the first element"),
+    };
+    if b.sampling.aperture == 0.0 {
+        eprintln!(
+            "lfw: note: the bench is a pinhole (aperture 0), sharp at every depth: \
+             the focus changes nothing without --aperture R"
+        );
+    }
+    Ok((
+        b,
+        Some(Focus {
+            disparity: d,
+            depth: z.is_finite().then_some(z),
+            image_distance: s,
+        }),
+    ))
 }
 
 /// What a frame is rendered from: a field in memory (direct) or a `.lfw`
@@ -211,6 +302,7 @@ fn report(
         output: out.display().to_string(),
         width: fr.width,
         height: fr.height,
+        load_ms: None,
         ms_per_frame: ms,
         pixels: st.pixels,
         hits: st.hits,
@@ -220,16 +312,22 @@ fn report(
         rays_per_pixel: st.rays_per_pixel,
         bytes_used,
         value,
+        focus: None,
     }
 }
 
 /// `lfw render`.
 pub fn run(args: Args) -> Result<()> {
     util::check_output(&args.output, args.common.force)?;
+    let t0 = Instant::now();
     let bench = load_bench(&args.common)?;
     let src = open_source(&args.common)?;
-    let fr = bench.frame()?;
     let r = src.with_rays(|lf, ty, used| {
+        // Reading the source (and decoding it, where the stream needs that)
+        // is done by now: the render below only samples it.
+        let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let (bench, focus) = focus_bench(&bench, args.focus_disparity, args.focus_depth, lf)?;
+        let fr = bench.frame()?;
         let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
         st.require_hits()?;
         write_png(
@@ -240,18 +338,31 @@ pub fn run(args: Args) -> Result<()> {
             fr.height,
             lf.channels(),
         )?;
-        Ok(report(&args.output, &fr, &st, ms, used, None))
+        let mut r = report(&args.output, &fr, &st, ms, used, None);
+        r.load_ms = Some(load_ms);
+        r.focus = focus;
+        Ok(r)
     })?;
-    let ms = r.ms_per_frame;
     if args.common.json {
         util::print_json(&r)?;
     } else {
+        let focus = r.focus.map_or(String::new(), |f| match f.depth {
+            Some(z) => format!(
+                ", focused at disparity {:.3} px per view step (depth {z:.4}, image plane at {:.5})",
+                f.disparity, f.image_distance
+            ),
+            None => format!(
+                ", focused at infinity (disparity 0, image plane at {:.5})",
+                f.image_distance
+            ),
+        });
         eprintln!(
-            "{}: {}x{} in {:.2} ms, {:.1}% of pixels hit the field",
+            "{}: {}x{}, source loaded in {:.2} s, rendered in {:.2} ms, {:.1}% of pixels hit the field{focus}",
             r.output,
             r.width,
             r.height,
-            ms,
+            r.load_ms.unwrap_or(0.0) / 1e3,
+            r.ms_per_frame,
             100.0 * r.hit_fraction
         );
     }

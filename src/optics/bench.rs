@@ -239,6 +239,62 @@ impl Bench {
         Ok(b)
     }
 
+    /// The same bench focused on the plane `depth` world units beyond the
+    /// light field plane (the scene side, `z > 0` in the world frame of the
+    /// crate docs; `f64::INFINITY` focuses at infinity, which for a camera
+    /// array is disparity 0; see [`depth_of_disparity`]).
+    ///
+    /// The first element must be a transport, the image plane's distance `s`
+    /// to the rest of the optics (as in `formats/benches/refocus.toml`); its
+    /// `v3` is set so that the plane at `depth` is conjugate to the image
+    /// plane: with `[[A, B], [C, D]]` the map of the remaining elements on
+    /// one axis pair `(x, d)`, every ray from an image point meets again at
+    /// `depth` when `A s + B + depth (C s + D) = 0`. Focus only shows with an
+    /// aperture (`sampling.aperture > 0`); a pinhole image is sharp at
+    /// every depth.
+    pub fn with_focus_depth(&self, depth: f64) -> Result<Bench> {
+        if depth.is_nan() {
+            return Err(Error::param("focus depth is NaN"));
+        }
+        let first_is_transport = matches!(self.elements.first(), Some(Element::Transport { .. }));
+        if !first_is_transport {
+            return Err(Error::param(
+                "to refocus, the bench's first element must be a transport (the image plane's \
+                 distance to the optics), as in formats/benches/refocus.toml",
+            ));
+        }
+        let rest = compose(&self.elements[1..])?.lin;
+        // Rows of x_k and d_k, columns of x_k and d_k (glam: col(j)[i]).
+        let solve = |x: usize, d: usize| -> Result<f64> {
+            let (a, b) = (rest.col(x)[x], rest.col(d)[x]);
+            let (c, dd) = (rest.col(x)[d], rest.col(d)[d]);
+            let (num, den) = if depth.is_infinite() {
+                (-dd, c)
+            } else {
+                (-(b + depth * dd), a + depth * c)
+            };
+            let s = num / den;
+            if den == 0.0 || !s.is_finite() {
+                return Err(Error::param(format!(
+                    "the bench cannot focus on depth {depth}: no image plane distance makes it sharp"
+                )));
+            }
+            Ok(s)
+        };
+        let (s1, s2) = (solve(0, 2)?, solve(1, 3)?);
+        if (s1 - s2).abs() > 1e-9 * s1.abs().max(s2.abs()).max(1.0) {
+            return Err(Error::param(format!(
+                "the bench focuses its two axes at different distances ({s1} and {s2}): refocus it by hand"
+            )));
+        }
+        if s1 <= 0.0 {
+            return Err(Error::param(format!(
+                "focusing on depth {depth} would put the image plane at distance {s1} (it must be > 0)"
+            )));
+        }
+        self.with_param(0, "v3", s1)
+    }
+
     /// The same bench with another image size in pixels. The world height of
     /// the image plane is kept; pixels stay square, so its world width
     /// follows the new aspect ratio.
@@ -248,4 +304,31 @@ impl Bench {
         b.validate()?;
         Ok(b)
     }
+}
+
+/// The depth, in world units beyond the light field plane, of the content
+/// that moves `disparity` pixels per view step (the convention of the README
+/// and lfw §3.6: view `v + 1` at pixel `p + disparity` shows what view `v`
+/// shows at `p`), measured on the `x1, d1` axes of a field of `dims` with
+/// `geometry`. A point at depth `z` is seen from position `x` along slope
+/// `(P - x) / z`, so one view step `Δx` moves it by `-Δx / (z Δd)` pixels of
+/// slope spacing `Δd`: `z = -Δx / (disparity Δd)`. Content at finite depth in
+/// front of a camera array has negative disparity; 0 is infinity
+/// (`f64::INFINITY`); positive disparities are virtual depths behind the
+/// plane (`z < 0`). For [`Bench::with_focus_depth`].
+pub fn depth_of_disparity(geometry: &Geometry, dims: [usize; 4], disparity: f64) -> Result<f64> {
+    if !disparity.is_finite() {
+        return Err(Error::param(format!("disparity {disparity} is not finite")));
+    }
+    let (dx, dd) = (geometry.spacing(dims, 0), geometry.spacing(dims, 2));
+    if dx == 0.0 || dd == 0.0 {
+        return Err(Error::param(format!(
+            "a field of {}x{} views of {} rows has no disparity along x1",
+            dims[0], dims[1], dims[2]
+        )));
+    }
+    if disparity == 0.0 {
+        return Ok(f64::INFINITY);
+    }
+    Ok(-dx / (disparity * dd))
 }

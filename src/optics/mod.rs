@@ -53,5 +53,5 @@
 mod bench;
 mod ops;
 
-pub use bench::{Bench, CameraSpec, FieldPlacement, SamplingSpec};
+pub use bench::{depth_of_disparity, Bench, CameraSpec, FieldPlacement, SamplingSpec};
 pub use ops::{compose, Element, RayOp, MAX_ROTATION_DEG};
