@@ -100,9 +100,9 @@ pub fn run(a: Args) -> Result<()> {
     )?;
     if !u.lost_chunks.is_empty() {
         outln!(
-            "lost chunks    {} (at byte offsets {:?})",
+            "lost chunks    {} (at byte offsets {})",
             u.lost_chunks.len(),
-            u.lost_chunks
+            util::list(&u.lost_chunks)
         )?;
     }
     outln!("seconds        {seconds:.3}")?;

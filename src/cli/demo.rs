@@ -142,7 +142,12 @@ pub fn run(a: Args) -> Result<()> {
     let lf = super::view::load(&a.source)?;
     let rays = lf.num_rays() as f64;
     rows.push(Row {
-        what: format!("load {} {:?} x{}", a.source, lf.dims(), lf.channels()),
+        what: format!(
+            "load {} {} x {} channels",
+            a.source,
+            util::dims(lf.dims()),
+            lf.channels()
+        ),
         bytes: Some((lf.samples().len() * lf.sample_type().bytes()) as u64),
         bpp: None,
         seconds: t.elapsed().as_secs_f64(),

@@ -67,8 +67,9 @@ pub struct Args {
     /// streams with cdf53 or cdf97 camera axes: `auto` (estimated to an
     /// eighth of a pixel, used instead of a whole-pixel shear; only when
     /// `--shear` is `auto`), `off`, `D` for both camera axes or `D1,D2`
-    /// (pixels per view step).
-    #[arg(long, default_value = "auto")]
+    /// (pixels per view step; rounded to eighths, with a note when that
+    /// changes the value).
+    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     disparity: String,
     /// Overwrite the output if it exists.
     #[arg(long)]
@@ -76,6 +77,25 @@ pub struct Args {
     /// Print the figures as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// Prints a note on stderr for each `--disparity` value that the stream's
+/// eighths of a pixel (lfw §3.6) cannot hold exactly.
+fn note_disparity_rounding(d: [f64; 2]) {
+    let axes: &[(usize, &str)] = if d[0] == d[1] {
+        &[(0, "both axes")]
+    } else {
+        &[(0, "x1"), (1, "x2")]
+    };
+    for &(k, axis) in axes {
+        let r = (d[k] * 8.0).round() / 8.0;
+        if r != d[k] {
+            eprintln!(
+                "lfw: note: --disparity {} ({axis}) is rounded to {r} px per view step (the stream holds eighths of a pixel, lfw §3.6)",
+                d[k]
+            );
+        }
+    }
 }
 
 /// Parses `haar`, `cdf53`, `cdf97`, or a pair `a,b` for `[x1x2, d1d2]`.
@@ -184,6 +204,9 @@ pub fn run(a: Args) -> Result<()> {
     };
     let shear = parse_shear(&a.shear)?;
     let disparity = parse_disparity(&a.disparity)?;
+    if let Some(d) = disparity {
+        note_disparity_rounding(d);
+    }
     let field = load(&a.input)?;
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("encoding {}", a.input));
@@ -233,16 +256,36 @@ pub fn run(a: Args) -> Result<()> {
     outln!("{} -> {}", r.input, r.output.display())?;
     outln!("bytes          {}", s.bytes)?;
     outln!("bpp            {:.5}", s.bpp)?;
-    outln!("step           {} (per channel {:?})", s.step, s.steps)?;
-    outln!("shear          {:?} px per view step", r.shear)?;
+    outln!("wavelets       {}", util::wavelets(wavelets))?;
+    if s.steps.len() > 1 {
+        outln!(
+            "step           {} (per channel {})",
+            s.step,
+            util::list(&s.steps)
+        )?;
+    } else {
+        outln!("step           {}", s.step)?;
+    }
+    outln!(
+        "shear          x1 {}, x2 {} px per view step",
+        r.shear[0],
+        r.shear[1]
+    )?;
+    let span = |[lo, hi]: [f64; 2]| {
+        if lo == hi {
+            format!("{lo}")
+        } else {
+            format!("{lo}..{hi}")
+        }
+    };
     match r.disparity_blocks {
         Some([br, bc]) => outln!(
-            "disparity      map of {br}x{bc} blocks, x1 {:?}, x2 {:?} px per view step",
-            r.disparity[0],
-            r.disparity[1]
+            "disparity      map of {br}x{bc} blocks, x1 {}, x2 {} px per view step",
+            span(r.disparity[0]),
+            span(r.disparity[1])
         )?,
         None => outln!(
-            "disparity      [{}, {}] px per view step",
+            "disparity      x1 {}, x2 {} px per view step",
             r.disparity[0][0],
             r.disparity[1][0]
         )?,
@@ -250,16 +293,30 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = s.psnr_estimate {
         outln!("psnr_estimate  {p:.3} dB (transform domain, before rounding)")?;
     }
-    outln!(
-        "nodes          {} of {} kept, {} chunks, {} levels",
-        s.nodes_kept,
-        s.nodes_full,
-        s.chunks,
-        s.levels
-    )?;
+    let layers = s.layer_bytes.len().max(1) as u64;
+    if layers > 1 {
+        // Each quality layer is a tree of its own (lfw §4.4): the count is
+        // summed over them, against the full tree once per layer.
+        outln!(
+            "nodes          {} kept over {layers} layers, of {layers} x {} = {} in full trees; {} chunks, {} levels",
+            s.nodes_kept,
+            s.nodes_full,
+            layers * s.nodes_full,
+            s.chunks,
+            s.levels
+        )?;
+    } else {
+        outln!(
+            "nodes          {} of {} kept, {} chunks, {} levels",
+            s.nodes_kept,
+            s.nodes_full,
+            s.chunks,
+            s.levels
+        )?;
+    }
     outln!("coefficients   {}", s.coefficients)?;
     if !s.layer_bytes.is_empty() {
-        outln!("layers end at  {:?} bytes", s.layer_bytes)?;
+        outln!("layers end at  {} bytes", util::list(&s.layer_bytes))?;
     }
     outln!("seconds        {seconds:.3}")?;
     Ok(())

@@ -147,39 +147,24 @@ fn print(a: &Args, r: &Report) -> Result<()> {
         r.bpp,
         if r.complete { "" } else { " (incomplete)" }
     )?;
-    outln!(
-        "dims {:?} x {} channels, {:?}, {:?} mode, colour {:?}, wavelets {:?}",
-        h.dims,
-        h.channels,
-        h.sample_type,
-        h.mode,
-        h.colour,
-        h.wavelets
-    )?;
-    outln!(
-        "levels {}, steps {:?}, offset {}",
-        h.levels,
-        &h.steps[..h.channels],
-        h.offset
-    )?;
-    outln!("geometry lo {:?} hi {:?}", h.geometry.lo, h.geometry.hi)?;
-    outln!(
-        "version {}.{}, header {} bytes",
-        h.version_major(),
-        h.version_minor,
-        h.len
-    )?;
+    print_header(h)?;
     if let (Some(t), Some(lc)) = (r.table_bytes, r.layers_complete) {
         outln!(
-            "code-blocks {}, quality layers {} ({lc} complete), tables {t} bytes (lfw §9)",
+            "blocks    {} code-blocks, {} quality layers by rate-distortion slope ({lc} complete), tables {t} bytes (lfw §9)",
             h.total_nodes,
             h.total_chunks
         )?;
         outln!("\nlevel    units     blocks       bytes")?;
         for l in &r.levels {
+            // Level `levels + 1` is the DC block (lfw §9.2).
+            let level = if l.level == h.levels + 1 {
+                "DC".to_string()
+            } else {
+                l.level.to_string()
+            };
             outln!(
-                "{:5} {:8} {:10} {:11}",
-                l.level,
+                "{:>5} {:8} {:10} {:11}",
+                level,
                 l.chunks,
                 l.full_nodes,
                 l.bytes
@@ -187,8 +172,97 @@ fn print(a: &Args, r: &Report) -> Result<()> {
         }
         return Ok(());
     }
+    if h.layers > 1 {
+        outln!(
+            "layers    {} (lfw §4.4): steps / 1 .. / 2^{}; each layer is a tree, the rows below sum over them",
+            h.layers,
+            h.layers - 1
+        )?;
+    }
+    let of_full = if h.layers > 1 {
+        format!("of {} x full", h.layers)
+    } else {
+        "of full".to_string()
+    };
+    outln!("\nlevel   chunks      nodes {of_full:>10}       bytes   coefficients")?;
+    for l in &r.levels {
+        outln!(
+            "{:5} {:8} {:10} {:10} {:11} {:14}",
+            l.level,
+            l.chunks,
+            l.nodes,
+            l.full_nodes * h.layers as u64,
+            l.bytes,
+            l.coefficients
+        )?;
+    }
+    Ok(())
+}
+
+/// The header lines of the text output, shared by both versions.
+fn print_header(h: &Header) -> Result<()> {
+    let mode = match util::name(&h.mode).as_str() {
+        "lossy" => "lossy, one step per channel".to_string(),
+        "lossyweighted" => "lossy, steps weighted per subband (lfw §3.3)".to_string(),
+        "lossless" => "lossless (integer transform)".to_string(),
+        o => o.to_string(),
+    };
+    let colour = match util::name(&h.colour).as_str() {
+        "none" => "none".to_string(),
+        "ycocg-r" => "reversible YCoCg-R".to_string(),
+        "orthonormal" => "orthonormal luma/chroma".to_string(),
+        "ycbcr601" => "BT.601 YCbCr".to_string(),
+        o => o.to_string(),
+    };
+    outln!(
+        "field     {} x {} views of {} x {} pixels, {} channel{}, {}",
+        h.dims[0],
+        h.dims[1],
+        h.dims[2],
+        h.dims[3],
+        h.channels,
+        if h.channels == 1 { "" } else { "s" },
+        util::sample_type(h.sample_type)
+    )?;
+    outln!("mode      {mode}, colour transform {colour}")?;
+    outln!(
+        "wavelets  {}, {} coder (lfw §{})",
+        util::wavelets(h.wavelets),
+        util::name(&h.coder),
+        if h.version_major() == 2 { "9" } else { "4.2" }
+    )?;
+    outln!(
+        "levels    {}, quantiser step{} {}{}, reconstruction offset {}",
+        h.levels,
+        if h.channels == 1 { "" } else { "s per channel" },
+        util::list(&h.steps[..h.channels]),
+        if h.layers > 1 { " (of layer 0)" } else { "" },
+        h.offset
+    )?;
+    let g = &h.geometry;
+    outln!(
+        "geometry  x1 {}..{}, x2 {}..{}, d1 {}..{}, d2 {}..{} (first and last sample centres)",
+        g.lo[0],
+        g.hi[0],
+        g.lo[1],
+        g.hi[1],
+        g.lo[2],
+        g.hi[2],
+        g.lo[3],
+        g.hi[3]
+    )?;
+    outln!(
+        "version   {}.{} (formats/lfw.md), header {} bytes",
+        h.version_major(),
+        h.version_minor,
+        h.len
+    )?;
     if h.shear != [0, 0] {
-        outln!("view shear {:?} px per view step (lfw §3.5)", h.shear)?;
+        outln!(
+            "shear     x1 {}, x2 {} px per view step (lfw §3.5)",
+            h.shear[0],
+            h.shear[1]
+        )?;
     }
     if let Some(m) = h.disparity() {
         let order = if m.camera_first {
@@ -196,37 +270,15 @@ fn print(a: &Args, r: &Report) -> Result<()> {
         } else {
             "4D pyramid order"
         };
-        let span = |v: &[f32]| {
-            let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
-            let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            format!("{lo}..{hi}")
+        let blocks = if m.rows * m.cols == 1 {
+            "one for the whole view".to_string()
+        } else {
+            format!("{}x{} blocks of {} px", m.rows, m.cols, m.block)
         };
         outln!(
-            "disparity-compensated lifting (lfw §3.6), {order}: {}x{} blocks of {} px, x1 {} px, x2 {} px per view step",
-            m.rows,
-            m.cols,
-            m.block,
-            span(&m.px[0]),
-            span(&m.px[1])
-        )?;
-    }
-    if h.layers > 1 {
-        outln!(
-            "quality layers {} (lfw §4.4): steps / 1 .. / 2^{}; the rows below sum over the layers",
-            h.layers,
-            h.layers - 1
-        )?;
-    }
-    outln!("\nlevel   chunks      nodes  of full       bytes   coefficients")?;
-    for l in &r.levels {
-        outln!(
-            "{:5} {:8} {:10} {:10} {:11} {:14}",
-            l.level,
-            l.chunks,
-            l.nodes,
-            l.full_nodes,
-            l.bytes,
-            l.coefficients
+            "disparity x1 {}, x2 {} px per view step, {blocks}; compensated lifting (lfw §3.6), {order}",
+            util::span(&m.px[0]),
+            util::span(&m.px[1])
         )?;
     }
     Ok(())

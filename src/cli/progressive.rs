@@ -256,10 +256,10 @@ pub fn run(args: Args) -> Result<()> {
             let lf = field::open(spec)?;
             if lf.dims() != header.dims || lf.channels() != c {
                 return Err(Error::param(format!(
-                    "--original has dims {:?} x {}, the stream {:?} x {c}",
-                    lf.dims(),
+                    "--original is {} x {} channels, the stream {} x {c}",
+                    util::dims(lf.dims()),
                     lf.channels(),
-                    header.dims
+                    util::dims(header.dims)
                 )));
             }
             let img = render(&lf, &frame)?;

@@ -84,7 +84,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let s = &report.stats;
     outln!(
-        "{} -> {}: {}x{}x{}x{} x {} channels {:?}, {:.1} MB, generated in {:.2} s",
+        "{} -> {}: {}x{}x{}x{} x {} channels {}, {:.1} MB, generated in {:.2} s",
         report.scene,
         report.output.display(),
         s.dims[0],
@@ -92,7 +92,7 @@ pub fn run(a: Args) -> Result<()> {
         s.dims[2],
         s.dims[3],
         s.channels,
-        s.sample_type,
+        util::name(&s.sample_type),
         s.bytes as f64 / 1e6,
         seconds
     )?;

@@ -87,3 +87,69 @@ pub fn progress(len: u64, msg: &'static str) -> indicatif::ProgressBar {
     pb.set_message(msg);
     pb
 }
+
+/// `9x9x512x512`: dims as the CLI prints and parses them (`--dims`).
+pub fn dims(d: [usize; 4]) -> String {
+    format!("{}x{}x{}x{}", d[0], d[1], d[2], d[3])
+}
+
+/// `a, b, c`: a list without Rust's brackets.
+pub fn list<T: std::fmt::Display>(v: &[T]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The name a value has in JSON and on the command line (`cdf53`, `u8`,
+/// `range`, `ycbcr601`): its serde name, never a Rust Debug name.
+pub fn name(v: &impl serde::Serialize) -> String {
+    match serde_json::to_value(v) {
+        Ok(serde_json::Value::String(s)) => s,
+        Ok(other) => other.to_string(),
+        Err(_) => "?".into(),
+    }
+}
+
+/// `8-bit`, `16-bit`, `32-bit float`.
+pub fn sample_type(t: lfw::SampleType) -> &'static str {
+    match t {
+        lfw::SampleType::U8 => "8-bit",
+        lfw::SampleType::U16 => "16-bit",
+        lfw::SampleType::F32 => "32-bit float",
+    }
+}
+
+/// `cdf53 on the camera axes (x1, x2), cdf97 on the pixels (d1, d2)`, or
+/// `haar on all four axes`.
+pub fn wavelets(w: [lfw::transform::Wavelet; 2]) -> String {
+    if w[0] == w[1] {
+        format!("{} on all four axes", name(&w[0]))
+    } else {
+        format!(
+            "{} on the camera axes (x1, x2), {} on the pixels (d1, d2)",
+            name(&w[0]),
+            name(&w[1])
+        )
+    }
+}
+
+/// `--wavelet`'s spelling of a pair: `haar` or `cdf53,cdf97`.
+pub fn wavelet_arg(w: [lfw::transform::Wavelet; 2]) -> String {
+    if w[0] == w[1] {
+        name(&w[0])
+    } else {
+        format!("{},{}", name(&w[0]), name(&w[1]))
+    }
+}
+
+/// `lo..hi` of a non-empty list of values.
+pub fn span(v: &[f32]) -> String {
+    let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
+    let hi = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    if lo == hi {
+        format!("{lo}")
+    } else {
+        format!("{lo}..{hi}")
+    }
+}
