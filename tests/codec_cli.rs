@@ -118,6 +118,9 @@ fn text_output_is_for_people_and_says_what_it_rounded() {
         "0.7,0.65",
         "--layers",
         "3",
+        // Layers of trees are a version 1 feature (lfw §4.4).
+        "--coder",
+        "range",
     ]);
     assert!(ok, "{err}");
     assert_human(&out, "encode");
@@ -148,6 +151,13 @@ fn text_output_is_for_people_and_says_what_it_rounded() {
         let v: Vec<u64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
         assert!(v[2] <= v[3], "{row}");
     }
+    // A stream of the default coder reads as plainly.
+    let (ok, _, err) = lfw(&["encode", src, "-o", &p("v.lfw")]);
+    assert!(ok, "{err}");
+    let (ok, out, err) = lfw(&["info", &p("v.lfw")]);
+    assert!(ok, "{err}");
+    assert_human(&out, "info");
+    assert!(out.contains("4 x 4 views of 16 x 16 pixels"), "{out}");
     // Exact values get no note.
     let (ok, _, err) = lfw(&[
         "encode",

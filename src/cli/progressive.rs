@@ -486,9 +486,20 @@ impl Input {
     }
 }
 
-/// Reads a stream from `r` (at most `limit` bytes). A Haar stream is fed to
-/// the incremental decoder piece by piece as it arrives; the bytes are kept
-/// only until the header shows whether the stream is one.
+/// `r.read(buf)`, retried when interrupted.
+fn read(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    loop {
+        match r.read(buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            other => return other,
+        }
+    }
+}
+
+/// Reads a stream from `r` (at most `limit` bytes). A Haar tree stream is
+/// fed to the incremental decoder piece by piece as it arrives; the bytes
+/// are kept only until the header shows whether the stream is one (others,
+/// version 2 streams included, are read whole).
 fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Input> {
     let mut r = r.take(limit.unwrap_or(u64::MAX));
     let mut kept = Vec::new();
@@ -498,26 +509,33 @@ fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Inp
     }
     let mut dec = IncrementalDecoder::new(Limits::default());
     let mut buf = vec![0u8; 64 << 10];
+    // Until the header is whole: keep the bytes, feed nothing.
     loop {
-        let n = match r.read(&mut buf) {
-            Ok(0) => break,
-            Ok(n) => n,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-            Err(e) => return Err(e.into()),
-        };
-        let had_header = dec.header().is_some();
-        if !had_header {
-            kept.extend_from_slice(&buf[..n]);
+        let n = read(&mut r, &mut buf)?;
+        if n == 0 {
+            // A stream shorter than its header: the decoder says so.
+            dec.feed(&kept)?;
+            return Ok(Input::Stdin(Box::new(dec)));
         }
-        dec.feed(&buf[..n])?;
-        match dec.header() {
-            Some(h) if !had_header && !is_haar(h) => {
+        kept.extend_from_slice(&buf[..n]);
+        match Header::parse(&kept, &Limits::default()) {
+            Ok(h) if is_haar(&h) => break,
+            Ok(_) => {
                 r.read_to_end(&mut kept)?;
                 return Ok(Input::Bytes(kept));
             }
-            Some(_) if !had_header => kept = Vec::new(),
-            _ => {}
+            Err(Error::Truncated { .. }) => continue,
+            Err(e) => return Err(e),
         }
+    }
+    dec.feed(&kept)?;
+    drop(kept);
+    loop {
+        let n = read(&mut r, &mut buf)?;
+        if n == 0 {
+            break;
+        }
+        dec.feed(&buf[..n])?;
     }
     Ok(Input::Stdin(Box::new(dec)))
 }

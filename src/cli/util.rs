@@ -134,15 +134,6 @@ pub fn wavelets(w: [lfw::transform::Wavelet; 2]) -> String {
     }
 }
 
-/// `--wavelet`'s spelling of a pair: `haar` or `cdf53,cdf97`.
-pub fn wavelet_arg(w: [lfw::transform::Wavelet; 2]) -> String {
-    if w[0] == w[1] {
-        name(&w[0])
-    } else {
-        format!("{},{}", name(&w[0]), name(&w[1]))
-    }
-}
-
 /// `lo..hi` of a non-empty list of values.
 pub fn span(v: &[f32]) -> String {
     let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
