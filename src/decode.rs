@@ -1,8 +1,8 @@
 //! Point queries (single-chain traversal, paper eqs. 21-22), region and whole-field decode.
 //!
 //! [`Decoder`] reads a `.lfw` stream, or any prefix of one, from a byte
-//! slice: it parses the chunk index ([`stream::reader::scan`]), decodes
-//! every complete chunk on its own ([`stream::reader::decode_chunk`]) and
+//! slice: it parses the chunk index ([`crate::stream::reader::scan`]), decodes
+//! every complete chunk on its own ([`crate::stream::reader::decode_chunk`]) and
 //! links the nodes into arrays that a query walks by pointer chasing.
 //! Missing nodes (pruned, beyond the prefix, or in a damaged chunk in
 //! salvage mode) contribute zero (lfw §6).
@@ -178,7 +178,7 @@ struct Span {
 /// The nodes live in one arena of 32-bit words, in stream order, one
 /// record per node: `hw` header words (child mask in the low half of word
 /// 0, then the significance masks of the channels, 16 bits each), then the
-/// arena offset of every present child (in slot order, [`NONE`] when the
+/// arena offset of every present child (in slot order, `NONE` (`u32::MAX`) when the
 /// child is not available), then the values (f32 bits, or i32 in lossless
 /// mode). A point query reads one record per level, so it touches about one
 /// cache line per level.

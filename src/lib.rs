@@ -16,6 +16,42 @@
 //! | ray-space operators and optical benches | [`optics`] |
 //! | image formation (eqs. 17-18) | [`render`] |
 //!
+//! ## Example
+//!
+//! Encode a small synthetic field, decode the stream and a prefix of it,
+//! and check the error; lossless streams decode exactly.
+//!
+//! ```
+//! use lfw::decode::Decoder;
+//! use lfw::stream::{encode, EncodeOptions, Rate};
+//!
+//! // 4 x 4 views of 16 x 16 RGB pixels of the `planes` scene, 8-bit.
+//! let field = lfw::field::open("synth:planes@4,4,16,16")?;
+//!
+//! // Lossy: quantiser step 2 (in 8-bit sample units).
+//! let opts = EncodeOptions { rate: Rate::Step(2.0), ..EncodeOptions::default() };
+//! let stream = encode(&field, &opts)?;
+//! let decoded = Decoder::new(&stream.bytes)?.decode_field()?;
+//! let m = lfw::metrics::compare(&field, &decoded)?;
+//! assert!(m.psnr_rgb > 35.0, "PSNR {} dB", m.psnr_rgb);
+//! assert!(m.max_abs_error <= 32.0, "max error {}", m.max_abs_error);
+//!
+//! // Any prefix that holds the header decodes, to a coarser field.
+//! let prefix = &stream.bytes[..stream.bytes.len() / 2];
+//! let coarse = Decoder::new(prefix)?.decode_field()?;
+//! assert!(lfw::metrics::compare(&field, &coarse)?.mse >= m.mse);
+//!
+//! // Lossless (integer CDF 5/3 lifting): the same samples back.
+//! let opts = EncodeOptions {
+//!     rate: Rate::Lossless,
+//!     wavelets: [lfw::transform::Wavelet::Cdf53; 2],
+//!     ..EncodeOptions::default()
+//! };
+//! let exact = Decoder::new(&encode(&field, &opts)?.bytes)?.decode_field()?;
+//! assert_eq!(exact.samples(), field.samples());
+//! # Ok::<(), lfw::Error>(())
+//! ```
+//!
 //! ## Conventions (used everywhere in lfw)
 //!
 //! **Axes.** A light field is `L(x1, x2, d1, d2)` with `C` channels.

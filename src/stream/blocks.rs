@@ -1,7 +1,7 @@
 //! Code-blocks of a version 2 stream (lfw §9.2-§9.4): where they lie in
 //! the coefficient planes, and their bit-plane coder.
 //!
-//! One function ([`code_block`]) is both the encoder and the decoder, as
+//! One function (`code_block`) is both the encoder and the decoder, as
 //! in [`crate::stream::entropy`], so that the two cannot drift apart: the
 //! encoder passes the true magnitudes and records, after every pass, the
 //! truncation state and the decrease in squared error; the decoder passes

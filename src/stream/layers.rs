@@ -15,7 +15,7 @@
 //! it is the stream at a coarse step plus a refinement of the coarse levels:
 //! a prefix close to the size of a layer boundary is about as good as a full
 //! encode of that size (issue 6). Each chunk still decodes on its own; the
-//! decoder then combines the layers node by node ([`merge`]) into the
+//! decoder then combines the layers node by node (`layers::merge`) into the
 //! single tree that the point queries walk.
 
 use crate::decode::Coefs;

@@ -39,7 +39,7 @@ pub struct EncodeOptions {
     /// How the step is chosen.
     pub rate: Rate,
     /// Chroma step = luma step times this (lossy colour mode only); `None`
-    /// picks it per field for PSNR-YUV ([`auto_chroma`]).
+    /// picks it per field for PSNR-YUV (`auto_chroma` in the writer).
     pub chroma: Option<f32>,
     /// Reconstruction offset of the quantiser.
     pub offset: f32,

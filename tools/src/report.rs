@@ -47,7 +47,7 @@ fn find<'a>(rows: &'a [RenderRow], side: usize, source: &str, aa: &str) -> Optio
         .find(|r| r.side == side && r.source == source && r.aa == aa)
 }
 
-/// The names of every file [`write`] writes into its folder.
+/// The names of every file [`write()`] writes into its folder.
 pub const FILES: [&str; 7] = [
     "results.json",
     "psnr_vs_bpp.svg",
