@@ -140,3 +140,35 @@ fn help_explains_every_command_with_an_example() {
         assert!(stdout(&o).contains(&format!("lfw {cmd} ")), "{cmd}");
     }
 }
+
+#[test]
+fn completions_cover_every_command_and_flag() {
+    let d = tempfile::tempdir().unwrap();
+    let o = lfw(d.path(), &["completions", "bash"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("_lfw()"), "not a bash completion function");
+    for word in [
+        "render",
+        "encode",
+        "completions",
+        "--focus-disparity",
+        "--focus-depth",
+        "--lossless",
+        "--salvage",
+    ] {
+        assert!(s.contains(word), "bash completions lack {word}");
+    }
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let o = lfw(d.path(), &["completions", shell]);
+        assert!(o.status.success(), "{shell}: {}", stderr(&o));
+        assert!(stdout(&o).contains("focus-disparity"), "{shell}");
+    }
+    let o = lfw(d.path(), &["completions", "tcsh"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("invalid value 'tcsh'"),
+        "{}",
+        stderr(&o)
+    );
+}

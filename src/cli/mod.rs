@@ -1,5 +1,6 @@
 //! Command line: one file per command, dispatched from here.
 mod compare;
+mod completions;
 mod decode;
 mod demo;
 mod encode;
@@ -10,7 +11,7 @@ mod synth;
 mod util;
 mod view;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -67,6 +68,15 @@ enum Command {
     ///
     /// Example: lfw progressive paper.lfw --bench cam.toml -o frames/ --original synth:paper
     Progressive(progressive::Args),
+    /// Print a shell completion script on standard output (bash, zsh, fish, elvish, powershell).
+    ///
+    /// Example: lfw completions bash > ~/.local/share/bash-completion/completions/lfw
+    Completions(completions::Args),
+}
+
+/// The whole command line, for `lfw completions`.
+fn command() -> clap::Command {
+    Cli::command()
 }
 
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
@@ -83,6 +93,7 @@ pub fn main() -> ExitCode {
         Command::Encode(a) => encode::run(a),
         Command::Decode(a) => decode::run(a),
         Command::Info(a) => info::run(a),
+        Command::Completions(a) => completions::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

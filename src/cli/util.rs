@@ -70,6 +70,14 @@ pub fn write_line(args: std::fmt::Arguments) -> Result<()> {
     writeln!(std::io::stdout().lock(), "{args}").map_err(|e| Error::io(STDOUT, e))
 }
 
+/// Writes `bytes` to stdout, with [`outln!`]'s error handling.
+pub fn write_stdout(bytes: &[u8]) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(bytes)
+        .and_then(|()| out.flush())
+        .map_err(|e| Error::io(STDOUT, e))
+}
+
 /// True for the error of a write to stdout after its reader went away
 /// (EPIPE): the reader has all it wanted, so the command ends quietly.
 pub fn is_broken_pipe(e: &Error) -> bool {

@@ -147,7 +147,7 @@ pub fn blocks(dims: [usize; 4], channels: usize) -> Vec<BlockDesc> {
             }
         }
     }
-    keyed.sort_by(|a, b| a.0.cmp(&b.0));
+    keyed.sort_by_key(|a| a.0);
     keyed.into_iter().map(|(_, d)| d).collect()
 }
 
