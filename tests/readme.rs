@@ -186,3 +186,20 @@ fn section_extraction_finds_blocks_and_stops_at_the_next_section() {
     );
     assert_eq!(sh_blocks(md, "B"), vec![vec!["b".to_string()]]);
 }
+
+#[test]
+fn readme_starts_with_the_demo_and_the_tests() {
+    // The first commands a newcomer pastes: the demo, then every test.
+    let readme = std::fs::read_to_string(repo().join("README.md")).unwrap();
+    let first = readme.find("```sh\n").expect("README has no sh block");
+    let block = &readme[first + 6..];
+    let block = &block[..block.find("```").unwrap()];
+    assert_eq!(
+        block,
+        "cargo run --release -- demo\ncargo test --workspace\n"
+    );
+    assert!(
+        !readme[..first].contains("```"),
+        "a code block comes before the demo"
+    );
+}
