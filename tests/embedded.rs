@@ -166,10 +166,13 @@ fn lossless_prefixes_are_approximations() {
     assert!(m[0] > m[1] && m[1] > m[2] && m[2] > 0.0, "{m:?}");
 }
 
+/// `--bpp` cuts one code at the budget: within 1% below it once the field
+/// has enough blocks that one more pass is a small step.
 #[test]
 fn bpp_targets_are_met_within_one_percent() {
-    let lf = shifted([5, 5, 64, 64], 3);
-    let n = (5 * 5 * 64 * 64) as f64;
+    let dims = [5, 5, 96, 96];
+    let lf = shifted(dims, 3);
+    let n = dims.iter().product::<usize>() as f64;
     for bpp in [0.05, 0.3, 1.0, 2.5] {
         let e = encode(&lf, &v2(Rate::Bpp(bpp), EncodeOptions::default().wavelets)).unwrap();
         let got = 8.0 * e.bytes.len() as f64 / n;

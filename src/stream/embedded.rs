@@ -26,12 +26,24 @@ pub const LAYER_MAGIC: [u8; 4] = *b"LFWL";
 pub const TABLE_HEAD: usize = 16;
 /// Fixed part of a layer chunk.
 pub const LAYER_HEAD: usize = 32;
-/// A packet closes once it holds this many bytes (lfw §9.5).
+/// Most bytes a packet gathers before it closes (lfw §9.5).
 pub const PACKET_BYTES: u64 = 4096;
+/// Fewest bytes a packet gathers before it closes (lfw §9.5).
+pub const PACKET_MIN_BYTES: u64 = 256;
+
+/// A layer's packets close once they hold this many bytes (lfw §9.5):
+/// an eighth of the body within `[PACKET_MIN_BYTES, PACKET_BYTES]`, so a
+/// cut inside a small layer still keeps most of what arrived.
+pub fn packet_target(body: u64) -> u64 {
+    (body / 8).clamp(PACKET_MIN_BYTES, PACKET_BYTES)
+}
 /// Most layers of a stream (lfw §9.1).
 pub const MAX_LAYERS: u64 = 4096;
 /// Smallest layer target of the reference encoder, in bytes.
 const FIRST_TARGET: f64 = 32.0;
+/// Fewest body bytes a layer of the reference encoder adds: about four
+/// times what a layer's header, tables and CRCs cost.
+const MIN_LAYER_BYTES: u64 = 160;
 /// Layer targets per octave of the reference encoder.
 const PER_OCTAVE: f64 = 4.0;
 
@@ -391,8 +403,7 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
         Budget::Bytes(b) => b,
     };
     let all: Vec<u32> = codes.iter().map(|c| c.lens.len() as u32).collect();
-    let plan_for = |cap: u64| -> Vec<Vec<u32>> {
-        let body_cap = cap.saturating_sub(fixed);
+    let plan_for = |body_cap: u64| -> Vec<Vec<u32>> {
         // The last layer: every pass, or the best plan within the budget.
         let last: Vec<u32> = if full <= body_cap {
             all.clone()
@@ -411,8 +422,9 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
                     *x = (*x).max(y);
                 }
             }
-            // Layers that add nothing are dropped.
-            if plans.last() != Some(&p) {
+            // A layer must add several times its own overhead.
+            let prev_size = plans.last().map_or(0, |q| rd.size(q));
+            if plans.last() != Some(&p) && rd.size(&p) >= prev_size + MIN_LAYER_BYTES {
                 plans.push(p);
             }
             t *= 2f64.powf(1.0 / PER_OCTAVE);
@@ -422,37 +434,35 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
         }
         plans
     };
-    let mut plans = plan_for(cap);
+    let mut plans = plan_for(cap.saturating_sub(fixed));
     let mut out = write(&descs, &codes, &plans)?;
-    // The tables' true size differs from the estimate: correct the body's
-    // budget by the miss, a few times, to land in [0.99, 1] of the budget.
+    // The tables' true size differs from the estimate: take the overhead
+    // the last try measured, and land in [0.995, 1] of the budget.
     if let Budget::Bytes(b) = budget {
-        let mut cap2 = b;
-        for _ in 0..4 {
+        let mut body_cap = b.saturating_sub(fixed);
+        for round in 0..8 {
             let total = head_len as u64 + out.0.len() as u64;
-            let short = b.saturating_sub(total);
-            if total <= b && (short as f64) < 0.005 * b as f64 {
+            let body = plans.last().map_or(0, |p| rd.size(p));
+            let overhead = total - body;
+            let all_in = plans.last() == Some(&all);
+            if total <= b && (all_in || ((b - total) as f64) < 0.005 * b as f64) {
                 break;
             }
-            if total > b {
-                cap2 = cap2.saturating_sub(total - b);
-            } else if plans.last().map(|p| {
-                p.iter()
-                    .zip(&codes)
-                    .all(|(&k, c)| k as usize == c.lens.len())
-            }) == Some(true)
-            {
-                break;
+            body_cap = if round == 0 {
+                b.saturating_sub(overhead)
+            } else if total > b {
+                // Tables grow with the plan: step down by the excess.
+                body_cap.saturating_sub(total - b)
             } else {
-                cap2 += short;
-            }
-            plans = plan_for(cap2);
+                body_cap + (b - total).div_ceil(2)
+            };
+            plans = plan_for(body_cap);
             out = write(&descs, &codes, &plans)?;
         }
-        if head_len as u64 + out.0.len() as u64 > b {
-            // Never above the budget: fall back a little further.
-            cap2 = cap2.saturating_sub(b / 50 + 64);
-            plans = plan_for(cap2);
+        while head_len as u64 + out.0.len() as u64 > b && body_cap > 0 {
+            // Never above the budget.
+            body_cap = body_cap.saturating_sub((b / 100).max(16));
+            plans = plan_for(body_cap);
             out = write(&descs, &codes, &plans)?;
         }
     }
@@ -515,8 +525,7 @@ fn write(
     for (k, plan) in plans.iter().enumerate() {
         let mut enc = Encoder::new();
         let mut body = Vec::new();
-        let mut packets = Vec::new();
-        let mut pk_start = 0usize;
+        let mut unit_ends = Vec::new();
         let mut prev_in = false;
         for (b, c) in codes.iter().enumerate() {
             let total = blocks::BlockDesc::passes(c.planes);
@@ -525,26 +534,24 @@ fn write(
             }
             let add = plan[b].saturating_sub(done[b]);
             let inc = add > 0;
-            um.encode_unit(
-                &mut enc,
-                b,
-                prev_in,
-                inc.then(|| {
-                    let lo = bytes_at(c, done[b]);
-                    let hi = bytes_at(c, plan[b]);
-                    (add, (hi - lo) as u32)
-                }),
-            );
+            let lo = bytes_at(c, done[b]) as usize;
+            let hi = bytes_at(c, plan[b]) as usize;
+            um.encode_unit(&mut enc, b, prev_in, inc.then_some((add, (hi - lo) as u32)));
             prev_in = inc;
             if inc {
-                let lo = bytes_at(c, done[b]) as usize;
-                let hi = bytes_at(c, plan[b]) as usize;
                 body.extend_from_slice(&c.bytes[lo..hi]);
+                unit_ends.push(body.len());
                 done[b] = plan[b];
-                if (body.len() - pk_start) as u64 >= PACKET_BYTES {
-                    packets.push(crc32fast::hash(&body[pk_start..]));
-                    pk_start = body.len();
-                }
+            }
+        }
+        // Packets close at the first unit end past the target (lfw §9.5).
+        let target = packet_target(body.len() as u64) as usize;
+        let mut packets = Vec::new();
+        let mut pk_start = 0usize;
+        for &e in &unit_ends {
+            if e - pk_start >= target {
+                packets.push(crc32fast::hash(&body[pk_start..e]));
+                pk_start = e;
             }
         }
         if body.len() > pk_start || packets.is_empty() {
@@ -911,7 +918,7 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
             pk_units.push((b, n, len, off));
             off += len as u64;
             pk_len += len as u64;
-            if pk_len >= PACKET_BYTES {
+            if pk_len >= packet_target(dlen) {
                 if pk as u64 >= npk {
                     return Err(Error::format(
                         pos as u64,
