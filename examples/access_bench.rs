@@ -90,7 +90,7 @@ fn main() -> Result<()> {
                 &lf,
                 &EncodeOptions {
                     rate: Rate::Step(step),
-                    ..EncodeOptions::default()
+                    ..EncodeOptions::haar_tree()
                 },
             )?;
             println!(

@@ -36,7 +36,7 @@ fn main() -> lfw::Result<()> {
     let t = Instant::now();
     let opts = EncodeOptions {
         rate: Rate::Quality(quality),
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     };
     let enc = encode(&lf, &opts)?;
     eprintln!(

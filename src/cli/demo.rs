@@ -156,7 +156,7 @@ pub fn run(a: Args) -> Result<()> {
     });
 
     let pb = indicatif::ProgressBar::new_spinner();
-    pb.set_message("encoding (haar, quality 75)");
+    pb.set_message("encoding (cdf53 x cdf97, quality 75)");
     pb.enable_steady_tick(std::time::Duration::from_millis(120));
     let t = Instant::now();
     let enc = encode(&lf, &EncodeOptions::default());
@@ -168,7 +168,7 @@ pub fn run(a: Args) -> Result<()> {
         std::io::Write::write_all(w, &enc.bytes).map_err(|e| Error::io(&stream_path, e))
     })?;
     rows.push(Row {
-        what: "encode (haar, quality 75)".into(),
+        what: "encode (cdf53 x cdf97, quality 75)".into(),
         bytes: Some(enc.bytes.len() as u64),
         bpp: Some(enc.stats.bpp),
         seconds: enc_s,
