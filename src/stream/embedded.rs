@@ -423,8 +423,13 @@ pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) ->
                 }
             }
             // A layer must add several times its own overhead.
-            let prev_size = plans.last().map_or(0, |q| rd.size(q));
-            if plans.last() != Some(&p) && rd.size(&p) >= prev_size + MIN_LAYER_BYTES {
+            // (the first only needs to hold something: a big header, such
+            // as a disparity map, should not keep the first layer late).
+            let enough = match plans.last() {
+                None => rd.size(&p) > 0,
+                Some(q) => q != &p && rd.size(&p) >= rd.size(q) + MIN_LAYER_BYTES,
+            };
+            if enough {
                 plans.push(p);
             }
             t *= 2f64.powf(1.0 / PER_OCTAVE);

@@ -299,6 +299,10 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         len: 0,
         layers: opts.layers,
     };
+    if opts.coder == Coder::Embedded {
+        // Version 2.0 holds every 1.x feature (lfw §9.1).
+        header.version_minor = 0;
+    }
     header.len = header.to_bytes().len();
     let centre = header.centre();
     if lossless {
