@@ -8,7 +8,7 @@
 //! salvage mode) contribute zero (lfw §6).
 
 use crate::error::{Error, Result};
-use crate::field::{Geometry, LightField, RaySource, SampleType, Samples};
+use crate::field::{memory, Geometry, LightField, RaySource, SampleType, Samples};
 use crate::quant::Quantiser;
 use crate::stream::chunk::{ChunkHeader, ChunkNodes};
 use crate::stream::colour;
@@ -398,7 +398,7 @@ impl Decoder {
             usage.nodes += h.nodes;
         }
         // Pass 2: write the records, chunk by chunk in parallel.
-        let mut arena = vec![0u32; words];
+        let mut arena = memory::try_vec("bytes of the node arena (memory budget)", words, 0u32)?;
         let mut slices = Vec::with_capacity(spans.len());
         let mut rest: &mut [u32] = &mut arena;
         for (k, sp) in spans.iter().enumerate() {
@@ -810,7 +810,11 @@ impl Decoder {
         let offs: Vec<[usize; 16]> = (0..=self.header.levels)
             .map(|l| std::array::from_fn(|s| self.layout.subband_offset(l, s as u8)))
             .collect();
-        let mut planes = vec![T::default(); n * c];
+        let mut planes = memory::try_vec(
+            "bytes of the coefficient planes (memory budget)",
+            n * c,
+            T::default(),
+        )?;
         planes
             .par_chunks_mut(n)
             .enumerate()
@@ -848,7 +852,17 @@ impl Decoder {
     ) -> Result<Vec<T>> {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
-        let mut out = vec![T::default(); n * c];
+        // The planes (4 bytes a value) and the interleaved output together.
+        let per = 4 + std::mem::size_of::<T>() as u64;
+        memory::check(
+            "bytes to decode the field (memory budget)",
+            ((n * c) as u64).checked_mul(per),
+        )?;
+        let mut out = memory::try_vec(
+            "bytes of the decoded field (memory budget)",
+            n * c,
+            T::default(),
+        )?;
         let mut clock = std::time::Instant::now();
         if self.lossless {
             let planes = match self.header.disparity() {
@@ -953,7 +967,11 @@ impl Decoder {
         let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
         let count: usize = rd.iter().product();
         crate::field::checked_len(rd, c)?;
-        let mut out = vec![0f32; count * c];
+        let mut out = memory::try_vec(
+            "bytes of the decoded region (memory budget)",
+            count * c,
+            0f32,
+        )?;
         let row = rd[3];
         out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
             let i2 = r % rd[2];

@@ -48,7 +48,7 @@ pub enum Error {
         offset: u64,
     },
     /// A size or count exceeds the configured [`Limits`](crate::stream) before anything was allocated.
-    #[error("limit exceeded: {what} is {value}, limit {limit}")]
+    #[error("limit exceeded: {what} is {}, limit {limit}", shown(*.value))]
     Limit {
         /// Which quantity.
         what: &'static str,
@@ -71,6 +71,15 @@ pub enum Error {
     /// An output file exists and `--force` was not given.
     #[error("{} exists (use --force to overwrite)", .0.display())]
     Exists(PathBuf),
+}
+
+/// A count for a message: `u64::MAX` stands for one that overflowed.
+fn shown(v: u64) -> String {
+    if v == u64::MAX {
+        "more than 2^64 - 1 (overflow)".into()
+    } else {
+        v.to_string()
+    }
 }
 
 impl Error {

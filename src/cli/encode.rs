@@ -208,6 +208,11 @@ pub fn run(a: Args) -> Result<()> {
         note_disparity_rounding(d);
     }
     let field = load(&a.input)?;
+    // The transform works on f32 planes of every sample.
+    lfw::field::memory::check(
+        "bytes of the encoder's coefficient planes (memory budget)",
+        (field.samples().len() as u64).checked_mul(4),
+    )?;
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("encoding {}", a.input));
     pb.enable_steady_tick(std::time::Duration::from_millis(120));

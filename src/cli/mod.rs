@@ -24,6 +24,11 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Memory budget for what the input's sizes ask for (decoded fields,
+    /// imports, synthetic scenes), e.g. 512M or 4G; default: half of the
+    /// machine's memory. A request above it is an error, not an abort.
+    #[arg(long, global = true, value_name = "BYTES")]
+    memory: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -82,6 +87,15 @@ fn command() -> clap::Command {
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    let budget = match cli.memory.as_deref().map(lfw::field::memory::parse_size) {
+        Some(Ok(b)) => b,
+        Some(Err(e)) => {
+            let _ = writeln!(std::io::stderr(), "lfw: --memory: {e}");
+            return ExitCode::from(2);
+        }
+        None => lfw::field::memory::machine_default(),
+    };
+    lfw::field::memory::set_budget(budget);
     let result: lfw::Result<()> = match cli.command {
         Command::Render(a) => render::run(a),
         Command::Sequence(a) => render::run_sequence(a),

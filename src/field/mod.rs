@@ -6,6 +6,7 @@
 use crate::error::{Error, Result};
 use std::path::Path;
 
+pub mod memory;
 pub mod npy;
 pub mod views;
 
@@ -366,8 +367,14 @@ impl LightField {
 
     /// A zero-filled field.
     pub fn zeros(dims: [usize; 4], channels: usize, ty: SampleType) -> Result<Self> {
-        let n = checked_len(dims, channels)?;
-        Self::new(dims, channels, Samples::zeros(ty, n as usize))
+        let n = checked_len(dims, channels)? as usize;
+        const WHAT: &str = "bytes of a light field (memory budget)";
+        let samples = match ty {
+            SampleType::U8 => Samples::U8(memory::try_vec(WHAT, n, 0)?),
+            SampleType::U16 => Samples::U16(memory::try_vec(WHAT, n, 0)?),
+            SampleType::F32 => Samples::F32(memory::try_vec(WHAT, n, 0.0)?),
+        };
+        Self::new(dims, channels, samples)
     }
 
     /// The same field with another geometry (validated).

@@ -78,6 +78,7 @@ pub fn parse(bytes: &[u8]) -> Result<LightField> {
         ));
     }
     let data = &bytes[h.data_offset..];
+    super::memory::check("bytes of the .npy samples (memory budget)", Some(needed))?;
     let samples = match h.dtype {
         Dtype::U1 => Samples::U8(data.to_vec()),
         Dtype::U2 => Samples::U16(

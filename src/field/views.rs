@@ -234,7 +234,12 @@ fn decode_into(path: &Path, want: ViewFormat, out: ViewSlice<'_>) -> Result<()> 
     match out {
         ViewSlice::U8(buf) => dec.read_image(buf).map_err(|e| view_err(path, e)),
         ViewSlice::U16(buf) => {
-            let mut bytes = vec![0u8; buf.len() * 2];
+            let mut bytes = super::memory::try_vec(
+                "bytes of a 16-bit view (memory budget)",
+                buf.len() * 2,
+                0u8,
+            )
+            .map_err(|e| view_err(path, e))?;
             dec.read_image(&mut bytes).map_err(|e| view_err(path, e))?;
             // image hands 16-bit samples over in native byte order.
             for (d, s) in buf.iter_mut().zip(bytes.chunks_exact(2)) {
@@ -262,16 +267,25 @@ pub fn read(dir: &Path) -> Result<LightField> {
     let n = checked_len(dims, first.channels).map_err(|e| view_err(first_file, e))?;
     let n = usize::try_from(n).map_err(|_| view_err(first_file, "light field too large"))?;
     let view_len = first.width * first.height * first.channels;
+    // The declared size of every view (they must all match the first)
+    // and their total, against the budget before anything is decoded.
+    const WHAT: &str = "bytes of the views (memory budget)";
+    let elem = first.ty.bytes() as u64;
+    super::memory::check(WHAT, (view_len as u64).checked_mul(elem))
+        .and_then(|_| super::memory::check(WHAT, (n as u64).checked_mul(elem)))
+        .map_err(|e| view_err(first_file, e))?;
     let samples = match first.ty {
         SampleType::U8 => {
-            let mut v = vec![0u8; n];
+            let mut v =
+                super::memory::try_vec(WHAT, n, 0u8).map_err(|e| view_err(first_file, e))?;
             v.par_chunks_mut(view_len)
                 .zip(files.par_iter())
                 .try_for_each(|(buf, p)| decode_into(p, first, ViewSlice::U8(buf)))?;
             Samples::U8(v)
         }
         _ => {
-            let mut v = vec![0u16; n];
+            let mut v =
+                super::memory::try_vec(WHAT, n, 0u16).map_err(|e| view_err(first_file, e))?;
             v.par_chunks_mut(view_len)
                 .zip(files.par_iter())
                 .try_for_each(|(buf, p)| decode_into(p, first, ViewSlice::U16(buf)))?;

@@ -61,8 +61,7 @@ impl<'a> BlockCache<'a> {
         let n: usize = blocks_per_axis.iter().product();
         let haar = h.wavelets == [Wavelet::Haar; 2];
         let field = if haar {
-            let len = crate::field::checked_len(dims, h.channels)? as usize;
-            LightField::new(dims, h.channels, Samples::zeros(h.sample_type, len))?
+            LightField::zeros(dims, h.channels, h.sample_type)?
         } else {
             dec.decode_field()?
         }
@@ -73,7 +72,11 @@ impl<'a> BlockCache<'a> {
             channels: h.channels,
             shift,
             blocks_per_axis,
-            filled: vec![!haar; n],
+            filled: crate::field::memory::try_vec(
+                "bytes of the block cache (memory budget)",
+                n,
+                !haar,
+            )?,
             field,
         })
     }

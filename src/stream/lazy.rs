@@ -567,7 +567,8 @@ pub(crate) fn region_by_queries(
     let c = header.channels;
     let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
     let count = crate::field::checked_len(rd, c)? as usize;
-    let mut out = vec![0f32; count];
+    let mut out =
+        crate::field::memory::try_vec("bytes of the decoded region (memory budget)", count, 0f32)?;
     out.par_chunks_mut(rd[3] * c)
         .enumerate()
         .for_each(|(r, o)| {

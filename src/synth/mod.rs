@@ -97,7 +97,11 @@ pub fn generate(
         )));
     };
     let dims = dims.unwrap_or(default);
-    checked_len(dims, 3)?;
+    let n = checked_len(dims, 3)?;
+    crate::field::memory::check(
+        "bytes of the synthetic field (memory budget)",
+        crate::field::memory::bytes_of::<u8>(n).and_then(|b| b.checked_mul(ty.bytes() as u64)),
+    )?;
     let kind: Kind<'_, dyn Scene> = match name {
         "planes" => {
             let g = Geometry::default_for(dims);
@@ -244,7 +248,11 @@ fn fill<T: Store, S: Scene + ?Sized>(
     let n = usize::try_from(n).map_err(|_| Error::param("field too large for this machine"))?;
     let [n1, n2, n3, n4] = dims;
     let view_len = n3 * n4 * channels;
-    let mut v = vec![T::default(); n];
+    let mut v = crate::field::memory::try_vec(
+        "bytes of the synthetic field (memory budget)",
+        n,
+        T::default(),
+    )?;
     let centre = [n1 / 2, n2 / 2, n3 / 2, n4 / 2];
     let ramp_axes = dims.iter().filter(|&&d| d > 1).count().max(1) as f64;
     let frac = |i: usize, k: usize| {

@@ -32,10 +32,24 @@ pub const MAX_SHEAR: i8 = 12;
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Shear {
     dims: [usize; 4],
-    /// `(-o3(i1)) mod N3` per `i1`: added to an original `d1` index to give the stored one.
+    /// The shear, pixels per view step on each camera axis.
+    s: [i8; 2],
+    /// `(-o3(i1)) mod N3` per `i1`: added to an original `d1` index to give
+    /// the stored one. Empty when the axis is longer than [`TABLE_MAX`]
+    /// (offsets are then computed per call: a header may claim any length,
+    /// and the table must not cost memory in proportion to it).
     to_stored3: Vec<usize>,
-    /// `(-o4(i2)) mod N4` per `i2`.
+    /// `(-o4(i2)) mod N4` per `i2` (empty as above).
     to_stored4: Vec<usize>,
+}
+
+/// Longest camera axis whose offsets are tabulated.
+const TABLE_MAX: usize = 1 << 16;
+
+/// `(-o(i)) mod N` for camera index `i` on axis `k` (0 or 1) of a shear `s`.
+fn to_stored(s: i8, i: usize, dims: [usize; 4], k: usize) -> usize {
+    let m = dims[k + 2];
+    (m - offset(s, i, dims[k], m)) % m
 }
 
 /// `s (i - n/2) mod m`, in `0..m`.
@@ -47,25 +61,45 @@ fn offset(s: i8, i: usize, n: usize, m: usize) -> usize {
 impl Shear {
     /// The shear `s` of a field of `dims`.
     pub fn new(dims: [usize; 4], s: [i8; 2]) -> Shear {
-        let to_stored3 = (0..dims[0])
-            .map(|i| (dims[2] - offset(s[0], i, dims[0], dims[2])) % dims[2])
-            .collect();
-        let to_stored4 = (0..dims[1])
-            .map(|i| (dims[3] - offset(s[1], i, dims[1], dims[3])) % dims[3])
-            .collect();
+        let table = |k: usize| -> Vec<usize> {
+            if dims[k] > TABLE_MAX {
+                return Vec::new();
+            }
+            (0..dims[k]).map(|i| to_stored(s[k], i, dims, k)).collect()
+        };
         Shear {
             dims,
-            to_stored3,
-            to_stored4,
+            s,
+            to_stored3: table(0),
+            to_stored4: table(1),
+        }
+    }
+
+    /// The offset added to the `d` index of camera index `i` on axis `k` (0 or 1).
+    #[inline]
+    fn add(&self, k: usize, i: usize) -> usize {
+        let t = if k == 0 {
+            &self.to_stored3
+        } else {
+            &self.to_stored4
+        };
+        match t.get(i) {
+            Some(&a) => a,
+            None => to_stored(self.s[k], i, self.dims, k),
         }
     }
 
     /// Whether this shear moves any sample.
     pub fn is_identity(&self) -> bool {
-        self.to_stored3
-            .iter()
-            .chain(&self.to_stored4)
-            .all(|&o| o == 0)
+        (self.s[0] == 0 || self.dims[2] == 1 || self.dims[0] == 1)
+            && (self.s[1] == 0 || self.dims[3] == 1 || self.dims[1] == 1)
+            || self
+                .to_stored3
+                .iter()
+                .chain(&self.to_stored4)
+                .all(|&o| o == 0)
+                && self.to_stored3.len() == self.dims[0]
+                && self.to_stored4.len() == self.dims[1]
     }
 
     /// The stored index of original sample `idx` (in range).
@@ -75,8 +109,8 @@ impl Shear {
         [
             idx[0],
             idx[1],
-            wrap(idx[2] + self.to_stored3[idx[0]], self.dims[2]),
-            wrap(idx[3] + self.to_stored4[idx[1]], self.dims[3]),
+            wrap(idx[2] + self.add(0, idx[0]), self.dims[2]),
+            wrap(idx[3] + self.add(1, idx[1]), self.dims[3]),
         ]
     }
 
@@ -89,7 +123,7 @@ impl Shear {
             return;
         }
         data.par_chunks_mut(view).enumerate().for_each(|(v, out)| {
-            let (a3, a4) = (self.to_stored3[v / n2], self.to_stored4[v % n2]);
+            let (a3, a4) = (self.add(0, v / n2), self.add(1, v % n2));
             if a3 == 0 && a4 == 0 {
                 return;
             }
