@@ -86,7 +86,21 @@ fn embedded_report(bytes: &[u8], h: &Header) -> Result<Report> {
 
 /// Runs `lfw info`.
 pub fn run(a: Args) -> Result<()> {
-    let bytes = std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?;
+    // A regular file is read whole; anything else (a device, a pipe) is
+    // read through the header check, so that garbage stops after 8 bytes.
+    let file = std::fs::File::open(&a.input).map_err(|e| Error::io(&a.input, e))?;
+    let regular = file
+        .metadata()
+        .map_err(|e| Error::io(&a.input, e))?
+        .is_file();
+    let bytes = if regular {
+        std::fs::read(&a.input).map_err(|e| Error::io(&a.input, e))?
+    } else {
+        super::progressive::read_stream(file, None).map_err(|e| match e {
+            Error::Io { source, .. } => Error::io(&a.input, source),
+            e => e,
+        })?
+    };
     let head = Header::parse(&bytes, &Limits::default())?;
     if head.embedded() {
         let r = embedded_report(&bytes, &head)?;

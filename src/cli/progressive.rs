@@ -496,17 +496,61 @@ fn read(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
     }
 }
 
+/// Reads a whole stream from `r` (a pipe, a device: no length known), at
+/// most `limit` bytes. The header is checked as soon as its bytes have
+/// arrived (the magic after 8): garbage (`/dev/zero`) is refused there,
+/// not read until memory runs out; what follows is bounded by the memory
+/// budget.
+pub fn read_stream(r: impl Read, limit: Option<u64>) -> Result<Vec<u8>> {
+    let mut r = r.take(limit.unwrap_or(u64::MAX));
+    let mut kept = Vec::new();
+    let mut buf = vec![0u8; 64 << 10];
+    loop {
+        let n = read(&mut r, &mut buf)?;
+        if n == 0 {
+            return Ok(kept);
+        }
+        kept.extend_from_slice(&buf[..n]);
+        match Header::parse(&kept, &Limits::default()) {
+            Ok(_) => break,
+            Err(Error::Truncated { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    let rest = read_stream_body(&mut r, kept.len() as u64)?;
+    kept.extend_from_slice(&rest);
+    Ok(kept)
+}
+
+/// The rest of a stream whose first `have` bytes were read, within the
+/// memory budget.
+fn read_stream_body(r: &mut impl Read, have: u64) -> Result<Vec<u8>> {
+    let budget = lfw::field::memory::budget();
+    let mut rest = Vec::new();
+    r.take(budget.saturating_sub(have).saturating_add(1))
+        .read_to_end(&mut rest)?;
+    let total = have + rest.len() as u64;
+    if total > budget {
+        return Err(Error::Limit {
+            what: "bytes of the stream read into memory (memory budget)",
+            value: total,
+            limit: budget,
+        });
+    }
+    Ok(rest)
+}
+
 /// Reads a stream from `r` (at most `limit` bytes). A Haar tree stream is
 /// fed to the incremental decoder piece by piece as it arrives; the bytes
 /// are kept only until the header shows whether the stream is one (others,
-/// version 2 streams included, are read whole).
+/// version 2 streams included, are read whole, through [`read_stream`]'s
+/// header check and within the memory budget).
 fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Input> {
+    if !incremental {
+        return read_stream(r, limit).map(Input::Bytes);
+    }
     let mut r = r.take(limit.unwrap_or(u64::MAX));
     let mut kept = Vec::new();
-    if !incremental {
-        r.read_to_end(&mut kept)?;
-        return Ok(Input::Bytes(kept));
-    }
     let mut dec = IncrementalDecoder::new(Limits::default());
     let mut buf = vec![0u8; 64 << 10];
     // Until the header is whole: keep the bytes, feed nothing.
@@ -521,7 +565,8 @@ fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Inp
         match Header::parse(&kept, &Limits::default()) {
             Ok(h) if is_haar(&h) => break,
             Ok(_) => {
-                r.read_to_end(&mut kept)?;
+                let rest = read_stream_body(&mut r, kept.len() as u64)?;
+                kept.extend_from_slice(&rest);
                 return Ok(Input::Bytes(kept));
             }
             Err(Error::Truncated { .. }) => continue,

@@ -58,6 +58,7 @@ pub struct Bench {
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
     /// Width (columns, along x2) and height (rows, along x1) in pixels.
+    #[serde(deserialize_with = "exact")]
     pub pixels: [usize; 2],
     /// World extent of the image plane along x1; pixels are square.
     pub height: f64,
@@ -93,9 +94,41 @@ impl Default for SamplingSpec {
 #[serde(deny_unknown_fields)]
 pub struct FieldPlacement {
     /// World coordinate of the first sample centre on `x1, x2, d1, d2`.
+    #[serde(deserialize_with = "exact")]
     pub lo: [f64; 4],
     /// World coordinate of the last sample centre on `x1, x2, d1, d2`.
+    #[serde(deserialize_with = "exact")]
     pub hi: [f64; 4],
+}
+
+/// An array of exactly `N` values (serde's own arrays ignore extra ones
+/// in TOML: `pixels = [8, 8, 8]` would read as `[8, 8]`).
+fn exact<'de, D, T, const N: usize>(d: D) -> std::result::Result<[T; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: serde::Deserialize<'de>,
+{
+    let v: Vec<T> = serde::Deserialize::deserialize(d)?;
+    let n = v.len();
+    v.try_into().map_err(|_| {
+        serde::de::Error::invalid_length(n, &format!("an array of {N} values").as_str())
+    })
+}
+
+/// A TOML error as one line: the message, and the line and column where
+/// the parser stopped (the error's own text spans several lines).
+fn toml_error(text: &str, e: &toml::de::Error) -> Error {
+    let at = e
+        .span()
+        .and_then(|s| text.get(..s.start))
+        .map(|before| {
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!(" line {line}, column {col}:")
+        })
+        .unwrap_or_else(|| ":".into());
+    let msg = e.message().split_whitespace().collect::<Vec<_>>().join(" ");
+    Error::param(format!("bench file{at} {msg}"))
 }
 
 fn check_finite(what: &str, v: f64) -> Result<()> {
@@ -111,23 +144,46 @@ fn check_finite(what: &str, v: f64) -> Result<()> {
 impl Bench {
     /// Parses and validates a bench from TOML text.
     pub fn from_toml_str(text: &str) -> Result<Bench> {
-        let bench: Bench =
-            toml::from_str(text).map_err(|e| Error::param(format!("bench file: {e}")))?;
+        let bench: Bench = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
         bench.validate()?;
         Ok(bench)
     }
 
     /// Reads, parses and validates a bench file.
     pub fn from_path(path: &Path) -> Result<Bench> {
+        use std::io::Read;
+        const MAX: u64 = 1 << 20;
+        let too_big = |value| Error::Limit {
+            what: "bench file bytes",
+            value,
+            limit: MAX,
+        };
         let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-        if meta.len() > 1 << 20 {
-            return Err(Error::Limit {
-                what: "bench file bytes",
-                value: meta.len(),
-                limit: 1 << 20,
-            });
+        if meta.is_dir() {
+            return Err(Error::param(format!(
+                "{}: is a folder, not a bench file",
+                path.display()
+            )));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        if meta.len() > MAX {
+            return Err(too_big(meta.len()));
+        }
+        // Read at most one byte past the cap: a device or a pipe
+        // (`/dev/zero`) reports length 0 and never ends.
+        let mut raw = Vec::new();
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX + 1).read_to_end(&mut raw))
+            .map_err(|e| Error::io(path, e))?;
+        if raw.len() as u64 > MAX {
+            return Err(too_big(raw.len() as u64));
+        }
+        let text = String::from_utf8(raw).map_err(|e| {
+            Error::param(format!(
+                "{}: bench file is not UTF-8 text (byte {})",
+                path.display(),
+                e.utf8_error().valid_up_to()
+            ))
+        })?;
         Self::from_toml_str(&text).map_err(|e| match e {
             Error::Param(m) => Error::param(format!("{}: {m}", path.display())),
             e => e,

@@ -342,6 +342,12 @@ impl Header {
                 Ok(())
             }
         };
+        // The magic first, on whatever part of it has arrived: a reader of
+        // a pipe learns after 8 bytes that the input is not a stream.
+        let m = bytes.len().min(8);
+        if bytes[..m] != MAGIC[..m] {
+            return Err(Error::format(0, "not an .lfw stream (bad magic)"));
+        }
         need(16)?;
         if bytes[..8] != MAGIC {
             return Err(Error::format(0, "not an .lfw stream (bad magic)"));

@@ -1,0 +1,264 @@
+//! Hostile input, round two (issue 17): unbounded reads of pipes and
+//! devices, allocations sized by a header or by the user, damaged streams
+//! through the renderers, `--force` on what is not a regular file or is an
+//! input, and the smaller cases. Every refusal is one line on stderr and
+//! exit code 2, never an abort, a hang or a silent success.
+
+mod common;
+
+use common::{field_u8, lfw_cli};
+use lfw::stream::{encode, EncodeOptions, Header, Limits, Rate};
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// The bench of the tests: a small perspective camera.
+const BENCH: &str = "\
+[camera]
+pixels = [16, 16]
+height = 1.0
+
+[[element]]
+type = \"transport\"
+v = [0, 0, 2.0]
+";
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit code 2 and exactly one line on stderr that contains every one of `words`.
+#[track_caller]
+fn refused(o: &Output, words: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "exit code: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one-line message: {e}");
+    for w in words {
+        assert!(e.contains(w), "'{w}' missing from: {e}");
+    }
+}
+
+/// Runs `lfw args` in `dir` with `stdin` read from the file `input`
+/// (a device such as `/dev/zero`), killed after 60 s: a command that reads
+/// its input without end fails the test instead of hanging it.
+fn lfw_from(dir: &Path, args: &[&str], input: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(dir)
+        .args(args)
+        .stdin(std::fs::File::open(input).unwrap())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("lfw {args:?} < {input}: still reading after 60 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A small real stream (Haar, several chunks) and the field's `.npy`.
+fn small_stream(dir: &Path) -> (String, Vec<u8>) {
+    let lf = field_u8([4, 4, 16, 16], 3, 7);
+    let opts = EncodeOptions {
+        rate: Rate::Quality(60),
+        chunk_nodes: 6,
+        ..EncodeOptions::default()
+    };
+    let bytes = encode(&lf, &opts).unwrap().bytes;
+    let p = dir.join("small.lfw");
+    std::fs::write(&p, &bytes).unwrap();
+    (p.to_string_lossy().into_owned(), bytes)
+}
+
+fn write_bench(dir: &Path, text: &str) -> String {
+    let p = dir.join("cam.toml");
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+/// A valid header (CRC and all) for `dims` x `channels`, as a stream
+/// prefix that holds no chunk: every check passes, the sizes are a claim.
+fn forged_header(dims: [usize; 4], channels: usize) -> Vec<u8> {
+    let lf = field_u8([2, 2, 4, 4], channels, 3);
+    let bytes = encode(&lf, &EncodeOptions::default()).unwrap().bytes;
+    let mut h = Header::parse(&bytes, &Limits::default()).unwrap();
+    h.dims = dims;
+    h.channels = channels;
+    h.levels = lfw::tree::Layout::new(dims).levels();
+    h.total_nodes = 1;
+    h.total_chunks = 1;
+    let out = h.to_bytes();
+    // The forged header is one the reader accepts.
+    let back = Header::parse(&out, &Limits::default()).unwrap();
+    assert_eq!(back.dims, dims);
+    out
+}
+
+// ---------- item 4: unbounded reads ----------
+
+#[cfg(target_os = "linux")]
+#[test]
+fn garbage_on_stdin_or_devices_is_refused_at_the_magic() {
+    let t = tempfile::tempdir().unwrap();
+    let (stream, _) = small_stream(t.path());
+    let bench = write_bench(t.path(), BENCH);
+    for dev in ["/dev/zero", "/dev/urandom"] {
+        let r = lfw_from(t.path(), &["decode", "-", "-o", "x.npy"], dev);
+        refused(&r, &["bad magic"]);
+        let r = lfw_from(
+            t.path(),
+            &["render", "-", "--bench", &bench, "-o", "x.png"],
+            dev,
+        );
+        refused(&r, &["bad magic"]);
+        let r = lfw_from(t.path(), &["info", dev], "/dev/null");
+        refused(&r, &["bad magic"]);
+        // A bench file has a natural size: 1 MiB.
+        let r = lfw_from(
+            t.path(),
+            &["render", &stream, "--bench", dev, "-o", "x.png"],
+            "/dev/null",
+        );
+        refused(&r, &["bench file bytes", "1048576"]);
+        assert!(!t.path().join("x.png").exists() && !t.path().join("x.npy").exists());
+    }
+    // The stream itself still reads from a pipe, and `info` from a device-like path.
+    let r = lfw_from(t.path(), &["decode", "-", "-o", "ok.npy"], &stream);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r = lfw_from(t.path(), &["info", "/dev/stdin"], &stream);
+    assert!(r.status.success(), "{}", stderr(&r));
+}
+
+// ---------- items 1 and 5: allocations sized by a header or the user ----------
+
+#[test]
+fn huge_header_claims_are_a_limit_not_an_abort() {
+    let t = tempfile::tempdir().unwrap();
+    let bench = write_bench(t.path(), BENCH);
+    for (name, dims, c) in [
+        ("long.lfw", [u32::MAX as usize, 1, 1, 1], 4),
+        ("big.lfw", [256, 256, 256, 1024], 1),
+    ] {
+        let p = t.path().join(name);
+        std::fs::write(&p, forged_header(dims, c)).unwrap();
+        let p = p.to_str().unwrap();
+        let r = lfw_cli(t.path(), &["info", p], None);
+        assert!(r.status.success(), "{}", stderr(&r));
+        for salvage in [false, true] {
+            let mut args = vec!["decode", p, "-o", "o.npy", "--memory", "1G"];
+            if salvage {
+                args.push("--salvage");
+            }
+            let r = lfw_cli(t.path(), &args, None);
+            refused(&r, &["memory budget", "limit 1073741824"]);
+            assert!(!t.path().join("o.npy").exists());
+        }
+        // Rendering a small image needs point queries only: no plane, no
+        // table as long as the claimed axis.
+        let r = lfw_cli(
+            t.path(),
+            &[
+                "render", p, "--bench", &bench, "-o", "r.png", "--force", "--memory", "1G",
+            ],
+            None,
+        );
+        assert!(r.status.success(), "{name}: {}", stderr(&r));
+    }
+}
+
+#[test]
+fn synthetic_scenes_and_imports_respect_the_budget() {
+    let t = tempfile::tempdir().unwrap();
+    let r = lfw_cli(
+        t.path(),
+        &[
+            "encode",
+            "synth:planes@4294967296,1,1,1",
+            "-o",
+            "s.lfw",
+            "--memory",
+            "1G",
+        ],
+        None,
+    );
+    refused(&r, &["synthetic field", "memory budget"]);
+    assert!(!t.path().join("s.lfw").exists());
+    // A small scene still fits a small budget.
+    let r = lfw_cli(
+        t.path(),
+        &[
+            "encode",
+            "synth:planes@2,2,8,8",
+            "-o",
+            "s.lfw",
+            "--memory",
+            "64M",
+        ],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    // A bad budget is refused before anything runs.
+    for bad in ["lots", "0", "-5G"] {
+        let flag = format!("--memory={bad}");
+        let r = lfw_cli(t.path(), &["info", "s.lfw", &flag], None);
+        refused(&r, &["--memory", bad]);
+    }
+}
+
+/// A PNG of `w` x `h` gray pixels whose data is a few garbage bytes: the
+/// size is only a claim, made in a file of about 70 bytes.
+fn png_bomb(w: u32, h: u32) -> Vec<u8> {
+    fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+        let mut c = kind.to_vec();
+        c.extend_from_slice(data);
+        out.extend_from_slice(&c);
+        out.extend_from_slice(&crc32fast::hash(&c).to_be_bytes());
+    }
+    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&w.to_be_bytes());
+    ihdr.extend_from_slice(&h.to_be_bytes());
+    ihdr.extend_from_slice(&[8, 0, 0, 0, 0]); // 8-bit gray, no interlace
+    chunk(&mut out, b"IHDR", &ihdr);
+    chunk(&mut out, b"IDAT", &[0x78, 0x01, 0, 0, 0, 0]);
+    chunk(&mut out, b"IEND", &[]);
+    out
+}
+
+#[test]
+fn png_bombs_are_refused_before_decoding() {
+    let t = tempfile::tempdir().unwrap();
+    let dir = t.path().join("bombs");
+    std::fs::create_dir(&dir).unwrap();
+    for r in 0..3 {
+        for c in 0..3 {
+            std::fs::write(
+                dir.join(format!("view_{r:02}_{c:02}.png")),
+                png_bomb(20000, 20000),
+            )
+            .unwrap();
+        }
+    }
+    // 9 views of 400 MB: 3.6 GB declared, against a 1 GiB budget.
+    let r = lfw_cli(
+        t.path(),
+        &[
+            "encode",
+            dir.to_str().unwrap(),
+            "-o",
+            "b.lfw",
+            "--memory",
+            "1G",
+        ],
+        None,
+    );
+    refused(&r, &["memory budget", "3600000000"]);
+    assert!(!t.path().join("b.lfw").exists());
+}
