@@ -262,3 +262,103 @@ fn png_bombs_are_refused_before_decoding() {
     refused(&r, &["memory budget", "3600000000"]);
     assert!(!t.path().join("b.lfw").exists());
 }
+
+// ---------- item 2: damaged streams through the renderers ----------
+
+/// A stream with one bit flipped in the payload of chunk `which` (from the
+/// end: 1 is the last), and that chunk's byte offset.
+fn damaged(coder: lfw::stream::Coder, which: usize) -> (Vec<u8>, u64) {
+    let lf = field_u8([4, 4, 16, 16], 3, 11);
+    let opts = EncodeOptions {
+        rate: Rate::Quality(60),
+        chunk_nodes: 6,
+        coder,
+        ..EncodeOptions::default()
+    };
+    let mut b = encode(&lf, &opts).unwrap().bytes;
+    let chunks = lfw::stream::reader::scan(&b, &Limits::default(), false)
+        .unwrap()
+        .chunks;
+    assert!(chunks.len() > which, "{} chunks", chunks.len());
+    let c = chunks[chunks.len() - which];
+    let p = c.payload_range();
+    b[p.start + p.len() / 2] ^= 0x10;
+    (b, c.offset)
+}
+
+#[test]
+fn damaged_streams_do_not_render_silently() {
+    use lfw::stream::Coder;
+    let t = tempfile::tempdir().unwrap();
+    let bench = write_bench(t.path(), BENCH);
+    for (coder, which) in [(Coder::Zstd, 1), (Coder::Range, 1), (Coder::Zstd, 3)] {
+        let (bytes, offset) = damaged(coder, which);
+        let bad = t.path().join("bad.lfw");
+        std::fs::write(&bad, &bytes).unwrap();
+        let bad = bad.to_str().unwrap();
+        let at = format!("byte {offset}");
+        let case = format!("{coder:?}, chunk -{which}");
+        // decode refuses it: the renderers must agree.
+        let r = lfw_cli(t.path(), &["decode", bad, "-o", "d.npy"], None);
+        refused(&r, &["checksum", &at]);
+        let render = ["render", bad, "--bench", &bench, "-o", "r.png"];
+        let sequence = [
+            "sequence",
+            bad,
+            "--bench",
+            &bench,
+            "--sweep",
+            "0.v3=1.5:2.5",
+            "--frames",
+            "2",
+            "-o",
+            "seq",
+        ];
+        let progressive = ["progressive", bad, "--bench", &bench, "-o", "prog"];
+        for (args, out) in [
+            (&render[..], "r.png"),
+            (&sequence[..], "seq"),
+            (&progressive[..], "prog"),
+        ] {
+            let r = lfw_cli(t.path(), args, None);
+            refused(&r, &["checksum", &at]);
+            let out = t.path().join(out);
+            let n = std::fs::read_dir(&out).map_or(0, |e| e.count());
+            assert!(!out.is_file() && n == 0, "{case}: {args:?} wrote {out:?}");
+            // --salvage renders what is intact and says what was lost.
+            let mut args = args.to_vec();
+            args.push("--salvage");
+            let r = lfw_cli(t.path(), &args, None);
+            let e = stderr(&r);
+            assert!(r.status.success(), "{case}: {args:?}: {e}");
+            assert!(
+                e.contains("--salvage") && e.contains(&format!("[{offset}]")),
+                "{case}: {args:?}: {e}"
+            );
+        }
+        assert!(t.path().join("r.png").exists());
+        assert!(t.path().join("seq/frame_0001.png").exists());
+        assert!(t.path().join("prog/prefix_100pct.png").exists());
+        // Stdin: refused without --salvage, rendered with it.
+        let r = lfw_cli(
+            t.path(),
+            &["render", "-", "--bench", &bench, "-o", "s.png"],
+            Some(&bytes),
+        );
+        assert_eq!(r.status.code(), Some(2), "{case}: {}", stderr(&r));
+        let r = lfw_cli(
+            t.path(),
+            &["render", "-", "--bench", &bench, "-o", "s.png", "--salvage"],
+            Some(&bytes),
+        );
+        assert!(r.status.success(), "{case}: {}", stderr(&r));
+        for p in ["r.png", "s.png", "seq", "prog"] {
+            let p = t.path().join(p);
+            if p.is_dir() {
+                std::fs::remove_dir_all(&p).unwrap();
+            } else {
+                std::fs::remove_file(&p).unwrap();
+            }
+        }
+    }
+}

@@ -3,14 +3,14 @@
 //! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
 use super::util;
 use super::util::outln;
-use lfw::decode::Decoder;
+use lfw::decode::{DecodeOptions, Decoder};
 use lfw::field::{self, LightField, RaySource, Samples};
 use lfw::optics::Bench;
 use lfw::render::{render_f32, Frame};
 use lfw::stream::incremental::IncrementalDecoder;
 use lfw::stream::lazy::LazyDecoder;
 use lfw::stream::mmap::MappedFile;
-use lfw::stream::{Header, Limits};
+use lfw::stream::{ChunkInfo, Header, Limits};
 use lfw::transform::Wavelet;
 use lfw::{Error, Result};
 use std::io::Read;
@@ -53,6 +53,10 @@ pub struct Args {
     /// single-layer re-encode of the same size (slow: one --bpp search each).
     #[arg(long, requires = "original")]
     reencode: bool,
+    /// Render around damaged chunks instead of failing (their nodes are
+    /// lost; stderr says which).
+    #[arg(long)]
+    salvage: bool,
     /// Overwrite existing frames.
     #[arg(long)]
     force: bool,
@@ -118,17 +122,60 @@ enum Opened<'a> {
 }
 
 impl<'a> Opened<'a> {
-    fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
+    /// Opens `bytes`. A damaged stream is an error, as in `lfw decode`
+    /// (the chunk-lazy reader checks every payload's CRC up front, since
+    /// its queries would otherwise render around the damage silently),
+    /// unless `salvage`: then the in-memory decoder in salvage mode, whose
+    /// [`Opened::lost`] lists what was lost.
+    fn open(bytes: &'a [u8], salvage: bool) -> Result<Opened<'a>> {
         let h = Header::parse(bytes, &Limits::default())?;
+        let opts = DecodeOptions {
+            salvage,
+            ..DecodeOptions::default()
+        };
         if !is_haar(&h) {
-            let d = Decoder::new(bytes)?;
+            let d = Decoder::with_options(bytes, opts)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))
-        } else if h.layers > 1 {
-            Ok(Opened::Memory(Box::new(Decoder::new(bytes)?)))
+        } else if h.layers > 1 || salvage {
+            Ok(Opened::Memory(Box::new(Decoder::with_options(
+                bytes, opts,
+            )?)))
         } else {
-            Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
+            let d = LazyDecoder::new(bytes)?;
+            check_payloads(bytes, &d.index().chunks)?;
+            Ok(Opened::Lazy(Box::new(d)))
         }
+    }
+    /// Byte offsets of the chunks lost to damage: those the salvage
+    /// decoder skipped, or those the lazy reader's queries found damaged.
+    fn lost(&self) -> Vec<u64> {
+        match self {
+            Opened::Lazy(d) => d
+                .damaged()
+                .iter()
+                .filter_map(|&k| d.index().chunks.get(k as usize).map(|c| c.offset))
+                .collect(),
+            Opened::Memory(d) | Opened::Field(d, _) => d.usage().lost_chunks.clone(),
+        }
+    }
+    /// An error when chunks were lost and `salvage` is off (the message of
+    /// `lfw decode`: the chunk and its byte offset).
+    fn check_damage(&self, salvage: bool) -> Result<()> {
+        let lost = self.lost();
+        match lost.first() {
+            Some(&offset) if !salvage => Err(damaged_error(self.chunk_at(offset), offset)),
+            _ => Ok(()),
+        }
+    }
+    /// Index of the chunk at byte `offset` (0 when unknown).
+    fn chunk_at(&self, offset: u64) -> u64 {
+        if let Opened::Lazy(d) = self {
+            if let Some(c) = d.index().chunks.iter().find(|c| c.offset == offset) {
+                return c.index;
+            }
+        }
+        0
     }
     fn source(&self) -> &dyn RaySource {
         match self {
@@ -152,6 +199,39 @@ impl<'a> Opened<'a> {
     }
 }
 
+/// The error for a damaged chunk found while rendering.
+fn damaged_error(chunk: u64, offset: u64) -> Error {
+    Error::Checksum { chunk, offset }
+}
+
+/// Every payload's CRC (lfw §4.1), in parallel: the first damaged chunk is
+/// an [`Error::Checksum`], as when `lfw decode` meets it.
+fn check_payloads(bytes: &[u8], chunks: &[ChunkInfo]) -> Result<()> {
+    use rayon::prelude::*;
+    let bad = chunks
+        .par_iter()
+        .filter(|c| {
+            !matches!(bytes.get(c.payload_range()),
+                Some(p) if crc32fast::hash(p) == c.header.payload_crc)
+        })
+        .min_by_key(|c| c.offset);
+    match bad {
+        Some(c) => Err(damaged_error(c.index, c.offset)),
+        None => Ok(()),
+    }
+}
+
+/// The stderr line of a salvaged render: what was lost.
+pub fn salvage_note(lost: &[u64]) {
+    if !lost.is_empty() {
+        eprintln!(
+            "lfw: --salvage: {} damaged chunk(s) rendered as missing (at byte offsets {:?})",
+            lost.len(),
+            lost
+        );
+    }
+}
+
 /// PSNR-YUV of `b` against `a` (PSNR over all channels below 3 channels).
 fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
     let m = lfw::metrics::compare(a, b)?;
@@ -160,9 +240,15 @@ fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
 
 /// The prefix's whole field against `orig`, and a single-layer encode of
 /// `orig` of at most `n` bytes with the stream's other settings.
-fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
+fn field_row(prefix: &[u8], n: u64, orig: &LightField, salvage: bool) -> Result<FieldRow> {
     use lfw::stream::{EncodeOptions, Rate};
-    let dec = Decoder::new(prefix)?;
+    let dec = Decoder::with_options(
+        prefix,
+        DecodeOptions {
+            salvage,
+            ..DecodeOptions::default()
+        },
+    )?;
     let h = dec.header().clone();
     let psnr_yuv = field_psnr(orig, &dec.decode_field()?)?;
     drop(dec);
@@ -241,7 +327,7 @@ pub fn run(args: Args) -> Result<()> {
     let frame = bench.frame()?;
     let map = MappedFile::open(&args.source)?;
     let total = map.len() as u64;
-    let full_dec = Opened::open(&map[..])?;
+    let full_dec = Opened::open(&map[..], args.salvage)?;
     let header = full_dec.header().clone();
     let (c, ty, peak) = (
         header.channels,
@@ -249,6 +335,8 @@ pub fn run(args: Args) -> Result<()> {
         header.sample_type.peak(),
     );
     let full = render(full_dec.source(), &frame)?;
+    full_dec.check_damage(args.salvage)?;
+    let lost = full_dec.lost();
     drop(full_dec);
     let mut original_field = None;
     let original = match &args.original {
@@ -286,10 +374,11 @@ pub fn run(args: Args) -> Result<()> {
     for (&f, path) in FRACTIONS.iter().zip(paths) {
         let n = ((total as f64 * f).ceil() as u64).min(total);
         let t = Instant::now();
-        let (img, used, chunks) = match Opened::open(&map[..n as usize]) {
+        let (img, used, chunks) = match Opened::open(&map[..n as usize], args.salvage) {
             Ok(dec) => {
                 let mut img = vec![0f32; frame.width * frame.height * c];
                 render_f32(dec.source(), &frame, &mut img)?;
+                dec.check_damage(args.salvage)?;
                 let (used, chunks) = dec.used();
                 (img, used, chunks)
             }
@@ -303,7 +392,7 @@ pub fn run(args: Args) -> Result<()> {
         let ms = t.elapsed().as_secs_f64() * 1e3;
         write_png(&path, &img, &frame, c, ty, args.force)?;
         let field = match &original_field {
-            Some(o) => Some(field_row(&map[..n as usize], n, o)?),
+            Some(o) => Some(field_row(&map[..n as usize], n, o, args.salvage)?),
             None => None,
         };
         rows.push(Row {
@@ -320,6 +409,9 @@ pub fn run(args: Args) -> Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
+    if args.salvage {
+        salvage_note(&lost);
+    }
     if args.json {
         return util::print_json(&Report {
             source: args.source,
@@ -473,16 +565,27 @@ impl Input {
     /// Calls `f` with a random-access source over the (prefix of the)
     /// stream, its header and the bytes it uses: the incremental decoder's
     /// view for a Haar stream on stdin, else the source [`Opened`] picks.
+    ///
+    /// A damaged stream is an error unless `salvage` (then a line on
+    /// stderr says what was lost); `f` gets a check to call before it
+    /// writes anything, which fails once a query has met damage.
     pub fn with_source<R>(
         &self,
-        f: impl FnOnce(&dyn RaySource, &Header, u64) -> Result<R>,
+        salvage: bool,
+        f: impl FnOnce(&dyn RaySource, &Header, u64, &dyn Fn() -> Result<()>) -> Result<R>,
     ) -> Result<R> {
         if let Input::Stdin(dec) = self {
             let v = dec.view()?;
-            return f(&v, v.header(), dec.bytes_used());
+            return f(&v, v.header(), dec.bytes_used(), &|| Ok(()));
         }
-        let opened = Opened::open(self.bytes().unwrap_or_default())?;
-        f(opened.source(), opened.header(), opened.used().0)
+        let opened = Opened::open(self.bytes().unwrap_or_default(), salvage)?;
+        let check = || opened.check_damage(salvage);
+        let r = f(opened.source(), opened.header(), opened.used().0, &check)?;
+        check()?;
+        if salvage {
+            salvage_note(&opened.lost());
+        }
+        Ok(r)
     }
 }
 

@@ -31,6 +31,10 @@ pub struct Common {
     /// A prefix of a `.lfw` stream (`--bytes N` or `--fraction F`).
     #[command(flatten)]
     pub prefix: PrefixArgs,
+    /// Render around damaged chunks of a `.lfw` stream instead of failing
+    /// (their nodes are lost; stderr says which).
+    #[arg(long)]
+    pub salvage: bool,
     /// Overwrite existing outputs.
     #[arg(long)]
     pub force: bool,
@@ -191,23 +195,27 @@ enum Source {
 }
 
 impl Source {
-    /// Calls `f` with the rays, the sample type and (streams) the bytes used.
+    /// Calls `f` with the rays, the sample type, (streams) the bytes used,
+    /// and a check that fails once a query met a damaged chunk (call it
+    /// before writing: [`Input::with_source`]).
     fn with_rays<R>(
         &self,
-        f: impl FnOnce(&dyn RaySource, SampleType, Option<u64>) -> Result<R>,
+        salvage: bool,
+        f: impl FnOnce(&dyn RaySource, SampleType, Option<u64>, &dyn Fn() -> Result<()>) -> Result<R>,
     ) -> Result<R> {
         match self {
-            Source::Field(lf) => f(lf, lf.sample_type(), None),
-            Source::Stream(input) => {
-                input.with_source(|rays, header, used| f(rays, header.sample_type, Some(used)))
-            }
+            Source::Field(lf) => f(lf, lf.sample_type(), None, &|| Ok(())),
+            Source::Stream(input) => input.with_source(salvage, |rays, header, used, check| {
+                f(rays, header.sample_type, Some(used), check)
+            }),
         }
     }
 }
 
 fn open_source(c: &Common) -> Result<Source> {
     if c.source == "-" || c.source.ends_with(".lfw") {
-        let input = Input::open(Path::new(&c.source), &c.prefix, true)?;
+        // Salvage needs the bytes (the incremental reader of stdin is strict).
+        let input = Input::open(Path::new(&c.source), &c.prefix, !c.salvage)?;
         return Ok(Source::Stream(input));
     }
     if c.prefix.is_set() {
@@ -322,13 +330,14 @@ pub fn run(args: Args) -> Result<()> {
     let t0 = Instant::now();
     let bench = load_bench(&args.common)?;
     let src = open_source(&args.common)?;
-    let r = src.with_rays(|lf, ty, used| {
+    let r = src.with_rays(args.common.salvage, |lf, ty, used, check| {
         // Reading the source (and decoding it, where the stream needs that)
         // is done by now: the render below only samples it.
         let load_ms = t0.elapsed().as_secs_f64() * 1e3;
         let (bench, focus) = focus_bench(&bench, args.focus_disparity, args.focus_depth, lf)?;
         let fr = bench.frame()?;
         let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
+        check()?;
         st.require_hits()?;
         write_png(
             &args.output,
@@ -412,10 +421,11 @@ pub fn run_sequence(args: SequenceArgs) -> Result<()> {
     let src = open_source(&args.common)?;
     let pb = util::progress(args.frames as u64, "rendering");
     let mut reports = Vec::with_capacity(args.frames);
-    src.with_rays(|lf, ty, used| {
+    src.with_rays(args.common.salvage, |lf, ty, used, check| {
         for (k, (b, path)) in benches.iter().zip(&paths).enumerate() {
             let fr = b.frame()?;
             let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
+            check()?;
             if st.hits == 0 {
                 pb.suspend(|| eprintln!("lfw: frame {k}: no ray hits the field (background only)"));
             }
