@@ -362,3 +362,99 @@ fn damaged_streams_do_not_render_silently() {
         }
     }
 }
+
+// ---------- item 8: --force on what is not a regular file, or is an input ----------
+
+#[cfg(unix)]
+#[test]
+fn force_replaces_regular_files_only_and_never_an_input() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let npy = d.join("in.npy");
+    lfw::field::save_npy(&field_u8([2, 2, 8, 8], 3, 5), &npy, false).unwrap();
+    let npy_bytes = std::fs::read(&npy).unwrap();
+    let (stream, stream_bytes) = small_stream(d);
+    let npy_s = npy.to_str().unwrap();
+    // The output is the input, by name or through a hard link.
+    std::fs::hard_link(&npy, d.join("alias.npy")).unwrap();
+    std::fs::hard_link(&stream, d.join("alias.lfw")).unwrap();
+    std::fs::hard_link(&stream, d.join("stream.npy")).unwrap();
+    for args in [
+        vec!["encode", npy_s, "-o", npy_s, "--force"],
+        vec!["encode", npy_s, "-o", "alias.npy", "--force"],
+        vec![
+            "render", &stream, "--bench", &bench, "-o", &stream, "--force",
+        ],
+        vec![
+            "render",
+            &stream,
+            "--bench",
+            &bench,
+            "-o",
+            "alias.lfw",
+            "--force",
+        ],
+        vec![
+            "render", &stream, "--bench", &bench, "-o", &bench, "--force",
+        ],
+        vec!["decode", "alias.lfw", "-o", "stream.npy", "--force"],
+    ] {
+        let r = lfw_cli(d, &args, None);
+        refused(&r, &["is the input"]);
+    }
+    assert_eq!(std::fs::read(&npy).unwrap(), npy_bytes, "input kept");
+    assert_eq!(std::fs::read(&stream).unwrap(), stream_bytes, "input kept");
+    assert!(std::fs::read(&bench).unwrap().starts_with(b"[camera]"));
+    // Things that are not regular files: a symlink (to a regular file, and
+    // dangling), a folder, a FIFO.
+    let target = d.join("target.png");
+    std::fs::write(&target, b"keep").unwrap();
+    std::os::unix::fs::symlink(&target, d.join("link.png")).unwrap();
+    std::os::unix::fs::symlink(d.join("nowhere.png"), d.join("dangling.png")).unwrap();
+    std::fs::create_dir(d.join("folder.png")).unwrap();
+    let fifo = Command::new("mkfifo")
+        .arg(d.join("fifo.png"))
+        .status()
+        .is_ok_and(|s| s.success());
+    let mut outs = vec![
+        ("link.png", "symbolic link"),
+        ("dangling.png", "symbolic link"),
+        ("folder.png", "folder"),
+    ];
+    if fifo {
+        outs.push(("fifo.png", "device, pipe or socket"));
+    } else {
+        eprintln!("SKIPPED the FIFO case: no mkfifo here");
+    }
+    for (out, kind) in outs {
+        let r = lfw_cli(
+            d,
+            &["render", &stream, "--bench", &bench, "-o", out, "--force"],
+            None,
+        );
+        refused(&r, &[kind, "regular files only"]);
+        let r = lfw_cli(d, &["encode", npy_s, "-o", out, "--force"], None);
+        refused(&r, &[kind]);
+        let m = std::fs::symlink_metadata(d.join(out)).unwrap();
+        assert!(!m.file_type().is_file(), "{out} was replaced by a file");
+    }
+    assert_eq!(std::fs::read(&target).unwrap(), b"keep");
+    assert!(!d.join("nowhere.png").exists());
+    // A regular file is still replaced with --force.
+    let r = lfw_cli(
+        d,
+        &[
+            "render",
+            &stream,
+            "--bench",
+            &bench,
+            "-o",
+            "target.png",
+            "--force",
+        ],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_ne!(std::fs::read(&target).unwrap(), b"keep");
+}

@@ -56,7 +56,7 @@ struct Report<'a> {
 pub fn run(a: Args) -> Result<()> {
     let npy = a.output.extension().is_some_and(|e| e == "npy");
     if npy {
-        util::check_output(&a.output, a.force)?;
+        util::check_output_of(&a.output, a.force, &[&a.input])?;
     }
     let input = Input::open(&a.input, &a.prefix, false)?;
     let bytes = input.bytes().unwrap_or_default();

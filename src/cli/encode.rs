@@ -172,7 +172,7 @@ struct Report<'a> {
 
 /// Runs `lfw encode`.
 pub fn run(a: Args) -> Result<()> {
-    util::check_output(&a.output, a.force)?;
+    util::check_output_of(&a.output, a.force, &[std::path::Path::new(&a.input)])?;
     let wavelets = match (&a.wavelet, a.lossless) {
         (Some(w), _) => parse_wavelets(w)?,
         (None, true) => [Wavelet::Cdf53; 2],

@@ -367,7 +367,11 @@ pub fn run(args: Args) -> Result<()> {
         })
         .collect();
     for p in &paths {
-        util::check_output(p, args.force)?;
+        let mut inputs = vec![args.source.as_path(), &args.bench];
+        if let Some(o) = &args.original {
+            inputs.push(Path::new(o));
+        }
+        util::check_output_of(p, args.force, &inputs)?;
     }
     let pb = util::progress(FRACTIONS.len() as u64, "prefixes");
     let mut rows = Vec::new();

@@ -326,7 +326,8 @@ fn report(
 
 /// `lfw render`.
 pub fn run(args: Args) -> Result<()> {
-    util::check_output(&args.output, args.common.force)?;
+    let inputs = [Path::new(&args.common.source), &args.common.bench];
+    util::check_output_of(&args.output, args.common.force, &inputs)?;
     let t0 = Instant::now();
     let bench = load_bench(&args.common)?;
     let src = open_source(&args.common)?;
@@ -416,7 +417,8 @@ pub fn run_sequence(args: SequenceArgs) -> Result<()> {
         .map(|k| args.output.join(format!("frame_{k:04}.png")))
         .collect();
     for p in &paths {
-        util::check_output(p, args.common.force)?;
+        let inputs = [Path::new(&args.common.source), &args.common.bench];
+        util::check_output_of(p, args.common.force, &inputs)?;
     }
     let src = open_source(&args.common)?;
     let pb = util::progress(args.frames as u64, "rendering");

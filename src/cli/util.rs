@@ -3,12 +3,47 @@ use lfw::{Error, Result};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Fails with [`Error::Exists`] when `path` exists and `force` is false.
+/// Fails with [`Error::Exists`] when `path` exists and `force` is false,
+/// and, even with `force`, when it is not a regular file
+/// ([`lfw::field::check_output`]).
 pub fn check_output(path: &Path, force: bool) -> Result<()> {
-    if !force && path.exists() {
-        return Err(Error::Exists(path.to_path_buf()));
+    lfw::field::check_output(path, force)
+}
+
+/// [`check_output`], and an error when `path` is one of `inputs` (the same
+/// file by device and inode, whatever the names): `--force` must not
+/// destroy what the command reads.
+pub fn check_output_of(path: &Path, force: bool, inputs: &[&Path]) -> Result<()> {
+    check_output(path, force)?;
+    let Ok(out) = std::fs::metadata(path) else {
+        return Ok(());
+    };
+    for input in inputs {
+        if std::fs::metadata(input).is_ok_and(|m| same_file(&out, &m)) {
+            return Err(Error::io(
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    format!(
+                        "is the input {}: write the output under another name",
+                        input.display()
+                    ),
+                ),
+            ));
+        }
     }
     Ok(())
+}
+
+#[cfg(unix)]
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    a.dev() == b.dev() && a.ino() == b.ino()
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata) -> bool {
+    false
 }
 
 /// Writes a file through a temporary sibling and a rename, so an interrupted

@@ -173,11 +173,10 @@ pub fn write(field: &LightField, w: &mut impl Write) -> Result<()> {
 
 /// Saves `field` to `path` as `.npy` (through a temporary file and a
 /// rename), plus the geometry sidecar when the geometry is not the default.
-/// Fails with [`Error::Exists`] if `path` exists and `force` is false.
+/// Fails with [`Error::Exists`] if `path` exists and `force` is false,
+/// and replaces only a regular file ([`super::check_output`]).
 pub fn save(field: &LightField, path: &Path, force: bool) -> Result<()> {
-    if !force && path.exists() {
-        return Err(Error::Exists(path.to_path_buf()));
-    }
+    super::check_output(path, force)?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -382,7 +382,8 @@ pub fn encode_view(
 
 /// Writes every view of `field` into `dir` as `view_RR_CC.png` (creating
 /// `dir` if needed), in parallel. Without `force`, fails with
-/// [`Error::Exists`] before writing anything if any of those files exists.
+/// [`Error::Exists`] before writing anything if any of those files exists;
+/// with `force`, only regular files are replaced ([`super::check_output`]).
 pub fn export_views(field: &LightField, dir: &Path, force: bool) -> Result<()> {
     export_views_with(field, dir, force, &|_| {})
 }
@@ -400,10 +401,8 @@ pub fn export_views_with(
         .flat_map(|r| (0..d[1]).map(move |c| (r, c)))
         .map(|(r, c)| (r, c, dir.join(view_name(d, r, c))))
         .collect();
-    if !force {
-        if let Some((_, _, p)) = jobs.iter().find(|j| j.2.exists()) {
-            return Err(Error::Exists(p.clone()));
-        }
+    for (_, _, p) in &jobs {
+        super::check_output(p, force)?;
     }
     jobs.par_iter().try_for_each(|(r, c, p)| {
         export_view(field, *r, *c, p)?;
