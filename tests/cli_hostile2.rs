@@ -458,3 +458,111 @@ fn force_replaces_regular_files_only_and_never_an_input() {
     assert!(r.status.success(), "{}", stderr(&r));
     assert_ne!(std::fs::read(&target).unwrap(), b"keep");
 }
+
+// ---------- item 10: the smaller ones ----------
+
+#[test]
+fn limit_messages_give_the_count_or_say_it_overflowed() {
+    let t = tempfile::tempdir().unwrap();
+    // 65536^3 x 3 channels = 844424930131968 samples: a count that fits.
+    let r = lfw_cli(
+        t.path(),
+        &["encode", "synth:planes@65536,65536,65536,1", "-o", "x.lfw"],
+        None,
+    );
+    refused(
+        &r,
+        &[
+            "samples in a light field is 844424930131968",
+            "limit 17179869184",
+        ],
+    );
+    // 2^32 x 2^32 x 2^32 x 3: more than u64 holds.
+    let r = lfw_cli(
+        t.path(),
+        &[
+            "encode",
+            "synth:planes@4294967296,4294967296,4294967296,1",
+            "-o",
+            "x.lfw",
+        ],
+        None,
+    );
+    refused(&r, &["overflow"]);
+    assert!(
+        !stderr(&r).contains("18446744073709551615"),
+        "{}",
+        stderr(&r)
+    );
+}
+
+#[test]
+fn bench_arrays_have_their_length_and_toml_errors_are_one_line() {
+    let t = tempfile::tempdir().unwrap();
+    let (stream, _) = small_stream(t.path());
+    let run = |text: &str| {
+        let bench = write_bench(t.path(), text);
+        lfw_cli(
+            t.path(),
+            &["render", &stream, "--bench", &bench, "-o", "r.png"],
+            None,
+        )
+    };
+    let r = run(&BENCH.replace("[16, 16]", "[8, 8, 8]"));
+    refused(&r, &["line 2", "invalid length 3", "2 values"]);
+    let r = run(&BENCH.replace("[16, 16]", "[8]"));
+    refused(&r, &["invalid length 1"]);
+    let r = run(
+        "[camera]\npixels = [16, 16]\nheight = 1.0\n[field]\nlo = [0, 0, 0]\nhi = [1, 1, 1, 1]\n",
+    );
+    refused(&r, &["line 5", "4 values"]);
+    // A syntax error: the TOML parser's own text spans several lines.
+    let r = run("[camera]\npixels = [16, 16\nheight = 1.0\n");
+    refused(&r, &["bench file line 3", "expected"]);
+    let r = run("[camera]\npixels = [16, 16]\nheight = 1.0\nheight = 2.0\n");
+    refused(&r, &["bench file line 4"]);
+    assert!(!t.path().join("r.png").exists());
+    let r = run(BENCH);
+    assert!(r.status.success(), "{}", stderr(&r));
+}
+
+/// lfw §3.1: the steps of the channels c >= C are written as 0.
+#[test]
+fn unused_steps_are_zero() {
+    for (c, rate) in [
+        (1, Rate::Quality(50)),
+        (3, Rate::Quality(70)),
+        (3, Rate::Lossless),
+    ] {
+        let lf = field_u8([2, 2, 8, 8], c, 9);
+        let b = encode(
+            &lf,
+            &EncodeOptions {
+                rate,
+                ..EncodeOptions::default()
+            },
+        )
+        .unwrap()
+        .bytes;
+        for k in 0..4 {
+            let s = f32::from_le_bytes(b[44 + 4 * k..48 + 4 * k].try_into().unwrap());
+            if k < c {
+                assert!(s > 0.0, "{c} channels, {rate:?}: step {k} is {s}");
+            } else {
+                assert_eq!(
+                    s.to_bits(),
+                    0,
+                    "{c} channels, {rate:?}: unused step {k} is {s}"
+                );
+            }
+        }
+        assert_eq!(
+            lfw::decode::Decoder::new(&b)
+                .unwrap()
+                .decode_field()
+                .unwrap()
+                .channels(),
+            c
+        );
+    }
+}

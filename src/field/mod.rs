@@ -521,21 +521,22 @@ pub fn checked_len(dims: [usize; 4], channels: usize) -> Result<u64> {
             "channels must be 1..=4, got {channels}"
         )));
     }
-    let mut n: u64 = channels as u64;
-    for (k, &d) in dims.iter().enumerate() {
-        if d == 0 {
-            return Err(Error::param(format!("axis {k} has zero samples")));
-        }
-        n = n
-            .checked_mul(d as u64)
-            .filter(|&n| n <= MAX_SAMPLES)
-            .ok_or(Error::Limit {
-                what: "samples in a light field",
-                value: u64::MAX,
-                limit: MAX_SAMPLES,
-            })?;
+    if let Some(k) = dims.iter().position(|&d| d == 0) {
+        return Err(Error::param(format!("axis {k} has zero samples")));
     }
-    Ok(n)
+    // In u128, saturating: the message gives the true count when it fits
+    // in u64 (u64::MAX, shown as an overflow, when it does not).
+    let n = dims
+        .iter()
+        .fold(channels as u128, |n, &d| n.saturating_mul(d as u128));
+    if n > MAX_SAMPLES as u128 {
+        return Err(Error::Limit {
+            what: "samples in a light field",
+            value: u64::try_from(n).unwrap_or(u64::MAX),
+            limit: MAX_SAMPLES,
+        });
+    }
+    Ok(n as u64)
 }
 
 #[cfg(test)]

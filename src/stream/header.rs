@@ -291,7 +291,9 @@ impl Header {
         b.push(self.coder.id());
         b.push(self.levels as u8);
         b.extend_from_slice(&self.offset.to_le_bytes());
-        for s in self.steps {
+        // lfw §3.1: the entries of channels c >= C are 0.
+        for (c, s) in self.steps.iter().enumerate() {
+            let s = if c < self.channels { *s } else { 0.0 };
             b.extend_from_slice(&s.to_le_bytes());
         }
         // Byte 60: 0 for a single layer (what 1.0 streams always held).
