@@ -47,6 +47,11 @@ pub struct Usage {
     pub layers_complete: usize,
     /// Byte offsets of the chunks lost to damage (salvage mode).
     pub lost_chunks: Vec<u64>,
+    /// Chunks lost besides those of `lost_chunks`: damage that destroyed
+    /// several chunk headers in a row hides where the later ones were, but
+    /// not how many there were (the header's chunk count, once the last
+    /// chunk is present; single-layer streams).
+    pub lost_unlocated: u64,
 }
 
 // The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
@@ -451,6 +456,16 @@ impl Decoder {
         usage.lost_chunks.extend_from_slice(&index.damaged_headers);
         usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
+        let at_end = index.chunks.last().is_some_and(|c| {
+            c.header.first_node.saturating_add(c.header.nodes) == header.total_nodes
+        });
+        if header.layers == 1 && at_end {
+            usage.lost_unlocated = header
+                .total_chunks
+                .saturating_sub(index.chunks.len() as u64)
+                .saturating_sub(index.damaged_headers.len() as u64);
+        }
+        usage.complete &= usage.lost_unlocated == 0;
         usage.levels_complete = if usage.complete {
             header.levels
         } else if usage.lost_chunks.is_empty() && min_level <= header.levels {

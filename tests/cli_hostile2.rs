@@ -566,3 +566,61 @@ fn unused_steps_are_zero() {
         );
     }
 }
+
+// ---------- item 6: salvage accounting ----------
+
+/// `decode --salvage --json` of `bytes`: (chunks decoded, lost offsets, lost without offset).
+fn salvaged(dir: &Path, bytes: &[u8]) -> (u64, Vec<u64>, u64) {
+    std::fs::write(dir.join("s.lfw"), bytes).unwrap();
+    let r = lfw_cli(
+        dir,
+        &["decode", "s.lfw", "-o", "s.npy", "--salvage", "--json", "--force"],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let j: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    let lost = j["lost_chunks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    (
+        j["chunks"].as_u64().unwrap(),
+        lost,
+        j["lost_unlocated"].as_u64().unwrap(),
+    )
+}
+
+#[test]
+fn salvage_recovers_every_intact_chunk_and_counts_the_lost() {
+    let t = tempfile::tempdir().unwrap();
+    let (_, bytes) = small_stream(t.path());
+    let chunks = lfw::stream::reader::scan(&bytes, &Limits::default(), false)
+        .unwrap()
+        .chunks;
+    let n = chunks.len() as u64;
+    assert!(n >= 6, "{n} chunks");
+    for k in 1..chunks.len() - 1 {
+        let c = chunks[k];
+        let mid = c.payload_range().start + c.payload_range().len() / 2;
+        // One byte deleted inside the payload: that chunk is lost, the next
+        // one (now a byte earlier than announced) is found again.
+        let mut b = bytes.clone();
+        b.remove(mid);
+        assert_eq!(salvaged(t.path(), &b), (n - 1, vec![c.offset], 0), "delete in chunk {k}");
+        // One byte inserted: the same, and the one-byte gap is no lost chunk.
+        let mut b = bytes.clone();
+        b.insert(mid, 0x5a);
+        assert_eq!(salvaged(t.path(), &b), (n - 1, vec![c.offset], 0), "insert in chunk {k}");
+    }
+    // Chunks 1..=3 zeroed, headers and all: the first is located, the two
+    // others are counted.
+    let mut b = bytes.clone();
+    let (lo, hi) = (chunks[1].offset as usize, chunks[3].end() as usize);
+    b[lo..hi].fill(0);
+    assert_eq!(salvaged(t.path(), &b), (n - 3, vec![chunks[1].offset], 2));
+    let r = lfw_cli(t.path(), &["decode", "s.lfw", "-o", "s.npy", "--salvage", "--force"], None);
+    let out = String::from_utf8_lossy(&r.stdout).into_owned();
+    assert!(out.contains("lost chunks    3") && out.contains("2 more"), "{out}");
+}

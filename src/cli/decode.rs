@@ -98,10 +98,18 @@ pub fn run(a: Args) -> Result<()> {
         dec.header().levels,
         if u.complete { " (whole stream)" } else { "" }
     )?;
-    if !u.lost_chunks.is_empty() {
+    if !u.lost_chunks.is_empty() || u.lost_unlocated > 0 {
+        let more = if u.lost_unlocated > 0 {
+            format!(
+                "; {} more whose headers were destroyed",
+                u.lost_unlocated
+            )
+        } else {
+            String::new()
+        };
         outln!(
-            "lost chunks    {} (at byte offsets {})",
-            u.lost_chunks.len(),
+            "lost chunks    {} (at byte offsets {}{more})",
+            u.lost_chunks.len() as u64 + u.lost_unlocated,
             util::list(&u.lost_chunks)
         )?;
     }

@@ -49,7 +49,12 @@ pub struct StreamIndex {
 /// reading payloads (time proportional to the number of chunks). A partial
 /// last chunk ends the prefix. A chunk header whose CRC fails is an
 /// [`Error::Checksum`], or, with `salvage`, skipped by searching for the
-/// next valid chunk header (lfw §6.3).
+/// next valid chunk header (lfw §6.3). The search starts at the payload of
+/// the chunk before, not past the bad header: a byte deleted inside that
+/// payload moves the next header one byte *before* where it was expected.
+/// A bad header is reported ([`StreamIndex::damaged_headers`]) only when
+/// the bytes skipped could have held one (a byte inserted in a payload
+/// skips less than a chunk header).
 pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex> {
     let header = Header::parse(bytes, limits)?;
     let levels = header.levels;
@@ -62,6 +67,8 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
     let mut layer = 0usize;
     // Nodes of the layers before `layer`.
     let mut layer_nodes = 0u64;
+    // Where a resync may start: the payload of the last chunk accepted.
+    let mut search_from = off;
     while bytes.len() - off >= CHUNK_HEADER_LEN {
         let Some(h) = ChunkHeader::parse(&bytes[off..off + CHUNK_HEADER_LEN]) else {
             if !salvage {
@@ -70,13 +77,19 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
                     offset: off as u64,
                 });
             }
-            damaged.push(off as u64);
-            match resync(bytes, off + 1) {
+            match resync(bytes, search_from) {
                 Some(o) => {
+                    if o >= off + CHUNK_HEADER_LEN {
+                        damaged.push(off as u64);
+                    }
+                    search_from = o + 1;
                     off = o;
                     continue;
                 }
-                None => break,
+                None => {
+                    damaged.push(off as u64);
+                    break;
+                }
             }
         };
         let at = off as u64;
@@ -126,6 +139,7 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
             offset: at,
             header: h,
         };
+        search_from = off + CHUNK_HEADER_LEN;
         off = info.end() as usize;
         next_node = end;
         level = h.level;
