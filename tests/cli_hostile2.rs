@@ -624,3 +624,79 @@ fn salvage_recovers_every_intact_chunk_and_counts_the_lost() {
     let out = String::from_utf8_lossy(&r.stdout).into_owned();
     assert!(out.contains("lost chunks    3") && out.contains("2 more"), "{out}");
 }
+
+/// The sweep of issue 17: 1,000 streams damaged by a deleted, inserted or
+/// zeroed run of bytes at a random place after the stream header. Salvage
+/// recovers exactly the chunks the damage left intact, and, when the last
+/// chunk is intact, accounts for every other one as lost.
+#[test]
+fn salvage_sweep_recovers_exactly_the_intact_chunks() {
+    use lfw::decode::{DecodeOptions, Decoder};
+    let cases = common::cases();
+    let mut rng = common::Rng(0x5a1_7a9e);
+    let mut tally = [0usize; 3];
+    for i in 0..1000 {
+        let case = &cases[i % cases.len()];
+        let bytes = &case.bytes;
+        let index = lfw::stream::reader::scan(bytes, &Limits::default(), false).unwrap();
+        let chunks = &index.chunks;
+        let start = index.header.len;
+        let at = start + rng.below(bytes.len() - start);
+        let op = rng.below(3);
+        tally[op] += 1;
+        let mut b = bytes.clone();
+        // Per chunk: is it intact after the damage?
+        let intact: Vec<bool> = match op {
+            0 => {
+                let len = (1 + rng.below(16)).min(bytes.len() - at);
+                b.drain(at..at + len);
+                chunks
+                    .iter()
+                    .map(|c| c.end() as usize <= at || c.offset as usize >= at + len)
+                    .collect()
+            }
+            1 => {
+                let len = 1 + rng.below(16);
+                let ins: Vec<u8> = (0..len).map(|_| rng.next() as u8).collect();
+                b.splice(at..at, ins);
+                chunks
+                    .iter()
+                    .map(|c| c.end() as usize <= at || c.offset as usize >= at)
+                    .collect()
+            }
+            _ => {
+                let len = (1 + rng.below(1024)).min(bytes.len() - at);
+                b[at..at + len].fill(0);
+                chunks
+                    .iter()
+                    .map(|c| {
+                        let r = c.offset as usize..c.end() as usize;
+                        bytes[r.clone()] == b[r]
+                    })
+                    .collect()
+            }
+        };
+        let want = intact.iter().filter(|&&k| k).count() as u64;
+        let what = format!("case {i} ({}), op {op} at {at}", case.name);
+        let d = Decoder::with_options(
+            &b,
+            DecodeOptions {
+                salvage: true,
+                ..DecodeOptions::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{what}: {e}"));
+        let u = d.usage();
+        assert_eq!(u.chunks, want, "{what}: recovered chunks");
+        if intact.last() == Some(&true) {
+            assert_eq!(
+                u.lost_chunks.len() as u64 + u.lost_unlocated,
+                chunks.len() as u64 - want,
+                "{what}: lost {:?} + {}",
+                u.lost_chunks,
+                u.lost_unlocated
+            );
+        }
+    }
+    assert!(tally.iter().all(|&n| n > 250), "{tally:?}");
+}
