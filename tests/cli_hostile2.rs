@@ -574,7 +574,15 @@ fn salvaged(dir: &Path, bytes: &[u8]) -> (u64, Vec<u64>, u64) {
     std::fs::write(dir.join("s.lfw"), bytes).unwrap();
     let r = lfw_cli(
         dir,
-        &["decode", "s.lfw", "-o", "s.npy", "--salvage", "--json", "--force"],
+        &[
+            "decode",
+            "s.lfw",
+            "-o",
+            "s.npy",
+            "--salvage",
+            "--json",
+            "--force",
+        ],
         None,
     );
     assert!(r.status.success(), "{}", stderr(&r));
@@ -608,11 +616,19 @@ fn salvage_recovers_every_intact_chunk_and_counts_the_lost() {
         // one (now a byte earlier than announced) is found again.
         let mut b = bytes.clone();
         b.remove(mid);
-        assert_eq!(salvaged(t.path(), &b), (n - 1, vec![c.offset], 0), "delete in chunk {k}");
+        assert_eq!(
+            salvaged(t.path(), &b),
+            (n - 1, vec![c.offset], 0),
+            "delete in chunk {k}"
+        );
         // One byte inserted: the same, and the one-byte gap is no lost chunk.
         let mut b = bytes.clone();
         b.insert(mid, 0x5a);
-        assert_eq!(salvaged(t.path(), &b), (n - 1, vec![c.offset], 0), "insert in chunk {k}");
+        assert_eq!(
+            salvaged(t.path(), &b),
+            (n - 1, vec![c.offset], 0),
+            "insert in chunk {k}"
+        );
     }
     // Chunks 1..=3 zeroed, headers and all: the first is located, the two
     // others are counted.
@@ -620,9 +636,16 @@ fn salvage_recovers_every_intact_chunk_and_counts_the_lost() {
     let (lo, hi) = (chunks[1].offset as usize, chunks[3].end() as usize);
     b[lo..hi].fill(0);
     assert_eq!(salvaged(t.path(), &b), (n - 3, vec![chunks[1].offset], 2));
-    let r = lfw_cli(t.path(), &["decode", "s.lfw", "-o", "s.npy", "--salvage", "--force"], None);
+    let r = lfw_cli(
+        t.path(),
+        &["decode", "s.lfw", "-o", "s.npy", "--salvage", "--force"],
+        None,
+    );
     let out = String::from_utf8_lossy(&r.stdout).into_owned();
-    assert!(out.contains("lost chunks    3") && out.contains("2 more"), "{out}");
+    assert!(
+        out.contains("lost chunks    3") && out.contains("2 more"),
+        "{out}"
+    );
 }
 
 /// The sweep of issue 17: 1,000 streams damaged by a deleted, inserted or
@@ -699,4 +722,84 @@ fn salvage_sweep_recovers_exactly_the_intact_chunks() {
         }
     }
     assert!(tally.iter().all(|&n| n > 250), "{tally:?}");
+}
+
+// ---------- item 9: interrupted writes ----------
+
+/// The PID of a process that has ended.
+fn dead_pid() -> u32 {
+    let mut c = Command::new("true").spawn().unwrap();
+    let pid = c.id();
+    c.wait().unwrap();
+    pid
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn stale_temporaries_of_dead_runs_are_removed_and_live_ones_kept() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let dead = dead_pid();
+    let live = std::process::id();
+    let stale = d.join(format!(".x.lfw.{dead}.tmp"));
+    let alive = d.join(format!(".x.lfw.{live}.tmp"));
+    let other = d.join(format!(".y.lfw.{dead}.tmp"));
+    let stale_dir = d.join(format!(".x.lfw.{}.tmp", dead_pid()));
+    for p in [&stale, &alive, &other] {
+        std::fs::write(p, b"left behind").unwrap();
+    }
+    std::fs::create_dir(&stale_dir).unwrap();
+    let r = lfw_cli(d, &["encode", "synth:planes@2,2,8,8", "-o", "x.lfw"], None);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(!stale.exists(), "the temporary of a dead run is removed");
+    assert!(alive.exists(), "a live process's temporary is kept");
+    assert!(other.exists(), "another output's temporary is kept");
+    assert!(stale_dir.is_dir(), "only regular files are removed");
+    // The same for decode's .npy and for the views of a folder.
+    let npy_stale = d.join(format!(".x.npy.{dead}.tmp"));
+    let view_stale = d.join(format!("views/.view_00_01.png.{dead}.tmp"));
+    std::fs::write(&npy_stale, b"left behind").unwrap();
+    std::fs::create_dir(d.join("views")).unwrap();
+    std::fs::write(&view_stale, b"left behind").unwrap();
+    let r = lfw_cli(d, &["decode", "x.lfw", "-o", "x.npy"], None);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r = lfw_cli(d, &["decode", "x.lfw", "-o", "views"], None);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(!npy_stale.exists() && !view_stale.exists());
+    assert!(d.join("views/view_01_01.png").is_file());
+}
+
+/// A decode to a folder that fails midway (a per-file size limit, as a
+/// full disk) leaves no truncated view under a view's name, and no temporary.
+#[cfg(target_os = "linux")]
+#[test]
+fn views_are_written_whole_or_not_at_all() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    // Noise views of 96 x 96 RGB: each PNG is larger than the 8 KiB cap.
+    let r = lfw_cli(
+        d,
+        &[
+            "encode",
+            "synth:noise@2,2,96,96",
+            "-o",
+            "n.lfw",
+            "--lossless",
+        ],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r = Command::new("/bin/sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 8 && exec \"$0\" decode n.lfw -o views")
+        .arg(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    let left: Vec<String> = std::fs::read_dir(d.join("views"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(left.is_empty(), "left in views/: {left:?}");
 }

@@ -100,10 +100,7 @@ pub fn run(a: Args) -> Result<()> {
     )?;
     if !u.lost_chunks.is_empty() || u.lost_unlocated > 0 {
         let more = if u.lost_unlocated > 0 {
-            format!(
-                "; {} more whose headers were destroyed",
-                u.lost_unlocated
-            )
+            format!("; {} more whose headers were destroyed", u.lost_unlocated)
         } else {
             String::new()
         };

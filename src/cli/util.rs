@@ -1,7 +1,7 @@
 //! Helpers shared by the commands: safe output files, JSON, progress bars.
 use lfw::{Error, Result};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Fails with [`Error::Exists`] when `path` exists and `force` is false,
 /// and, even with `force`, when it is not a regular file
@@ -54,7 +54,8 @@ pub fn write_atomic(
     write: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> Result<()>,
 ) -> Result<()> {
     check_output(path, force)?;
-    let tmp = temp_sibling(path);
+    lfw::field::output::remove_stale_temps(path);
+    let tmp = lfw::field::output::temp_sibling(path);
     let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
     let mut w = std::io::BufWriter::new(file);
     let res = write(&mut w).and_then(|()| {
@@ -70,15 +71,6 @@ pub fn write_atomic(
         let _ = std::fs::remove_file(&tmp);
         Error::io(path, e)
     })
-}
-
-/// `dir/.name.PID.tmp` beside `path`.
-fn temp_sibling(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    path.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
 /// Prints a serde value as one line of JSON on stdout.

@@ -8,9 +8,11 @@ use std::path::Path;
 
 pub mod memory;
 pub mod npy;
+pub mod output;
 pub mod views;
 
 pub use npy::save as save_npy;
+pub use output::check_output;
 pub use views::{export_view, export_views};
 
 /// Opens a light field from a spec string:
@@ -46,39 +48,6 @@ pub fn open(spec: &str) -> Result<LightField> {
         path: path.to_path_buf(),
         what: "not a light field: expected a .npy file, a folder of views, or synth:SCENE".into(),
     })
-}
-
-/// Checks that `path` may be written: [`Error::Exists`] when something is
-/// there and `force` is false; with `force`, only a regular file is ever
-/// replaced: a symbolic link (even to a regular file: it would be replaced
-/// by a file), a folder, a device or a pipe is an error.
-pub fn check_output(path: &Path, force: bool) -> Result<()> {
-    let meta = match std::fs::symlink_metadata(path) {
-        Ok(m) => m,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(e) => return Err(Error::io(path, e)),
-    };
-    if !force {
-        return Err(Error::Exists(path.to_path_buf()));
-    }
-    let t = meta.file_type();
-    if t.is_file() {
-        return Ok(());
-    }
-    let kind = if t.is_symlink() {
-        "a symbolic link"
-    } else if t.is_dir() {
-        "a folder"
-    } else {
-        "a device, pipe or socket"
-    };
-    Err(Error::io(
-        path,
-        std::io::Error::new(
-            std::io::ErrorKind::AlreadyExists,
-            format!("is {kind}, not a regular file: --force replaces regular files only"),
-        ),
-    ))
 }
 
 /// Parses `SCENE[@N1,N2,N3,N4][:seed=S][:type=T]` and generates the scene.

@@ -177,11 +177,8 @@ pub fn write(field: &LightField, w: &mut impl Write) -> Result<()> {
 /// and replaces only a regular file ([`super::check_output`]).
 pub fn save(field: &LightField, path: &Path, force: bool) -> Result<()> {
     super::check_output(path, force)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    super::output::remove_stale_temps(path);
+    let tmp = super::output::temp_sibling(path);
     let res = (|| {
         let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut w = std::io::BufWriter::new(f);

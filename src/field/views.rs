@@ -404,8 +404,17 @@ pub fn export_views_with(
     for (_, _, p) in &jobs {
         super::check_output(p, force)?;
     }
+    // Each view through a temporary and a rename: a run killed midway
+    // leaves no truncated PNG under a view's name.
     jobs.par_iter().try_for_each(|(r, c, p)| {
-        export_view(field, *r, *c, p)?;
+        super::output::remove_stale_temps(p);
+        let tmp = super::output::temp_sibling(p);
+        let res = export_view(field, *r, *c, &tmp)
+            .and_then(|()| std::fs::rename(&tmp, p).map_err(|e| Error::io(p, e)));
+        if res.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        res?;
         tick(1);
         Ok(())
     })
