@@ -803,3 +803,59 @@ fn views_are_written_whole_or_not_at_all() {
         .collect();
     assert!(left.is_empty(), "left in views/: {left:?}");
 }
+
+/// A stream given as a path that is no regular file (a pipe, a device) is
+/// read through the header check too: `/dev/zero` stops at the magic, a
+/// FIFO that carries a stream decodes.
+#[cfg(target_os = "linux")]
+#[test]
+fn streams_from_devices_and_pipes() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let (stream, _) = small_stream(d);
+    let r = lfw_from(d, &["decode", "/dev/zero", "-o", "z.npy"], "/dev/null");
+    refused(&r, &["bad magic"]);
+    let r = lfw_from(d, &["info", "/dev/zero"], "/dev/null");
+    refused(&r, &["bad magic"]);
+    // Not a .lfw name: read as a light field, 6 bytes of magic.
+    let r = lfw_from(
+        d,
+        &["render", "/dev/urandom", "--bench", &bench, "-o", "z.png"],
+        "/dev/null",
+    );
+    refused(&r, &["not a light field"]);
+    // A FIFO that carries a stream.
+    let fifo = d.join("s.fifo");
+    if !Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        eprintln!("SKIPPED the FIFO case: no mkfifo here");
+        return;
+    }
+    let bytes = std::fs::read(&stream).unwrap();
+    let f2 = fifo.clone();
+    let writer = std::thread::spawn(move || {
+        use std::io::Write;
+        // Blocks until lfw opens the FIFO; a broken pipe fails the check below.
+        let _ = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&f2)
+            .and_then(|mut f| f.write_all(&bytes));
+    });
+    let r = lfw_from(
+        d,
+        &["decode", fifo.to_str().unwrap(), "-o", "p.npy"],
+        "/dev/null",
+    );
+    writer.join().unwrap();
+    assert!(r.status.success(), "{}", stderr(&r));
+    let a = lfw::field::open(d.join("p.npy").to_str().unwrap()).unwrap();
+    let b = lfw::decode::Decoder::new(&std::fs::read(&stream).unwrap())
+        .unwrap()
+        .decode_field()
+        .unwrap();
+    assert_eq!(a.samples(), b.samples());
+}

@@ -541,6 +541,17 @@ impl Input {
             let n = prefix.limit(None)?;
             return read_stdin(std::io::stdin().lock(), n, incremental);
         }
+        // A pipe or a device (`<(cat x.lfw)`, `/dev/zero`): no length to
+        // map, read through the header check instead.
+        let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+        if !meta.is_file() && !meta.is_dir() {
+            let n = prefix.limit(None)?;
+            let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+            return read_stream(f, n).map(Input::Bytes).map_err(|e| match e {
+                Error::Io { source, .. } => Error::io(path, source),
+                e => e,
+            });
+        }
         let map = MappedFile::open(path)?;
         let n = prefix
             .limit(Some(map.len() as u64))?
