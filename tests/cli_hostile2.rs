@@ -609,8 +609,7 @@ fn salvage_recovers_every_intact_chunk_and_counts_the_lost() {
         .chunks;
     let n = chunks.len() as u64;
     assert!(n >= 6, "{n} chunks");
-    for k in 1..chunks.len() - 1 {
-        let c = chunks[k];
+    for (k, c) in chunks.iter().enumerate().take(chunks.len() - 1).skip(1) {
         let mid = c.payload_range().start + c.payload_range().len() / 2;
         // One byte deleted inside the payload: that chunk is lost, the next
         // one (now a byte earlier than announced) is found again.
