@@ -858,3 +858,72 @@ fn streams_from_devices_and_pipes() {
         .unwrap();
     assert_eq!(a.samples(), b.samples());
 }
+
+// ---------- item 3: a stream file rewritten while it is read ----------
+
+/// Another program rewriting the input in place (truncate, then write, as
+/// `cp` does) while `decode` and `render` read it: each run ends with an
+/// exit code (a prefix decoded, or an error), never killed by a signal
+/// (a mapped file that shrinks raises SIGBUS).
+#[cfg(unix)]
+#[test]
+fn a_stream_rewritten_while_read_is_never_a_signal() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path().to_path_buf();
+    let bench = write_bench(&d, BENCH);
+    let lf = common::field_u8([8, 8, 32, 32], 3, 13);
+    let bytes = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Lossless,
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap()
+    .bytes;
+    let path = d.join("live.lfw");
+    std::fs::write(&path, &bytes).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = {
+        let (stop, path, bytes) = (stop.clone(), path.clone(), bytes.clone());
+        std::thread::spawn(move || {
+            use std::io::Write;
+            while !stop.load(Ordering::Relaxed) {
+                if let Ok(mut f) = std::fs::File::create(&path) {
+                    for part in bytes.chunks(4096) {
+                        let _ = f.write_all(part);
+                    }
+                }
+            }
+        })
+    };
+    let p = path.to_str().unwrap();
+    let mut codes = [0usize; 2];
+    for i in 0..80 {
+        let r = if i % 2 == 0 {
+            lfw_cli(&d, &["decode", p, "-o", "o.npy", "--force"], None)
+        } else {
+            lfw_cli(
+                &d,
+                &["render", p, "--bench", &bench, "-o", "o.png", "--force"],
+                None,
+            )
+        };
+        match r.status.code() {
+            Some(0) => codes[0] += 1,
+            Some(2) => codes[1] += 1,
+            other => {
+                stop.store(true, Ordering::Relaxed);
+                panic!("run {i}: exit {other:?} ({:?}): {}", r.status, stderr(&r));
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+    eprintln!(
+        "rewritten while read: {} succeeded, {} refused",
+        codes[0], codes[1]
+    );
+}

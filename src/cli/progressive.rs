@@ -325,8 +325,9 @@ fn write_png(
 pub fn run(args: Args) -> Result<()> {
     let bench = Bench::from_path(&args.bench)?;
     let frame = bench.frame()?;
-    let map = MappedFile::open(&args.source)?;
-    let total = map.len() as u64;
+    let (map, used, _) = open_file(&args.source, Ok)?;
+    let map = &map[..used];
+    let total = used as u64;
     let full_dec = Opened::open(&map[..], args.salvage)?;
     let header = full_dec.header().clone();
     let (c, ty, peak) = (
@@ -513,12 +514,59 @@ impl PrefixArgs {
     }
 }
 
-/// A stream opened for reading by `render` / `decode`: a mapped file (cut
-/// to the prefix), standard input decoded while it arrives, or standard
-/// input read whole.
+/// The bytes of a stream file: read into memory when they fit the memory
+/// budget, so that another program truncating or rewriting the file
+/// meanwhile gives a short prefix or a checksum error, never the `SIGBUS`
+/// of a mapping (issue 17 item 3); mapped only when larger than the budget
+/// (`lfw::stream::mmap` documents that risk). Every command that takes a
+/// stream reads all of its payloads anyway (decode, the renderers' CRC
+/// check), so the copy costs no extra I/O.
+pub enum FileBytes {
+    /// Read into memory.
+    Read(Vec<u8>),
+    /// Mapped (larger than the memory budget).
+    Mapped(MappedFile),
+}
+
+impl std::ops::Deref for FileBytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            FileBytes::Read(v) => v,
+            FileBytes::Mapped(m) => m,
+        }
+    }
+}
+
+/// Opens the first `prefix(len)` bytes of the stream file `path` of `len`
+/// bytes ([`FileBytes`]); returns them, how many of them to use (fewer
+/// than asked when the file shrank meanwhile) and `len`.
+pub fn open_file(
+    path: &Path,
+    prefix: impl FnOnce(u64) -> Result<u64>,
+) -> Result<(FileBytes, usize, u64)> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let n = prefix(len)?.min(len);
+    if n > lfw::field::memory::budget() {
+        let map = MappedFile::open(path)?;
+        let used = (n as usize).min(map.len());
+        return Ok((FileBytes::Mapped(map), used, len));
+    }
+    let mut v = lfw::field::memory::try_with_capacity("bytes of the stream file", n as usize)?;
+    file.take(n)
+        .read_to_end(&mut v)
+        .map_err(|e| Error::io(path, e))?;
+    let used = v.len();
+    Ok((FileBytes::Read(v), used, len))
+}
+
+/// A stream opened for reading by `render` / `decode`: a file (read or
+/// mapped: [`FileBytes`], cut to the prefix), standard input decoded while
+/// it arrives, or standard input read whole.
 pub enum Input {
-    /// A file, memory-mapped, and the prefix length to use.
-    Mapped(MappedFile, usize),
+    /// A file, the prefix length to use and the file's length.
+    File(FileBytes, usize, u64),
     /// Standard input of a Haar stream, fed through the incremental decoder.
     Stdin(Box<IncrementalDecoder>),
     /// Standard input kept as bytes: for `decode`, or a stream with CDF
@@ -552,17 +600,14 @@ impl Input {
                 e => e,
             });
         }
-        let map = MappedFile::open(path)?;
-        let n = prefix
-            .limit(Some(map.len() as u64))?
-            .unwrap_or(map.len() as u64) as usize;
-        Ok(Input::Mapped(map, n))
+        let (bytes, n, len) = open_file(path, |len| Ok(prefix.limit(Some(len))?.unwrap_or(len)))?;
+        Ok(Input::File(bytes, n, len))
     }
 
     /// The bytes in memory or mapped (the prefix), if they were kept.
     pub fn bytes(&self) -> Option<&[u8]> {
         match self {
-            Input::Mapped(map, n) => Some(&map[..*n]),
+            Input::File(b, n, _) => Some(&b[..*n]),
             Input::Bytes(b) => Some(b),
             Input::Stdin(_) => None,
         }
@@ -571,7 +616,7 @@ impl Input {
     /// Bytes of the whole input: the file's length, or what stdin gave.
     pub fn total(&self) -> u64 {
         match self {
-            Input::Mapped(map, _) => map.len() as u64,
+            Input::File(_, _, len) => *len,
             Input::Bytes(b) => b.len() as u64,
             Input::Stdin(d) => d.received(),
         }
