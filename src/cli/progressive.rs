@@ -328,7 +328,7 @@ pub fn run(args: Args) -> Result<()> {
     let (map, used, _) = open_file(&args.source, Ok)?;
     let map = &map[..used];
     let total = used as u64;
-    let full_dec = Opened::open(&map[..], args.salvage)?;
+    let full_dec = Opened::open(map, args.salvage)?;
     let header = full_dec.header().clone();
     let (c, ty, peak) = (
         header.channels,
