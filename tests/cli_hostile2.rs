@@ -927,3 +927,40 @@ fn a_stream_rewritten_while_read_is_never_a_signal() {
         codes[0], codes[1]
     );
 }
+
+/// A quality-layered stream (lfw §4.4) on standard input renders as the
+/// same file does (it was refused, with a message about the library).
+#[test]
+fn layered_stream_renders_from_stdin() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let lf = field_u8([4, 4, 16, 16], 3, 17);
+    let bytes = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Step(2.0),
+            layers: 3,
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap()
+    .bytes;
+    std::fs::write(d.join("l.lfw"), &bytes).unwrap();
+    let r = lfw_cli(
+        d,
+        &["render", "l.lfw", "--bench", &bench, "-o", "file.png"],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let r = lfw_cli(
+        d,
+        &["render", "-", "--bench", &bench, "-o", "pipe.png"],
+        Some(&bytes),
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_eq!(
+        std::fs::read(d.join("file.png")).unwrap(),
+        std::fs::read(d.join("pipe.png")).unwrap()
+    );
+}

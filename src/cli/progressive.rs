@@ -726,7 +726,9 @@ fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Inp
         }
         kept.extend_from_slice(&buf[..n]);
         match Header::parse(&kept, &Limits::default()) {
-            Ok(h) if is_haar(&h) => break,
+            // Quality layers (lfw §4.4): no incremental point queries
+            // either; the in-memory decoder gets the whole stream.
+            Ok(h) if is_haar(&h) && h.layers == 1 => break,
             Ok(_) => {
                 let rest = read_stream_body(&mut r, kept.len() as u64)?;
                 kept.extend_from_slice(&rest);
