@@ -243,6 +243,12 @@ impl Decoder {
         let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
         crate::stream::writer::phase("tables", &mut clock);
         let lossless = header.mode == Mode::Lossless;
+        // The coefficient planes (4 bytes a value), sized by the header.
+        let n: usize = header.dims.iter().product();
+        memory::check(
+            "bytes of the coefficient planes (memory budget)",
+            ((n * header.channels) as u64).checked_mul(4),
+        )?;
         let placed = if lossless {
             Placed::I32(crate::stream::embedded::decode_planes_i32(
                 bytes, &header, &index,
@@ -261,6 +267,7 @@ impl Decoder {
             complete: index.complete,
             layers_complete: index.layers_complete,
             lost_chunks: index.lost.clone(),
+            lost_unlocated: 0,
         };
         let c = header.channels;
         Ok(Decoder {

@@ -68,7 +68,7 @@ fn small_stream(dir: &Path) -> (String, Vec<u8>) {
     let opts = EncodeOptions {
         rate: Rate::Quality(60),
         chunk_nodes: 6,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     };
     let bytes = encode(&lf, &opts).unwrap().bytes;
     let p = dir.join("small.lfw");
@@ -86,7 +86,7 @@ fn write_bench(dir: &Path, text: &str) -> String {
 /// prefix that holds no chunk: every check passes, the sizes are a claim.
 fn forged_header(dims: [usize; 4], channels: usize) -> Vec<u8> {
     let lf = field_u8([2, 2, 4, 4], channels, 3);
-    let bytes = encode(&lf, &EncodeOptions::default()).unwrap().bytes;
+    let bytes = encode(&lf, &EncodeOptions::haar_tree()).unwrap().bytes;
     let mut h = Header::parse(&bytes, &Limits::default()).unwrap();
     h.dims = dims;
     h.channels = channels;
@@ -273,7 +273,7 @@ fn damaged(coder: lfw::stream::Coder, which: usize) -> (Vec<u8>, u64) {
         rate: Rate::Quality(60),
         chunk_nodes: 6,
         coder,
-        ..EncodeOptions::default()
+        ..EncodeOptions::haar_tree()
     };
     let mut b = encode(&lf, &opts).unwrap().bytes;
     let chunks = lfw::stream::reader::scan(&b, &Limits::default(), false)
@@ -284,6 +284,38 @@ fn damaged(coder: lfw::stream::Coder, which: usize) -> (Vec<u8>, u64) {
     let p = c.payload_range();
     b[p.start + p.len() / 2] ^= 0x10;
     (b, c.offset)
+}
+
+/// The default (version 2, lfw §9) stream damaged: render says what
+/// decode says.
+#[test]
+fn damaged_default_streams_render_as_they_decode() {
+    let t = tempfile::tempdir().unwrap();
+    let bench = write_bench(t.path(), BENCH);
+    let lf = field_u8([4, 4, 16, 16], 3, 11);
+    let mut b = encode(&lf, &EncodeOptions::default()).unwrap().bytes;
+    let at = b.len() - 30;
+    b[at] ^= 0x20;
+    std::fs::write(t.path().join("bad.lfw"), &b).unwrap();
+    let d = lfw_cli(t.path(), &["decode", "bad.lfw", "-o", "d.npy"], None);
+    assert_eq!(d.status.code(), Some(2), "{}", stderr(&d));
+    for cmd in ["render", "progressive"] {
+        let out = if cmd == "render" { "r.png" } else { "prog" };
+        let r = lfw_cli(
+            t.path(),
+            &[cmd, "bad.lfw", "--bench", &bench, "-o", out],
+            None,
+        );
+        refused(&r, &[]);
+        assert_eq!(stderr(&r), stderr(&d), "{cmd}");
+        let r = lfw_cli(
+            t.path(),
+            &[cmd, "bad.lfw", "--bench", &bench, "-o", out, "--salvage"],
+            None,
+        );
+        assert!(r.status.success(), "{cmd}: {}", stderr(&r));
+        assert!(stderr(&r).contains("--salvage"), "{cmd}: {}", stderr(&r));
+    }
 }
 
 #[test]
@@ -529,21 +561,23 @@ fn bench_arrays_have_their_length_and_toml_errors_are_one_line() {
 /// lfw §3.1: the steps of the channels c >= C are written as 0.
 #[test]
 fn unused_steps_are_zero() {
-    for (c, rate) in [
+    let cases = [
         (1, Rate::Quality(50)),
         (3, Rate::Quality(70)),
         (3, Rate::Lossless),
-    ] {
+    ];
+    for ((c, rate), v2) in cases.iter().flat_map(|&x| [(x, false), (x, true)]) {
         let lf = field_u8([2, 2, 8, 8], c, 9);
-        let b = encode(
-            &lf,
-            &EncodeOptions {
-                rate,
+        // The version 1 tree and the default (version 2, lfw §9).
+        let base = match (v2, rate) {
+            (true, Rate::Lossless) => EncodeOptions {
+                wavelets: [lfw::transform::Wavelet::Cdf53; 2],
                 ..EncodeOptions::default()
             },
-        )
-        .unwrap()
-        .bytes;
+            (true, _) => EncodeOptions::default(),
+            (false, _) => EncodeOptions::haar_tree(),
+        };
+        let b = encode(&lf, &EncodeOptions { rate, ..base }).unwrap().bytes;
         for k in 0..4 {
             let s = f32::from_le_bytes(b[44 + 4 * k..48 + 4 * k].try_into().unwrap());
             if k < c {
@@ -878,7 +912,7 @@ fn a_stream_rewritten_while_read_is_never_a_signal() {
         &lf,
         &EncodeOptions {
             rate: Rate::Lossless,
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         },
     )
     .unwrap()
@@ -941,7 +975,7 @@ fn layered_stream_renders_from_stdin() {
         &EncodeOptions {
             rate: Rate::Step(2.0),
             layers: 3,
-            ..EncodeOptions::default()
+            ..EncodeOptions::haar_tree()
         },
     )
     .unwrap()
