@@ -240,15 +240,17 @@ impl Decoder {
     /// usable block and places its coefficients.
     fn from_embedded(bytes: &[u8], header: Header, opts: DecodeOptions) -> Result<Decoder> {
         let mut clock = std::time::Instant::now();
-        let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
-        crate::stream::writer::phase("tables", &mut clock);
-        let lossless = header.mode == Mode::Lossless;
-        // The coefficient planes (4 bytes a value), sized by the header.
+        // The coefficient planes (4 bytes a value) and the block tables,
+        // both sized by the header, before anything is allocated.
         let n: usize = header.dims.iter().product();
         memory::check(
             "bytes of the coefficient planes (memory budget)",
             ((n * header.channels) as u64).checked_mul(4),
         )?;
+        check_block_tables(&header)?;
+        let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
+        crate::stream::writer::phase("tables", &mut clock);
+        let lossless = header.mode == Mode::Lossless;
         let placed = if lossless {
             Placed::I32(crate::stream::embedded::decode_planes_i32(
                 bytes, &header, &index,
@@ -1015,6 +1017,30 @@ impl Decoder {
         }
         lf.with_geometry(sub)
     }
+}
+
+/// Bytes the tables of one code-block may take while a version 2 stream
+/// is read (its description, sort key and read state; generous).
+const BLOCK_TABLE_BYTES: u64 = 256;
+
+/// Checks that the code-block tables of a version 2 stream (lfw §9.2)
+/// fit the memory budget, from the header alone: an axis of length `d`
+/// and block side `s` has at most `ceil(d / s)` pieces plus one per band
+/// (`ceil(log2 d) + 1` bands), so a header claiming a 2^32-sample axis is
+/// an [`Error::Limit`] before the tables are built.
+pub fn check_block_tables(header: &Header) -> Result<()> {
+    use crate::stream::blocks::{CAMERA_SIDE, PIXEL_SIDE};
+    let sides = [CAMERA_SIDE, CAMERA_SIDE, PIXEL_SIDE, PIXEL_SIDE];
+    let blocks = (0..4).try_fold(header.channels as u64, |acc, k| {
+        let d = header.dims[k].max(1);
+        let bands = (usize::BITS - (d - 1).leading_zeros()) as u64 + 1;
+        acc.checked_mul(d.div_ceil(sides[k]) as u64 + bands)
+    });
+    memory::check(
+        "bytes of the code-block tables (memory budget)",
+        blocks.and_then(|b| b.checked_mul(BLOCK_TABLE_BYTES)),
+    )?;
+    Ok(())
 }
 
 /// The span holding stream node `i`, and its index in the span.

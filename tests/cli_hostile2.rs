@@ -998,3 +998,42 @@ fn layered_stream_renders_from_stdin() {
         std::fs::read(d.join("pipe.png")).unwrap()
     );
 }
+
+/// A default (version 2, lfw §9) stream whose header is rewritten (CRC
+/// and all) to claim 2^32 - 1 views: its planes and code-block tables are
+/// refused against the budget before they are built (both aborted).
+#[test]
+fn huge_claims_of_version_2_streams_are_a_limit() {
+    let t = tempfile::tempdir().unwrap();
+    let bench = write_bench(t.path(), BENCH);
+    let lf = field_u8([2, 2, 8, 8], 3, 3);
+    let mut b = encode(&lf, &EncodeOptions::default()).unwrap().bytes;
+    let h = Header::parse(&b, &Limits::default()).unwrap();
+    assert!(h.embedded());
+    let dims = [u32::MAX as usize, 1, 1, 1];
+    for (k, &d) in dims.iter().enumerate() {
+        b[16 + 4 * k..20 + 4 * k].copy_from_slice(&(d as u32).to_le_bytes());
+    }
+    b[39] = lfw::tree::Layout::new(dims).levels() as u8;
+    let crc = crc32fast::hash(&b[..h.len - 4]);
+    b[h.len - 4..h.len].copy_from_slice(&crc.to_le_bytes());
+    assert_eq!(Header::parse(&b, &Limits::default()).unwrap().dims, dims);
+    std::fs::write(t.path().join("v2.lfw"), &b).unwrap();
+    let m = ["--memory", "1G"];
+    let r = lfw_cli(
+        t.path(),
+        &["decode", "v2.lfw", "-o", "o.npy", m[0], m[1]],
+        None,
+    );
+    refused(&r, &["coefficient planes", "memory budget"]);
+    let r = lfw_cli(t.path(), &["info", "v2.lfw", m[0], m[1]], None);
+    refused(&r, &["code-block tables", "memory budget"]);
+    let r = lfw_cli(
+        t.path(),
+        &[
+            "render", "v2.lfw", "--bench", &bench, "-o", "r.png", m[0], m[1],
+        ],
+        None,
+    );
+    refused(&r, &["memory budget"]);
+}

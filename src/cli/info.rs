@@ -103,6 +103,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let head = Header::parse(&bytes, &Limits::default())?;
     if head.embedded() {
+        lfw::decode::check_block_tables(&head)?;
         let r = embedded_report(&bytes, &head)?;
         return print(&a, &r);
     }
