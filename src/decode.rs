@@ -8,7 +8,7 @@
 //! salvage mode) contribute zero (lfw §6).
 
 use crate::error::{Error, Result};
-use crate::field::{Geometry, LightField, RaySource, SampleType, Samples};
+use crate::field::{memory, Geometry, LightField, RaySource, SampleType, Samples};
 use crate::quant::Quantiser;
 use crate::stream::chunk::{ChunkHeader, ChunkNodes};
 use crate::stream::colour;
@@ -47,6 +47,11 @@ pub struct Usage {
     pub layers_complete: usize,
     /// Byte offsets of the chunks lost to damage (salvage mode).
     pub lost_chunks: Vec<u64>,
+    /// Chunks lost besides those of `lost_chunks`: damage that destroyed
+    /// several chunk headers in a row hides where the later ones were, but
+    /// not how many there were (the header's chunk count, once the last
+    /// chunk is present; single-layer streams).
+    pub lost_unlocated: u64,
 }
 
 // The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
@@ -235,6 +240,14 @@ impl Decoder {
     /// usable block and places its coefficients.
     fn from_embedded(bytes: &[u8], header: Header, opts: DecodeOptions) -> Result<Decoder> {
         let mut clock = std::time::Instant::now();
+        // The coefficient planes (4 bytes a value) and the block tables,
+        // both sized by the header, before anything is allocated.
+        let n: usize = header.dims.iter().product();
+        memory::check(
+            "bytes of the coefficient planes (memory budget)",
+            ((n * header.channels) as u64).checked_mul(4),
+        )?;
+        check_block_tables(&header)?;
         let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
         crate::stream::writer::phase("tables", &mut clock);
         let lossless = header.mode == Mode::Lossless;
@@ -256,6 +269,7 @@ impl Decoder {
             complete: index.complete,
             layers_complete: index.layers_complete,
             lost_chunks: index.lost.clone(),
+            lost_unlocated: 0,
         };
         let c = header.channels;
         Ok(Decoder {
@@ -398,7 +412,7 @@ impl Decoder {
             usage.nodes += h.nodes;
         }
         // Pass 2: write the records, chunk by chunk in parallel.
-        let mut arena = vec![0u32; words];
+        let mut arena = memory::try_vec("bytes of the node arena (memory budget)", words, 0u32)?;
         let mut slices = Vec::with_capacity(spans.len());
         let mut rest: &mut [u32] = &mut arena;
         for (k, sp) in spans.iter().enumerate() {
@@ -451,6 +465,16 @@ impl Decoder {
         usage.lost_chunks.extend_from_slice(&index.damaged_headers);
         usage.lost_chunks.sort_unstable();
         usage.complete = index.complete && usage.lost_chunks.is_empty();
+        let at_end = index.chunks.last().is_some_and(|c| {
+            c.header.first_node.saturating_add(c.header.nodes) == header.total_nodes
+        });
+        if header.layers == 1 && at_end {
+            usage.lost_unlocated = header
+                .total_chunks
+                .saturating_sub(index.chunks.len() as u64)
+                .saturating_sub(index.damaged_headers.len() as u64);
+        }
+        usage.complete &= usage.lost_unlocated == 0;
         usage.levels_complete = if usage.complete {
             header.levels
         } else if usage.lost_chunks.is_empty() && min_level <= header.levels {
@@ -810,7 +834,11 @@ impl Decoder {
         let offs: Vec<[usize; 16]> = (0..=self.header.levels)
             .map(|l| std::array::from_fn(|s| self.layout.subband_offset(l, s as u8)))
             .collect();
-        let mut planes = vec![T::default(); n * c];
+        let mut planes = memory::try_vec(
+            "bytes of the coefficient planes (memory budget)",
+            n * c,
+            T::default(),
+        )?;
         planes
             .par_chunks_mut(n)
             .enumerate()
@@ -848,7 +876,17 @@ impl Decoder {
     ) -> Result<Vec<T>> {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
-        let mut out = vec![T::default(); n * c];
+        // The planes (4 bytes a value) and the interleaved output together.
+        let per = 4 + std::mem::size_of::<T>() as u64;
+        memory::check(
+            "bytes to decode the field (memory budget)",
+            ((n * c) as u64).checked_mul(per),
+        )?;
+        let mut out = memory::try_vec(
+            "bytes of the decoded field (memory budget)",
+            n * c,
+            T::default(),
+        )?;
         let mut clock = std::time::Instant::now();
         if self.lossless {
             let planes = match self.header.disparity() {
@@ -953,7 +991,11 @@ impl Decoder {
         let rd = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], hi[3] - lo[3]];
         let count: usize = rd.iter().product();
         crate::field::checked_len(rd, c)?;
-        let mut out = vec![0f32; count * c];
+        let mut out = memory::try_vec(
+            "bytes of the decoded region (memory budget)",
+            count * c,
+            0f32,
+        )?;
         let row = rd[3];
         out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
             let i2 = r % rd[2];
@@ -975,6 +1017,30 @@ impl Decoder {
         }
         lf.with_geometry(sub)
     }
+}
+
+/// Bytes the tables of one code-block may take while a version 2 stream
+/// is read (its description, sort key and read state; generous).
+const BLOCK_TABLE_BYTES: u64 = 256;
+
+/// Checks that the code-block tables of a version 2 stream (lfw §9.2)
+/// fit the memory budget, from the header alone: an axis of length `d`
+/// and block side `s` has at most `ceil(d / s)` pieces plus one per band
+/// (`ceil(log2 d) + 1` bands), so a header claiming a 2^32-sample axis is
+/// an [`Error::Limit`] before the tables are built.
+pub fn check_block_tables(header: &Header) -> Result<()> {
+    use crate::stream::blocks::{CAMERA_SIDE, PIXEL_SIDE};
+    let sides = [CAMERA_SIDE, CAMERA_SIDE, PIXEL_SIDE, PIXEL_SIDE];
+    let blocks = (0..4).try_fold(header.channels as u64, |acc, k| {
+        let d = header.dims[k].max(1);
+        let bands = (usize::BITS - (d - 1).leading_zeros()) as u64 + 1;
+        acc.checked_mul(d.div_ceil(sides[k]) as u64 + bands)
+    });
+    memory::check(
+        "bytes of the code-block tables (memory budget)",
+        blocks.and_then(|b| b.checked_mul(BLOCK_TABLE_BYTES)),
+    )?;
+    Ok(())
 }
 
 /// The span holding stream node `i`, and its index in the span.

@@ -56,7 +56,7 @@ struct Report<'a> {
 pub fn run(a: Args) -> Result<()> {
     let npy = a.output.extension().is_some_and(|e| e == "npy");
     if npy {
-        util::check_output(&a.output, a.force)?;
+        util::check_output_of(&a.output, a.force, &[&a.input])?;
     }
     let input = Input::open(&a.input, &a.prefix, false)?;
     let bytes = input.bytes().unwrap_or_default();
@@ -98,10 +98,15 @@ pub fn run(a: Args) -> Result<()> {
         dec.header().levels,
         if u.complete { " (whole stream)" } else { "" }
     )?;
-    if !u.lost_chunks.is_empty() {
+    if !u.lost_chunks.is_empty() || u.lost_unlocated > 0 {
+        let more = if u.lost_unlocated > 0 {
+            format!("; {} more whose headers were destroyed", u.lost_unlocated)
+        } else {
+            String::new()
+        };
         outln!(
-            "lost chunks    {} (at byte offsets {})",
-            u.lost_chunks.len(),
+            "lost chunks    {} (at byte offsets {}{more})",
+            u.lost_chunks.len() as u64 + u.lost_unlocated,
             util::list(&u.lost_chunks)
         )?;
     }

@@ -3,14 +3,14 @@
 //! `--fraction F` / `-` (stdin) input handling that `render` and `decode` share.
 use super::util;
 use super::util::outln;
-use lfw::decode::Decoder;
+use lfw::decode::{DecodeOptions, Decoder};
 use lfw::field::{self, LightField, RaySource, Samples};
 use lfw::optics::Bench;
 use lfw::render::{render_f32, Frame};
 use lfw::stream::incremental::IncrementalDecoder;
 use lfw::stream::lazy::LazyDecoder;
 use lfw::stream::mmap::MappedFile;
-use lfw::stream::{Header, Limits};
+use lfw::stream::{ChunkInfo, Header, Limits};
 use lfw::transform::Wavelet;
 use lfw::{Error, Result};
 use std::io::Read;
@@ -53,6 +53,10 @@ pub struct Args {
     /// single-layer re-encode of the same size (slow: one --bpp search each).
     #[arg(long, requires = "original")]
     reencode: bool,
+    /// Render around damaged chunks instead of failing (their nodes are
+    /// lost; stderr says which).
+    #[arg(long)]
+    salvage: bool,
     /// Overwrite existing frames.
     #[arg(long)]
     force: bool,
@@ -118,17 +122,60 @@ enum Opened<'a> {
 }
 
 impl<'a> Opened<'a> {
-    fn open(bytes: &'a [u8]) -> Result<Opened<'a>> {
+    /// Opens `bytes`. A damaged stream is an error, as in `lfw decode`
+    /// (the chunk-lazy reader checks every payload's CRC up front, since
+    /// its queries would otherwise render around the damage silently),
+    /// unless `salvage`: then the in-memory decoder in salvage mode, whose
+    /// [`Opened::lost`] lists what was lost.
+    fn open(bytes: &'a [u8], salvage: bool) -> Result<Opened<'a>> {
         let h = Header::parse(bytes, &Limits::default())?;
+        let opts = DecodeOptions {
+            salvage,
+            ..DecodeOptions::default()
+        };
         if !is_haar(&h) {
-            let d = Decoder::new(bytes)?;
+            let d = Decoder::with_options(bytes, opts)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))
-        } else if h.layers > 1 {
-            Ok(Opened::Memory(Box::new(Decoder::new(bytes)?)))
+        } else if h.layers > 1 || salvage {
+            Ok(Opened::Memory(Box::new(Decoder::with_options(
+                bytes, opts,
+            )?)))
         } else {
-            Ok(Opened::Lazy(Box::new(LazyDecoder::new(bytes)?)))
+            let d = LazyDecoder::new(bytes)?;
+            check_payloads(bytes, &d.index().chunks)?;
+            Ok(Opened::Lazy(Box::new(d)))
         }
+    }
+    /// Byte offsets of the chunks lost to damage: those the salvage
+    /// decoder skipped, or those the lazy reader's queries found damaged.
+    fn lost(&self) -> Vec<u64> {
+        match self {
+            Opened::Lazy(d) => d
+                .damaged()
+                .iter()
+                .filter_map(|&k| d.index().chunks.get(k as usize).map(|c| c.offset))
+                .collect(),
+            Opened::Memory(d) | Opened::Field(d, _) => d.usage().lost_chunks.clone(),
+        }
+    }
+    /// An error when chunks were lost and `salvage` is off (the message of
+    /// `lfw decode`: the chunk and its byte offset).
+    fn check_damage(&self, salvage: bool) -> Result<()> {
+        let lost = self.lost();
+        match lost.first() {
+            Some(&offset) if !salvage => Err(damaged_error(self.chunk_at(offset), offset)),
+            _ => Ok(()),
+        }
+    }
+    /// Index of the chunk at byte `offset` (0 when unknown).
+    fn chunk_at(&self, offset: u64) -> u64 {
+        if let Opened::Lazy(d) = self {
+            if let Some(c) = d.index().chunks.iter().find(|c| c.offset == offset) {
+                return c.index;
+            }
+        }
+        0
     }
     fn source(&self) -> &dyn RaySource {
         match self {
@@ -152,6 +199,39 @@ impl<'a> Opened<'a> {
     }
 }
 
+/// The error for a damaged chunk found while rendering.
+fn damaged_error(chunk: u64, offset: u64) -> Error {
+    Error::Checksum { chunk, offset }
+}
+
+/// Every payload's CRC (lfw §4.1), in parallel: the first damaged chunk is
+/// an [`Error::Checksum`], as when `lfw decode` meets it.
+fn check_payloads(bytes: &[u8], chunks: &[ChunkInfo]) -> Result<()> {
+    use rayon::prelude::*;
+    let bad = chunks
+        .par_iter()
+        .filter(|c| {
+            !matches!(bytes.get(c.payload_range()),
+                Some(p) if crc32fast::hash(p) == c.header.payload_crc)
+        })
+        .min_by_key(|c| c.offset);
+    match bad {
+        Some(c) => Err(damaged_error(c.index, c.offset)),
+        None => Ok(()),
+    }
+}
+
+/// The stderr line of a salvaged render: what was lost.
+pub fn salvage_note(lost: &[u64]) {
+    if !lost.is_empty() {
+        eprintln!(
+            "lfw: --salvage: {} damaged chunk(s) rendered as missing (at byte offsets {:?})",
+            lost.len(),
+            lost
+        );
+    }
+}
+
 /// PSNR-YUV of `b` against `a` (PSNR over all channels below 3 channels).
 fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
     let m = lfw::metrics::compare(a, b)?;
@@ -160,9 +240,15 @@ fn field_psnr(a: &LightField, b: &LightField) -> Result<f64> {
 
 /// The prefix's whole field against `orig`, and a single-layer encode of
 /// `orig` of at most `n` bytes with the stream's other settings.
-fn field_row(prefix: &[u8], n: u64, orig: &LightField) -> Result<FieldRow> {
+fn field_row(prefix: &[u8], n: u64, orig: &LightField, salvage: bool) -> Result<FieldRow> {
     use lfw::stream::{EncodeOptions, Rate};
-    let dec = Decoder::new(prefix)?;
+    let dec = Decoder::with_options(
+        prefix,
+        DecodeOptions {
+            salvage,
+            ..DecodeOptions::default()
+        },
+    )?;
     let h = dec.header().clone();
     let psnr_yuv = field_psnr(orig, &dec.decode_field()?)?;
     drop(dec);
@@ -239,9 +325,10 @@ fn write_png(
 pub fn run(args: Args) -> Result<()> {
     let bench = Bench::from_path(&args.bench)?;
     let frame = bench.frame()?;
-    let map = MappedFile::open(&args.source)?;
-    let total = map.len() as u64;
-    let full_dec = Opened::open(&map[..])?;
+    let (map, used, _) = open_file(&args.source, Ok)?;
+    let map = &map[..used];
+    let total = used as u64;
+    let full_dec = Opened::open(map, args.salvage)?;
     let header = full_dec.header().clone();
     let (c, ty, peak) = (
         header.channels,
@@ -249,6 +336,8 @@ pub fn run(args: Args) -> Result<()> {
         header.sample_type.peak(),
     );
     let full = render(full_dec.source(), &frame)?;
+    full_dec.check_damage(args.salvage)?;
+    let lost = full_dec.lost();
     drop(full_dec);
     let mut original_field = None;
     let original = match &args.original {
@@ -279,17 +368,22 @@ pub fn run(args: Args) -> Result<()> {
         })
         .collect();
     for p in &paths {
-        util::check_output(p, args.force)?;
+        let mut inputs = vec![args.source.as_path(), &args.bench];
+        if let Some(o) = &args.original {
+            inputs.push(Path::new(o));
+        }
+        util::check_output_of(p, args.force, &inputs)?;
     }
     let pb = util::progress(FRACTIONS.len() as u64, "prefixes");
     let mut rows = Vec::new();
     for (&f, path) in FRACTIONS.iter().zip(paths) {
         let n = ((total as f64 * f).ceil() as u64).min(total);
         let t = Instant::now();
-        let (img, used, chunks) = match Opened::open(&map[..n as usize]) {
+        let (img, used, chunks) = match Opened::open(&map[..n as usize], args.salvage) {
             Ok(dec) => {
                 let mut img = vec![0f32; frame.width * frame.height * c];
                 render_f32(dec.source(), &frame, &mut img)?;
+                dec.check_damage(args.salvage)?;
                 let (used, chunks) = dec.used();
                 (img, used, chunks)
             }
@@ -303,7 +397,7 @@ pub fn run(args: Args) -> Result<()> {
         let ms = t.elapsed().as_secs_f64() * 1e3;
         write_png(&path, &img, &frame, c, ty, args.force)?;
         let field = match &original_field {
-            Some(o) => Some(field_row(&map[..n as usize], n, o)?),
+            Some(o) => Some(field_row(&map[..n as usize], n, o, args.salvage)?),
             None => None,
         };
         rows.push(Row {
@@ -320,6 +414,9 @@ pub fn run(args: Args) -> Result<()> {
         pb.inc(1);
     }
     pb.finish_and_clear();
+    if args.salvage {
+        salvage_note(&lost);
+    }
     if args.json {
         return util::print_json(&Report {
             source: args.source,
@@ -417,12 +514,59 @@ impl PrefixArgs {
     }
 }
 
-/// A stream opened for reading by `render` / `decode`: a mapped file (cut
-/// to the prefix), standard input decoded while it arrives, or standard
-/// input read whole.
+/// The bytes of a stream file: read into memory when they fit the memory
+/// budget, so that another program truncating or rewriting the file
+/// meanwhile gives a short prefix or a checksum error, never the `SIGBUS`
+/// of a mapping (issue 17 item 3); mapped only when larger than the budget
+/// (`lfw::stream::mmap` documents that risk). Every command that takes a
+/// stream reads all of its payloads anyway (decode, the renderers' CRC
+/// check), so the copy costs no extra I/O.
+pub enum FileBytes {
+    /// Read into memory.
+    Read(Vec<u8>),
+    /// Mapped (larger than the memory budget).
+    Mapped(MappedFile),
+}
+
+impl std::ops::Deref for FileBytes {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        match self {
+            FileBytes::Read(v) => v,
+            FileBytes::Mapped(m) => m,
+        }
+    }
+}
+
+/// Opens the first `prefix(len)` bytes of the stream file `path` of `len`
+/// bytes ([`FileBytes`]); returns them, how many of them to use (fewer
+/// than asked when the file shrank meanwhile) and `len`.
+pub fn open_file(
+    path: &Path,
+    prefix: impl FnOnce(u64) -> Result<u64>,
+) -> Result<(FileBytes, usize, u64)> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let n = prefix(len)?.min(len);
+    if n > lfw::field::memory::budget() {
+        let map = MappedFile::open(path)?;
+        let used = (n as usize).min(map.len());
+        return Ok((FileBytes::Mapped(map), used, len));
+    }
+    let mut v = lfw::field::memory::try_with_capacity("bytes of the stream file", n as usize)?;
+    file.take(n)
+        .read_to_end(&mut v)
+        .map_err(|e| Error::io(path, e))?;
+    let used = v.len();
+    Ok((FileBytes::Read(v), used, len))
+}
+
+/// A stream opened for reading by `render` / `decode`: a file (read or
+/// mapped: [`FileBytes`], cut to the prefix), standard input decoded while
+/// it arrives, or standard input read whole.
 pub enum Input {
-    /// A file, memory-mapped, and the prefix length to use.
-    Mapped(MappedFile, usize),
+    /// A file, the prefix length to use and the file's length.
+    File(FileBytes, usize, u64),
     /// Standard input of a Haar stream, fed through the incremental decoder.
     Stdin(Box<IncrementalDecoder>),
     /// Standard input kept as bytes: for `decode`, or a stream with CDF
@@ -445,17 +589,25 @@ impl Input {
             let n = prefix.limit(None)?;
             return read_stdin(std::io::stdin().lock(), n, incremental);
         }
-        let map = MappedFile::open(path)?;
-        let n = prefix
-            .limit(Some(map.len() as u64))?
-            .unwrap_or(map.len() as u64) as usize;
-        Ok(Input::Mapped(map, n))
+        // A pipe or a device (`<(cat x.lfw)`, `/dev/zero`): no length to
+        // map, read through the header check instead.
+        let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+        if !meta.is_file() && !meta.is_dir() {
+            let n = prefix.limit(None)?;
+            let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+            return read_stream(f, n).map(Input::Bytes).map_err(|e| match e {
+                Error::Io { source, .. } => Error::io(path, source),
+                e => e,
+            });
+        }
+        let (bytes, n, len) = open_file(path, |len| Ok(prefix.limit(Some(len))?.unwrap_or(len)))?;
+        Ok(Input::File(bytes, n, len))
     }
 
     /// The bytes in memory or mapped (the prefix), if they were kept.
     pub fn bytes(&self) -> Option<&[u8]> {
         match self {
-            Input::Mapped(map, n) => Some(&map[..*n]),
+            Input::File(b, n, _) => Some(&b[..*n]),
             Input::Bytes(b) => Some(b),
             Input::Stdin(_) => None,
         }
@@ -464,7 +616,7 @@ impl Input {
     /// Bytes of the whole input: the file's length, or what stdin gave.
     pub fn total(&self) -> u64 {
         match self {
-            Input::Mapped(map, _) => map.len() as u64,
+            Input::File(_, _, len) => *len,
             Input::Bytes(b) => b.len() as u64,
             Input::Stdin(d) => d.received(),
         }
@@ -473,16 +625,27 @@ impl Input {
     /// Calls `f` with a random-access source over the (prefix of the)
     /// stream, its header and the bytes it uses: the incremental decoder's
     /// view for a Haar stream on stdin, else the source [`Opened`] picks.
+    ///
+    /// A damaged stream is an error unless `salvage` (then a line on
+    /// stderr says what was lost); `f` gets a check to call before it
+    /// writes anything, which fails once a query has met damage.
     pub fn with_source<R>(
         &self,
-        f: impl FnOnce(&dyn RaySource, &Header, u64) -> Result<R>,
+        salvage: bool,
+        f: impl FnOnce(&dyn RaySource, &Header, u64, &dyn Fn() -> Result<()>) -> Result<R>,
     ) -> Result<R> {
         if let Input::Stdin(dec) = self {
             let v = dec.view()?;
-            return f(&v, v.header(), dec.bytes_used());
+            return f(&v, v.header(), dec.bytes_used(), &|| Ok(()));
         }
-        let opened = Opened::open(self.bytes().unwrap_or_default())?;
-        f(opened.source(), opened.header(), opened.used().0)
+        let opened = Opened::open(self.bytes().unwrap_or_default(), salvage)?;
+        let check = || opened.check_damage(salvage);
+        let r = f(opened.source(), opened.header(), opened.used().0, &check)?;
+        check()?;
+        if salvage {
+            salvage_note(&opened.lost());
+        }
+        Ok(r)
     }
 }
 
@@ -496,17 +659,61 @@ fn read(r: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
     }
 }
 
+/// Reads a whole stream from `r` (a pipe, a device: no length known), at
+/// most `limit` bytes. The header is checked as soon as its bytes have
+/// arrived (the magic after 8): garbage (`/dev/zero`) is refused there,
+/// not read until memory runs out; what follows is bounded by the memory
+/// budget.
+pub fn read_stream(r: impl Read, limit: Option<u64>) -> Result<Vec<u8>> {
+    let mut r = r.take(limit.unwrap_or(u64::MAX));
+    let mut kept = Vec::new();
+    let mut buf = vec![0u8; 64 << 10];
+    loop {
+        let n = read(&mut r, &mut buf)?;
+        if n == 0 {
+            return Ok(kept);
+        }
+        kept.extend_from_slice(&buf[..n]);
+        match Header::parse(&kept, &Limits::default()) {
+            Ok(_) => break,
+            Err(Error::Truncated { .. }) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    let rest = read_stream_body(&mut r, kept.len() as u64)?;
+    kept.extend_from_slice(&rest);
+    Ok(kept)
+}
+
+/// The rest of a stream whose first `have` bytes were read, within the
+/// memory budget.
+fn read_stream_body(r: &mut impl Read, have: u64) -> Result<Vec<u8>> {
+    let budget = lfw::field::memory::budget();
+    let mut rest = Vec::new();
+    r.take(budget.saturating_sub(have).saturating_add(1))
+        .read_to_end(&mut rest)?;
+    let total = have + rest.len() as u64;
+    if total > budget {
+        return Err(Error::Limit {
+            what: "bytes of the stream read into memory (memory budget)",
+            value: total,
+            limit: budget,
+        });
+    }
+    Ok(rest)
+}
+
 /// Reads a stream from `r` (at most `limit` bytes). A Haar tree stream is
 /// fed to the incremental decoder piece by piece as it arrives; the bytes
 /// are kept only until the header shows whether the stream is one (others,
-/// version 2 streams included, are read whole).
+/// version 2 streams included, are read whole, through [`read_stream`]'s
+/// header check and within the memory budget).
 fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Input> {
+    if !incremental {
+        return read_stream(r, limit).map(Input::Bytes);
+    }
     let mut r = r.take(limit.unwrap_or(u64::MAX));
     let mut kept = Vec::new();
-    if !incremental {
-        r.read_to_end(&mut kept)?;
-        return Ok(Input::Bytes(kept));
-    }
     let mut dec = IncrementalDecoder::new(Limits::default());
     let mut buf = vec![0u8; 64 << 10];
     // Until the header is whole: keep the bytes, feed nothing.
@@ -519,9 +726,12 @@ fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Inp
         }
         kept.extend_from_slice(&buf[..n]);
         match Header::parse(&kept, &Limits::default()) {
-            Ok(h) if is_haar(&h) => break,
+            // Quality layers (lfw §4.4): no incremental point queries
+            // either; the in-memory decoder gets the whole stream.
+            Ok(h) if is_haar(&h) && h.layers == 1 => break,
             Ok(_) => {
-                r.read_to_end(&mut kept)?;
+                let rest = read_stream_body(&mut r, kept.len() as u64)?;
+                kept.extend_from_slice(&rest);
                 return Ok(Input::Bytes(kept));
             }
             Err(Error::Truncated { .. }) => continue,

@@ -6,10 +6,13 @@
 use crate::error::{Error, Result};
 use std::path::Path;
 
+pub mod memory;
 pub mod npy;
+pub mod output;
 pub mod views;
 
 pub use npy::save as save_npy;
+pub use output::check_output;
 pub use views::{export_view, export_views};
 
 /// Opens a light field from a spec string:
@@ -366,8 +369,14 @@ impl LightField {
 
     /// A zero-filled field.
     pub fn zeros(dims: [usize; 4], channels: usize, ty: SampleType) -> Result<Self> {
-        let n = checked_len(dims, channels)?;
-        Self::new(dims, channels, Samples::zeros(ty, n as usize))
+        let n = checked_len(dims, channels)? as usize;
+        const WHAT: &str = "bytes of a light field (memory budget)";
+        let samples = match ty {
+            SampleType::U8 => Samples::U8(memory::try_vec(WHAT, n, 0)?),
+            SampleType::U16 => Samples::U16(memory::try_vec(WHAT, n, 0)?),
+            SampleType::F32 => Samples::F32(memory::try_vec(WHAT, n, 0.0)?),
+        };
+        Self::new(dims, channels, samples)
     }
 
     /// The same field with another geometry (validated).
@@ -481,21 +490,22 @@ pub fn checked_len(dims: [usize; 4], channels: usize) -> Result<u64> {
             "channels must be 1..=4, got {channels}"
         )));
     }
-    let mut n: u64 = channels as u64;
-    for (k, &d) in dims.iter().enumerate() {
-        if d == 0 {
-            return Err(Error::param(format!("axis {k} has zero samples")));
-        }
-        n = n
-            .checked_mul(d as u64)
-            .filter(|&n| n <= MAX_SAMPLES)
-            .ok_or(Error::Limit {
-                what: "samples in a light field",
-                value: u64::MAX,
-                limit: MAX_SAMPLES,
-            })?;
+    if let Some(k) = dims.iter().position(|&d| d == 0) {
+        return Err(Error::param(format!("axis {k} has zero samples")));
     }
-    Ok(n)
+    // In u128, saturating: the message gives the true count when it fits
+    // in u64 (u64::MAX, shown as an overflow, when it does not).
+    let n = dims
+        .iter()
+        .fold(channels as u128, |n, &d| n.saturating_mul(d as u128));
+    if n > MAX_SAMPLES as u128 {
+        return Err(Error::Limit {
+            what: "samples in a light field",
+            value: u64::try_from(n).unwrap_or(u64::MAX),
+            limit: MAX_SAMPLES,
+        });
+    }
+    Ok(n as u64)
 }
 
 #[cfg(test)]

@@ -78,6 +78,7 @@ pub fn parse(bytes: &[u8]) -> Result<LightField> {
         ));
     }
     let data = &bytes[h.data_offset..];
+    super::memory::check("bytes of the .npy samples (memory budget)", Some(needed))?;
     let samples = match h.dtype {
         Dtype::U1 => Samples::U8(data.to_vec()),
         Dtype::U2 => Samples::U16(
@@ -172,16 +173,12 @@ pub fn write(field: &LightField, w: &mut impl Write) -> Result<()> {
 
 /// Saves `field` to `path` as `.npy` (through a temporary file and a
 /// rename), plus the geometry sidecar when the geometry is not the default.
-/// Fails with [`Error::Exists`] if `path` exists and `force` is false.
+/// Fails with [`Error::Exists`] if `path` exists and `force` is false,
+/// and replaces only a regular file ([`super::check_output`]).
 pub fn save(field: &LightField, path: &Path, force: bool) -> Result<()> {
-    if !force && path.exists() {
-        return Err(Error::Exists(path.to_path_buf()));
-    }
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    super::check_output(path, force)?;
+    super::output::remove_stale_temps(path);
+    let tmp = super::output::temp_sibling(path);
     let res = (|| {
         let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut w = std::io::BufWriter::new(f);

@@ -234,7 +234,12 @@ fn decode_into(path: &Path, want: ViewFormat, out: ViewSlice<'_>) -> Result<()> 
     match out {
         ViewSlice::U8(buf) => dec.read_image(buf).map_err(|e| view_err(path, e)),
         ViewSlice::U16(buf) => {
-            let mut bytes = vec![0u8; buf.len() * 2];
+            let mut bytes = super::memory::try_vec(
+                "bytes of a 16-bit view (memory budget)",
+                buf.len() * 2,
+                0u8,
+            )
+            .map_err(|e| view_err(path, e))?;
             dec.read_image(&mut bytes).map_err(|e| view_err(path, e))?;
             // image hands 16-bit samples over in native byte order.
             for (d, s) in buf.iter_mut().zip(bytes.chunks_exact(2)) {
@@ -262,16 +267,25 @@ pub fn read(dir: &Path) -> Result<LightField> {
     let n = checked_len(dims, first.channels).map_err(|e| view_err(first_file, e))?;
     let n = usize::try_from(n).map_err(|_| view_err(first_file, "light field too large"))?;
     let view_len = first.width * first.height * first.channels;
+    // The declared size of every view (they must all match the first)
+    // and their total, against the budget before anything is decoded.
+    const WHAT: &str = "bytes of the views (memory budget)";
+    let elem = first.ty.bytes() as u64;
+    super::memory::check(WHAT, (view_len as u64).checked_mul(elem))
+        .and_then(|_| super::memory::check(WHAT, (n as u64).checked_mul(elem)))
+        .map_err(|e| view_err(first_file, e))?;
     let samples = match first.ty {
         SampleType::U8 => {
-            let mut v = vec![0u8; n];
+            let mut v =
+                super::memory::try_vec(WHAT, n, 0u8).map_err(|e| view_err(first_file, e))?;
             v.par_chunks_mut(view_len)
                 .zip(files.par_iter())
                 .try_for_each(|(buf, p)| decode_into(p, first, ViewSlice::U8(buf)))?;
             Samples::U8(v)
         }
         _ => {
-            let mut v = vec![0u16; n];
+            let mut v =
+                super::memory::try_vec(WHAT, n, 0u16).map_err(|e| view_err(first_file, e))?;
             v.par_chunks_mut(view_len)
                 .zip(files.par_iter())
                 .try_for_each(|(buf, p)| decode_into(p, first, ViewSlice::U16(buf)))?;
@@ -368,7 +382,8 @@ pub fn encode_view(
 
 /// Writes every view of `field` into `dir` as `view_RR_CC.png` (creating
 /// `dir` if needed), in parallel. Without `force`, fails with
-/// [`Error::Exists`] before writing anything if any of those files exists.
+/// [`Error::Exists`] before writing anything if any of those files exists;
+/// with `force`, only regular files are replaced ([`super::check_output`]).
 pub fn export_views(field: &LightField, dir: &Path, force: bool) -> Result<()> {
     export_views_with(field, dir, force, &|_| {})
 }
@@ -386,13 +401,20 @@ pub fn export_views_with(
         .flat_map(|r| (0..d[1]).map(move |c| (r, c)))
         .map(|(r, c)| (r, c, dir.join(view_name(d, r, c))))
         .collect();
-    if !force {
-        if let Some((_, _, p)) = jobs.iter().find(|j| j.2.exists()) {
-            return Err(Error::Exists(p.clone()));
-        }
+    for (_, _, p) in &jobs {
+        super::check_output(p, force)?;
     }
+    // Each view through a temporary and a rename: a run killed midway
+    // leaves no truncated PNG under a view's name.
     jobs.par_iter().try_for_each(|(r, c, p)| {
-        export_view(field, *r, *c, p)?;
+        super::output::remove_stale_temps(p);
+        let tmp = super::output::temp_sibling(p);
+        let res = export_view(field, *r, *c, &tmp)
+            .and_then(|()| std::fs::rename(&tmp, p).map_err(|e| Error::io(p, e)));
+        if res.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        res?;
         tick(1);
         Ok(())
     })

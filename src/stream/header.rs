@@ -291,7 +291,9 @@ impl Header {
         b.push(self.coder.id());
         b.push(self.levels as u8);
         b.extend_from_slice(&self.offset.to_le_bytes());
-        for s in self.steps {
+        // lfw §3.1: the entries of channels c >= C are 0.
+        for (c, s) in self.steps.iter().enumerate() {
+            let s = if c < self.channels { *s } else { 0.0 };
             b.extend_from_slice(&s.to_le_bytes());
         }
         // Byte 60: 0 for a single layer (what 1.0 streams always held).
@@ -342,6 +344,12 @@ impl Header {
                 Ok(())
             }
         };
+        // The magic first, on whatever part of it has arrived: a reader of
+        // a pipe learns after 8 bytes that the input is not a stream.
+        let m = bytes.len().min(8);
+        if bytes[..m] != MAGIC[..m] {
+            return Err(Error::format(0, "not an .lfw stream (bad magic)"));
+        }
         need(16)?;
         if bytes[..8] != MAGIC {
             return Err(Error::format(0, "not an .lfw stream (bad magic)"));
