@@ -76,7 +76,11 @@ fn compensated_streams_are_smaller_and_queries_equal_the_decode() {
         "the estimate is written to the header"
     );
     assert_eq!(h.shear, [0, 0]);
-    assert_eq!(h.version_minor, 2);
+    assert_eq!(
+        (h.version_major(), h.version_minor),
+        (2, 0),
+        "a 2.0 stream carries the 1.2 features"
+    );
     assert!(
         comp.bytes.len() * 10 < plain.bytes.len() * 7,
         "compensated {} bytes vs plain {}",
@@ -229,7 +233,11 @@ fn a_disparity_map_follows_the_depths_and_pays() {
     assert_eq!(m2, lfw::transform::shear::estimate_disparity_map(&lf, g));
     assert_eq!(m2.map(|x| x.px), Some(m.px.clone()));
     assert_eq!((m.block, m.rows, m.cols), (16, 4, 4));
-    assert_eq!(h.version_minor, 2);
+    assert_eq!(
+        (h.version_major(), h.version_minor),
+        (2, 0),
+        "a 2.0 stream carries the 1.2 features"
+    );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
     // Block rows 0 and 3 lie wholly in one plane (rows 1-2 touch the seam).
     for axis in 0..2 {
