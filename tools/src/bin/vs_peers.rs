@@ -31,6 +31,8 @@ fn interp(curve: &[(f64, f64)], bpp: f64) -> Option<f64> {
 /// BD-PSNR (Bjontegaard, cubic fit of PSNR over log rate, integrated over
 /// the overlap) of `a` over `b`.
 fn bd_psnr(a: &[(f64, f64)], b: &[(f64, f64)]) -> Option<f64> {
+    // Gauss-Jordan on a 4 x 5 matrix reads best with indices.
+    #[allow(clippy::needless_range_loop)]
     fn fit(p: &[(f64, f64)]) -> Option<[f64; 4]> {
         if p.len() < 4 {
             return None;
