@@ -858,7 +858,7 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
             let u = um.decode_unit(&mut dec, b, prev_in)?;
             prev_in = u.is_some();
             if let Some((n, len)) = u {
-                if done[b] + n > total {
+                if n > total - done[b] {
                     return Err(Error::format(
                         pos as u64,
                         format!("block {b}: more passes than planes allow"),
