@@ -7,7 +7,7 @@
 //! truncation state and the decrease in squared error; the decoder passes
 //! none and stops after the passes it has bytes for.
 
-use crate::stream::entropy::{Context, Decoder, Encoder};
+use crate::stream::entropy::{BitIo, Context, Decoder, Encoder};
 use crate::transform;
 
 /// Block side on the camera axes (lfw §9.2).
@@ -214,46 +214,6 @@ impl Models {
     }
 }
 
-/// One binary decision in either direction.
-pub(crate) trait BlockIo {
-    /// Encodes `bit` with `ctx` (or decodes one).
-    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool;
-    /// Encodes the low `n` bits of `v` at p = 1/2 (or decodes them).
-    fn bypass(&mut self, v: u32, n: u32) -> u32;
-    /// The encoder's state for truncation lengths (lfw §9.4): bytes
-    /// emitted or held, and the low 32 bits of the interval's base.
-    fn mark(&self) -> (usize, u32) {
-        (0, 0)
-    }
-}
-
-impl BlockIo for Encoder {
-    #[inline(always)]
-    fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool {
-        self.encode_bit(ctx, bit);
-        bit
-    }
-    #[inline(always)]
-    fn bypass(&mut self, v: u32, n: u32) -> u32 {
-        self.encode_bits_bypass(v, n);
-        v & ((1u64 << n) - 1) as u32
-    }
-    fn mark(&self) -> (usize, u32) {
-        self.state()
-    }
-}
-
-impl BlockIo for Decoder<'_> {
-    #[inline(always)]
-    fn bit(&mut self, ctx: &mut Context, _bit: bool) -> bool {
-        self.decode_bit(ctx)
-    }
-    #[inline(always)]
-    fn bypass(&mut self, _v: u32, n: u32) -> u32 {
-        self.decode_bits_bypass(n)
-    }
-}
-
 /// What the coder tells its caller as it goes.
 pub(crate) trait Observer {
     /// Coefficient `i` became significant at plane `p`.
@@ -261,7 +221,7 @@ pub(crate) trait Observer {
     /// Coefficient `i` had bit `p` refined.
     fn refined(&mut self, i: usize, p: u32);
     /// A pass ended.
-    fn pass_end<I: BlockIo>(&mut self, io: &I);
+    fn pass_end<I: BitIo>(&mut self, io: &I);
 }
 
 /// The state a block's coder keeps: known magnitude bits, flags, per
@@ -403,7 +363,7 @@ fn sign_ctx(w: u32) -> usize {
 /// Codes (encoder: `truth` holds the block's values) or decodes
 /// (`truth = None`) the first `max_passes` passes of a block with `planes`
 /// bit-planes (lfw §9.4), updating `state` and telling `obs` as it goes.
-pub(crate) fn code_block<I: BlockIo, O: Observer>(
+pub(crate) fn code_block<I: BitIo, O: Observer>(
     io: &mut I,
     state: &mut BlockState,
     truth: Option<&[i32]>,
@@ -536,7 +496,7 @@ impl Observer for Quiet {
     #[inline(always)]
     fn refined(&mut self, _i: usize, _p: u32) {}
     #[inline(always)]
-    fn pass_end<I: BlockIo>(&mut self, _io: &I) {}
+    fn pass_end<I: BitIo>(&mut self, _io: &I) {}
 }
 
 /// Number of bit-planes of the largest magnitude of `q`.
@@ -578,7 +538,7 @@ impl<F: Fn(usize, u32, u32) -> f64> Observer for Recorder<'_, F> {
     fn refined(&mut self, i: usize, p: u32) {
         self.acc += (self.gain)(i, p, self.truth[i].unsigned_abs() >> p);
     }
-    fn pass_end<I: BlockIo>(&mut self, io: &I) {
+    fn pass_end<I: BitIo>(&mut self, io: &I) {
         self.ends.push(io.mark());
         self.dist.push(self.acc);
         self.acc = 0.0;

@@ -971,17 +971,18 @@ fn u32_at(b: &[u8], o: usize) -> u32 {
         .map_or(0, |s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
 }
 
-/// Decodes every usable block of `index` into coefficient planes in the
-/// transform domain (lossy: dequantised and divided by the subband weights;
-/// lossless: integers).
-pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
+/// Decodes every usable block of `index` and places `value(block, state,
+/// j)` of each of its coefficients in planes of the transform domain.
+fn decode_planes<T: Copy + Default + Send>(
+    bytes: &[u8],
+    header: &Header,
+    index: &Index,
+    value: impl Fn(&BlockDesc, &BlockState, usize) -> T + Sync,
+) -> Result<Vec<T>> {
     let dims = header.dims;
     let n: usize = dims.iter().product();
-    let c = header.channels;
-    let weight = position_weights(dims, header.wavelets);
-    let lossy_w = header.mode == crate::stream::header::Mode::LossyWeighted;
-    let mut planes = zeroed::<f32>(n * c)?;
-    let decoded: Vec<(usize, Vec<f32>)> = index
+    let mut planes = zeroed::<T>(n * header.channels)?;
+    let decoded: Vec<(usize, Vec<T>)> = index
         .blocks
         .par_iter()
         .enumerate()
@@ -989,28 +990,7 @@ pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result
         .map(|(b, r)| {
             let d = &index.descs[b];
             let st = decode_state(bytes, d, r);
-            let step = header.steps[d.ch as usize] as f64;
-            let off = header.offset as f64;
-            let vals = (0..d.len())
-                .map(|j| {
-                    if !st.significant(j) {
-                        return 0.0;
-                    }
-                    let v = (st.mag[j] as f64 + off) * step * (1u64 << st.plane[j]) as f64;
-                    let w = if lossy_w {
-                        weight(pos_in(d, j)) as f64
-                    } else {
-                        1.0
-                    };
-                    let v = (v / w) as f32;
-                    if st.negative(j) {
-                        -v
-                    } else {
-                        v
-                    }
-                })
-                .collect();
-            (b, vals)
+            (b, (0..d.len()).map(|j| value(d, &st, j)).collect())
         })
         .collect();
     for (b, vals) in decoded {
@@ -1021,43 +1001,47 @@ pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result
     Ok(planes)
 }
 
+/// Decodes every usable block of `index` into coefficient planes in the
+/// transform domain: dequantised (lfw §9.4) and divided by the subband
+/// weights.
+pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
+    let weight = position_weights(header.dims, header.wavelets);
+    let weighted = header.mode == crate::stream::header::Mode::LossyWeighted;
+    let off = header.offset as f64;
+    decode_planes(bytes, header, index, |d, st, j| {
+        if !st.significant(j) {
+            return 0.0;
+        }
+        let step = header.steps[d.ch as usize] as f64;
+        let v = (st.mag[j] as f64 + off) * step * (1u64 << st.plane[j]) as f64;
+        let w = if weighted {
+            weight(pos_in(d, j)) as f64
+        } else {
+            1.0
+        };
+        let v = (v / w) as f32;
+        if st.negative(j) {
+            -v
+        } else {
+            v
+        }
+    })
+}
+
 /// [`decode_planes_f32`] for lossless streams: exact integers where every
 /// pass is present, the approximation of lfw §9.4 elsewhere.
 pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
-    let dims = header.dims;
-    let n: usize = dims.iter().product();
-    let c = header.channels;
-    let mut planes = zeroed::<i32>(n * c)?;
-    let decoded: Vec<(usize, Vec<i32>)> = index
-        .blocks
-        .par_iter()
-        .enumerate()
-        .filter(|(_, r)| r.passes > 0)
-        .map(|(b, r)| {
-            let d = &index.descs[b];
-            let st = decode_state(bytes, d, r);
-            let vals = (0..d.len())
-                .map(|j| {
-                    if !st.significant(j) {
-                        return 0;
-                    }
-                    let v = lossless_value(st.mag[j], u32::from(st.plane[j])) as i32;
-                    if st.negative(j) {
-                        -v
-                    } else {
-                        v
-                    }
-                })
-                .collect();
-            (b, vals)
-        })
-        .collect();
-    for (b, vals) in decoded {
-        let d = &index.descs[b];
-        let ch = d.ch as usize;
-        blocks::scatter(&mut planes[ch * n..(ch + 1) * n], dims, d, &vals);
-    }
-    Ok(planes)
+    decode_planes(bytes, header, index, |_, st, j| {
+        if !st.significant(j) {
+            return 0;
+        }
+        let v = lossless_value(st.mag[j], u32::from(st.plane[j])) as i32;
+        if st.negative(j) {
+            -v
+        } else {
+            v
+        }
+    })
 }
 
 /// Decodes one block's usable passes.

@@ -485,13 +485,19 @@ const SUF_CTX: usize = PRE_COARSE * 3;
 const SIGN_CTX: usize = NC * 16 * 27;
 const MASK_CTX: usize = 3 * 2 * 3;
 
-/// One binary decision in either direction, so one function ([`code_nodes`])
-/// is both the encoder and the decoder and they cannot drift apart.
-trait BitIo {
+/// One binary decision in either direction, so one function ([`code_nodes`],
+/// and the block coder of `stream::blocks`) is both the encoder and the
+/// decoder and they cannot drift apart.
+pub(crate) trait BitIo {
     /// Encodes `bit` (or ignores it and decodes one) with `ctx`.
     fn bit(&mut self, ctx: &mut Context, bit: bool) -> bool;
     /// Encodes the low `n` bits of `v` (or decodes `n` bits) at p = 1/2.
     fn bypass(&mut self, v: u32, n: u32) -> u32;
+    /// The encoder's [`Encoder::state`] (truncation lengths, lfw §9.4);
+    /// nothing for a decoder.
+    fn mark(&self) -> (usize, u32) {
+        (0, 0)
+    }
 }
 
 impl BitIo for Encoder {
@@ -504,6 +510,9 @@ impl BitIo for Encoder {
     fn bypass(&mut self, v: u32, n: u32) -> u32 {
         self.encode_bits_bypass(v, n);
         v & ((1u64 << n) - 1) as u32
+    }
+    fn mark(&self) -> (usize, u32) {
+        self.state()
     }
 }
 
