@@ -312,3 +312,68 @@ fn version_1_streams_still_decode() {
         .fold(0f32, f32::max);
     assert!(max < 0.01, "{max}");
 }
+
+/// Mean absolute error of `v` against `lf` over the pixels within 4 of a
+/// view's top or left edge, and over the rest.
+fn border_and_interior(v: &[f32], lf: &LightField) -> (f64, f64) {
+    let d = lf.dims();
+    let c = lf.channels();
+    let (mut eb, mut nb, mut ei, mut ni) = (0f64, 0usize, 0f64, 0usize);
+    for (i, &x) in v.iter().enumerate() {
+        let p = i / c;
+        let (d2, d1) = (p % d[3], (p / d[3]) % d[2]);
+        let e = (x as f64 - lf.samples().get(i) as f64).abs();
+        if d1 < 4 || d2 < 4 {
+            eb += e;
+            nb += 1;
+        } else {
+            ei += e;
+            ni += 1;
+        }
+    }
+    (eb / nb as f64, ei / ni as f64)
+}
+
+/// Prefixes have no band along the views' edges (issue 14): the error
+/// within 4 pixels of the top and left edges is no larger than inside, for
+/// the default and for Haar streams (whose view shear wraps the views).
+#[test]
+fn prefixes_have_no_border_band() {
+    let dims = [5, 5, 64, 64];
+    let lf = shifted(dims, 3);
+    for w in [EncodeOptions::default().wavelets, [Wavelet::Haar; 2]] {
+        let e = encode(&lf, &v2(Rate::Step(1.0), w)).unwrap();
+        let h = Header::parse(&e.bytes, &Limits::default()).unwrap();
+        if w[0] == Wavelet::Haar {
+            assert_ne!(h.shear, [0, 0], "the Haar stream wraps its views");
+        }
+        for f in [0.1, 0.25] {
+            let n = (e.bytes.len() as f64 * f) as usize;
+            let d = Decoder::new(&e.bytes[..n]).unwrap();
+            let (b, i) = border_and_interior(&d.decode_values().unwrap(), &lf);
+            assert!(
+                b <= 1.3 * i + 0.5,
+                "{w:?} {f}: border {b:.2}, interior {i:.2}"
+            );
+        }
+    }
+}
+
+/// The same on hci-antinous, where issue 14 saw the band (a 10% prefix of a
+/// Haar stream at 0.5 bpp); skipped without the shared data.
+#[test]
+fn real_prefixes_have_no_border_band() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/hci-antinous");
+    let Ok(lf) = lfw::field::open(path) else {
+        eprintln!("skipping real_prefixes_have_no_border_band: {path} is absent");
+        return;
+    };
+    for w in [EncodeOptions::default().wavelets, [Wavelet::Haar; 2]] {
+        let e = encode(&lf, &v2(Rate::Bpp(0.5), w)).unwrap();
+        let n = e.bytes.len() / 10;
+        let d = Decoder::new(&e.bytes[..n]).unwrap();
+        let (b, i) = border_and_interior(&d.decode_values().unwrap(), &lf);
+        eprintln!("{w:?}: border {b:.2}, interior {i:.2}");
+        assert!(b <= 1.3 * i + 0.5, "{w:?}: border {b:.2}, interior {i:.2}");
+    }
+}
