@@ -228,31 +228,56 @@ fn a_disparity_map_follows_the_depths_and_pays() {
     let m = h.disparity_map.clone().expect("a map for two depths");
     // The encoder's one-pass estimate is the two estimates in turn.
     let g = lfw::transform::shear::estimate_disparity(&lf);
-    let (g2, m2) = lfw::transform::shear::estimate_alignment(&lf);
+    let (g2, maps) = lfw::transform::shear::estimate_alignment(&lf);
     assert_eq!(g, g2);
-    assert_eq!(m2, lfw::transform::shear::estimate_disparity_map(&lf, g));
-    assert_eq!(m2.map(|x| x.px), Some(m.px.clone()));
-    assert_eq!((m.block, m.rows, m.cols), (16, 4, 4));
+    assert_eq!(
+        maps.iter().find(|x| x.block == 16),
+        lfw::transform::shear::estimate_disparity_map(&lf, g).as_ref()
+    );
+    assert!(
+        maps.windows(2).all(|w| w[0].block < w[1].block),
+        "candidates finest first"
+    );
+    // The encoder codes one of the candidates, picked by rate.
+    assert!(
+        maps.iter().any(|x| x.px == m.px && x.block == m.block),
+        "the coded map is a candidate"
+    );
+    assert_eq!(
+        (m.rows, m.cols),
+        (64usize.div_ceil(m.block), 64usize.div_ceil(m.block))
+    );
     assert_eq!(
         (h.version_major(), h.version_minor),
         (2, 0),
         "a 2.0 stream carries the 1.2 features"
     );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
-    // Block rows 0 and 3 lie wholly in one plane (rows 1-2 touch the seam).
+    // Blocks wholly in one plane (the seam is at row 32) carry its
+    // disparity, but for a few at the views' edges, whose reads fall
+    // outside; a block's row band is [r * block, (r + 1) * block).
+    let (mut good, mut all) = (0, 0);
     for axis in 0..2 {
-        for c in 0..4 {
-            let (top, bottom) = (m.px[axis][c], m.px[axis][12 + c]);
-            assert!(
-                (top - 1.5).abs() <= 0.25,
-                "axis {axis} top block {c}: {top}"
-            );
-            assert!(
-                (bottom + 1.0).abs() <= 0.25,
-                "axis {axis} bottom block {c}: {bottom}"
-            );
+        for r in 0..m.rows {
+            let (y0, y1) = (r * m.block, (r + 1) * m.block);
+            let want = if y1 <= 32 - 4 {
+                1.5
+            } else if y0 >= 32 + 4 {
+                -1.0
+            } else {
+                continue;
+            };
+            for c in 0..m.cols {
+                all += 1;
+                good += usize::from((m.px[axis][r * m.cols + c] - want).abs() <= 0.25);
+            }
         }
     }
+    assert!(
+        all > 0 && good * 10 >= all * 9,
+        "{good} of {all} blocks of {} px follow their plane",
+        m.block
+    );
     // One disparity for both planes (explicit: no map) costs more bytes.
     let global = encode(&lf, &opts(4.0, Some([0.25, 0.25]))).unwrap();
     assert!(

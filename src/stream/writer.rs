@@ -173,16 +173,17 @@ pub fn process_cpu_ticks() -> u64 {
 }
 
 /// The disparity of the compensated lifting (lfw §3.6) in eighths of a
-/// pixel, `[0, 0]` for none, and the disparity map if the encoder estimated
-/// one that pays: [`EncodeOptions::disparity`] (never a map) or the estimates.
+/// pixel, `[0, 0]` for none, and the candidate disparity maps that pay
+/// (finest first; see [`pick_map`]): [`EncodeOptions::disparity`] (never a
+/// map) or the estimates.
 fn choose_disparity(
     field: &LightField,
     opts: &EncodeOptions,
     lossless: bool,
-) -> Result<([i8; 2], Option<crate::transform::DisparityMap>)> {
+) -> Result<([i8; 2], Vec<crate::transform::DisparityMap>)> {
     let cdf = opts.wavelets[0] != Wavelet::Haar;
     match opts.disparity {
-        Some([0.0, 0.0]) => Ok(([0, 0], None)),
+        Some([0.0, 0.0]) => Ok(([0, 0], Vec::new())),
         Some(d) => {
             if !cdf {
                 return Err(Error::param(
@@ -199,7 +200,7 @@ fn choose_disparity(
                     "disparity {d:?} must be finite and within +-{lim} px per view step"
                 )));
             }
-            Ok((d.map(|v| (v / unit).round() as i8), None))
+            Ok((d.map(|v| (v / unit).round() as i8), Vec::new()))
         }
         // 9/7 in lossless mode is refused later, with its own message.
         None if cdf
@@ -208,7 +209,7 @@ fn choose_disparity(
         {
             Ok(shear::estimate_alignment(field))
         }
-        None => Ok(([0, 0], None)),
+        None => Ok(([0, 0], Vec::new())),
     }
 }
 
@@ -217,7 +218,17 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
-    let (disparity, disparity_map) = choose_disparity(field, opts, lossless)?;
+    let (disparity, mut maps) = choose_disparity(field, opts, lossless)?;
+    // Lossless rates dwarf any map: the finest serves best. Lossy streams
+    // start from the middle side and let `pick_map` move.
+    let first_map = if lossless {
+        0
+    } else {
+        maps.iter()
+            .position(|m| m.block == shear::MAP_BLOCK)
+            .unwrap_or(maps.len() / 2)
+    };
+    let disparity_map = (!maps.is_empty()).then(|| maps[first_map].clone());
     let shear = match (disparity, opts.shear) {
         ([0, 0], None) => shear::estimate(field),
         ([0, 0], Some(s)) => s,
@@ -347,24 +358,46 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
     phase("colour", &mut clock);
+    // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
+    let weights = quant::subband_weights(dims, w);
+    let peak = ty.peak();
+    let unit = (peak / 255.0) as f32;
+    let mut luma_done = false;
+    if maps.len() > 1 {
+        let at = match opts.rate {
+            Rate::Step(s) if s.is_finite() && s > 0.0 => MapRate::Step(s),
+            Rate::Quality(qv) => MapRate::Step(quant::quality_to_step(qv, peak)),
+            // A uniform quantiser's error, step^2 / 12, at the target.
+            Rate::Psnr(p) if p.is_finite() && p > 0.0 => {
+                MapRate::Step((peak * 12f64.sqrt() * 10f64.powf(-p / 20.0)) as f32)
+            }
+            Rate::Bpp(b) if b.is_finite() && b > 0.0 => MapRate::Bits(b * n as f64),
+            _ => MapRate::Step(unit),
+        };
+        let (k, luma) = pick_map(&planes[..n], &header, &maps, first_map, &weights, unit, at)?;
+        header.disparity_map = Some(maps.swap_remove(k));
+        header.len = header.to_bytes().len();
+        planes[..n].copy_from_slice(&luma);
+        luma_done = true;
+    }
+    phase("disparity map", &mut clock);
+    let skip = usize::from(luma_done);
     match header.disparity() {
         None => planes
             .par_chunks_mut(n)
+            .skip(skip)
             .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
         // The compensated passes spread each level over threads themselves.
         Some(d) => planes
             .chunks_mut(n)
+            .skip(skip)
             .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
     }
     phase("transform", &mut clock);
-    // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
-    let weights = quant::subband_weights(dims, w);
     planes
         .par_chunks_mut(n)
         .for_each(|p| apply_weights(p, dims, &weights));
     phase("weights", &mut clock);
-    let peak = ty.peak();
-    let unit = (peak / 255.0) as f32;
     let matrices = colour::lossy_matrices(colour);
     // Sum of squared coefficient errors of plane `ch` at `step`, over every
     // `stride`-th coefficient (the weighted planes: about the sample-domain error).
@@ -548,6 +581,83 @@ fn rate_proxy(plane: &[f32], step: f32) -> f64 {
         })
         .sum();
     bits * CHROMA_STRIDE as f64
+}
+
+/// The operating point [`pick_map`] compares the maps at.
+#[derive(Clone, Copy)]
+enum MapRate {
+    /// A base step (of the weighted planes).
+    Step(f32),
+    /// A budget in bits for the whole stream.
+    Bits(f64),
+}
+
+/// Which of the candidate disparity maps `maps` (finest first) to code
+/// with, and the luma plane `luma` transformed with it (not yet weighted).
+///
+/// The same step gives about the same error whatever the map, so the map
+/// with the least estimated rate at the operating point wins: the rate
+/// proxy of the weighted luma plane plus the map's header bytes. For a
+/// budget the step is the one whose luma proxy fills 3/4 of it (about the
+/// luma's share at the automatic chroma steps) with the map `first`. The
+/// walk starts at `first` and moves to finer, then coarser sides while the
+/// estimate falls, so it transforms the luma two to four times.
+fn pick_map(
+    luma: &[f32],
+    header: &Header,
+    maps: &[crate::transform::DisparityMap],
+    first: usize,
+    weights: &[[f32; 16]],
+    unit: f32,
+    at: MapRate,
+) -> Result<(usize, Vec<f32>)> {
+    let dims = header.dims;
+    let w = header.wavelets;
+    let axis_w = [w[0], w[0], w[1], w[1]];
+    // The transformed luma, its weighted copy, and the map's header bits.
+    let transformed = |k: usize| -> Result<(Vec<f32>, Vec<f32>, f64)> {
+        let mut h = header.clone();
+        h.disparity_map = Some(maps[k].clone());
+        let d = h
+            .disparity()
+            .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
+        let mut p = luma.to_vec();
+        transform::forward_f32_compensated(&mut p, dims, axis_w, &d)?;
+        let mut wp = p.clone();
+        apply_weights(&mut wp, dims, weights);
+        Ok((p, wp, 8.0 * h.to_bytes().len() as f64))
+    };
+    let (p0, wp0, head0) = transformed(first)?;
+    let step = match at {
+        MapRate::Step(s) => s,
+        MapRate::Bits(bits) => {
+            let target = (0.75 * bits - head0).max(1.0);
+            quant::search_step(unit / 64.0, unit * 4096.0, 16, target, false, |s| {
+                Ok(rate_proxy(&wp0, s))
+            })?
+            .0
+        }
+    };
+    let mut best = (first, p0, rate_proxy(&wp0, step) + head0);
+    drop(wp0);
+    for dir in [-1isize, 1] {
+        let mut k = first as isize + dir;
+        let mut moved = false;
+        while k >= 0 && (k as usize) < maps.len() {
+            let (p, wp, head) = transformed(k as usize)?;
+            let est = rate_proxy(&wp, step) + head;
+            if est >= best.2 {
+                break;
+            }
+            best = (k as usize, p, est);
+            moved = true;
+            k += dir;
+        }
+        if moved {
+            break;
+        }
+    }
+    Ok((best.0, best.1))
 }
 
 /// Writes a version 2 stream (lfw §9): header, block table, layers. Sets

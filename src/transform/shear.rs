@@ -367,11 +367,15 @@ pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
 /// [`estimate_disparity`] and then [`estimate_disparity_map`] on one
 /// reading of the field (what the encoder asks for): the global disparity
 /// in eighths of a pixel and the map, if one pays.
-pub fn estimate_alignment(field: &LightField) -> ([i8; 2], Option<DisparityMap>) {
+pub fn estimate_alignment(field: &LightField) -> ([i8; 2], Vec<DisparityMap>) {
     let p = Probe::new(field);
     let g = disparity_of(&p);
-    let map = if g != [0, 0] { map_of(&p, g) } else { None };
-    (g, map)
+    let maps = if g != [0, 0] {
+        maps_of(&p, g)
+    } else {
+        Vec::new()
+    };
+    (g, maps)
 }
 
 fn disparity_of(p: &Probe) -> [i8; 2] {
@@ -391,88 +395,164 @@ fn disparity_of(p: &Probe) -> [i8; 2] {
     }
     best
 }
-/// Block side of the disparity maps [`estimate_disparity_map`] builds, in pixels.
+/// Block side of the disparity map [`estimate_disparity_map`] returns, in pixels.
 pub const MAP_BLOCK: usize = 16;
+
+/// Block sides of the candidate maps [`estimate_alignment`] offers the
+/// encoder, which picks one by rate (a finer map predicts better and costs
+/// more header bytes).
+pub const MAP_BLOCKS: [usize; 5] = [4, 8, 16, 32, 64];
 
 /// A disparity per block of [`MAP_BLOCK`] pixels (lfw §3.6) for a scene
 /// whose depth varies, or `None` when one disparity (`global`, eighths of a
-/// pixel, from [`estimate_disparity`]) does as well. Per camera axis and
-/// block: the quarter pixel within 4 px of `global` that minimises the
-/// interpolated mean absolute difference of the neighbouring views in the
-/// middle row (column) of the camera grid, kept only where it beats
-/// `global` by 3%, then a 3x3 median. The map is used when it lowers the
-/// total difference by 5% over `global`.
+/// pixel, from [`estimate_disparity`]) does as well. See [`maps_of`].
 pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<DisparityMap> {
-    map_of(&Probe::new(field), global)
+    maps_of(&Probe::new(field), global)
+        .into_iter()
+        .find(|m| m.block == MAP_BLOCK)
 }
 
-fn map_of(p: &Probe, global: [i8; 2]) -> Option<DisparityMap> {
-    let d = p.d;
-    let block = MAP_BLOCK;
-    let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
-    if rows < 2 || cols < 2 || rows * cols > crate::stream::header::MAX_MAP_BLOCKS {
-        return None;
+/// Per block of `f` x `f` cells of a `rows` x `cols` grid: the sums of `cells`.
+fn aggregate(cells: &[(f64, u64)], rows: usize, cols: usize, f: usize) -> Vec<(f64, u64)> {
+    let (br, bc) = (rows.div_ceil(f), cols.div_ceil(f));
+    let mut out = vec![(0f64, 0u64); br * bc];
+    for r in 0..rows {
+        for c in 0..cols {
+            let (e, x) = (&mut out[(r / f) * bc + c / f], cells[r * cols + c]);
+            e.0 += x.0;
+            e.1 += x.1;
+        }
     }
-    let mut px: [Vec<f32>; 2] = [vec![0.0; rows * cols], vec![0.0; rows * cols]];
-    let (mut map_total, mut global_total) = (0f64, 0f64);
+    out
+}
+
+fn mean_cost(c: (f64, u64)) -> f64 {
+    if c.1 == 0 {
+        f64::INFINITY
+    } else {
+        c.0 / c.1 as f64
+    }
+}
+
+/// The candidate disparity maps, one per block side of [`MAP_BLOCKS`] whose
+/// grid fits the header (at least 2 x 2, at most `MAX_MAP_BLOCKS`) and
+/// that pays, finest first. Per camera axis and block: the quarter pixel
+/// that minimises the interpolated mean absolute difference of the
+/// neighbouring views in the middle row (column) of the camera grid (whole
+/// pixels up to 15 px either side of `global`, then quarter pixels within
+/// one pixel of each 16-pixel block's best whole pixel), kept only where it
+/// beats `global` by 3%, then a 3x3 median. A map pays when it lowers the
+/// total difference by 5% over `global`. The costs are read once, per cell
+/// of the finest side, and summed per block.
+fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
+    let d = p.d;
+    // The cells bound the cost tables: at most 2^16 cells a candidate.
+    let mut cell = MAP_BLOCKS[0];
+    while d[2].div_ceil(cell) * d[3].div_ceil(cell) > 1 << 16 {
+        cell *= 2;
+    }
+    let (crows, ccols) = (d[2].div_ceil(cell), d[3].div_ceil(cell));
+    // Per axis: the candidates (ascending eighths), their cell costs, and
+    // the index of `global`; `None` for an axis with one view.
+    let mut axes = Vec::with_capacity(2);
     for axis in 0..2 {
         let g = global[axis] as i32;
-        px[axis].fill(g as f32 / 8.0);
         if d[axis] < 2 {
+            axes.push(None);
             continue;
         }
-        let cands: Vec<i32> = (g - 32..=g + 32)
-            .step_by(2)
+        let whole: Vec<i32> = (-15..=15)
+            .map(|k| g + 8 * k)
             .filter(|e| e.abs() <= 127)
             .collect();
+        let whole_costs: Vec<Vec<(f64, u64)>> = whole
+            .iter()
+            .map(|&e| p.block_cost(axis, e as f64 / 8.0, cell))
+            .collect();
+        let f = (MAP_BLOCK / cell).max(1);
+        let coarse: Vec<Vec<(f64, u64)>> = whole_costs
+            .iter()
+            .map(|c| aggregate(c, crows, ccols, f))
+            .collect();
+        let mut wanted = std::collections::BTreeSet::from([g]);
+        for b in 0..coarse.first().map_or(0, Vec::len) {
+            if let Some(k) = (0..whole.len())
+                .min_by(|&x, &y| mean_cost(coarse[x][b]).total_cmp(&mean_cost(coarse[y][b])))
+            {
+                wanted.extend(
+                    (-4..=4)
+                        .map(|q| whole[k] + 2 * q)
+                        .filter(|e| e.abs() <= 127),
+                );
+            }
+        }
+        let cands: Vec<i32> = wanted.into_iter().collect();
         let costs: Vec<Vec<(f64, u64)>> = cands
             .iter()
-            .map(|&e| p.block_cost(axis, e as f64 / 8.0, block))
-            .collect();
-        let gi = cands.iter().position(|&e| e == g)?;
-        let mean = |c: (f64, u64)| {
-            if c.1 == 0 {
-                f64::INFINITY
-            } else {
-                c.0 / c.1 as f64
-            }
-        };
-        let mut pick: Vec<usize> = (0..rows * cols)
-            .map(|b| {
-                let best = (0..cands.len())
-                    .min_by(|&x, &y| mean(costs[x][b]).total_cmp(&mean(costs[y][b])))
-                    .unwrap_or(gi);
-                if mean(costs[best][b]) < 0.97 * mean(costs[gi][b]) {
-                    best
-                } else {
-                    gi
-                }
+            .map(|&e| match whole.iter().position(|&w| w == e) {
+                Some(k) => whole_costs[k].clone(),
+                None => p.block_cost(axis, e as f64 / 8.0, cell),
             })
             .collect();
-        // 3x3 median of the candidate indices (ordered like the disparities).
-        let raw = pick.clone();
-        for r in 0..rows {
-            for c in 0..cols {
-                let mut nb: Vec<usize> = (r.saturating_sub(1)..(r + 2).min(rows))
-                    .flat_map(|rr| (c.saturating_sub(1)..(c + 2).min(cols)).map(move |cc| (rr, cc)))
-                    .map(|(rr, cc)| raw[rr * cols + cc])
-                    .collect();
-                nb.sort_unstable();
-                pick[r * cols + c] = nb[nb.len() / 2];
+        let gi = cands.iter().position(|&e| e == g).unwrap_or(0);
+        axes.push(Some((cands, costs, gi)));
+    }
+    let mut maps = Vec::new();
+    for block in MAP_BLOCKS.into_iter().filter(|&b| b >= cell) {
+        let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
+        if rows < 2 || cols < 2 || rows * cols > crate::stream::header::MAX_MAP_BLOCKS {
+            continue;
+        }
+        let mut px: [Vec<f32>; 2] = [vec![0.0; rows * cols], vec![0.0; rows * cols]];
+        let (mut map_total, mut global_total) = (0f64, 0f64);
+        for (axis, a) in axes.iter().enumerate() {
+            px[axis].fill(global[axis] as f32 / 8.0);
+            let Some((cands, cell_costs, gi)) = a else {
+                continue;
+            };
+            let costs: Vec<Vec<(f64, u64)>> = cell_costs
+                .iter()
+                .map(|c| aggregate(c, crows, ccols, block / cell))
+                .collect();
+            let gi = *gi;
+            let raw: Vec<usize> = (0..rows * cols)
+                .map(|b| {
+                    let best = (0..cands.len())
+                        .min_by(|&x, &y| mean_cost(costs[x][b]).total_cmp(&mean_cost(costs[y][b])))
+                        .unwrap_or(gi);
+                    if mean_cost(costs[best][b]) < 0.97 * mean_cost(costs[gi][b]) {
+                        best
+                    } else {
+                        gi
+                    }
+                })
+                .collect();
+            // 3x3 median of the candidate indices (ordered like the disparities).
+            for r in 0..rows {
+                for c in 0..cols {
+                    let mut nb: Vec<usize> = (r.saturating_sub(1)..(r + 2).min(rows))
+                        .flat_map(|rr| {
+                            (c.saturating_sub(1)..(c + 2).min(cols)).map(move |cc| (rr, cc))
+                        })
+                        .map(|(rr, cc)| raw[rr * cols + cc])
+                        .collect();
+                    nb.sort_unstable();
+                    let (b, k) = (r * cols + c, nb[nb.len() / 2]);
+                    px[axis][b] = cands[k] as f32 / 8.0;
+                    map_total += costs[k][b].0;
+                    global_total += costs[gi][b].0;
+                }
             }
         }
-        for (b, &k) in pick.iter().enumerate() {
-            px[axis][b] = cands[k] as f32 / 8.0;
-            map_total += costs[k][b].0;
-            global_total += costs[gi][b].0;
+        if map_total < 0.95 * global_total {
+            maps.push(DisparityMap {
+                block,
+                rows,
+                cols,
+                px,
+                camera_first: false,
+            });
         }
     }
-    let map = DisparityMap {
-        block,
-        rows,
-        cols,
-        px,
-        camera_first: false,
-    };
-    (map_total < 0.95 * global_total).then_some(map)
+    maps
 }
