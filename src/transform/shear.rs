@@ -475,9 +475,12 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
             .map(|c| aggregate(c, crows, ccols, f))
             .collect();
         let mut wanted = std::collections::BTreeSet::from([g]);
-        for b in 0..coarse.first().map_or(0, Vec::len) {
-            if let Some(k) = (0..whole.len())
+        let blocks = coarse.first().map_or(0, Vec::len);
+        let best_whole = (0..blocks).filter_map(|b| {
+            (0..whole.len())
                 .min_by(|&x, &y| mean_cost(coarse[x][b]).total_cmp(&mean_cost(coarse[y][b])))
+        });
+        for k in best_whole.collect::<Vec<_>>() {
             {
                 wanted.extend(
                     (-4..=4)
