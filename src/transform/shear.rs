@@ -481,13 +481,11 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
                 .min_by(|&x, &y| mean_cost(coarse[x][b]).total_cmp(&mean_cost(coarse[y][b])))
         });
         for k in best_whole.collect::<Vec<_>>() {
-            {
-                wanted.extend(
-                    (-4..=4)
-                        .map(|q| whole[k] + 2 * q)
-                        .filter(|e| e.abs() <= 127),
-                );
-            }
+            wanted.extend(
+                (-4..=4)
+                    .map(|q| whole[k] + 2 * q)
+                    .filter(|e| e.abs() <= 127),
+            );
         }
         let cands: Vec<i32> = wanted.into_iter().collect();
         let costs: Vec<Vec<(f64, u64)>> = cands
