@@ -66,6 +66,17 @@ fn main() -> lfw::Result<()> {
         let (_, full_dec_s) = psnr(&orig, &full.bytes)?;
         for f in FRACTIONS {
             let cut = ((len as f64 * f) as usize).max(1);
+            let head =
+                lfw::stream::Header::parse(&full.bytes, &lfw::stream::Limits::default())?.len;
+            if cut < head {
+                // A prefix shorter than the header (with its disparity
+                // map) decodes nothing.
+                println!(
+                    "| {spec} | {:.1}% | {cut} | - | - | header is {head} bytes | - | {full_dec_s:.2} |",
+                    100.0 * f
+                );
+                continue;
+            }
             let (p, dec_s) = psnr(&orig, &full.bytes[..cut])?;
             let fresh = encode(
                 &orig,
