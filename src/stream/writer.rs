@@ -478,11 +478,18 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             // only needs to be fine enough, so a rate proxy on a sample of
             // the coefficients, with one plane to spare, picks it.
             let target_bits = b * n as f64;
+            // The automatic chroma factors change slowly with the step
+            // (and each costs nine passes over the planes): take them once,
+            // at the step where the luma alone would fill the budget.
+            let (luma_s, _) =
+                quant::search_step(unit / 64.0, unit * 4096.0, 20, target_bits, false, |s| {
+                    Ok(rate_proxy(&planes[..n], s))
+                })?;
+            let factors = steps_for(luma_s).map(|x| x / luma_s);
             let (s, _) =
                 quant::search_step(unit / 64.0, unit * 4096.0, 20, target_bits, false, |s| {
-                    let st = steps_for(s);
                     Ok((0..c)
-                        .map(|ch| rate_proxy(&planes[ch * n..(ch + 1) * n], st[ch]))
+                        .map(|ch| rate_proxy(&planes[ch * n..(ch + 1) * n], s * factors[ch]))
                         .sum::<f64>())
                 })?;
             s / 2.0
