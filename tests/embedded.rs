@@ -246,7 +246,8 @@ fn every_bit_flip_is_detected_and_salvage_survives() {
 fn every_door_gives_the_same_values() {
     let lf = shifted([3, 4, 20, 24], 3);
     let e = encode(&lf, &v2(Rate::Step(2.0), EncodeOptions::default().wavelets)).unwrap();
-    for cut in [e.bytes.len() / 5, e.bytes.len()] {
+    let head = Header::parse(&e.bytes, &Limits::default()).unwrap().len;
+    for cut in [(e.bytes.len() / 5).max(head + 64), e.bytes.len()] {
         let d = Decoder::new(&e.bytes[..cut]).unwrap();
         let all = d.decode_values().unwrap();
         let c = 3;

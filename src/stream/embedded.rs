@@ -21,11 +21,39 @@ use rayon::prelude::*;
 /// Magic of the block table (lfw §9.5).
 pub const TABLE_MAGIC: [u8; 4] = *b"LFWB";
 /// Magic of a layer chunk (lfw §9.5).
-pub const LAYER_MAGIC: [u8; 4] = *b"LFWL";
+pub const LAYER_MAGIC: [u8; 2] = *b"LL";
 /// Fixed part of the block table.
 pub const TABLE_HEAD: usize = 16;
-/// Fixed part of a layer chunk.
-pub const LAYER_HEAD: usize = 32;
+/// Most bytes of a layer chunk's head: magic, three varints, two CRCs.
+pub const LAYER_HEAD_MAX: usize = 2 + 3 * 10 + 2 + 4;
+
+/// Appends `v` as an unsigned LEB128 varint.
+fn put_var(out: &mut Vec<u8>, mut v: u64) {
+    while v >= 0x80 {
+        out.push((v as u8 & 0x7f) | 0x80);
+        v >>= 7;
+    }
+    out.push(v as u8);
+}
+
+/// The unsigned LEB128 varint at `b[*at..]` (advancing `at`), or `None`
+/// when it runs past `b` or past 64 bits.
+fn get_var(b: &[u8], at: &mut usize) -> Option<u64> {
+    let mut v = 0u64;
+    for k in 0..10 {
+        let byte = *b.get(*at)?;
+        *at += 1;
+        let bits = u64::from(byte & 0x7f);
+        if k == 9 && bits > 1 {
+            return None;
+        }
+        v |= bits << (7 * k);
+        if byte & 0x80 == 0 {
+            return Some(v);
+        }
+    }
+    None
+}
 /// Most bytes a packet gathers before it closes (lfw §9.5).
 pub const PACKET_BYTES: u64 = 4096;
 /// Fewest bytes a packet gathers before it closes (lfw §9.5).
@@ -563,15 +591,16 @@ fn write(
             packets.push(crc32fast::hash(&body[pk_start..]));
         }
         let table = enc.finish();
-        let mut h = Vec::with_capacity(LAYER_HEAD);
+        // lfw §9.5: magic, k, A, D as varints, the low half of their
+        // CRC-32, the CRC-32 of the unit table.
+        let mut h = Vec::with_capacity(LAYER_HEAD_MAX);
         h.extend_from_slice(&LAYER_MAGIC);
-        h.extend_from_slice(&(k as u32).to_le_bytes());
-        h.extend_from_slice(&(table.len() as u32).to_le_bytes());
-        h.extend_from_slice(&(packets.len() as u32).to_le_bytes());
-        h.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        put_var(&mut h, k as u64);
+        put_var(&mut h, table.len() as u64);
+        put_var(&mut h, body.len() as u64);
+        let head_crc = crc32fast::hash(&h) as u16;
+        h.extend_from_slice(&head_crc.to_le_bytes());
         h.extend_from_slice(&crc32fast::hash(&table).to_le_bytes());
-        let crc = crc32fast::hash(&h);
-        h.extend_from_slice(&crc.to_le_bytes());
         out.extend_from_slice(&h);
         out.extend_from_slice(&table);
         for p in &packets {
@@ -796,12 +825,38 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
     let mut done = vec![0u32; reads.len()];
     let mut all_complete = true;
     for k in 0..layers {
-        if bytes.len() < pos + LAYER_HEAD {
+        // The head: magic, k, A, D, CRC (lfw §9.5). A prefix may end in it.
+        let mut at = pos + 2;
+        let fields = (|| {
+            Some((
+                get_var(bytes, &mut at)?,
+                get_var(bytes, &mut at)?,
+                get_var(bytes, &mut at)?,
+            ))
+        })();
+        let Some((lk, alen, dlen)) = fields.filter(|_| at + 6 <= bytes.len()) else {
+            if bytes.len() >= pos + LAYER_HEAD_MAX
+                || bytes.get(pos..pos + 2).is_some_and(|m| m != LAYER_MAGIC)
+            {
+                // Not a cut: a damaged head.
+                if salvage {
+                    index.lost.push(pos as u64);
+                    all_complete = false;
+                    break;
+                }
+                return Err(Error::format(
+                    pos as u64,
+                    format!("bad header of layer {k}"),
+                ));
+            }
             all_complete = false;
             break;
-        }
-        let h = &bytes[pos..pos + LAYER_HEAD];
-        if h[..4] != LAYER_MAGIC || u32_at(h, 28) != crc32fast::hash(&h[..28]) {
+        };
+        let head_end = at;
+        let head_crc = u16::from_le_bytes([bytes[head_end], bytes[head_end + 1]]);
+        if bytes[pos..pos + 2] != LAYER_MAGIC
+            || head_crc != crc32fast::hash(&bytes[pos..head_end]) as u16
+        {
             if salvage {
                 index.lost.push(pos as u64);
                 all_complete = false;
@@ -812,24 +867,15 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
                 format!("bad header of layer {k}"),
             ));
         }
-        if u32_at(h, 4) as usize != k {
-            return Err(Error::format(
-                pos as u64,
-                format!("layer {} where {k} was expected", u32_at(h, 4)),
-            ));
-        }
-        let alen = u32_at(h, 8) as u64;
-        let npk = u32_at(h, 12) as u64;
-        let dlen = u64::from_le_bytes(h[16..24].try_into().unwrap_or([0; 8]));
-        let tstart = pos + LAYER_HEAD;
+        let tstart = head_end + 6;
         let avail = (bytes.len() - tstart) as u64;
         // Every count is bounded by the bytes present before use.
-        if alen > avail || npk > (avail - alen) / 4 + 1 {
+        if alen > avail {
             all_complete = false;
             break;
         }
         let table = &bytes[tstart..tstart + alen as usize];
-        if crc32fast::hash(table) != u32_at(h, 24) {
+        if crc32fast::hash(table) != u32_at(bytes, head_end + 2) {
             if salvage {
                 index.lost.push(pos as u64);
                 all_complete = false;
@@ -840,12 +886,12 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
                 offset: pos as u64,
             });
         }
-        let crcs_at = tstart + alen as usize;
-        if bytes.len() < crcs_at + 4 * npk as usize {
-            all_complete = false;
-            break;
+        if lk != k as u64 {
+            return Err(Error::format(
+                pos as u64,
+                format!("layer {lk} where {k} was expected"),
+            ));
         }
-        let body_at = crcs_at + 4 * npk as usize;
         // Units of this layer.
         let mut dec = Decoder::new(table);
         let mut units: Vec<(usize, u32, u32)> = Vec::new();
@@ -877,7 +923,27 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
                 "unit lengths disagree with the body length",
             ));
         }
-        // Packets, as the writer closed them.
+        // Packets, as the writer closed them: their count from the unit
+        // lengths alone, then their CRCs, then the body.
+        let target = packet_target(dlen);
+        let mut npk = 0usize;
+        let mut run = 0u64;
+        for u in &units {
+            run += u.2 as u64;
+            if run >= target {
+                npk += 1;
+                run = 0;
+            }
+        }
+        if run > 0 || npk == 0 {
+            npk += 1;
+        }
+        let crcs_at = tstart + alen as usize;
+        if (bytes.len() - crcs_at) / 4 < npk {
+            all_complete = false;
+            break;
+        }
+        let body_at = crcs_at + 4 * npk;
         let mut off = body_at as u64;
         let mut pk = 0usize;
         let mut pk_units: Vec<(usize, u32, u32, u64)> = Vec::new();
@@ -919,37 +985,31 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
             pk_units.clear();
             Ok(crc_ok)
         };
+        let mut last_ok = true;
         for (b, n, len) in units {
             pk_units.push((b, n, len, off));
             off += len as u64;
             pk_len += len as u64;
-            if pk_len >= packet_target(dlen) {
-                if pk as u64 >= npk {
-                    return Err(Error::format(
-                        pos as u64,
-                        "more packets than the layer declares",
-                    ));
-                }
-                layer_ok &= flush(&mut pk_units, pk_len, pk, &mut index, &mut reads)?;
+            if pk_len >= target {
+                last_ok = flush(&mut pk_units, pk_len, pk, &mut index, &mut reads)?;
+                layer_ok &= last_ok;
                 pk += 1;
                 pk_len = 0;
             }
         }
-        if !pk_units.is_empty() || pk == 0 {
-            if pk as u64 >= npk {
-                return Err(Error::format(
-                    pos as u64,
-                    "more packets than the layer declares",
-                ));
-            }
+        if pk_len > 0 || pk == 0 {
             layer_ok &= flush(&mut pk_units, pk_len, pk, &mut index, &mut reads)?;
-            pk += 1;
-        }
-        if pk as u64 != npk {
-            return Err(Error::format(
-                pos as u64,
-                "packet count disagrees with the units",
-            ));
+        } else {
+            // Units of no bytes after the last packet closed belong to it.
+            for &(b, n, len, o) in &pk_units {
+                let r = &mut reads[b];
+                if last_ok && !r.broken {
+                    r.passes += n;
+                    r.parts.push((o, len));
+                } else {
+                    r.broken = true;
+                }
+            }
         }
         if layer_ok && index.layers_complete == k {
             index.layers_complete = k + 1;
