@@ -400,3 +400,19 @@ fn lossless_compensated_streams_are_exact_and_smaller() {
         plain.bytes.len()
     );
 }
+
+/// The map search on small views, whose candidate shifts reach past the
+/// view, neither panics nor returns a map that does not fit.
+#[test]
+fn map_search_on_small_views_is_safe() {
+    for side in [8, 12, 16, 20] {
+        let dims = [4, 4, side, side];
+        let lf = two_planes(dims, side / 2, 3.0, -2.0);
+        let (_, maps) = lfw::transform::shear::estimate_alignment(&lf);
+        for m in &maps {
+            m.validate(dims).unwrap();
+        }
+        let e = encode(&lf, &opts(2.0, None)).unwrap();
+        assert!(Decoder::new(&e.bytes).unwrap().decode_values().is_ok());
+    }
+}

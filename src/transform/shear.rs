@@ -219,6 +219,9 @@ impl Probe {
             // Columns x + q + k of the neighbour's row y.
             let lo = (-(taps.q + taps.span().0)).clamp(0, w as i64) as usize;
             let hi = (w as i64 - (taps.q + taps.span().1)).clamp(lo as i64, w as i64) as usize;
+            if hi == lo {
+                return None;
+            }
             let rb = &b[y * w..(y + 1) * w];
             for (off, wk) in taps.offsets() {
                 let s0 = (lo as i64 + taps.q + off) as usize;
@@ -439,7 +442,8 @@ fn mean_cost(c: (f64, u64)) -> f64 {
 /// that pays, finest first. Per camera axis and block: the quarter pixel
 /// that minimises the interpolated mean absolute difference of the
 /// neighbouring views in the middle row (column) of the camera grid (whole
-/// pixels up to 15 px either side of `global`, then quarter pixels within
+/// pixels up to 15 px, or a quarter of the view, either side of `global`,
+/// then quarter pixels within
 /// one pixel of each 16-pixel block's best whole pixel), kept only where it
 /// beats `global` by 3%, then a 3x3 median. A map pays when it lowers the
 /// total difference by 5% over `global`. The costs are read once, per cell
@@ -461,7 +465,9 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
             axes.push(None);
             continue;
         }
-        let whole: Vec<i32> = (-15..=15)
+        // At most a quarter of the view's length along the shift.
+        let reach = (d[axis + 2] as i32 / 4).clamp(1, 15);
+        let whole: Vec<i32> = (-reach..=reach)
             .map(|k| g + 8 * k)
             .filter(|e| e.abs() <= 127)
             .collect();
