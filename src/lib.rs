@@ -108,5 +108,12 @@ pub mod synth;
 pub mod transform;
 pub mod tree;
 
+// The types a user needs, at the crate root.
+pub use decode::{DecodeOptions, Decoder};
 pub use error::{Error, Result};
-pub use field::{Geometry, LightField, RaySource, SampleType};
+pub use field::{Geometry, LightField, RaySource, SampleType, Samples};
+pub use metrics::Metrics;
+pub use optics::Bench;
+pub use render::Frame;
+pub use stream::{encode, EncodeOptions, Encoded, Header, Rate};
+pub use transform::Wavelet;

@@ -5,6 +5,7 @@ mod decode;
 mod demo;
 mod encode;
 mod info;
+mod man;
 mod progressive;
 mod render;
 mod synth;
@@ -77,9 +78,13 @@ enum Command {
     ///
     /// Example: lfw completions bash > ~/.local/share/bash-completion/completions/lfw
     Completions(completions::Args),
+    /// Print the man page (roff) on standard output.
+    ///
+    /// Example: lfw man > ~/.local/share/man/man1/lfw.1
+    Man(man::Args),
 }
 
-/// The whole command line, for `lfw completions`.
+/// The whole command line, for `lfw completions` and `lfw man`.
 fn command() -> clap::Command {
     Cli::command()
 }
@@ -108,6 +113,7 @@ pub fn main() -> ExitCode {
         Command::Decode(a) => decode::run(a),
         Command::Info(a) => info::run(a),
         Command::Completions(a) => completions::run(a),
+        Command::Man(a) => man::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,8 +1,8 @@
 //! Chunk headers and node-record payloads (lfw §4, §5).
 
 use crate::error::{Error, Result};
-use crate::stream::header::u32_at;
 use crate::stream::Limits;
+use byteorder::{ByteOrder, LittleEndian as LE};
 
 /// The 4 bytes that open every chunk (lfw §4.1).
 pub const CHUNK_MAGIC: [u8; 4] = *b"LFWC";
@@ -41,14 +41,14 @@ impl ChunkHeader {
         b[0..4].copy_from_slice(&CHUNK_MAGIC);
         b[4] = self.level as u8;
         b[5] = self.layer as u8;
-        b[8..16].copy_from_slice(&self.first_node.to_le_bytes());
-        b[16..20].copy_from_slice(&(self.nodes as u32).to_le_bytes());
-        b[20..28].copy_from_slice(&self.children_before.to_le_bytes());
-        b[28..32].copy_from_slice(&(self.payload_len as u32).to_le_bytes());
-        b[32..36].copy_from_slice(&(self.raw_len as u32).to_le_bytes());
-        b[36..40].copy_from_slice(&self.payload_crc.to_le_bytes());
+        LE::write_u64(&mut b[8..16], self.first_node);
+        LE::write_u32(&mut b[16..20], self.nodes as u32);
+        LE::write_u64(&mut b[20..28], self.children_before);
+        LE::write_u32(&mut b[28..32], self.payload_len as u32);
+        LE::write_u32(&mut b[32..36], self.raw_len as u32);
+        LE::write_u32(&mut b[36..40], self.payload_crc);
         let crc = crc32fast::hash(&b[..40]);
-        b[40..44].copy_from_slice(&crc.to_le_bytes());
+        LE::write_u32(&mut b[40..44], crc);
         b
     }
 
@@ -58,22 +58,17 @@ impl ChunkHeader {
         if b.len() < CHUNK_HEADER_LEN || b[0..4] != CHUNK_MAGIC {
             return None;
         }
-        if crc32fast::hash(&b[..40]) != u32_at(b, 40) {
+        if crc32fast::hash(&b[..40]) != LE::read_u32(&b[40..44]) {
             return None;
         }
-        let u64_at = |o: usize| {
-            let mut a = [0u8; 8];
-            a.copy_from_slice(&b[o..o + 8]);
-            u64::from_le_bytes(a)
-        };
         Some(ChunkHeader {
             level: b[4] as usize,
-            first_node: u64_at(8),
-            nodes: u32_at(b, 16) as u64,
-            children_before: u64_at(20),
-            payload_len: u32_at(b, 28) as u64,
-            raw_len: u32_at(b, 32) as u64,
-            payload_crc: u32_at(b, 36),
+            first_node: LE::read_u64(&b[8..16]),
+            nodes: LE::read_u32(&b[16..20]) as u64,
+            children_before: LE::read_u64(&b[20..28]),
+            payload_len: LE::read_u32(&b[28..32]) as u64,
+            raw_len: LE::read_u32(&b[32..36]) as u64,
+            payload_crc: LE::read_u32(&b[36..40]),
             layer: b[5] as usize,
         })
     }

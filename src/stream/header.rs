@@ -5,6 +5,7 @@ use crate::field::{Geometry, SampleType};
 use crate::stream::Limits;
 use crate::transform::{DisparityMap, Wavelet};
 use crate::tree::Layout;
+use byteorder::{ByteOrder, LittleEndian as LE};
 
 /// The 8 magic bytes that open every `.lfw` stream (lfw §3).
 pub const MAGIC: [u8; 8] = *b"\x89LFW\r\n\x1a\n";
@@ -207,7 +208,7 @@ impl Header {
         if ext.len() < 10 {
             return Err(bad("extension too short"));
         }
-        let u16_at = |o: usize| u16::from_le_bytes([ext[o], ext[o + 1]]) as usize;
+        let u16_at = |o: usize| LE::read_u16(&ext[o..o + 2]) as usize;
         let (block, rows, cols) = (u16_at(0), u16_at(2), u16_at(4));
         let zlen = u32_at(ext, 6) as usize;
         if block < MIN_MAP_BLOCK
@@ -354,8 +355,8 @@ impl Header {
         if bytes[..8] != MAGIC {
             return Err(Error::format(0, "not an .lfw stream (bad magic)"));
         }
-        let major = u16::from_le_bytes([bytes[8], bytes[9]]);
-        let minor = u16::from_le_bytes([bytes[10], bytes[11]]);
+        let major = LE::read_u16(&bytes[8..10]);
+        let minor = LE::read_u16(&bytes[10..12]);
         if major != VERSION_MAJOR && major != VERSION_MAJOR_EMBEDDED {
             return Err(Error::format(
                 8,
@@ -366,7 +367,7 @@ impl Header {
             ));
         }
         let v2 = major == VERSION_MAJOR_EMBEDDED;
-        let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
+        let len = u32_at(bytes, 12) as usize;
         if len < HEADER_LEN || len as u64 > limits.max_header_bytes {
             return Err(Error::format(12, format!("bad header length {len}")));
         }
@@ -449,9 +450,7 @@ impl Header {
         let mut g = [0f64; 8];
         for (i, v) in g.iter_mut().enumerate() {
             let o = 64 + 8 * i;
-            let mut a = [0u8; 8];
-            a.copy_from_slice(&bytes[o..o + 8]);
-            *v = f64::from_le_bytes(a);
+            *v = LE::read_f64(&bytes[o..o + 8]);
         }
         let geometry = Geometry {
             lo: [g[0], g[1], g[2], g[3]],
@@ -495,9 +494,7 @@ impl Header {
             }
             v => return Err(Error::format(63, format!("unknown view alignment {v}"))),
         };
-        let mut a = [0u8; 8];
-        a.copy_from_slice(&bytes[128..136]);
-        let total_nodes = u64::from_le_bytes(a);
+        let total_nodes = LE::read_u64(&bytes[128..136]);
         // Each layer is a tree of at most the full tree's nodes (lfw §4.4);
         // a version 2 stream counts its blocks here, checked against the
         // dims by the block reader (lfw §9.1).
@@ -580,12 +577,14 @@ fn wavelet_from(v: u8, at: u64) -> Result<Wavelet> {
     }
 }
 
+/// The little-endian `u32` at byte `o` (callers check the length first).
 #[inline]
 pub(crate) fn u32_at(b: &[u8], o: usize) -> u32 {
-    u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
+    LE::read_u32(&b[o..o + 4])
 }
 
+/// The little-endian `f32` at byte `o` (callers check the length first).
 #[inline]
 fn f32_at(b: &[u8], o: usize) -> f32 {
-    f32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]])
+    LE::read_f32(&b[o..o + 4])
 }
