@@ -5,6 +5,6 @@ camera columns, pixel rows, pixel columns, channels) in C order, of dtype
 uint8, uint16 or float32. See ``lfw.encode``, ``lfw.open`` and ``lfw.render``.
 """
 
-from ._lfw import LfwError, Stream, __version__, encode, open, render
+from ._lfw import LfwError, Stream, __version__, encode, load, open, render
 
-__all__ = ["LfwError", "Stream", "encode", "open", "render", "__version__"]
+__all__ = ["LfwError", "Stream", "encode", "load", "open", "render", "__version__"]

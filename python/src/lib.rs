@@ -49,12 +49,20 @@ fn to_py(py: Python<'_>, v: &serde_json::Value) -> PyResult<PyObject> {
         Value::Number(n) => match (n.as_i64(), n.as_u64()) {
             (Some(i), _) => i.into_pyobject(py)?.into_any().unbind(),
             (None, Some(u)) => u.into_pyobject(py)?.into_any().unbind(),
-            _ => n.as_f64().unwrap_or(f64::NAN).into_pyobject(py)?.into_any().unbind(),
+            _ => n
+                .as_f64()
+                .unwrap_or(f64::NAN)
+                .into_pyobject(py)?
+                .into_any()
+                .unbind(),
         },
         // serde writes non-finite floats as strings ("inf") in lfw's reports.
         Value::String(s) => s.into_pyobject(py)?.into_any().unbind(),
         Value::Array(a) => {
-            let items = a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_any().unbind()
         }
         Value::Object(o) => {
@@ -158,7 +166,10 @@ fn spec_string(source: &Bound<'_, PyAny>) -> PyResult<String> {
     let p: PathBuf = source.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "expected a NumPy array, a path or a spec string, got {}",
-            source.get_type().name().map_or("?".into(), |n| n.to_string())
+            source
+                .get_type()
+                .name()
+                .map_or("?".into(), |n| n.to_string())
         ))
     })?;
     p.to_str()
@@ -199,7 +210,13 @@ fn encode(
     layers: usize,
     disparity: Option<(f64, f64)>,
 ) -> PyResult<PyObject> {
-    let set = [bpp.is_some(), psnr.is_some(), quality.is_some(), step.is_some(), lossless];
+    let set = [
+        bpp.is_some(),
+        psnr.is_some(),
+        quality.is_some(),
+        step.is_some(),
+        lossless,
+    ];
     if set.iter().filter(|&&b| b).count() > 1 {
         return Err(param(
             "give at most one of bpp, psnr, quality, step and lossless",
@@ -224,7 +241,11 @@ fn encode(
         Some("embedded") => Coder::Embedded,
         Some("range") => Coder::Range,
         Some("zstd") => Coder::Zstd,
-        Some(o) => return Err(param(format!("unknown coder '{o}' (embedded, range, zstd)"))),
+        Some(o) => {
+            return Err(param(format!(
+                "unknown coder '{o}' (embedded, range, zstd)"
+            )))
+        }
     };
     let opts = EncodeOptions {
         wavelets,
@@ -235,7 +256,9 @@ fn encode(
         ..defaults
     };
     let field = load_field(py, source)?;
-    let enc = py.allow_threads(|| lfw::stream::encode(&field, &opts)).map_err(err)?;
+    let enc = py
+        .allow_threads(|| lfw::stream::encode(&field, &opts))
+        .map_err(err)?;
     match out {
         None => Ok(PyBytes::new(py, &enc.bytes).into_any().unbind()),
         Some(path) => {
@@ -341,7 +364,9 @@ impl Stream {
     fn decode(&self, py: Python<'_>) -> PyResult<PyObject> {
         let lf = match self.field.get() {
             Some(lf) => lf.clone(),
-            None => py.allow_threads(|| self.decoder.decode_field()).map_err(err)?,
+            None => py
+                .allow_threads(|| self.decoder.decode_field())
+                .map_err(err)?,
         };
         field_to_numpy(py, lf)
     }
@@ -397,20 +422,18 @@ impl Stream {
             idx.push(i);
         }
         let ty = self.sample_type();
+        // The source renders use: the decoder's queries for a Haar stream,
+        // else the whole decode (made once, kept), so that the values equal
+        // decode()'s exactly.
         let samples = py
             .allow_threads(|| {
                 let mut out = vec![0f32; idx.len() * c];
-                if is_haar(h) || self.field.get().is_some() {
-                    self.with_rays(|src| {
-                        for (o, &i) in out.chunks_mut(c).zip(&idx) {
-                            src.sample(i, o);
-                        }
-                        Ok(())
-                    })?;
-                } else {
-                    // Per-point queries of the decoder (no whole decode).
-                    self.decoder.query_batch(&idx, &mut out)?;
-                }
+                self.with_rays(|src| {
+                    for (o, &i) in out.chunks_mut(c).zip(&idx) {
+                        src.sample(i, o);
+                    }
+                    Ok(())
+                })?;
                 Ok(Samples::from_f32(ty, &out))
             })
             .map_err(err)?;
@@ -444,7 +467,12 @@ impl Stream {
 }
 
 /// The box `lo..hi` of a source as a field, rounded to `ty`.
-fn crop(src: &dyn RaySource, ty: SampleType, lo: [usize; 4], hi: [usize; 4]) -> lfw::Result<LightField> {
+fn crop(
+    src: &dyn RaySource,
+    ty: SampleType,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> lfw::Result<LightField> {
     let c = src.channels();
     let rd = [0, 1, 2, 3].map(|k| hi[k] - lo[k]);
     let mut out = vec![0f32; rd.iter().product::<usize>() * c];
@@ -463,17 +491,28 @@ fn crop(src: &dyn RaySource, ty: SampleType, lo: [usize; 4], hi: [usize; 4]) -> 
     LightField::new(rd, c, Samples::from_f32(ty, &out))
 }
 
+/// `lfw.load`: a light field as an array `(N1, N2, N3, N4, C)` from a
+/// `.npy` file, a folder of views or `synth:SCENE[@N1,N2,N3,N4]`.
+#[pyfunction]
+fn load(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<PyObject> {
+    let lf = load_field(py, source)?;
+    field_to_numpy(py, lf)
+}
+
 /// `lfw.open`: a stream from a path or from bytes.
 #[pyfunction]
 fn open(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<Stream> {
     let bytes: Vec<u8> = if let Ok(b) = source.downcast::<PyBytes>() {
         b.as_bytes().to_vec()
-    } else if let (false, Ok(v)) = (source.extract::<String>().is_ok(), source.extract::<Vec<u8>>()) {
+    } else if let (false, Ok(v)) = (
+        source.extract::<String>().is_ok(),
+        source.extract::<Vec<u8>>(),
+    ) {
         v
     } else {
-        let path: PathBuf = source.extract().map_err(|_| {
-            PyTypeError::new_err("lfw.open takes a path or the stream's bytes")
-        })?;
+        let path: PathBuf = source
+            .extract()
+            .map_err(|_| PyTypeError::new_err("lfw.open takes a path or the stream's bytes"))?;
         py.allow_threads(|| std::fs::read(&path).map_err(|e| lfw::Error::io(&path, e)))
             .map_err(err)?
     };
@@ -498,27 +537,31 @@ fn load_bench(bench: &Bound<'_, PyAny>) -> PyResult<Bench> {
 
 /// The bench with `focus_depth` / `focus_disparity` applied, as `lfw
 /// render --focus-depth / --focus-disparity` does.
-fn focus(bench: Bench, disparity: Option<f64>, depth: Option<f64>, src: &dyn RaySource) -> lfw::Result<Bench> {
-    let z = match (disparity, depth) {
-        (None, None) => return Ok(bench),
-        (Some(_), Some(_)) => {
-            return Err(lfw::Error::param(
-                "give focus_disparity or focus_depth, not both",
-            ))
-        }
-        (Some(d), None) => {
-            let g = bench
-                .field
-                .map_or_else(|| src.geometry(), |p| lfw::Geometry { lo: p.lo, hi: p.hi });
-            lfw::optics::depth_of_disparity(&g, src.dims(), d)?
-        }
-        (None, Some(0.0)) => {
-            return Err(lfw::Error::param(
+fn focus(
+    bench: Bench,
+    disparity: Option<f64>,
+    depth: Option<f64>,
+    src: &dyn RaySource,
+) -> lfw::Result<Bench> {
+    let z =
+        match (disparity, depth) {
+            (None, None) => return Ok(bench),
+            (Some(_), Some(_)) => {
+                return Err(lfw::Error::param(
+                    "give focus_disparity or focus_depth, not both",
+                ))
+            }
+            (Some(d), None) => {
+                let g = bench
+                    .field
+                    .map_or_else(|| src.geometry(), |p| lfw::Geometry { lo: p.lo, hi: p.hi });
+                lfw::optics::depth_of_disparity(&g, src.dims(), d)?
+            }
+            (None, Some(0.0)) => return Err(lfw::Error::param(
                 "focus_depth 0 is the light field plane itself: every disparity is infinite there",
-            ))
-        }
-        (None, Some(z)) => z,
-    };
+            )),
+            (None, Some(z)) => z,
+        };
     let b = bench.with_focus_depth(z)?;
     debug_assert!(matches!(b.elements[0], Element::Transport { .. }));
     Ok(b)
@@ -596,7 +639,9 @@ fn render(
     };
     let (samples, fr, c) = match &src {
         Source::Field(lf) => {
-            let (s, fr) = py.allow_threads(|| run(lf, lf.sample_type())).map_err(err)?;
+            let (s, fr) = py
+                .allow_threads(|| run(lf, lf.sample_type()))
+                .map_err(err)?;
             (s, fr, lf.channels())
         }
         Source::Stream(s) => {
@@ -617,6 +662,7 @@ fn _lfw(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Stream>()?;
     m.add_function(wrap_pyfunction!(encode, m)?)?;
     m.add_function(wrap_pyfunction!(open, m)?)?;
+    m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
