@@ -17,6 +17,7 @@ import argparse
 import pathlib
 import statistics
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -64,9 +65,12 @@ def main(argv=None):
     rays = n1 * n2 * n3 * n4
     rows.append((f"load {a.source} {n1}x{n2}x{n3}x{n4} x {c} channels", field.nbytes, None, t, None, ""))
 
-    data, t = timed(lambda: lfw.encode(field))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = pathlib.Path(tmp) / "scene.lfw"
+        stats, t = timed(lambda: lfw.encode(field, path))
+        data = path.read_bytes()
     stream = lfw.open(data)
-    rows.append(("encode (cdf53 x cdf97, quality 75)", len(data), 8 * len(data) / rays, t, None, ""))
+    rows.append(("encode (cdf53 x cdf97, quality 75)", len(data), stats["bpp"], t, None, stats["psnr_estimate"]))
 
     px = f"{a.size}x{a.size}"
     direct, _, t_direct = render_timed(field, a.size)
@@ -83,14 +87,18 @@ def main(argv=None):
 
     print(f"{'step':<52} {'bytes':>10} {'bpp':>8} {'time':>10} {'first':>10} {'error':>10}")
     for what, nbytes, bpp, t, first, err in rows:
-        if isinstance(err, float) or isinstance(err, np.floating):
+        if isinstance(err, (float, np.floating)):
             err = f"{err:.1f} dB"
         elif err is None:
             err = "identical"
         print(
             f"{what:<52} {'' if nbytes is None else nbytes:>10} "
-            f"{'' if bpp is None else f'{bpp:.4f}':>8} {fmt_time(t):>10} {fmt_time(first):>10} {err:>10}"
+            f"{'' if bpp is None else f'{bpp:.3f}':>8} {fmt_time(t):>10} {fmt_time(first):>10} {err:>10}"
         )
+    print(
+        "(error: PSNR against the render from the raw samples; encode: the encoder's "
+        "estimate for the whole field; first: the first render, with the decode it needs)"
+    )
     return 0
 
 

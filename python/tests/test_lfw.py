@@ -10,6 +10,7 @@ import lfw
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 PERSPECTIVE = ROOT / "formats" / "benches" / "perspective.toml"
+REFOCUS = ROOT / "formats" / "benches" / "refocus.toml"
 
 
 def psnr(a, b, peak=255.0):
@@ -20,7 +21,7 @@ def psnr(a, b, peak=255.0):
 @pytest.fixture(scope="module")
 def field():
     """A smooth 4 x 5 x 24 x 32 RGB field whose views shift 1 px per view
-    (a plane at one disparity), plus some texture: uint8."""
+    step (a plane at one disparity, -1 px in the README's convention): uint8."""
     n1, n2, n3, n4 = 4, 5, 24, 32
     i1, i2, y, x = np.meshgrid(
         np.arange(n1), np.arange(n2), np.arange(n3), np.arange(n4), indexing="ij"
@@ -49,7 +50,7 @@ def test_lossless_round_trip_is_bit_exact(field, lossless):
     assert out.dtype == np.uint8
     assert out.shape == field.shape
     np.testing.assert_array_equal(out, field)
-    assert s.header["mode"] == "Lossless"
+    assert s.header["mode"] == "lossless"
     assert s.usage["complete"] is True
 
 
@@ -163,10 +164,18 @@ def test_render_shape_and_values(field, lossless, lossy):
     assert np.isfinite(imf).all()
     assert 0.0 <= imf.min() and imf.max() <= 1.0
     assert imf.std() > 0.01
-    # An aperture with focus: still finite, and a different image.
-    foc = lfw.render(field, PERSPECTIVE, size=(40, 30), aperture=0.05, focus_disparity=1.0)
-    assert foc.shape == img.shape
-    assert not np.array_equal(foc, img)
+    # Refocusing with an aperture: the field's disparity is sharper than the
+    # opposite one. Its content moves to lower pixel indices as the view
+    # index grows (value(i1, y) = f(y + i1)): disparity -1 in the README's
+    # convention.
+    sharp = {}
+    for d in (1.0, -1.0):
+        im = lfw.render(field, REFOCUS, size=(40, 30), aperture_samples=8, focus_disparity=d)
+        assert im.shape == img.shape
+        sharp[d] = np.abs(np.diff(im.astype(np.float64), axis=1)).mean()
+    assert sharp[-1.0] > 1.1 * sharp[1.0], sharp
+    with pytest.raises(lfw.LfwError, match="first element must be a transport"):
+        lfw.render(field, PERSPECTIVE, focus_depth=2.0)
 
 
 def test_render_from_a_stream_file(tmp_path, field):
