@@ -52,6 +52,16 @@
 //! # Ok::<(), lfw::Error>(())
 //! ```
 //!
+//! ## Features
+//!
+//! `cli` (on by default) builds the `lfw` command line tool and pulls in
+//! what only it needs (clap, clap_complete, clap_mangen, indicatif). As a
+//! library, depend on `lfw = { default-features = false, .. }`. The types
+//! most programs need are re-exported here at the crate root: [`LightField`],
+//! [`encode`] with [`EncodeOptions`] and [`Rate`], [`Decoder`], [`Header`],
+//! [`Bench`] and [`Frame`]. Python bindings live in `python/` (a crate of
+//! their own, `import lfw`).
+//!
 //! ## Conventions (used everywhere in lfw)
 //!
 //! **Axes.** A light field is `L(x1, x2, d1, d2)` with `C` channels.
