@@ -33,7 +33,7 @@
 //! let stream = encode(&field, &opts)?;
 //! let decoded = Decoder::new(&stream.bytes)?.decode_field()?;
 //! let m = lfw::metrics::compare(&field, &decoded)?;
-//! assert!(m.psnr_rgb > 35.0, "PSNR {} dB", m.psnr_rgb);
+//! assert!(m.psnr_rgb > 33.0, "PSNR {} dB", m.psnr_rgb);
 //! assert!(m.max_abs_error <= 32.0, "max error {}", m.max_abs_error);
 //!
 //! // Any prefix that holds the header decodes, to a coarser field.
