@@ -84,9 +84,29 @@ fn command() -> clap::Command {
     Cli::command()
 }
 
+/// On SIGINT, SIGTERM or SIGHUP: removes this process's temporaries
+/// ([`lfw::field::output::remove_live_temps`]: the `.NAME.PID.tmp` file or
+/// folder an output is being written through), then ends the process as
+/// the signal would have (exit status 128 + the signal where that fails).
+/// A watcher thread, not a handler: the signal only wakes it.
+fn remove_temporaries_on_signals() {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(sig) = signals.forever().next() {
+            lfw::field::output::remove_live_temps();
+            let _ = signal_hook::low_level::emulate_default_handler(sig);
+            std::process::exit(128 + sig);
+        }
+    });
+}
+
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    remove_temporaries_on_signals();
     let budget = match cli.memory.as_deref().map(lfw::field::memory::parse_size) {
         Some(Ok(b)) => b,
         Some(Err(e)) => {

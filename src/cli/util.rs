@@ -55,22 +55,15 @@ pub fn write_atomic(
 ) -> Result<()> {
     check_output(path, force)?;
     lfw::field::output::remove_stale_temps(path);
-    let tmp = lfw::field::output::temp_sibling(path);
-    let file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    let (tmp, file) = lfw::field::output::Temp::file(path)?;
     let mut w = std::io::BufWriter::new(file);
-    let res = write(&mut w).and_then(|()| {
-        w.flush().map_err(|e| Error::io(&tmp, e))?;
-        w.get_ref().sync_all().map_err(|e| Error::io(&tmp, e))
-    });
-    if let Err(e) = res {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
+    write(&mut w)?;
+    w.flush().map_err(|e| Error::io(tmp.path(), e))?;
+    w.get_ref()
+        .sync_all()
+        .map_err(|e| Error::io(tmp.path(), e))?;
     drop(w);
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    tmp.commit(path)
 }
 
 /// Prints a serde value as one line of JSON on stdout.

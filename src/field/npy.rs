@@ -178,21 +178,15 @@ pub fn write(field: &LightField, w: &mut impl Write) -> Result<()> {
 pub fn save(field: &LightField, path: &Path, force: bool) -> Result<()> {
     super::check_output(path, force)?;
     super::output::remove_stale_temps(path);
-    let tmp = super::output::temp_sibling(path);
-    let res = (|| {
-        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        let mut w = std::io::BufWriter::new(f);
-        write(field, &mut w).map_err(|e| match e {
-            Error::Io { source, .. } => Error::io(&tmp, source),
-            e => e,
-        })?;
-        w.flush().map_err(|e| Error::io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-    })();
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res?;
+    let (tmp, f) = super::output::Temp::file(path)?;
+    let mut w = std::io::BufWriter::new(f);
+    write(field, &mut w).map_err(|e| match e {
+        Error::Io { source, .. } => Error::io(tmp.path(), source),
+        e => e,
+    })?;
+    w.flush().map_err(|e| Error::io(tmp.path(), e))?;
+    drop(w);
+    tmp.commit(path)?;
     let side = geometry_sidecar(path);
     if field.geometry != Geometry::default_for(field.dims()) {
         let json =

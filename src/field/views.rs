@@ -309,6 +309,17 @@ pub fn view_name(dims: [usize; 4], x1: usize, x2: usize) -> String {
 /// file. Overwrites `path`; callers check for an existing file.
 pub fn export_view(field: &LightField, x1: usize, x2: usize, path: &Path) -> Result<()> {
     let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    write_view(field, x1, x2, path, f)
+}
+
+/// [`export_view`] into the open file `f` (at `path`, for the messages).
+fn write_view(
+    field: &LightField,
+    x1: usize,
+    x2: usize,
+    path: &Path,
+    f: std::fs::File,
+) -> Result<()> {
     let mut w = std::io::BufWriter::new(f);
     encode_view(field, x1, x2, &mut w).map_err(|e| match e {
         Error::Io { source, .. } => Error::io(path, source),
@@ -380,10 +391,16 @@ pub fn encode_view(
         })
 }
 
-/// Writes every view of `field` into `dir` as `view_RR_CC.png` (creating
-/// `dir` if needed), in parallel. Without `force`, fails with
-/// [`Error::Exists`] before writing anything if any of those files exists;
-/// with `force`, only regular files are replaced ([`super::check_output`]).
+/// Writes every view of `field` into `dir` as `view_RR_CC.png`, in
+/// parallel. Without `force`, fails with [`Error::Exists`] before writing
+/// anything if any of those files exists; with `force`, only regular files
+/// are replaced ([`super::check_output`]).
+///
+/// A folder under the name `dir` is always complete: when `dir` does not
+/// exist (or is an empty folder), the views are written into a temporary
+/// folder beside it ([`super::output::Temp`]) renamed to `dir` at the end;
+/// into an existing folder, each view is written through a temporary file
+/// and a rename, so no truncated PNG is ever under a view's name.
 pub fn export_views(field: &LightField, dir: &Path, force: bool) -> Result<()> {
     export_views_with(field, dir, force, &|_| {})
 }
@@ -395,26 +412,57 @@ pub fn export_views_with(
     force: bool,
     tick: &(dyn Fn(u64) + Sync),
 ) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    use super::output::Temp;
+    let fresh = match std::fs::symlink_metadata(dir) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => true,
+        Err(e) => return Err(Error::io(dir, e)),
+        // An empty folder is replaced by the rename; `.` or `..` is not.
+        Ok(m) if m.is_dir() && dir.file_name().is_some() => std::fs::read_dir(dir)
+            .map_err(|e| Error::io(dir, e))?
+            .next()
+            .is_none(),
+        Ok(_) => false,
+    };
     let d = field.dims();
-    let jobs: Vec<(usize, usize, PathBuf)> = (0..d[0])
+    let names: Vec<(usize, usize, String)> = (0..d[0])
         .flat_map(|r| (0..d[1]).map(move |c| (r, c)))
-        .map(|(r, c)| (r, c, dir.join(view_name(d, r, c))))
+        .map(|(r, c)| (r, c, view_name(d, r, c)))
+        .collect();
+    if fresh {
+        if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        }
+        super::output::remove_stale_temp_folders(dir);
+        let tmp = Temp::folder(dir)?;
+        names.par_iter().try_for_each(|(r, c, name)| {
+            let (path, f) = tmp.create_in(name)?;
+            write_view(field, *r, *c, &path, f)?;
+            tick(1);
+            Ok::<(), Error>(())
+        })?;
+        return tmp.commit(dir);
+    }
+    if !std::fs::metadata(dir).is_ok_and(|m| m.is_dir()) {
+        return Err(Error::io(
+            dir,
+            std::io::Error::new(
+                std::io::ErrorKind::AlreadyExists,
+                "is not a folder: the views are written into a folder (an .npy output is one file)",
+            ),
+        ));
+    }
+    let jobs: Vec<(usize, usize, PathBuf)> = names
+        .into_iter()
+        .map(|(r, c, n)| (r, c, dir.join(n)))
         .collect();
     for (_, _, p) in &jobs {
         super::check_output(p, force)?;
     }
-    // Each view through a temporary and a rename: a run killed midway
-    // leaves no truncated PNG under a view's name.
     jobs.par_iter().try_for_each(|(r, c, p)| {
         super::output::remove_stale_temps(p);
-        let tmp = super::output::temp_sibling(p);
-        let res = export_view(field, *r, *c, &tmp)
-            .and_then(|()| std::fs::rename(&tmp, p).map_err(|e| Error::io(p, e)));
-        if res.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        res?;
+        let (tmp, f) = Temp::file(p)?;
+        write_view(field, *r, *c, tmp.path(), f)?;
+        tmp.commit(p)?;
         tick(1);
         Ok(())
     })
