@@ -52,6 +52,9 @@ pub struct Usage {
     /// not how many there were (the header's chunk count, once the last
     /// chunk is present; single-layer streams).
     pub lost_unlocated: u64,
+    /// Bytes after the end of the stream (another stream appended, or
+    /// garbage), ignored in salvage mode; a strict decoder refuses them.
+    pub trailing_bytes: u64,
 }
 
 // The chunk-lazy stores (`stream::lazy`) walk through these; the in-memory
@@ -249,6 +252,9 @@ impl Decoder {
         )?;
         check_block_tables(&header)?;
         let index = crate::stream::embedded::scan(bytes, &header, &opts.limits, opts.salvage)?;
+        if !opts.salvage {
+            reader::check_trailing(bytes.len() as u64, index.trailing, index.trailing_stream)?;
+        }
         crate::stream::writer::phase("tables", &mut clock);
         let lossless = header.mode == Mode::Lossless;
         let placed = if lossless {
@@ -270,6 +276,7 @@ impl Decoder {
             layers_complete: index.layers_complete,
             lost_chunks: index.lost.clone(),
             lost_unlocated: 0,
+            trailing_bytes: index.trailing,
         };
         let c = header.channels;
         Ok(Decoder {
@@ -303,8 +310,12 @@ impl Decoder {
                 Ok((nodes, vals))
             })
             .collect();
+        if !opts.salvage {
+            index.check_trailing(bytes.len() as u64)?;
+        }
         let mut usage = Usage {
             bytes: index.bytes_used,
+            trailing_bytes: index.trailing,
             ..Usage::default()
         };
         // Pass 1: checks, spans and record offsets.

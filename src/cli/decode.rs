@@ -98,6 +98,13 @@ pub fn run(a: Args) -> Result<()> {
         dec.header().levels,
         if u.complete { " (whole stream)" } else { "" }
     )?;
+    if dec.header().layers > 1 {
+        outln!(
+            "layers         {} of {} complete",
+            u.layers_complete,
+            dec.header().layers
+        )?;
+    }
     if !u.lost_chunks.is_empty() || u.lost_unlocated > 0 {
         let more = if u.lost_unlocated > 0 {
             format!("; {} more whose headers were destroyed", u.lost_unlocated)
@@ -108,6 +115,12 @@ pub fn run(a: Args) -> Result<()> {
             "lost chunks    {} (at byte offsets {}{more})",
             u.lost_chunks.len() as u64 + u.lost_unlocated,
             util::list(&u.lost_chunks)
+        )?;
+    }
+    if u.trailing_bytes > 0 {
+        outln!(
+            "ignored        {} bytes after the end of the stream",
+            u.trailing_bytes
         )?;
     }
     outln!("seconds        {seconds:.3}")?;

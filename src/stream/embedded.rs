@@ -717,6 +717,10 @@ pub struct Index {
     pub lost: Vec<u64>,
     /// Whether the whole stream was present and intact.
     pub complete: bool,
+    /// Bytes after the last layer (another stream appended, or garbage).
+    pub trailing: u64,
+    /// True when [`Index::trailing`] starts with a stream header's magic.
+    pub trailing_stream: bool,
 }
 
 /// Parses the block table and every layer chunk of `bytes` after the
@@ -745,6 +749,8 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
         packets: 0,
         lost: Vec::new(),
         complete: false,
+        trailing: 0,
+        trailing_stream: false,
     };
     if bytes.len() < at + TABLE_HEAD {
         return Ok(empty(descs));
@@ -792,9 +798,12 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
         packets: 0,
         lost: Vec::new(),
         complete: false,
+        trailing: 0,
+        trailing_stream: false,
     };
     let mut done = vec![0u32; reads.len()];
     let mut all_complete = true;
+    let mut layers_read = 0;
     for k in 0..layers {
         if bytes.len() < pos + LAYER_HEAD {
             all_complete = false;
@@ -960,6 +969,11 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
             all_complete = false;
             break;
         }
+        layers_read += 1;
+    }
+    if layers_read == layers && pos < bytes.len() {
+        index.trailing = (bytes.len() - pos) as u64;
+        index.trailing_stream = bytes[pos..].starts_with(&crate::stream::header::MAGIC);
     }
     index.complete = all_complete && index.layers_complete == layers && index.lost.is_empty();
     index.blocks = reads;

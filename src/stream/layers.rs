@@ -320,6 +320,30 @@ pub(crate) fn merge(
         for layer in &per {
             check_links(layer)?;
         }
+        // A prefix holds whole layers and then a part of one: chunks of a
+        // layer after one that is missing or incomplete mean a layer (or
+        // its end) was cut out of the middle of the stream.
+        let whole = per.iter().take_while(|l| layer_whole(l)).count();
+        if let Some((k, l)) = per
+            .iter()
+            .enumerate()
+            .skip(whole + 1)
+            .find(|(_, l)| !l.is_empty())
+        {
+            let what = if per[whole].is_empty() {
+                "missing"
+            } else {
+                "incomplete"
+            };
+            return Err(Error::format(
+                l[0].info.offset,
+                format!(
+                    "quality layer {} follows layer {whole}, which is {what}: part of the \
+                     stream was cut out (--salvage decodes the layers before the gap)",
+                    k
+                ),
+            ));
+        }
     }
     let locate = |k: usize, i: u64, level: usize| -> St {
         let lc = &per[k];
@@ -422,16 +446,7 @@ pub(crate) fn merge(
     // Progress: a layer is complete when its nodes are its root and every
     // child its masks announce (lfw §4.3); then the levels of the next one.
     if out.lost.is_empty() {
-        let whole = |l: &Vec<LayerChunk>| {
-            let n: u64 = l.iter().map(|c| c.info.header.nodes).sum();
-            let kids: u64 = l
-                .iter()
-                .flat_map(|c| &c.nodes.masks)
-                .map(|m| m.count_ones() as u64)
-                .sum();
-            l.first().is_some_and(|c| c.info.header.first_node == 0) && n == kids + 1
-        };
-        let done = per.iter().take_while(|l| whole(l)).count();
+        let done = per.iter().take_while(|l| layer_whole(l)).count();
         out.layers_complete = done;
         out.levels_complete = match per.get(done) {
             None => levels,
@@ -443,6 +458,18 @@ pub(crate) fn merge(
         };
     }
     Ok(out)
+}
+
+/// Whether the chunks of one layer are the whole layer: its root and every
+/// child its masks announce (lfw §4.3).
+fn layer_whole(l: &[LayerChunk]) -> bool {
+    let n: u64 = l.iter().map(|c| c.info.header.nodes).sum();
+    let kids: u64 = l
+        .iter()
+        .flat_map(|c| &c.nodes.masks)
+        .map(|m| m.count_ones() as u64)
+        .sum();
+    l.first().is_some_and(|c| c.info.header.first_node == 0) && n == kids + 1
 }
 
 /// The merged records of a run of nodes of one level, and their children.

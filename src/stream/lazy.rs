@@ -665,6 +665,9 @@ fn scan_source(src: &dyn ByteSource, limits: &Limits) -> Result<StreamIndex> {
     let mut off = header.len as u64;
     let mut hb = [0u8; CHUNK_HEADER_LEN];
     while len - off >= CHUNK_HEADER_LEN as u64 {
+        if order.complete(&header) {
+            break;
+        }
         src.read_exact_at(off, &mut hb)?;
         let h = ChunkHeader::parse(&hb).ok_or(Error::Checksum {
             chunk: chunks.len() as u64,
@@ -682,8 +685,16 @@ fn scan_source(src: &dyn ByteSource, limits: &Limits) -> Result<StreamIndex> {
         off = info.end();
         chunks.push(info);
     }
+    let complete = order.complete(&header);
+    let trailing = if complete { len - off } else { 0 };
+    let mut magic = [0u8; 8];
+    let trailing_stream = trailing >= 8
+        && src.read_exact_at(off, &mut magic).is_ok()
+        && magic == crate::stream::header::MAGIC;
     Ok(StreamIndex {
-        complete: order.complete(&header),
+        complete,
+        trailing,
+        trailing_stream,
         bytes_used: chunks
             .last()
             .map_or(header.len as u64, |c: &ChunkInfo| c.end()),
@@ -746,6 +757,7 @@ impl<B: ByteSource> LazyDecoder<B> {
             Some(b) => reader::scan(b, &opts.limits, false)?,
             None => scan_source(&src, &opts.limits)?,
         };
+        index.check_trailing(src.len())?;
         check_haar(&index.header)?;
         // Pin the coarse levels while they need at most budget / 8 (an upper bound
         // from the chunk headers).

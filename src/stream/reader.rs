@@ -43,6 +43,40 @@ pub struct StreamIndex {
     pub complete: bool,
     /// Offsets of damaged chunk headers skipped in salvage mode.
     pub damaged_headers: Vec<u64>,
+    /// Bytes after the end of the stream: after its last chunk (the one
+    /// that ends the last layer's nodes), or from a stream header's magic
+    /// where a chunk header was expected (a second stream appended). A
+    /// strict decoder refuses them; a salvaging one ignores and reports them.
+    pub trailing: u64,
+    /// True when [`StreamIndex::trailing`] starts with a stream header's magic.
+    pub trailing_stream: bool,
+}
+
+impl StreamIndex {
+    /// For a strict reader of a stream of `len` bytes: an error when bytes
+    /// follow the end of the stream ([`StreamIndex::trailing`]).
+    pub fn check_trailing(&self, len: u64) -> Result<()> {
+        check_trailing(len, self.trailing, self.trailing_stream)
+    }
+}
+
+/// The error of a strict reader for `trailing` bytes after the end of a
+/// stream of `len` bytes (`stream`: they start with a stream header's magic).
+pub(crate) fn check_trailing(len: u64, trailing: u64, stream: bool) -> Result<()> {
+    if trailing == 0 {
+        return Ok(());
+    }
+    Err(Error::format(
+        len.saturating_sub(trailing),
+        format!(
+            "{trailing} bytes after the end of the stream ({}): --salvage decodes the stream and ignores them",
+            if stream {
+                "another stream appended"
+            } else {
+                "not part of it"
+            }
+        ),
+    ))
 }
 
 /// Parses the header and every complete chunk header of `bytes`, without
@@ -69,7 +103,22 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
     let mut layer_nodes = 0u64;
     // Where a resync may start: the payload of the last chunk accepted.
     let mut search_from = off;
+    // Where the bytes after the stream start, once that is known.
+    let mut stream_end: Option<usize> = None;
     while bytes.len() - off >= CHUNK_HEADER_LEN {
+        // The last chunk of the last layer ends the stream.
+        let last = chunks.last().map(|c| &c.header);
+        if last.is_some_and(|h| {
+            h.layer + 1 == header.layers
+                && layer_nodes.saturating_add(next_node) == header.total_nodes
+        }) {
+            stream_end = Some(off);
+            break;
+        }
+        if bytes[off..].starts_with(&crate::stream::header::MAGIC) {
+            stream_end = Some(off);
+            break;
+        }
         let Some(h) = ChunkHeader::parse(&bytes[off..off + CHUNK_HEADER_LEN]) else {
             if !salvage {
                 return Err(Error::Checksum {
@@ -77,7 +126,18 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
                     offset: off as u64,
                 });
             }
-            match resync(bytes, search_from) {
+            // Not past the magic of a stream appended after this one.
+            let next_stream = bytes[off..]
+                .windows(crate::stream::header::MAGIC.len())
+                .position(|w| w == crate::stream::header::MAGIC)
+                .map(|p| off + p);
+            let found = resync(&bytes[..next_stream.unwrap_or(bytes.len())], search_from);
+            if found.is_none() && next_stream.is_some() {
+                damaged.push(off as u64);
+                stream_end = next_stream;
+                break;
+            }
+            match found {
                 Some(o) => {
                     if o >= off + CHUNK_HEADER_LEN {
                         damaged.push(off as u64);
@@ -147,6 +207,17 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         chunks.push(info);
     }
     let bytes_used = chunks.last().map_or(header.len as u64, |c| c.end());
+    // A complete stream with fewer bytes after it than a chunk header.
+    let at_end = chunks.last().is_some_and(|h| {
+        h.header.layer + 1 == header.layers
+            && layer_nodes.saturating_add(next_node) == header.total_nodes
+    });
+    if stream_end.is_none() && at_end && off < bytes.len() {
+        stream_end = Some(off);
+    }
+    let trailing = stream_end.map_or(0, |e| (bytes.len() - e) as u64);
+    let trailing_stream =
+        stream_end.is_some_and(|e| bytes[e..].starts_with(&crate::stream::header::MAGIC));
     let complete = chunks.len() as u64 == header.total_chunks
         && layer + 1 == header.layers
         && layer_nodes + next_node == header.total_nodes;
@@ -156,6 +227,8 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         bytes_used,
         complete,
         damaged_headers: damaged,
+        trailing,
+        trailing_stream,
     })
 }
 
