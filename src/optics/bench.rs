@@ -233,7 +233,7 @@ impl Bench {
         }
         for (i, e) in self.elements.iter().enumerate() {
             e.op()
-                .map_err(|err| Error::param(format!("bench: element {i} ({e:?}): {err}")))?;
+                .map_err(|err| Error::param(format!("bench: element {i} ({}): {err}", e.kind())))?;
         }
         compose(&self.elements)?;
         Ok(())

@@ -258,6 +258,18 @@ impl Element {
         }
     }
 
+    /// The element's `type` as a bench file writes it (`transport`,
+    /// `rotate`, `planar`, `curved`, `lens`), for messages.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Element::Transport { .. } => "transport",
+            Element::Rotate { .. } => "rotate",
+            Element::Planar { .. } => "planar",
+            Element::Curved { .. } => "curved",
+            Element::Lens { .. } => "lens",
+        }
+    }
+
     /// Sets one named parameter (`v1`, `v2`, `v3`, `degrees`, `n1`, `n2`,
     /// `r`, `f`), for sweeps. The value is validated when the element is used.
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<()> {
@@ -271,9 +283,17 @@ impl Element {
             (Element::Curved { r, .. }, "r") => r,
             (Element::Lens { f }, "f") => f,
             (e, _) => {
+                let names = match e {
+                    Element::Transport { .. } => "v1, v2, v3",
+                    Element::Rotate { .. } => "degrees",
+                    Element::Planar { .. } => "n1, n2",
+                    Element::Curved { .. } => "n1, n2, r",
+                    Element::Lens { .. } => "f",
+                };
                 return Err(Error::param(format!(
-                    "element {e:?} has no parameter '{name}'"
-                )))
+                    "a {} element has no parameter '{name}' (it has {names})",
+                    e.kind()
+                )));
             }
         };
         *slot = value;
