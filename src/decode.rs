@@ -139,7 +139,7 @@ pub(crate) fn chunk_values(
         }
         Ok(Coefs::I32(nodes.vals.clone()))
     } else {
-        Ok(Coefs::F32(dequantise(nodes, header, level)))
+        Ok(Coefs::F32(dequantise(nodes, header, level)?))
     }
 }
 
@@ -1075,10 +1075,11 @@ fn slot_of(idx: [usize; 4], l: usize) -> u32 {
 
 /// Dequantised values of a chunk of `level`, with the step of each value's
 /// channel (and subband, in weighted mode: lfw §3.3).
-fn dequantise(nodes: &ChunkNodes, header: &Header, level: usize) -> Vec<f32> {
+fn dequantise(nodes: &ChunkNodes, header: &Header, level: usize) -> Result<Vec<f32>> {
     let c = header.channels;
     let weights = (header.mode == Mode::LossyWeighted)
-        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets));
+        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets))
+        .transpose()?;
     let row = weights.as_ref().and_then(|w| w.get(level)).copied();
     let q: Vec<[Quantiser; 16]> = (0..c)
         .map(|ch| {
@@ -1100,7 +1101,7 @@ fn dequantise(nodes: &ChunkNodes, header: &Header, level: usize) -> Vec<f32> {
             }
         }
     }
-    out
+    Ok(out)
 }
 
 impl RaySource for Decoder {

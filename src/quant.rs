@@ -217,16 +217,23 @@ pub fn subband_weights(dims: [usize; 4], wavelets: [Wavelet; 2]) -> Vec<[f32; 16
 }
 
 /// [`subband_weights`] of the last few layouts asked for (a decoder asks
-/// once per chunk).
+/// once per chunk). The computation holds a line as long as the longest
+/// axis (8 bytes a sample): dims from a stream header are checked against
+/// the memory budget first ([`Error::Limit`](crate::Error::Limit)).
 pub fn cached_subband_weights(
     dims: [usize; 4],
     wavelets: [Wavelet; 2],
-) -> std::sync::Arc<Vec<[f32; 16]>> {
+) -> crate::Result<std::sync::Arc<Vec<[f32; 16]>>> {
+    let longest = dims.iter().copied().max().unwrap_or(1) as u64;
+    crate::field::memory::check(
+        "bytes to compute the subband weights (memory budget)",
+        longest.checked_mul(8),
+    )?;
     type Entry = ([usize; 4], [Wavelet; 2], std::sync::Arc<Vec<[f32; 16]>>);
     static CACHE: std::sync::Mutex<Vec<Entry>> = std::sync::Mutex::new(Vec::new());
     if let Ok(c) = CACHE.lock() {
         if let Some(e) = c.iter().find(|e| e.0 == dims && e.1 == wavelets) {
-            return e.2.clone();
+            return Ok(e.2.clone());
         }
     }
     let w = std::sync::Arc::new(subband_weights(dims, wavelets));
@@ -236,7 +243,7 @@ pub fn cached_subband_weights(
         }
         c.push((dims, wavelets, w.clone()));
     }
-    w
+    Ok(w)
 }
 
 /// The step for `--quality Q` (1..=100) on data whose peak value is `peak`:

@@ -47,6 +47,8 @@ struct Report {
     /// Version 2: quality layers whose packets are all present.
     #[serde(skip_serializing_if = "Option::is_none")]
     layers_complete: Option<usize>,
+    /// Bytes after the end of the stream (another stream appended, garbage).
+    trailing_bytes: u64,
 }
 
 /// The levels of a version 2 stream (lfw §9): per block level, the units
@@ -81,6 +83,7 @@ fn embedded_report(bytes: &[u8], h: &Header) -> Result<Report> {
         levels,
         table_bytes: Some(index.bytes_used.saturating_sub(body + h.len as u64)),
         layers_complete: Some(index.layers_complete),
+        trailing_bytes: index.trailing,
     })
 }
 
@@ -145,6 +148,7 @@ pub fn run(a: Args) -> Result<()> {
         levels,
         table_bytes: None,
         layers_complete: None,
+        trailing_bytes: index.trailing,
     };
     print(&a, &r)
 }
@@ -163,6 +167,13 @@ fn print(a: &Args, r: &Report) -> Result<()> {
         if r.complete { "" } else { " (incomplete)" }
     )?;
     print_header(h)?;
+    if r.trailing_bytes > 0 {
+        outln!(
+            "trailing  {} bytes after the end of the stream, at byte {} (not part of it; decode refuses them without --salvage)",
+            r.trailing_bytes,
+            r.bytes - r.trailing_bytes
+        )?;
+    }
     if let (Some(t), Some(lc)) = (r.table_bytes, r.layers_complete) {
         outln!(
             "blocks    {} code-blocks, {} quality layers by rate-distortion slope ({lc} complete), tables {t} bytes (lfw §9)",

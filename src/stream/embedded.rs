@@ -93,8 +93,8 @@ pub struct Coded {
 fn position_weights(
     dims: [usize; 4],
     wavelets: [crate::transform::Wavelet; 2],
-) -> impl Fn([usize; 4]) -> f32 {
-    let wt = crate::quant::cached_subband_weights(dims, wavelets);
+) -> Result<impl Fn([usize; 4]) -> f32> {
+    let wt = crate::quant::cached_subband_weights(dims, wavelets)?;
     let levels = wt.len().saturating_sub(1);
     let lev: Vec<Vec<usize>> = (0..4)
         .map(|k| {
@@ -109,7 +109,7 @@ fn position_weights(
             v
         })
         .collect();
-    move |p: [usize; 4]| {
+    Ok(move |p: [usize; 4]| {
         let a = [lev[0][p[0]], lev[1][p[1]], lev[2][p[2]], lev[3][p[3]]];
         let m = a.iter().copied().min().unwrap_or(usize::MAX);
         if m == usize::MAX {
@@ -117,7 +117,7 @@ fn position_weights(
         }
         let s = (0..4).fold(0usize, |s, k| s | usize::from(a[k] == m) << (3 - k));
         wt[m][s]
-    }
+    })
 }
 
 /// Position of coefficient `j` of block `b` in the plane, per axis.
@@ -138,10 +138,14 @@ fn pos_in(b: &BlockDesc, j: usize) -> [usize; 4] {
 
 /// Codes every block of the planes; with each code, the block's squared
 /// error with no pass decoded (its energy, weighted as the gains are).
-fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<(BlockCode, f64)> {
+fn code_blocks(
+    header: &Header,
+    src: &Planes,
+    descs: &[BlockDesc],
+) -> Result<Vec<(BlockCode, f64)>> {
     let dims = header.dims;
     let n: usize = dims.iter().product();
-    match src {
+    Ok(match src {
         Planes::Lossy {
             planes,
             steps,
@@ -178,7 +182,7 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<(Block
             })
             .collect(),
         Planes::Lossless { planes } => {
-            let weight = position_weights(dims, header.wavelets);
+            let weight = position_weights(dims, header.wavelets)?;
             descs
                 .par_iter()
                 .map_init(Vec::new, |buf: &mut Vec<i32>, b| {
@@ -208,7 +212,7 @@ fn code_blocks(header: &Header, src: &Planes, descs: &[BlockDesc]) -> Vec<(Block
                 })
                 .collect()
         }
-    }
+    })
 }
 
 /// Reconstructed magnitude of a lossless coefficient known to plane `p`
@@ -385,7 +389,7 @@ impl Rd<'_> {
 /// in the budget.
 pub fn encode(header: &Header, src: &Planes, budget: Budget, head_len: usize) -> Result<Coded> {
     let descs = blocks::blocks(header.dims, header.channels);
-    let coded = code_blocks(header, src, &descs);
+    let coded = code_blocks(header, src, &descs)?;
     let (codes, energy): (Vec<BlockCode>, Vec<f64>) = coded.into_iter().unzip();
     let hulls: Vec<Vec<(u32, f64)>> = codes.par_iter().map(hull).collect();
     let rd = Rd {
@@ -1019,7 +1023,7 @@ fn decode_planes<T: Copy + Default + Send>(
 /// transform domain: dequantised (lfw §9.4) and divided by the subband
 /// weights.
 pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
-    let weight = position_weights(header.dims, header.wavelets);
+    let weight = position_weights(header.dims, header.wavelets)?;
     let weighted = header.mode == crate::stream::header::Mode::LossyWeighted;
     let off = header.offset as f64;
     decode_planes(bytes, header, index, |d, st, j| {

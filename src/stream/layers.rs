@@ -374,7 +374,8 @@ pub(crate) fn merge(
         .collect();
     // Weighted mode (lfw §3.3): each subband's step is divided by its weight.
     let weights = (header.mode == crate::stream::Mode::LossyWeighted)
-        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets));
+        .then(|| crate::quant::cached_subband_weights(header.dims, header.wavelets))
+        .transpose()?;
     // Breadth-first over the merged tree: per node its grid position and
     // its state in every layer (`k_layers` states per node).
     let mut pos: Vec<[usize; 4]> = vec![[0; 4]];
