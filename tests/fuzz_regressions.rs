@@ -5,10 +5,14 @@
 
 #[path = "../fuzz/bodies/bench_file.rs"]
 mod bench_file;
+#[path = "../fuzz/bodies/chunk_index.rs"]
+mod chunk_index;
 #[path = "../fuzz/bodies/decode.rs"]
 mod decode;
 #[path = "../fuzz/bodies/embedded.rs"]
 mod embedded;
+#[path = "../fuzz/bodies/import.rs"]
+mod import;
 #[path = "../fuzz/bodies/roundtrip.rs"]
 mod roundtrip;
 #[path = "../fuzz/bodies/split.rs"]
@@ -71,6 +75,32 @@ fn embedded_edit_sweep() {
             }
         }
     }
+}
+
+#[test]
+fn chunk_index_inputs() {
+    assert!(replay("chunk_index", chunk_index::run) > 0);
+}
+
+/// Every single edit of each kind at a spread of places over the three
+/// streams of the chunk-index target, walked deterministically.
+#[test]
+fn chunk_index_edit_sweep() {
+    for pick in 0..3u8 {
+        for op in 0..7u8 {
+            for at in (0..1500u16).step_by(11) {
+                for v in [0u8, 1, 13, 200] {
+                    let a = at.to_le_bytes();
+                    chunk_index::run(&[pick, op, a[0], a[1], v]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn import_inputs() {
+    assert!(replay("import", import::run) > 0);
 }
 
 #[test]
@@ -206,6 +236,42 @@ fn generate_seeds() {
             &[&head[..], &body].concat(),
         );
     }
+    // chunk_index: a pick byte, then 4-byte edits (op, offset, value).
+    for (name, data) in [
+        ("intact", &[0u8][..]),
+        ("flip", &[0, 0, 90, 0, 3][..]),
+        ("delete", &[0, 2, 120, 0, 0][..]),
+        ("zero-zstd", &[1, 1, 80, 0, 200][..]),
+        ("appended", &[0, 5, 0, 0, 1][..]),
+        ("layered-gap", &[2, 2, 100, 0, 31, 4, 10, 0, 60][..]),
+    ] {
+        write("chunk_index", &format!("{name}.bin"), data);
+    }
+    // import: 0 + a .npy; 1 (or 3: a 1 x 2 grid) + a PNG, incl. a claim
+    // of 20000 x 20000 gray pixels in a few bytes.
+    let lf = LightField::new([1, 2, 3, 4], 3, Samples::U8((0..72).collect())).unwrap();
+    let mut npy = Vec::new();
+    lfw::field::npy::write(&lf, &mut npy).unwrap();
+    write("import", "u8.npy.bin", &[&[0u8][..], &npy].concat());
+    let png = |w: u32, h: u32, ct: image::ExtendedColorType, data: &[u8]| {
+        use image::ImageEncoder;
+        let mut out = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(data, w, h, ct)
+            .unwrap();
+        out
+    };
+    let gray = png(4, 3, image::ExtendedColorType::L8, &[7; 12]);
+    write("import", "gray.png.bin", &[&[1u8][..], &gray].concat());
+    write("import", "gray-pair.png.bin", &[&[3u8][..], &gray].concat());
+    let rgb16 = png(2, 2, image::ExtendedColorType::Rgb16, &[9; 24]);
+    write("import", "rgb16.png.bin", &[&[1u8][..], &rgb16].concat());
+    let mut bomb = png(1, 1, image::ExtendedColorType::L8, &[0]);
+    // IHDR's width and height (bytes 16..24) rewritten, CRC and all.
+    bomb[16..24].copy_from_slice(&[0, 0, 0x4e, 0x20, 0, 0, 0x4e, 0x20]);
+    let crc = crc32fast::hash(&bomb[12..29]);
+    bomb[29..33].copy_from_slice(&crc.to_be_bytes());
+    write("import", "bomb.png.bin", &[&[3u8][..], &bomb].concat());
     // bench_file: benches in the format of src/optics/bench.rs.
     write(
         "bench_file",
