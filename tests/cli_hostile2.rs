@@ -172,6 +172,41 @@ fn huge_header_claims_are_a_limit_not_an_abort() {
     }
 }
 
+/// A quality-layered stream (weighted lossy mode) whose header claims
+/// 2^32 - 1 views: the subband weights, computed over a line as long as
+/// the longest axis, are checked against the budget (decode, render and
+/// progressive aborted on a 32 GiB allocation).
+#[test]
+fn huge_claims_of_layered_streams_are_a_limit() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let lf = field_u8([2, 2, 4, 4], 3, 3);
+    let opts = EncodeOptions {
+        rate: Rate::Step(2.0),
+        layers: 3,
+        ..EncodeOptions::haar_tree()
+    };
+    let bytes = encode(&lf, &opts).unwrap().bytes;
+    let mut h = Header::parse(&bytes, &Limits::default()).unwrap();
+    assert_eq!(h.mode, lfw::stream::Mode::LossyWeighted);
+    let dims = [u32::MAX as usize, 1, 1, 1];
+    h.dims = dims;
+    h.channels = 4;
+    h.steps[3] = h.steps[0];
+    h.levels = lfw::tree::Layout::new(dims).levels();
+    std::fs::write(d.join("l.lfw"), h.to_bytes()).unwrap();
+    let m = ["--memory", "1G"];
+    for args in [
+        &["decode", "l.lfw", "-o", "o.npy"][..],
+        &["render", "l.lfw", "--bench", &bench, "-o", "o.png"][..],
+        &["progressive", "l.lfw", "--bench", &bench, "-o", "frames"][..],
+    ] {
+        let r = lfw_cli(d, &[args, &m[..]].concat(), None);
+        refused(&r, &["memory budget"]);
+    }
+}
+
 #[test]
 fn synthetic_scenes_and_imports_respect_the_budget() {
     let t = tempfile::tempdir().unwrap();
@@ -691,6 +726,8 @@ fn salvage_sweep_recovers_exactly_the_intact_chunks() {
     let cases = common::cases();
     let mut rng = common::Rng(0x5a1_7a9e);
     let mut tally = [0usize; 3];
+    // Chunks in the streams, left intact by the damage, and recovered.
+    let mut totals = [0u64; 3];
     for i in 0..1000 {
         let case = &cases[i % cases.len()];
         let bytes = &case.bytes;
@@ -744,6 +781,9 @@ fn salvage_sweep_recovers_exactly_the_intact_chunks() {
         .unwrap_or_else(|e| panic!("{what}: {e}"));
         let u = d.usage();
         assert_eq!(u.chunks, want, "{what}: recovered chunks");
+        totals[0] += chunks.len() as u64;
+        totals[1] += want;
+        totals[2] += u.chunks;
         if intact.last() == Some(&true) {
             assert_eq!(
                 u.lost_chunks.len() as u64 + u.lost_unlocated,
@@ -755,6 +795,10 @@ fn salvage_sweep_recovers_exactly_the_intact_chunks() {
         }
     }
     assert!(tally.iter().all(|&n| n > 250), "{tally:?}");
+    eprintln!(
+        "salvage sweep: {tally:?} deletions, insertions, zeroed runs; chunks {}, intact {}, recovered {}",
+        totals[0], totals[1], totals[2]
+    );
 }
 
 // ---------- item 9: interrupted writes ----------
@@ -830,11 +874,25 @@ fn views_are_written_whole_or_not_at_all() {
         .output()
         .unwrap();
     assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
+    // The folder is written as a temporary folder renamed at the end: no
+    // folder at all, and no temporary (into an existing folder: no view).
+    assert!(!d.join("views").exists());
+    assert_eq!(temporaries(d), Vec::<String>::new());
+    std::fs::create_dir(d.join("views")).unwrap();
+    std::fs::write(d.join("views/notes.txt"), b"mine").unwrap();
+    let r = Command::new("/bin/sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 8 && exec \"$0\" decode n.lfw -o views")
+        .arg(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
     let left: Vec<String> = std::fs::read_dir(d.join("views"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert!(left.is_empty(), "left in views/: {left:?}");
+    assert_eq!(left, ["notes.txt"], "left in views/");
 }
 
 /// A stream given as a path that is no regular file (a pipe, a device) is
@@ -1036,4 +1094,375 @@ fn huge_claims_of_version_2_streams_are_a_limit() {
         None,
     );
     refused(&r, &["memory budget"]);
+}
+
+// ---------- item 7: layered streams with a gap, streams appended ----------
+
+/// The chunks of `bytes` (a version 1 stream) as (offset, end, layer).
+fn chunk_spans(bytes: &[u8]) -> Vec<(usize, usize, usize)> {
+    lfw::stream::reader::scan(bytes, &Limits::default(), false)
+        .unwrap()
+        .chunks
+        .iter()
+        .map(|c| (c.offset as usize, c.end() as usize, c.header.layer))
+        .collect()
+}
+
+/// A quality-layered stream with a whole layer cut out of the middle: strict
+/// decode and render refuse it (both decoded it silently); `--salvage`
+/// decodes the layers before the gap, as the prefix that holds them.
+#[test]
+fn a_layer_cut_from_the_middle_is_refused() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let lf = field_u8([4, 4, 16, 16], 3, 21);
+    let bytes = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Step(2.0),
+            layers: 3,
+            ..EncodeOptions::haar_tree()
+        },
+    )
+    .unwrap()
+    .bytes;
+    let spans = chunk_spans(&bytes);
+    let one: Vec<_> = spans.iter().filter(|s| s.2 == 1).collect();
+    let (cut_from, cut_to) = (one[0].0, one[one.len() - 1].1);
+    // The last chunk of layer 1 cut too: layer 1 is incomplete.
+    let tail = one[one.len() - 1].0;
+    for (name, lo, hi, what) in [
+        ("gap.lfw", cut_from, cut_to, "missing"),
+        ("short.lfw", tail, cut_to, "incomplete"),
+    ] {
+        let b = [&bytes[..lo], &bytes[hi..]].concat();
+        std::fs::write(d.join(name), &b).unwrap();
+        let r = lfw_cli(d, &["decode", name, "-o", "g.npy"], None);
+        refused(&r, &["quality layer 2 follows layer 1", what, "--salvage"]);
+        let r = lfw_cli(
+            d,
+            &["render", name, "--bench", &bench, "-o", "g.png", "--force"],
+            None,
+        );
+        refused(&r, &["quality layer 2 follows layer 1"]);
+    }
+    // Salvage: what the prefix up to the gap decodes to.
+    let r = lfw_cli(
+        d,
+        &["decode", "gap.lfw", "-o", "s.npy", "--salvage", "--force"],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let prefix = lfw::decode::Decoder::new(&bytes[..cut_from])
+        .unwrap()
+        .decode_field()
+        .unwrap();
+    let s = lfw::field::open(d.join("s.npy").to_str().unwrap()).unwrap();
+    assert_eq!(s.samples(), prefix.samples());
+}
+
+/// A second stream appended to a valid one (version 1 tree, layered, and
+/// version 2): strict decode and render refuse it with a message that says
+/// so (they failed on a checksum, or, for version 2, accepted it
+/// silently); `--salvage` decodes the first stream and reports the bytes
+/// it ignored (it refused, "chunk out of order").
+#[test]
+fn a_stream_appended_to_another() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let lf = field_u8([4, 4, 16, 16], 3, 23);
+    let streams = [
+        ("tree", EncodeOptions::haar_tree()),
+        (
+            "layered",
+            EncodeOptions {
+                rate: Rate::Step(2.0),
+                layers: 3,
+                ..EncodeOptions::haar_tree()
+            },
+        ),
+        ("v2", EncodeOptions::default()),
+    ];
+    for (name, opts) in streams {
+        let one = encode(&lf, &opts).unwrap().bytes;
+        for (tail, words) in [
+            (one.clone(), &["another stream appended", "--salvage"][..]),
+            (vec![0u8; 7], &["7 bytes after the end of the stream"][..]),
+        ] {
+            let two = [&one[..], &tail].concat();
+            let f = format!("{name}-two.lfw");
+            std::fs::write(d.join(&f), &two).unwrap();
+            let r = lfw_cli(d, &["decode", &f, "-o", "t.npy", "--force"], None);
+            refused(&r, words);
+            let r = lfw_cli(
+                d,
+                &["render", &f, "--bench", &bench, "-o", "t.png", "--force"],
+                None,
+            );
+            refused(&r, &["after the end of the stream"]);
+            let r = lfw_cli(
+                d,
+                &["render", "-", "--bench", &bench, "-o", "t.png", "--force"],
+                Some(&two),
+            );
+            refused(&r, &["after the end of the stream"]);
+            let r = lfw_cli(
+                d,
+                &[
+                    "decode",
+                    &f,
+                    "-o",
+                    "t.npy",
+                    "--salvage",
+                    "--json",
+                    "--force",
+                ],
+                None,
+            );
+            assert!(r.status.success(), "{name}: {}", stderr(&r));
+            let j: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+            assert_eq!(
+                j["trailing_bytes"].as_u64(),
+                Some(tail.len() as u64),
+                "{name}"
+            );
+            assert_eq!(j["bytes_used"].as_u64(), Some(one.len() as u64), "{name}");
+            let got = lfw::field::open(d.join("t.npy").to_str().unwrap()).unwrap();
+            let want = lfw::decode::Decoder::new(&one)
+                .unwrap()
+                .decode_field()
+                .unwrap();
+            assert_eq!(got.samples(), want.samples(), "{name}");
+        }
+    }
+}
+
+/// Messages name what a CLI user types, never a Rust type or Debug form.
+#[test]
+fn messages_name_no_rust_types() {
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    let r = lfw_cli(
+        d,
+        &[
+            "sequence",
+            "synth:planes@2,2,8,8",
+            "--bench",
+            &bench,
+            "--sweep",
+            "0.f=1:2",
+            "--frames",
+            "2",
+            "-o",
+            "seq",
+        ],
+        None,
+    );
+    refused(
+        &r,
+        &["a transport element has no parameter 'f'", "v1, v2, v3"],
+    );
+    assert!(!stderr(&r).contains('{'), "{}", stderr(&r));
+    // A layered stream cut short on stdin renders as the prefix it is.
+    let lf = field_u8([4, 4, 16, 16], 3, 17);
+    let bytes = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Step(2.0),
+            layers: 3,
+            ..EncodeOptions::haar_tree()
+        },
+    )
+    .unwrap()
+    .bytes;
+    let r = lfw_cli(
+        d,
+        &["render", "-", "--bench", &bench, "-o", "p.png"],
+        Some(&bytes[..bytes.len() - 40]),
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(!stderr(&r).contains("lfw::"), "{}", stderr(&r));
+}
+
+// ---------- item 9: interrupts ----------
+
+/// Sends `sig` (`INT`, `TERM`) to `child` with kill(1).
+#[cfg(unix)]
+fn send(child: &std::process::Child, sig: &str) {
+    let ok = Command::new("kill")
+        .arg(format!("-{sig}"))
+        .arg(child.id().to_string())
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill -{sig}");
+}
+
+/// The names in `dir` that start with `.` and end with `.tmp`, and those
+/// one folder down.
+fn temporaries(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if n.starts_with('.') && n.ends_with(".tmp") {
+            out.push(n.clone());
+        }
+        if e.path().is_dir() {
+            for f in std::fs::read_dir(e.path()).unwrap().flatten() {
+                let m = f.file_name().to_string_lossy().into_owned();
+                if m.starts_with('.') && m.ends_with(".tmp") {
+                    out.push(format!("{n}/{m}"));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Runs `lfw args` in `dir`; once `ready(dir)` holds (or after `after`),
+/// sends `sig`; returns the exit status.
+#[cfg(unix)]
+fn interrupted(
+    dir: &Path,
+    args: &[&str],
+    sig: &str,
+    ready: impl Fn(&Path) -> bool,
+    after: Duration,
+) -> std::process::ExitStatus {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(dir)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if ready(dir) || start.elapsed() > after {
+            send(&child, sig);
+            break;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    child.wait().unwrap()
+}
+
+/// SIGINT or SIGTERM during `encode`, `decode` or `render` removes the
+/// `.NAME.PID.tmp` temporary (all left it behind) and leaves no output; a
+/// decode to a folder writes it as a temporary folder renamed at the end,
+/// so an interrupted one leaves neither folder.
+#[cfg(target_os = "linux")]
+#[test]
+fn interrupts_leave_no_temporary_and_no_output() {
+    use std::os::unix::process::ExitStatusExt;
+    let t = tempfile::tempdir().unwrap();
+    let d = t.path();
+    let bench = write_bench(d, BENCH);
+    // A big synthetic encode, interrupted while it encodes.
+    for sig in ["INT", "TERM"] {
+        let s = interrupted(
+            d,
+            &[
+                "encode",
+                "synth:noise@8,8,256,256",
+                "-o",
+                "e.lfw",
+                "--lossless",
+            ],
+            sig,
+            |_| false,
+            Duration::from_millis(300),
+        );
+        assert!(!s.success(), "{sig}: the encode ended before the signal");
+        assert_eq!(s.signal(), Some(if sig == "INT" { 2 } else { 15 }), "{s:?}");
+        assert!(!d.join("e.lfw").exists());
+        assert_eq!(temporaries(d), Vec::<String>::new(), "{sig}");
+    }
+    // A stream of 64 views of 128 x 128 noise: the views take a while.
+    let r = lfw_cli(
+        d,
+        &[
+            "encode",
+            "synth:noise@8,8,128,128",
+            "-o",
+            "n.lfw",
+            "--lossless",
+        ],
+        None,
+    );
+    assert!(r.status.success(), "{}", stderr(&r));
+    let temp_dir_has_views = |d: &Path| {
+        std::fs::read_dir(d).unwrap().flatten().any(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with(".views.")
+                && std::fs::read_dir(e.path()).is_ok_and(|mut r| r.next().is_some())
+        })
+    };
+    let mut caught = 0;
+    for sig in ["INT", "TERM"] {
+        let s = interrupted(
+            d,
+            &["decode", "n.lfw", "-o", "views/"],
+            sig,
+            temp_dir_has_views,
+            Duration::from_secs(30),
+        );
+        if s.success() {
+            // It finished first: then the folder is whole.
+            let n = std::fs::read_dir(d.join("views")).unwrap().count();
+            assert_eq!(n, 64);
+            std::fs::remove_dir_all(d.join("views")).unwrap();
+        } else {
+            caught += 1;
+            assert!(!d.join("views").exists(), "{sig}: a partial folder");
+        }
+        assert_eq!(temporaries(d), Vec::<String>::new(), "{sig}");
+    }
+    eprintln!("decode to a folder: {caught} of 2 interrupted while writing views");
+    // While the temporary file exists: .npy, render, encode. The signal may
+    // come after the rename; then the output is whole.
+    let temp_of = |name: &'static str| {
+        move |d: &Path| {
+            std::fs::read_dir(d).unwrap().flatten().any(|e| {
+                let n = e.file_name().to_string_lossy().into_owned();
+                n.starts_with(&format!(".{name}.")) && n.ends_with(".tmp")
+            })
+        }
+    };
+    let runs: [(&[&str], &str); 3] = [
+        (&["decode", "n.lfw", "-o", "x.npy"], "x.npy"),
+        (
+            &["render", "n.lfw", "--bench", &bench, "-o", "r.png"],
+            "r.png",
+        ),
+        (
+            &[
+                "encode",
+                "synth:noise@8,8,128,128",
+                "-o",
+                "e.lfw",
+                "--lossless",
+            ],
+            "e.lfw",
+        ),
+    ];
+    for (args, out) in runs {
+        let _ = std::fs::remove_file(d.join(out));
+        let s = interrupted(d, args, "INT", temp_of(out), Duration::from_secs(30));
+        assert_eq!(temporaries(d), Vec::<String>::new(), "{args:?}");
+        assert!(s.success() || s.signal() == Some(2), "{args:?}: {s:?}");
+        // Renamed before the signal was seen: then it is whole.
+        let p = d.join(out);
+        if p.exists() {
+            let whole = match out {
+                "x.npy" => lfw::field::open(p.to_str().unwrap()).is_ok(),
+                "r.png" => image::open(&p).is_ok(),
+                _ => lfw::decode::Decoder::new(&std::fs::read(&p).unwrap()).is_ok(),
+            };
+            assert!(whole, "{args:?}: {out} is not whole");
+        }
+    }
 }

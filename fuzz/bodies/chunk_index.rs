@@ -102,10 +102,17 @@ pub fn run(data: &[u8]) {
         let Ok(index) = reader::scan(&b, &limits, salvage) else {
             continue;
         };
-        let mut end = index.header.len as u64;
+        // Strict: chunks one after the other. Salvage may find a chunk
+        // header inside the payload of the chunk before (the resync starts
+        // there, lfw §6.4; that chunk then fails its CRC): offsets increase.
+        let (mut start, mut end) = (0u64, index.header.len as u64);
         for c in &index.chunks {
-            assert!(c.offset >= end, "chunks overlap or go backwards");
-            end = c.end();
+            if salvage {
+                assert!(c.offset > start, "chunks go backwards");
+            } else {
+                assert!(c.offset == end, "chunks not one after the other");
+            }
+            (start, end) = (c.offset, c.end());
             assert!(end <= b.len() as u64, "a chunk past the bytes");
         }
         assert_eq!(index.bytes_used, end);
