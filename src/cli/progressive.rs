@@ -159,6 +159,14 @@ impl<'a> Opened<'a> {
             Opened::Memory(d) | Opened::Field(d, _) => d.usage().lost_chunks.clone(),
         }
     }
+    /// Bytes after the end of the stream that the salvage decoder ignored
+    /// (a strict one refuses them).
+    fn trailing(&self) -> u64 {
+        match self {
+            Opened::Lazy(_) => 0,
+            Opened::Memory(d) | Opened::Field(d, _) => d.usage().trailing_bytes,
+        }
+    }
     /// An error when chunks were lost and `salvage` is off (the message of
     /// `lfw decode`: the chunk and its byte offset).
     fn check_damage(&self, salvage: bool) -> Result<()> {
@@ -221,14 +229,18 @@ fn check_payloads(bytes: &[u8], chunks: &[ChunkInfo]) -> Result<()> {
     }
 }
 
-/// The stderr line of a salvaged render: what was lost.
-pub fn salvage_note(lost: &[u64]) {
+/// The stderr lines of a salvaged render: what was lost, and the bytes
+/// after the end of the stream that were ignored.
+pub fn salvage_note(lost: &[u64], trailing: u64) {
     if !lost.is_empty() {
         eprintln!(
             "lfw: --salvage: {} damaged chunk(s) rendered as missing (at byte offsets {:?})",
             lost.len(),
             lost
         );
+    }
+    if trailing > 0 {
+        eprintln!("lfw: --salvage: {trailing} bytes after the end of the stream ignored");
     }
 }
 
@@ -338,6 +350,7 @@ pub fn run(args: Args) -> Result<()> {
     let full = render(full_dec.source(), &frame)?;
     full_dec.check_damage(args.salvage)?;
     let lost = full_dec.lost();
+    let trailing = full_dec.trailing();
     drop(full_dec);
     let mut original_field = None;
     let original = match &args.original {
@@ -415,7 +428,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     pb.finish_and_clear();
     if args.salvage {
-        salvage_note(&lost);
+        salvage_note(&lost, trailing);
     }
     if args.json {
         return util::print_json(&Report {
@@ -643,7 +656,7 @@ impl Input {
         let r = f(opened.source(), opened.header(), opened.used().0, &check)?;
         check()?;
         if salvage {
-            salvage_note(&opened.lost());
+            salvage_note(&opened.lost(), opened.trailing());
         }
         Ok(r)
     }
