@@ -1211,6 +1211,23 @@ fn a_stream_appended_to_another() {
             let r = lfw_cli(
                 d,
                 &[
+                    "render",
+                    &f,
+                    "--bench",
+                    &bench,
+                    "-o",
+                    "t.png",
+                    "--force",
+                    "--salvage",
+                ],
+                None,
+            );
+            assert!(r.status.success(), "{name}: {}", stderr(&r));
+            let note = format!("{} bytes after the end of the stream ignored", tail.len());
+            assert!(stderr(&r).contains(&note), "{name}: {}", stderr(&r));
+            let r = lfw_cli(
+                d,
+                &[
                     "decode",
                     &f,
                     "-o",
