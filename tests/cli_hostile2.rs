@@ -1398,6 +1398,26 @@ fn interrupts_leave_no_temporary_and_no_output() {
         assert!(!d.join("e.lfw").exists());
         assert_eq!(temporaries(d), Vec::<String>::new(), "{sig}");
     }
+    // Started with SIGINT ignored (a background job of a script, nohup
+    // for SIGHUP): it stays ignored, and the encode completes.
+    let mut child = Command::new("/bin/sh")
+        .arg("-c")
+        .arg("trap '' INT; exec \"$0\" encode synth:noise@8,8,256,256 -o ig.lfw --lossless")
+        .arg(env!("CARGO_BIN_EXE_lfw"))
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "finished before the signal"
+    );
+    send(&child, "INT");
+    let s = child.wait().unwrap();
+    assert!(s.success(), "an ignored SIGINT ended the encode: {s:?}");
+    assert!(d.join("ig.lfw").is_file());
     // A stream of 64 views of 128 x 128 noise: the views take a while.
     let r = lfw_cli(
         d,

@@ -88,10 +88,20 @@ fn command() -> clap::Command {
 /// ([`lfw::field::output::remove_live_temps`]: the `.NAME.PID.tmp` file or
 /// folder an output is being written through), then ends the process as
 /// the signal would have (exit status 128 + the signal where that fails).
-/// A watcher thread, not a handler: the signal only wakes it.
+/// A watcher thread, not a handler: the signal only wakes it. A signal
+/// the process was started with ignored (`nohup`, a background job of a
+/// script) stays ignored.
 fn remove_temporaries_on_signals() {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+    let ignored = ignored_signals();
+    let wanted: Vec<i32> = [SIGINT, SIGTERM, SIGHUP]
+        .into_iter()
+        .filter(|&s| ignored >> (s - 1) & 1 == 0)
+        .collect();
+    if wanted.is_empty() {
+        return;
+    }
+    let Ok(mut signals) = signal_hook::iterator::Signals::new(wanted) else {
         return;
     };
     std::thread::spawn(move || {
@@ -101,6 +111,19 @@ fn remove_temporaries_on_signals() {
             std::process::exit(128 + sig);
         }
     });
+}
+
+/// The mask of signals this process ignores (bit `s - 1` for signal `s`),
+/// from `SigIgn` in `/proc/self/status`; none where that cannot be read.
+fn ignored_signals() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("SigIgn:"))
+                .and_then(|v| u64::from_str_radix(v.trim(), 16).ok())
+        })
+        .unwrap_or(0)
 }
 
 /// Runs the CLI; exit code 2 with a one-line message on bad input.
