@@ -1399,17 +1399,18 @@ fn interrupts_leave_no_temporary_and_no_output() {
         assert_eq!(temporaries(d), Vec::<String>::new(), "{sig}");
     }
     // Started with SIGINT ignored (a background job of a script, nohup
-    // for SIGHUP): it stays ignored, and the encode completes.
+    // for SIGHUP): it stays ignored, and the encode completes. Its stream
+    // (64 views of 96 x 96 noise, which take a while to write) serves below.
     let mut child = Command::new("/bin/sh")
         .arg("-c")
-        .arg("trap '' INT; exec \"$0\" encode synth:noise@8,8,256,256 -o ig.lfw --lossless")
+        .arg("trap '' INT; exec \"$0\" encode synth:noise@8,8,96,96 -o n.lfw --lossless")
         .arg(env!("CARGO_BIN_EXE_lfw"))
         .current_dir(d)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(200));
+    std::thread::sleep(Duration::from_millis(100));
     assert!(
         child.try_wait().unwrap().is_none(),
         "finished before the signal"
@@ -1417,20 +1418,7 @@ fn interrupts_leave_no_temporary_and_no_output() {
     send(&child, "INT");
     let s = child.wait().unwrap();
     assert!(s.success(), "an ignored SIGINT ended the encode: {s:?}");
-    assert!(d.join("ig.lfw").is_file());
-    // A stream of 64 views of 128 x 128 noise: the views take a while.
-    let r = lfw_cli(
-        d,
-        &[
-            "encode",
-            "synth:noise@8,8,128,128",
-            "-o",
-            "n.lfw",
-            "--lossless",
-        ],
-        None,
-    );
-    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(d.join("n.lfw").is_file());
     let temp_dir_has_views = |d: &Path| {
         std::fs::read_dir(d).unwrap().flatten().any(|e| {
             let n = e.file_name().to_string_lossy().into_owned();
