@@ -100,26 +100,55 @@ pub const WEIGHT_DEN: f64 = 64.0;
 /// `[low, high]`, the norm of the function that a unit low coefficient
 /// (after `l` levels) and a unit high coefficient (of level `l`) at the
 /// middle of their band synthesise through levels `l..=1`. Empty for `n = 1`.
+///
+/// A function of a fine level on a long axis lies far from both ends, where
+/// every position synthesises the same values: it is computed on a line of
+/// [`NORM_LINE`] `<< l` samples instead of `n` (the same norms, bit for
+/// bit: the same lifting on the same values, the rest zeros), so the cost
+/// is that of the few coarse levels, not `n` per level.
 pub fn axis_norms(w: Wavelet, n: usize) -> Vec<[f64; 2]> {
+    let levels = grids(n).len() - 1;
+    (1..=levels)
+        .map(|l| {
+            // The band of level l holds NORM_LINE coefficients on the short
+            // line: its middle is NORM_LINE / 2 >= 16 band positions (16 << l
+            // samples) from either end, beyond any support (at most 8 << l).
+            let m = match NORM_LINE.checked_shl(l as u32) {
+                Some(short) if short < n => short,
+                _ => n,
+            };
+            line_norms(w, m, l)
+        })
+        .collect()
+}
+
+/// Low-band lengths of a line of `n` samples: `n`, `ceil(n / 2)`, ... 1.
+fn grids(n: usize) -> Vec<usize> {
     let mut g = vec![n];
     while *g.last().unwrap_or(&1) > 1 {
         let m = g[g.len() - 1];
         g.push(m.div_ceil(2));
     }
-    let mut out = Vec::with_capacity(g.len() - 1);
-    for l in 1..g.len() {
-        let (low, high) = (g[l], g[l - 1] / 2);
-        let norm = |pos: usize| -> f64 {
-            let mut x = vec![0f64; n];
-            x[pos] = 1.0;
-            for k in (1..=l).rev() {
-                inverse_1d_f64(w, &mut x[..g[k - 1]]);
-            }
-            x.iter().map(|v| v * v).sum::<f64>().sqrt()
-        };
-        out.push([norm(low / 2), norm(low + high / 2)]);
-    }
-    out
+    g
+}
+
+/// Coefficients in the band of level `l` of the short line of
+/// [`axis_norms`].
+pub const NORM_LINE: usize = 32;
+
+/// `[low, high]` norms of level `l` on a line of `n` samples (`l` <= its levels).
+fn line_norms(w: Wavelet, n: usize, l: usize) -> [f64; 2] {
+    let g = grids(n);
+    let (low, high) = (g[l], g[l - 1] / 2);
+    let norm = |pos: usize| -> f64 {
+        let mut x = vec![0f64; n];
+        x[pos] = 1.0;
+        for k in (1..=l).rev() {
+            inverse_1d_f64(w, &mut x[..g[k - 1]]);
+        }
+        x.iter().map(|v| v * v).sum::<f64>().sqrt()
+    };
+    [norm(low / 2), norm(low + high / 2)]
 }
 
 /// Inverse 1D transform of one deinterleaved line in f64 (lfw §3.4:
@@ -308,6 +337,37 @@ pub fn search_step(
 
 #[cfg(test)]
 mod tests {
+    /// The norms on the whole line of `n` samples, every level.
+    fn full_line_norms(w: Wavelet, n: usize) -> Vec<[f64; 2]> {
+        (1..grids(n).len()).map(|l| line_norms(w, n, l)).collect()
+    }
+
+    /// The short lines of fine levels give the whole line's norms, bit for bit.
+    #[test]
+    fn short_lines_give_the_same_norms() {
+        for w in [Wavelet::Haar, Wavelet::Cdf53, Wavelet::Cdf97] {
+            for n in (1..=1200).chain([2047, 2048, 2049, 4096, 5000, 8191]) {
+                let a = axis_norms(w, n);
+                let b = full_line_norms(w, n);
+                assert_eq!(a.len(), b.len());
+                for (l, (x, y)) in a.iter().zip(&b).enumerate() {
+                    assert_eq!(
+                        x[0].to_bits(),
+                        y[0].to_bits(),
+                        "{w:?} n {n} level {}",
+                        l + 1
+                    );
+                    assert_eq!(
+                        x[1].to_bits(),
+                        y[1].to_bits(),
+                        "{w:?} n {n} level {}",
+                        l + 1
+                    );
+                }
+            }
+        }
+    }
+
     use super::*;
 
     #[test]
