@@ -105,6 +105,7 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
     let mut search_from = off;
     // Where the bytes after the stream start, once that is known.
     let mut stream_end: Option<usize> = None;
+    let mut magic = NextMagic::default();
     while bytes.len() - off >= CHUNK_HEADER_LEN {
         // The last chunk of the last layer ends the stream.
         let last = chunks.last().map(|c| &c.header);
@@ -126,11 +127,10 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
                     offset: off as u64,
                 });
             }
-            // Not past the magic of a stream appended after this one.
-            let next_stream = bytes[off..]
-                .windows(crate::stream::header::MAGIC.len())
-                .position(|w| w == crate::stream::header::MAGIC)
-                .map(|p| off + p);
+            // Not past the magic of a stream appended after this one (the
+            // search is kept: one pass over the bytes however many headers
+            // are bad).
+            let next_stream = magic.next_at(bytes, off);
             let found = resync(&bytes[..next_stream.unwrap_or(bytes.len())], search_from);
             if found.is_none() && next_stream.is_some() {
                 damaged.push(off as u64);
@@ -230,6 +230,36 @@ pub fn scan(bytes: &[u8], limits: &Limits, salvage: bool) -> Result<StreamIndex>
         trailing,
         trailing_stream,
     })
+}
+
+/// The first stream header magic at or after an offset, remembered: a
+/// later question from an offset between the last one and the answer
+/// gets the same answer without a search.
+#[derive(Default)]
+struct NextMagic {
+    /// The last search: from where, and what it found.
+    last: Option<(usize, Option<usize>)>,
+}
+
+impl NextMagic {
+    fn next_at(&mut self, bytes: &[u8], from: usize) -> Option<usize> {
+        if let Some((start, found)) = self.last {
+            let before_it = match found {
+                None => true,
+                Some(f) => from <= f,
+            };
+            if start <= from && before_it {
+                return found;
+            }
+        }
+        let m = &crate::stream::header::MAGIC;
+        let found = bytes
+            .get(from..)
+            .and_then(|b| b.windows(m.len()).position(|w| w == m))
+            .map(|p| from + p);
+        self.last = Some((from, found));
+        found
+    }
 }
 
 /// The next offset at or after `from` holding a chunk header with a valid CRC.
