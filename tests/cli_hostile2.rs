@@ -893,6 +893,12 @@ fn views_are_written_whole_or_not_at_all() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert_eq!(left, ["notes.txt"], "left in views/");
+    // A view output that is a file, not a folder, is refused (was: "File
+    // exists (os error 17)").
+    std::fs::write(d.join("plain"), b"mine").unwrap();
+    let r = lfw_cli(d, &["decode", "n.lfw", "-o", "plain", "--force"], None);
+    refused(&r, &["plain", "is not a folder"]);
+    assert_eq!(std::fs::read(d.join("plain")).unwrap(), b"mine");
 }
 
 /// A stream given as a path that is no regular file (a pipe, a device) is
