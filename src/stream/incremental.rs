@@ -38,6 +38,10 @@ pub enum Status {
     Complete,
 }
 
+/// The refusal of bytes after the last chunk (their count is unknown while
+/// they stream in).
+const TRAILING: &str = "bytes after the end of the stream (another stream appended, or garbage): --salvage decodes the stream and ignores them";
+
 /// The incremental decoder (module docs).
 #[derive(Debug)]
 pub struct IncrementalDecoder {
@@ -98,10 +102,7 @@ impl IncrementalDecoder {
 
     fn consume(&mut self, bytes: &[u8]) -> Result<()> {
         if self.complete && !bytes.is_empty() {
-            return Err(Error::format(
-                self.received,
-                "bytes after the end of the stream",
-            ));
+            return Err(Error::format(self.received, TRAILING));
         }
         self.received += bytes.len() as u64;
         self.pending.extend_from_slice(bytes);
@@ -168,10 +169,7 @@ impl IncrementalDecoder {
             if order.complete(header) {
                 self.complete = true;
                 if *pos < self.pending.len() {
-                    return Err(Error::format(
-                        self.base + *pos as u64,
-                        "bytes after the end of the stream",
-                    ));
+                    return Err(Error::format(self.base + *pos as u64, TRAILING));
                 }
                 break;
             }
