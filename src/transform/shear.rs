@@ -367,9 +367,17 @@ pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
     disparity_of(&Probe::new(field))
 }
 
-/// [`estimate_disparity`] and then [`estimate_disparity_map`] on one
+/// [`estimate_disparity`] and then the candidate disparity maps on one
 /// reading of the field (what the encoder asks for): the global disparity
-/// in eighths of a pixel and the map, if one pays.
+/// in eighths of a pixel and the maps that pay, finest first, one per side
+/// of [`MAP_BLOCKS`] whose grid fits the header. Per camera axis and
+/// block: the quarter pixel that minimises the interpolated mean absolute
+/// difference of the neighbouring views in the middle row (column) of the
+/// camera grid (whole pixels up to 15 px, or a quarter of the view, either
+/// side of the global value, then quarter pixels within one pixel of each
+/// 16-pixel block's best whole pixel), kept where it beats the global value
+/// by 3%, then a 3x3 median. A map pays when it lowers the total difference
+/// by 5% over the global value.
 pub fn estimate_alignment(field: &LightField) -> ([i8; 2], Vec<DisparityMap>) {
     let p = Probe::new(field);
     let g = disparity_of(&p);
@@ -408,7 +416,8 @@ pub const MAP_BLOCKS: [usize; 5] = [4, 8, 16, 32, 64];
 
 /// A disparity per block of [`MAP_BLOCK`] pixels (lfw §3.6) for a scene
 /// whose depth varies, or `None` when one disparity (`global`, eighths of a
-/// pixel, from [`estimate_disparity`]) does as well. See [`maps_of`].
+/// pixel, from [`estimate_disparity`]) does as well: the 16-pixel candidate of
+/// [`estimate_alignment`].
 pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<DisparityMap> {
     maps_of(&Probe::new(field), global)
         .into_iter()
