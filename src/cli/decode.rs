@@ -61,14 +61,17 @@ pub fn run(a: Args) -> Result<()> {
     let input = Input::open(&a.input, &a.prefix, false)?;
     let bytes = input.bytes().unwrap_or_default();
     let t = Instant::now();
+    let pb = util::spinner(format!("decoding {}", a.input.display()), a.json);
     let dec = Decoder::with_options(
         bytes,
         DecodeOptions {
             salvage: a.salvage,
             ..DecodeOptions::default()
         },
-    )?;
-    let lf = dec.decode_field()?;
+    )
+    .and_then(|d| d.decode_field().map(|lf| (d, lf)));
+    pb.finish_and_clear();
+    let (dec, lf) = dec?;
     let seconds = t.elapsed().as_secs_f64();
     if npy {
         field::save_npy(&lf, &a.output, a.force)?;

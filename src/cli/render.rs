@@ -331,9 +331,11 @@ pub fn run(args: Args) -> Result<()> {
     let t0 = Instant::now();
     let bench = load_bench(&args.common)?;
     let src = open_source(&args.common)?;
+    let pb = util::spinner(format!("reading {}", args.common.source), args.common.json);
     let r = src.with_rays(args.common.salvage, |lf, ty, used, check| {
         // Reading the source (and decoding it, where the stream needs that)
         // is done by now: the render below only samples it.
+        pb.finish_and_clear();
         let load_ms = t0.elapsed().as_secs_f64() * 1e3;
         let (bench, focus) = focus_bench(&bench, args.focus_disparity, args.focus_depth, lf)?;
         let fr = bench.frame()?;
@@ -352,7 +354,9 @@ pub fn run(args: Args) -> Result<()> {
         r.load_ms = Some(load_ms);
         r.focus = focus;
         Ok(r)
-    })?;
+    });
+    pb.finish_and_clear();
+    let r = r?;
     if args.common.json {
         util::print_json(&r)?;
     } else {

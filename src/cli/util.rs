@@ -105,6 +105,19 @@ pub fn is_broken_pipe(e: &Error) -> bool {
         if p.as_os_str() == STDOUT && source.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
+/// A spinner on stderr for work that may take seconds: hidden when stderr
+/// is not a terminal (indicatif draws only to one) and when the command
+/// prints JSON.
+pub fn spinner(msg: String, json: bool) -> indicatif::ProgressBar {
+    if json {
+        return indicatif::ProgressBar::hidden();
+    }
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_message(msg);
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    pb
+}
+
 /// A progress bar on stderr that hides itself when stderr is not a terminal.
 pub fn progress(len: u64, msg: &'static str) -> indicatif::ProgressBar {
     let pb = indicatif::ProgressBar::new(len);
