@@ -283,13 +283,14 @@ pub fn run(a: Args) -> Result<()> {
             format!("{lo}..{hi}")
         }
     };
-    match r.disparity_blocks {
-        Some([br, bc]) => outln!(
-            "disparity      map of {br}x{bc} blocks, x1 {}, x2 {} px per view step",
+    match (r.disparity_blocks, &header.disparity_map) {
+        (Some([br, bc]), Some(m)) => outln!(
+            "disparity      map of {br}x{bc} blocks of {} px, x1 {}, x2 {} px per view step",
+            m.block,
             span(r.disparity[0]),
             span(r.disparity[1])
         )?,
-        None => outln!(
+        _ => outln!(
             "disparity      x1 {}, x2 {} px per view step",
             r.disparity[0][0],
             r.disparity[1][0]
@@ -299,7 +300,15 @@ pub fn run(a: Args) -> Result<()> {
         outln!("psnr_estimate  {p:.3} dB (transform domain, before rounding)")?;
     }
     let layers = s.layer_bytes.len().max(1) as u64;
-    if layers > 1 {
+    if header.embedded() {
+        // Version 2 (lfw §9): code-blocks in quality layers, no tree.
+        outln!(
+            "code-blocks    {} in {} quality layers, {} levels",
+            s.nodes_full,
+            s.chunks,
+            s.levels
+        )?;
+    } else if layers > 1 {
         // Each quality layer is a tree of its own (lfw §4.4): the count is
         // summed over them, against the full tree once per layer.
         outln!(
@@ -319,7 +328,9 @@ pub fn run(a: Args) -> Result<()> {
             s.levels
         )?;
     }
-    outln!("coefficients   {}", s.coefficients)?;
+    if !header.embedded() {
+        outln!("coefficients   {}", s.coefficients)?;
+    }
     if !s.layer_bytes.is_empty() {
         outln!("layers end at  {} bytes", util::list(&s.layer_bytes))?;
     }
