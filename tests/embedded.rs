@@ -378,3 +378,27 @@ fn real_prefixes_have_no_border_band() {
         assert!(b <= 1.3 * i + 0.5, "{w:?}: border {b:.2}, interior {i:.2}");
     }
 }
+
+/// `encode_lossless` keeps the smaller of its pixel-wavelet trials, and it
+/// decodes bit for bit.
+#[test]
+fn lossless_pick_is_the_smaller_trial_and_exact() {
+    let lf = shifted([3, 4, 20, 24], 3);
+    let opts = EncodeOptions::default();
+    let picked = lfw::stream::encode_lossless(&lf, &opts).unwrap();
+    let sizes: Vec<usize> = lfw::stream::writer::LOSSLESS_PIXEL_WAVELETS
+        .iter()
+        .map(|&p| {
+            let o = EncodeOptions {
+                rate: Rate::Lossless,
+                wavelets: [Wavelet::Cdf53, p],
+                ..EncodeOptions::default()
+            };
+            encode(&lf, &o).unwrap().bytes.len()
+        })
+        .collect();
+    assert_eq!(picked.bytes.len(), *sizes.iter().min().unwrap(), "{sizes:?}");
+    assert_eq!(picked.stats.trials, sizes.len());
+    let back = Decoder::new(&picked.bytes).unwrap().decode_field().unwrap();
+    assert_eq!(back.samples(), lf.samples());
+}

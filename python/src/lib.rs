@@ -256,8 +256,17 @@ fn encode(
         ..defaults
     };
     let field = load_field(py, source)?;
+    // Lossless without a wavelet: the data picks the pixel-axis one, as
+    // `lfw encode --lossless` does.
+    let pick = lossless && wavelet.is_none();
     let enc = py
-        .allow_threads(|| lfw::stream::encode(&field, &opts))
+        .allow_threads(|| {
+            if pick {
+                lfw::stream::encode_lossless(&field, &opts)
+            } else {
+                lfw::stream::encode(&field, &opts)
+            }
+        })
         .map_err(err)?;
     match out {
         None => Ok(PyBytes::new(py, &enc.bytes).into_any().unbind()),

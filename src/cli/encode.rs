@@ -30,8 +30,9 @@ pub struct Args {
     #[arg(short, long)]
     output: PathBuf,
     /// Wavelet: one name for all axes, or `X1X2,D1D2` (haar, cdf53, cdf97).
-    /// Default `cdf53,cdf97`, and `cdf53` with `--lossless` (9/7 has no
-    /// reversible form).
+    /// Default `cdf53,cdf97`; with `--lossless`, `cdf53` on the camera axes
+    /// and `cdf53` or `haar` on the pixels, whichever codes the field smaller
+    /// (two encodes; 9/7 has no reversible form).
     #[arg(long)]
     wavelet: Option<String>,
     /// Quantiser step (luma channel), in sample units.
@@ -217,18 +218,21 @@ pub fn run(a: Args) -> Result<()> {
     pb.set_message(format!("encoding {}", a.input));
     pb.enable_steady_tick(std::time::Duration::from_millis(120));
     let t = Instant::now();
-    let enc = encode(
-        &field,
-        &EncodeOptions {
-            wavelets,
-            rate,
-            coder,
-            layers: a.layers,
-            shear,
-            disparity,
-            ..EncodeOptions::default()
-        },
-    );
+    let opts = EncodeOptions {
+        wavelets,
+        rate,
+        coder,
+        layers: a.layers,
+        shear,
+        disparity,
+        ..EncodeOptions::default()
+    };
+    // Lossless without --wavelet: the data picks the pixel-axis wavelet.
+    let enc = if a.lossless && a.wavelet.is_none() {
+        lfw::stream::encode_lossless(&field, &opts)
+    } else {
+        encode(&field, &opts)
+    };
     let seconds = t.elapsed().as_secs_f64();
     pb.finish_and_clear();
     let enc = enc?;
@@ -261,7 +265,7 @@ pub fn run(a: Args) -> Result<()> {
     outln!("{} -> {}", r.input, r.output.display())?;
     outln!("bytes          {}", s.bytes)?;
     outln!("bpp            {:.5}", s.bpp)?;
-    outln!("wavelets       {}", util::wavelets(wavelets))?;
+    outln!("wavelets       {}", util::wavelets(header.wavelets))?;
     if s.steps.len() > 1 {
         outln!(
             "step           {} (per channel {})",

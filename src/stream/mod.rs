@@ -22,7 +22,7 @@ pub mod writer;
 
 pub use header::{Coder, Colour, Header, Mode};
 pub use reader::{ChunkInfo, StreamIndex};
-pub use writer::{encode, EncodeOptions, EncodeStats, Encoded, Rate};
+pub use writer::{encode, encode_lossless, EncodeOptions, EncodeStats, Encoded, Rate};
 
 /// Bounds on every size and count read from a stream, checked before
 /// anything is allocated (lfw §7). The default is generous; fuzzing and

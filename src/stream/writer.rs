@@ -213,6 +213,34 @@ fn choose_disparity(
     }
 }
 
+/// Pixel-axis wavelets [`encode_lossless`] chooses between.
+pub const LOSSLESS_PIXEL_WAVELETS: [Wavelet; 2] = [Wavelet::Cdf53, Wavelet::Haar];
+
+/// A lossless encode whose pixel-axis wavelet the data decides: reversible
+/// 5/3 on the camera axes and each of [`LOSSLESS_PIXEL_WAVELETS`] on the
+/// pixels (the rest of `opts` as given), the smaller stream kept; its
+/// `stats.trials` counts the encodes. Which wins depends on the field:
+/// measured on the shared fields, Haar (the S-transform) on hci-antinous
+/// (5.47 against 5.65 bpp) and lytro-flowers1 (7.72 against 7.80), 5/3 on
+/// hci-dino (7.56 against 7.66). It costs two encodes.
+pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
+    let mut best: Option<Encoded> = None;
+    for pixels in LOSSLESS_PIXEL_WAVELETS {
+        let o = EncodeOptions {
+            rate: Rate::Lossless,
+            wavelets: [Wavelet::Cdf53, pixels],
+            ..opts.clone()
+        };
+        let e = encode(field, &o)?;
+        if best.as_ref().map_or(true, |b| e.bytes.len() < b.bytes.len()) {
+            best = Some(e);
+        }
+    }
+    let mut best = best.ok_or_else(|| Error::param("no lossless wavelet to try"))?;
+    best.stats.trials = LOSSLESS_PIXEL_WAVELETS.len();
+    Ok(best)
+}
+
 /// Encodes a light field into a `.lfw` stream (formats/lfw.md).
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
