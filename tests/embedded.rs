@@ -397,7 +397,11 @@ fn lossless_pick_is_the_smaller_trial_and_exact() {
             encode(&lf, &o).unwrap().bytes.len()
         })
         .collect();
-    assert_eq!(picked.bytes.len(), *sizes.iter().min().unwrap(), "{sizes:?}");
+    assert_eq!(
+        picked.bytes.len(),
+        *sizes.iter().min().unwrap(),
+        "{sizes:?}"
+    );
     assert_eq!(picked.stats.trials, sizes.len());
     let back = Decoder::new(&picked.bytes).unwrap().decode_field().unwrap();
     assert_eq!(back.samples(), lf.samples());

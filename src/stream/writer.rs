@@ -232,7 +232,10 @@ pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encod
             ..opts.clone()
         };
         let e = encode(field, &o)?;
-        if best.as_ref().map_or(true, |b| e.bytes.len() < b.bytes.len()) {
+        if best
+            .as_ref()
+            .map_or(true, |b| e.bytes.len() < b.bytes.len())
+        {
             best = Some(e);
         }
     }
