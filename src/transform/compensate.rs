@@ -108,18 +108,55 @@ impl Taps {
 }
 
 /// Shape of the views of one line: `h x w` pixels, shifts along rows
-/// (`vertical`, pixel axis `d1`) or along columns (`d2`).
+/// (`vertical`, pixel axis `d1`) or along columns (`d2`). A window of a
+/// local inverse holds only rows `y0..y0 + h` and columns `x0..x0 + w` of
+/// views of `fh x fw` pixels: reads clamp to the whole view first (the
+/// transform's border rule), then into the window (values a wanted output
+/// never depends on, see [`super::window`]).
 #[derive(Clone, Copy)]
 pub(super) struct Img {
-    h: usize,
-    w: usize,
-    vertical: bool,
+    pub(super) h: usize,
+    pub(super) w: usize,
+    pub(super) vertical: bool,
+    pub(super) y0: usize,
+    pub(super) x0: usize,
+    pub(super) fh: usize,
+    pub(super) fw: usize,
 }
 
-/// `dst[x] += c * Σ_k w_k row[clamp(x + q + k - 2)]` for `x` in `x0..x1`.
-fn add_row_shifted(dst: &mut [f32], row: &[f32], x0: usize, x1: usize, taps: &Taps, c: f32) {
+impl Img {
+    /// Whole views of `h x w`.
+    fn whole(h: usize, w: usize, vertical: bool) -> Img {
+        Img {
+            h,
+            w,
+            vertical,
+            y0: 0,
+            x0: 0,
+            fh: h,
+            fw: w,
+        }
+    }
+}
+
+/// `dst[x] += c * Σ_k w_k row[clamp(x + q + k - 2)]` for `x` in `x0..x1`,
+/// `row` being columns `off..off + row.len()` of a line of `full` samples.
+#[allow(clippy::too_many_arguments)]
+fn add_row_shifted(
+    dst: &mut [f32],
+    row: &[f32],
+    x0: usize,
+    x1: usize,
+    taps: &Taps,
+    c: f32,
+    off: usize,
+    full: usize,
+) {
     let last = row.len() as i64 - 1;
-    let at = |x: usize, k: i64| (x as i64 + taps.q + k - 2).clamp(0, last) as usize;
+    let (off, flast) = (off as i64, full as i64 - 1);
+    let at = |x: usize, k: i64| {
+        ((off + x as i64 + taps.q + k - 2).clamp(0, flast) - off).clamp(0, last) as usize
+    };
     if taps.whole {
         for x in x0..x1 {
             dst[x] += c * row[at(x, 2)];
@@ -151,33 +188,44 @@ fn add_row_shifted(dst: &mut [f32], row: &[f32], x0: usize, x1: usize, taps: &Ta
     }
 }
 
-/// `dst += c * S(src)` for one view, with the taps of each pixel's block.
+/// `dst += c * S(src)` for one view (or its window), with the taps of
+/// each pixel's block.
 fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool, c: f32) {
     let (h, w) = (img.h, img.w);
     let taps = if right { &sh.right } else { &sh.left };
+    let (y0, x0w, fl) = (img.y0 as i64, img.x0, img.fh as i64 - 1);
+    // Global rows clamp to the view, then into the window.
+    let clamp = |r: i64| (r.clamp(0, fl) - y0).clamp(0, h as i64 - 1) as usize;
     for y in 0..h {
-        let row_taps = &taps[sh.rows[y] * sh.cols..];
+        let row_taps = &taps[sh.rows[img.y0 + y] * sh.cols..];
         let out = &mut dst[y * w..(y + 1) * w];
-        for &(x0, x1, bc) in &sh.runs {
+        let gy = y0 + y as i64;
+        for &(ga, gb, bc) in &sh.runs {
+            // The run's columns inside the window, in window coordinates.
+            let (x0, x1) = (ga.max(x0w), gb.min(x0w + w));
+            if x0 >= x1 {
+                continue;
+            }
+            let (x0, x1) = (x0 - x0w, x1 - x0w);
             let t = &row_taps[bc];
             if img.vertical {
-                let clamp = |r: i64| r.clamp(0, h as i64 - 1) as usize;
                 if t.whole {
-                    let r = clamp(y as i64 + t.q) * w;
+                    let r = clamp(gy + t.q) * w;
                     for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
                         *o += c * v;
                     }
                     continue;
                 }
                 for (k, &wk) in t.w.iter().enumerate() {
-                    let r = clamp(y as i64 + t.q + k as i64 - 2) * w;
+                    let r = clamp(gy + t.q + k as i64 - 2) * w;
                     let ck = c * wk;
                     for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
                         *o += ck * v;
                     }
                 }
             } else {
-                add_row_shifted(out, &src[y * w..(y + 1) * w], x0, x1, t, c);
+                let row = &src[y * w..(y + 1) * w];
+                add_row_shifted(out, row, x0, x1, t, c, x0w, img.fw);
             }
         }
     }
@@ -200,7 +248,13 @@ impl Shifts {
     /// The shifts of camera axis `axis` on views of `lo[2] x lo[3]` pixels
     /// whose pixel axes were halved `k` times; a disparity of the map is
     /// `scale` pixels of these views per view step of the level.
-    fn new(map: &DisparityMap, lo: [usize; 4], k: [usize; 2], scale: f64, axis: usize) -> Shifts {
+    pub(super) fn new(
+        map: &DisparityMap,
+        lo: [usize; 4],
+        k: [usize; 2],
+        scale: f64,
+        axis: usize,
+    ) -> Shifts {
         let rows = (0..lo[2])
             .map(|y| ((y << k[0]) / map.block).min(map.rows - 1))
             .collect();
@@ -223,8 +277,23 @@ impl Shifts {
     }
 }
 
+impl Shifts {
+    /// The farthest a shifted read reaches from its pixel, in pixels.
+    pub(super) fn reach(&self) -> usize {
+        self.left
+            .iter()
+            .chain(&self.right)
+            .map(|t| {
+                let (a, b) = t.span();
+                (t.q + a).unsigned_abs().max((t.q + b).unsigned_abs()) as usize
+            })
+            .max()
+            .unwrap_or(0)
+    }
+}
+
 /// Levels before `level` at which axis `axis` split.
-fn splits_before(dims: [usize; 4], level: usize, axis: usize) -> usize {
+pub(super) fn splits_before(dims: [usize; 4], level: usize, axis: usize) -> usize {
     (1..level)
         .filter(|&l| low_dims(dims, l - 1)[axis] > 1)
         .count()
@@ -295,43 +364,84 @@ impl DisparityMap {
     }
 }
 
-/// `d_i += a (S_{-δ} s_i + S_{+δ} s_{i+1})`.
-fn predict(s: &[f32], d: &mut [f32], img: Img, sh: &Shifts, a: f32) {
-    let n = img.h * img.w;
-    let ns = s.len() / n;
-    for (i, di) in d.chunks_exact_mut(n).enumerate() {
-        let si = &s[i * n..(i + 1) * n];
-        add_shifted(di, si, img, sh, false, a);
-        if i + 1 < ns {
-            add_shifted(di, &s[(i + 1) * n..(i + 2) * n], img, sh, true, a);
+/// The views a line's lifting steps hold: even views `s.0..s.1` and odd
+/// views `d.0..d.1` of a line of `ns` even and `nd` odd views (all of
+/// them in the transform; a window of them in a local inverse, where a
+/// step is applied to a view only when every view it reads is held).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Win {
+    pub(super) s: (usize, usize),
+    pub(super) d: (usize, usize),
+    pub(super) ns: usize,
+    pub(super) nd: usize,
+}
+
+impl Win {
+    /// The whole line.
+    fn whole(ns: usize, nd: usize) -> Win {
+        Win {
+            s: (0, ns),
+            d: (0, nd),
+            ns,
+            nd,
+        }
+    }
+
+    /// The views the predict step of `d_i` reads: `(s index, right)`,
+    /// mirrored at the end of the line; None when one is not held.
+    fn predict_reads(&self, i: usize) -> Option<[(usize, bool); 2]> {
+        let r = if i + 1 < self.ns {
+            [(i, false), (i + 1, true)]
         } else {
-            add_shifted(di, si, img, sh, false, a);
+            [(i, false), (i, false)]
+        };
+        r.iter()
+            .all(|&(j, _)| j >= self.s.0 && j < self.s.1)
+            .then_some(r)
+    }
+
+    /// The views the update step of `s_i` reads: `(d index, right)`.
+    fn update_reads(&self, i: usize) -> Option<[(usize, bool); 2]> {
+        let r = match (i.checked_sub(1), i < self.nd) {
+            (Some(p), true) => [(p, false), (i, true)],
+            (None, _) => [(0, true), (0, true)],
+            (Some(p), false) => [(p, false), (p, false)],
+        };
+        r.iter()
+            .all(|&(j, _)| j >= self.d.0 && j < self.d.1)
+            .then_some(r)
+    }
+}
+
+/// `d_i += a (S_{-δ} s_i + S_{+δ} s_{i+1})`.
+fn predict(s: &[f32], d: &mut [f32], img: Img, sh: &Shifts, a: f32, win: &Win) {
+    let n = img.h * img.w;
+    for i in win.d.0..win.d.1 {
+        let Some(reads) = win.predict_reads(i) else {
+            continue;
+        };
+        let di = &mut d[(i - win.d.0) * n..(i - win.d.0 + 1) * n];
+        for (j, right) in reads {
+            let sj = &s[(j - win.s.0) * n..(j - win.s.0 + 1) * n];
+            add_shifted(di, sj, img, sh, right, a);
         }
     }
 }
 
 /// `s_i += b (S_{-δ} d_{i-1} + S_{+δ} d_i)`.
-fn update(s: &mut [f32], d: &[f32], img: Img, sh: &Shifts, b: f32) {
+fn update(s: &mut [f32], d: &[f32], img: Img, sh: &Shifts, b: f32, win: &Win) {
     let n = img.h * img.w;
-    let nd = d.len() / n;
-    if nd == 0 {
+    if win.nd == 0 {
         return;
     }
-    for (i, si) in s.chunks_exact_mut(n).enumerate() {
-        let view = |j: usize| &d[j * n..(j + 1) * n];
-        match (i.checked_sub(1), i < nd) {
-            (Some(p), true) => {
-                add_shifted(si, view(p), img, sh, false, b);
-                add_shifted(si, view(i), img, sh, true, b);
-            }
-            (None, _) => {
-                add_shifted(si, view(0), img, sh, true, b);
-                add_shifted(si, view(0), img, sh, true, b);
-            }
-            (Some(p), false) => {
-                add_shifted(si, view(p), img, sh, false, b);
-                add_shifted(si, view(p), img, sh, false, b);
-            }
+    for i in win.s.0..win.s.1 {
+        let Some(reads) = win.update_reads(i) else {
+            continue;
+        };
+        let si = &mut s[(i - win.s.0) * n..(i - win.s.0 + 1) * n];
+        for (j, right) in reads {
+            let dj = &d[(j - win.d.0) * n..(j - win.d.0 + 1) * n];
+            add_shifted(si, dj, img, sh, right, b);
         }
     }
 }
@@ -357,15 +467,20 @@ fn steps(wav: Wavelet) -> (&'static [(f32, f32)], f32, f32) {
     }
 }
 
-fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: bool) {
-    if d.is_empty() {
+/// Lifting steps that read shifted views, per camera-axis pass.
+pub(super) fn shifted_steps(wav: Wavelet) -> usize {
+    2 * steps(wav).0.len()
+}
+
+fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: bool, win: &Win) {
+    if win.nd == 0 {
         return;
     }
     let (st, lg, hg) = steps(wav);
     if fwd {
         for &(a, b) in st {
-            predict(s, d, img, sh, a);
-            update(s, d, img, sh, b);
+            predict(s, d, img, sh, a, win);
+            update(s, d, img, sh, b, win);
         }
         scale(s, lg);
         scale(d, hg);
@@ -373,8 +488,8 @@ fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: 
         scale(s, 1.0 / lg);
         scale(d, 1.0 / hg);
         for &(a, b) in st.iter().rev() {
-            update(s, d, img, sh, -b);
-            predict(s, d, img, sh, -a);
+            update(s, d, img, sh, -b, win);
+            predict(s, d, img, sh, -a, win);
         }
     }
 }
@@ -382,13 +497,30 @@ fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: 
 /// The sample types of the compensated transform: float lifting (lossy)
 /// or the reversible integer 5/3 (lossless).
 pub(super) trait Sample: Copy + Default + Send + Sync {
-    /// One compensated lifting of even views `s` and odd views `d`.
-    fn lift(wav: Wavelet, s: &mut [Self], d: &mut [Self], img: Img, sh: &Shifts, fwd: bool);
+    /// One compensated lifting of even views `s` and odd views `d` (the
+    /// views `win` holds).
+    fn lift(
+        wav: Wavelet,
+        s: &mut [Self],
+        d: &mut [Self],
+        img: Img,
+        sh: &Shifts,
+        fwd: bool,
+        win: &Win,
+    );
 }
 
 impl Sample for f32 {
-    fn lift(wav: Wavelet, s: &mut [f32], d: &mut [f32], img: Img, sh: &Shifts, fwd: bool) {
-        lift(wav, s, d, img, sh, fwd)
+    fn lift(
+        wav: Wavelet,
+        s: &mut [f32],
+        d: &mut [f32],
+        img: Img,
+        sh: &Shifts,
+        fwd: bool,
+        win: &Win,
+    ) {
+        lift(wav, s, d, img, sh, fwd, win)
     }
 }
 
@@ -400,35 +532,43 @@ impl Sample for i32 {
     /// the other band only, computed the same way both ways, so the inverse
     /// is exact; with a whole-pixel `t` it is JPEG 2000's 5/3 along the
     /// sheared lines of views.
-    fn lift(_wav: Wavelet, s: &mut [i32], d: &mut [i32], img: Img, sh: &Shifts, fwd: bool) {
-        if d.is_empty() {
+    fn lift(
+        _wav: Wavelet,
+        s: &mut [i32],
+        d: &mut [i32],
+        img: Img,
+        sh: &Shifts,
+        fwd: bool,
+        win: &Win,
+    ) {
+        if win.nd == 0 {
             return;
         }
         if fwd {
-            predict_i32(s, d, img, sh, false);
-            update_i32(s, d, img, sh, false);
+            predict_i32(s, d, img, sh, false, win);
+            update_i32(s, d, img, sh, false, win);
         } else {
-            update_i32(s, d, img, sh, true);
-            predict_i32(s, d, img, sh, true);
+            update_i32(s, d, img, sh, true, win);
+            predict_i32(s, d, img, sh, true, win);
         }
     }
 }
 
 /// `d_i -/+= floor((S_{-t} s_i + S_{+t} s_{i+1}) / 2)`.
-fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool) {
+fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool, win: &Win) {
     let n = img.h * img.w;
     let sf: Vec<f32> = s.iter().map(|&v| v as f32).collect();
     let mut pred = vec![0f32; n];
-    let ns = s.len() / n;
-    for (i, di) in d.chunks_exact_mut(n).enumerate() {
+    for i in win.d.0..win.d.1 {
+        let Some(reads) = win.predict_reads(i) else {
+            continue;
+        };
         pred.fill(0.0);
-        let si = &sf[i * n..(i + 1) * n];
-        add_shifted(&mut pred, si, img, sh, false, 1.0);
-        if i + 1 < ns {
-            add_shifted(&mut pred, &sf[(i + 1) * n..(i + 2) * n], img, sh, true, 1.0);
-        } else {
-            add_shifted(&mut pred, si, img, sh, false, 1.0);
+        for (j, right) in reads {
+            let sj = &sf[(j - win.s.0) * n..(j - win.s.0 + 1) * n];
+            add_shifted(&mut pred, sj, img, sh, right, 1.0);
         }
+        let di = &mut d[(i - win.d.0) * n..(i - win.d.0 + 1) * n];
         for (x, &p) in di.iter_mut().zip(&pred) {
             let t = (p * 0.5).floor() as i32;
             *x = if undo {
@@ -441,31 +581,23 @@ fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool) {
 }
 
 /// `s_i +/-= floor((S_{-t} d_{i-1} + S_{+t} d_i + 2) / 4)`.
-fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool) {
+fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool, win: &Win) {
     let n = img.h * img.w;
-    let nd = d.len() / n;
-    if nd == 0 {
+    if win.nd == 0 {
         return;
     }
     let df: Vec<f32> = d.iter().map(|&v| v as f32).collect();
-    let view = |j: usize| &df[j * n..(j + 1) * n];
     let mut u = vec![0f32; n];
-    for (i, si) in s.chunks_exact_mut(n).enumerate() {
+    for i in win.s.0..win.s.1 {
+        let Some(reads) = win.update_reads(i) else {
+            continue;
+        };
         u.fill(0.0);
-        match (i.checked_sub(1), i < nd) {
-            (Some(p), true) => {
-                add_shifted(&mut u, view(p), img, sh, false, 1.0);
-                add_shifted(&mut u, view(i), img, sh, true, 1.0);
-            }
-            (None, _) => {
-                add_shifted(&mut u, view(0), img, sh, true, 1.0);
-                add_shifted(&mut u, view(0), img, sh, true, 1.0);
-            }
-            (Some(p), false) => {
-                add_shifted(&mut u, view(p), img, sh, false, 1.0);
-                add_shifted(&mut u, view(p), img, sh, false, 1.0);
-            }
+        for (j, right) in reads {
+            let dj = &df[(j - win.d.0) * n..(j - win.d.0 + 1) * n];
+            add_shifted(&mut u, dj, img, sh, right, 1.0);
         }
+        let si = &mut s[(i - win.s.0) * n..(i - win.s.0 + 1) * n];
         for (x, &v) in si.iter_mut().zip(&u) {
             let t = ((v + 2.0) * 0.25).floor() as i32;
             *x = if undo {
@@ -492,11 +624,7 @@ fn camera_pass<T: Sample>(
     if nv < 2 || n == 0 {
         return;
     }
-    let img = Img {
-        h: lo[2],
-        w: lo[3],
-        vertical: axis == 0,
-    };
+    let img = Img::whole(lo[2], lo[3], axis == 0);
     let ns = nv.div_ceil(2);
     // One line of views: gather (evens first when forward), lift, scatter.
     let run = |line: &mut [T], get: &dyn Fn(usize) -> usize, src: &[T]| {
@@ -513,7 +641,7 @@ fn camera_pass<T: Sample>(
             line[slot * n..(slot + 1) * n].copy_from_slice(&src[get(v)..get(v) + n]);
         }
         let (s, d) = line.split_at_mut(ns * n);
-        T::lift(wav, s, d, img, sh, fwd);
+        T::lift(wav, s, d, img, sh, fwd, &Win::whole(ns, nv / 2));
     };
     let slot_of = |v: usize| -> usize {
         // Where line slot `v` goes back: forward keeps the Mallat order,

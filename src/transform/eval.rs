@@ -133,7 +133,7 @@ impl Sample for i32 {
 }
 
 /// Half-open index interval; empty when `lo >= hi`.
-type Span = (usize, usize);
+pub(super) type Span = (usize, usize);
 
 fn hull(a: Span, b: Span) -> Span {
     if a.0 >= a.1 {
@@ -149,22 +149,22 @@ fn clip(a: Span, n: usize) -> Span {
     (a.0.min(n), a.1.min(n))
 }
 
-fn len(a: Span) -> usize {
+pub(super) fn len(a: Span) -> usize {
     a.1.saturating_sub(a.0)
 }
 
 /// The window of one axis at one level: which low (`s`) and detail (`d`)
 /// coefficients of the line of length `m` are read to produce samples `out`.
 #[derive(Clone, Copy, Debug)]
-struct Plan {
-    ns: usize,
-    nd: usize,
-    s: Span,
-    d: Span,
-    out: Span,
+pub(super) struct Plan {
+    pub(super) ns: usize,
+    pub(super) nd: usize,
+    pub(super) s: Span,
+    pub(super) d: Span,
+    pub(super) out: Span,
 }
 
-fn plan(ops: &[Op], m: usize, out: Span) -> Plan {
+pub(super) fn plan(ops: &[Op], m: usize, out: Span) -> Plan {
     let (ns, nd) = (m.div_ceil(2), m / 2);
     // Final s_i is sample 2i, final d_i is sample 2i+1.
     let mut s = clip((out.0.div_ceil(2), out.1.div_ceil(2)), ns);
@@ -313,14 +313,14 @@ fn rows_inverse<T: Sample>(wav: Wavelet, p: &Plan, blk: &mut [T], w: usize, out:
 
 /// Scratch buffers of one evaluation, reused from level to level.
 #[derive(Default)]
-struct Scratch<T> {
+pub(super) struct Scratch<T> {
     block: Vec<T>,
     next: Vec<T>,
 }
 
 /// Applies [`rows_inverse`] along `axis` of the dense window `w` (dims
 /// `wd`), shrinking that axis to `plan.out`; the result replaces `w`.
-fn axis_inverse<T: Sample>(
+pub(super) fn axis_inverse<T: Sample>(
     wav: Wavelet,
     p: &Plan,
     w: &mut Vec<T>,

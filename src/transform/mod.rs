@@ -93,6 +93,7 @@ mod haar;
 mod lifting;
 mod pyramid;
 pub mod shear;
+mod window;
 
 use crate::{Error, Result};
 
@@ -417,6 +418,42 @@ pub fn eval_region_i32(
     check_integer(wavelets)?;
     check_box(dims, lo, hi)?;
     Ok(eval::eval_box::<i32>(dims, wavelets, &coef, lo, hi))
+}
+
+/// The values [`inverse_f32_compensated`] would produce on the box
+/// `[lo, hi)` (C order, shape `hi - lo`), from the coefficients alone:
+/// `coef(i)` returns the coefficient at index `i` of the Mallat layout of
+/// [`forward_f32_compensated`] (a missing one is 0). Reads only the
+/// coefficients whose synthesis reaches the box (widened on the pixel axes
+/// by the map's largest shifted read at each camera level), with the
+/// arithmetic of the full inverse, so the values are bit-identical.
+pub fn eval_region_compensated(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+    coef: impl Fn([usize; 4]) -> f32,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<f32>> {
+    check_box(dims, lo, hi)?;
+    check_compensated(dims, wavelets, map)?;
+    Ok(window::eval_box::<f32>(dims, wavelets, map, &coef, lo, hi))
+}
+
+/// Integer form of [`eval_region_compensated`]; bit-identical to
+/// [`inverse_i32_compensated`].
+pub fn eval_region_compensated_i32(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+    coef: impl Fn([usize; 4]) -> i32,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<i32>> {
+    check_integer(wavelets)?;
+    check_box(dims, lo, hi)?;
+    check_compensated(dims, wavelets, map)?;
+    Ok(window::eval_box::<i32>(dims, wavelets, map, &coef, lo, hi))
 }
 
 #[cfg(test)]
