@@ -12,6 +12,7 @@ use crate::field::{memory, Geometry, LightField, RaySource, SampleType, Samples}
 use crate::quant::Quantiser;
 use crate::stream::chunk::{ChunkHeader, ChunkNodes};
 use crate::stream::colour;
+use crate::stream::embedded::BlockReader;
 use crate::stream::header::{Colour, Header, Mode};
 use crate::stream::reader::{self, StreamIndex};
 use crate::stream::Limits;
@@ -208,8 +209,26 @@ pub struct Decoder {
     /// a query reads the chain plus its neighbours (issue 4, eval_point).
     placed: std::sync::OnceLock<Placed>,
     /// The whole field (interleaved, clamped values) of a stream with
-    /// disparity-compensated lifting, built on the first point query.
+    /// disparity-compensated lifting, built on the first point query (of a
+    /// version 2 stream: once its tiles hold a quarter of the field).
     decoded: std::sync::OnceLock<Vec<f32>>,
+    /// The code-blocks of a version 2 stream, decoded on first use.
+    blocks: Option<std::sync::Arc<crate::stream::embedded::BlockReader>>,
+    /// Tiles of a version 2 stream decoded for point queries.
+    tiles: std::sync::Arc<Tiles>,
+}
+
+/// Side of a query tile on the pixel axes (one view high and wide on the
+/// camera axes): point queries on a version 2 stream decode the tile that
+/// holds them ([`Decoder::decode_region`]'s local inverse) and keep it.
+pub const TILE_SIDE: usize = 64;
+
+/// The tile cache of a version 2 stream's point queries.
+#[derive(Debug, Default)]
+struct Tiles {
+    map: std::sync::Mutex<std::collections::HashMap<[usize; 4], std::sync::Arc<Vec<f32>>>>,
+    /// Samples held in `map`.
+    samples: std::sync::atomic::AtomicUsize,
 }
 
 /// Coefficient planes in the Mallat layout of the transform, one per channel.
@@ -257,16 +276,6 @@ impl Decoder {
         }
         crate::stream::writer::phase("tables", &mut clock);
         let lossless = header.mode == Mode::Lossless;
-        let placed = if lossless {
-            Placed::I32(crate::stream::embedded::decode_planes_i32(
-                bytes, &header, &index,
-            )?)
-        } else {
-            Placed::F32(crate::stream::embedded::decode_planes_f32(
-                bytes, &header, &index,
-            )?)
-        };
-        crate::stream::writer::phase("blocks", &mut clock);
         let usage = Usage {
             bytes: index.bytes_used,
             chunks: index.packets,
@@ -278,6 +287,8 @@ impl Decoder {
             lost_unlocated: 0,
             trailing_bytes: index.trailing,
         };
+        let reader = crate::stream::embedded::BlockReader::new(bytes, &header, index)?;
+        crate::stream::writer::phase("block reader", &mut clock);
         let c = header.channels;
         Ok(Decoder {
             chain: Chain::new(&header),
@@ -289,8 +300,10 @@ impl Decoder {
             lossless,
             hw: 1 + c / 2,
             usage,
-            placed: std::sync::OnceLock::from(placed),
+            placed: std::sync::OnceLock::new(),
             decoded: std::sync::OnceLock::new(),
+            blocks: Some(std::sync::Arc::new(reader)),
+            tiles: Default::default(),
         })
     }
 
@@ -517,6 +530,8 @@ impl Decoder {
             usage,
             placed: std::sync::OnceLock::new(),
             decoded: std::sync::OnceLock::new(),
+            blocks: None,
+            tiles: Default::default(),
         })
     }
 
@@ -528,6 +543,15 @@ impl Decoder {
     /// How much of the stream was used.
     pub fn usage(&self) -> &Usage {
         &self.usage
+    }
+
+    /// Code-blocks of a version 2 stream decoded so far, and how many it
+    /// has (`None` for version 1 streams): region decodes and point
+    /// queries decode only the blocks whose coefficients reach them.
+    pub fn blocks_decoded(&self) -> Option<(usize, usize)> {
+        self.blocks
+            .as_ref()
+            .map(|r| (r.decoded(), r.index().descs.len()))
     }
 
     /// Bytes of decoded node data held in memory.
@@ -573,9 +597,11 @@ impl Decoder {
 
     #[inline]
     fn query_in_range(&self, idx: [usize; 4], out: &mut [f32]) {
-        // Version 2 streams are read from their decoded field: a whole
-        // decode costs about what the blocks' entropy decoding does.
-        if self.header.compensated() || self.header.embedded() {
+        if let Some(r) = &self.blocks {
+            return self.query_tiled(r, idx, out);
+        }
+        // Version 1 compensated streams are read from their decoded field.
+        if self.header.compensated() {
             return self.query_compensated(idx, out);
         }
         let idx = self.chain.shear.stored(idx);
@@ -650,6 +676,152 @@ impl Decoder {
         for (ch, x) in out.iter_mut().enumerate().take(c) {
             *x = values.get(o + ch).copied().unwrap_or(0.0);
         }
+    }
+
+    /// A point query on a version 2 stream: from the tile that holds it
+    /// (decoded by the local inverse on first use), or from the whole
+    /// field once the tiles decoded hold a quarter of it (a whole decode
+    /// is then cheaper than the tiles still to come).
+    fn query_tiled(&self, r: &BlockReader, idx: [usize; 4], out: &mut [f32]) {
+        let (d, c) = (self.header.dims, self.header.channels);
+        if let Some(values) = self.decoded.get() {
+            let st = crate::field::strides(d, c);
+            let o = idx[0] * st[0] + idx[1] * st[1] + idx[2] * st[2] + idx[3] * c;
+            for (ch, x) in out.iter_mut().enumerate().take(c) {
+                *x = values.get(o + ch).copied().unwrap_or(0.0);
+            }
+            return;
+        }
+        let key = [idx[0], idx[1], idx[2] / TILE_SIDE, idx[3] / TILE_SIDE];
+        let lo = [key[0], key[1], key[2] * TILE_SIDE, key[3] * TILE_SIDE];
+        let hi = [
+            lo[0] + 1,
+            lo[1] + 1,
+            (lo[2] + TILE_SIDE).min(d[2]),
+            (lo[3] + TILE_SIDE).min(d[3]),
+        ];
+        let held = self
+            .tiles
+            .map
+            .lock()
+            .ok()
+            .and_then(|m| m.get(&key).cloned());
+        let tile = match held {
+            Some(t) => t,
+            None => {
+                use std::sync::atomic::Ordering;
+                let n: usize = d.iter().product();
+                if self.tiles.samples.load(Ordering::Relaxed) * 4 >= n {
+                    self.decoded
+                        .get_or_init(|| self.decode_values().unwrap_or_default());
+                    if let Ok(mut m) = self.tiles.map.lock() {
+                        m.clear();
+                    }
+                    return self.query_tiled(r, idx, out);
+                }
+                let t = std::sync::Arc::new(self.region_embedded(r, lo, hi).unwrap_or_default());
+                let count = (hi[2] - lo[2]) * (hi[3] - lo[3]);
+                if let Ok(mut m) = self.tiles.map.lock() {
+                    if m.insert(key, t.clone()).is_none() {
+                        self.tiles.samples.fetch_add(count, Ordering::Relaxed);
+                    }
+                }
+                t
+            }
+        };
+        let o = ((idx[2] - lo[2]) * (hi[3] - lo[3]) + idx[3] - lo[3]) * c;
+        for (ch, x) in out.iter_mut().enumerate().take(c) {
+            *x = tile.get(o + ch).copied().unwrap_or(0.0);
+        }
+    }
+
+    /// The interleaved values (clamped, not rounded) of the box `lo..hi`
+    /// of a version 2 stream, by the local inverse of each channel plane
+    /// over the code-blocks whose coefficients reach the box
+    /// ([`transform::eval_region_compensated`], [`transform::eval_region`]).
+    fn region_embedded(&self, r: &BlockReader, lo: [usize; 4], hi: [usize; 4]) -> Result<Vec<f32>> {
+        let h = &self.header;
+        let (dims, c) = (h.dims, h.channels);
+        let wav = h.axis_wavelets();
+        let shear = &self.chain.shear;
+        // A view shear wraps the pixel axes: evaluate whole views then.
+        let (elo, ehi) = if shear.is_identity() {
+            (lo, hi)
+        } else {
+            ([lo[0], lo[1], 0, 0], [hi[0], hi[1], dims[2], dims[3]])
+        };
+        let ed: [usize; 4] = std::array::from_fn(|k| ehi[k] - elo[k]);
+        let count: usize = (0..4).map(|k| hi[k] - lo[k]).product();
+        let mut out = memory::try_vec(
+            "bytes of the decoded region (memory budget)",
+            count * c,
+            0f32,
+        )?;
+        memory::check(
+            "bytes of the region's planes (memory budget)",
+            (ed.iter().product::<usize>() as u64).checked_mul(4 * c as u64 + 16),
+        )?;
+        let disp = h.disparity();
+        enum P {
+            F(Vec<f32>),
+            I(Vec<i32>),
+        }
+        let planes: Vec<Result<P>> = (0..c)
+            .into_par_iter()
+            .map(|ch| {
+                Ok(if self.lossless {
+                    let coef = |p: [usize; 4]| r.coef_i32(ch, p);
+                    P::I(match &disp {
+                        None => transform::eval_region_i32(dims, wav, coef, elo, ehi)?,
+                        Some(m) => {
+                            transform::eval_region_compensated_i32(dims, wav, m, coef, elo, ehi)?
+                        }
+                    })
+                } else {
+                    let coef = |p: [usize; 4]| r.coef_f32(ch, p);
+                    P::F(match &disp {
+                        None => transform::eval_region(dims, wav, coef, elo, ehi)?,
+                        Some(m) => {
+                            transform::eval_region_compensated(dims, wav, m, coef, elo, ehi)?
+                        }
+                    })
+                })
+            })
+            .collect();
+        let planes: Vec<P> = planes.into_iter().collect::<Result<_>>()?;
+        let rd: [usize; 4] = std::array::from_fn(|k| hi[k] - lo[k]);
+        let mut f = [0f32; 4];
+        for (j, oo) in out.chunks_mut(c).enumerate() {
+            let i3 = j % rd[3];
+            let i2 = (j / rd[3]) % rd[2];
+            let i1 = (j / (rd[3] * rd[2])) % rd[1];
+            let i0 = j / (rd[3] * rd[2] * rd[1]);
+            let st = shear.stored([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + i3]);
+            let q: [usize; 4] = std::array::from_fn(|k| st[k] - elo[k]);
+            let o = ((q[0] * ed[1] + q[1]) * ed[2] + q[2]) * ed[3] + q[3];
+            match planes.first() {
+                Some(P::I(_)) => {
+                    let mut s = [0i32; 4];
+                    for (x, p) in s.iter_mut().zip(&planes) {
+                        if let P::I(v) = p {
+                            *x = v[o];
+                        }
+                    }
+                    self.chain.finish_i32(s, &mut f);
+                }
+                _ => {
+                    let mut s = [0f32; 4];
+                    for (x, p) in s.iter_mut().zip(&planes) {
+                        if let P::F(v) = p {
+                            *x = v[o];
+                        }
+                    }
+                    self.chain.finish_f32(s, &mut f);
+                }
+            }
+            oo.copy_from_slice(&f[..c]);
+        }
+        Ok(out)
     }
 
     /// Child mask and significance masks of the record at `o`.
@@ -827,12 +999,17 @@ impl Decoder {
         let n: usize = self.header.dims.iter().product();
         let c = self.header.channels;
         let mut clock = std::time::Instant::now();
-        if self.header.embedded() {
-            let mut planes: Vec<T> = match self.placed.get() {
-                Some(Placed::F32(p)) => p.iter().map(|v| conv(v.to_bits())).collect(),
-                Some(Placed::I32(p)) => p.iter().map(|&v| conv(v as u32)).collect(),
-                None => vec![T::default(); n * c],
+        if let Some(r) = &self.blocks {
+            use crate::stream::embedded::{decode_planes_f32, decode_planes_i32};
+            let mut planes: Vec<T> = if self.lossless {
+                let p = decode_planes_i32(r.bytes(), &self.header, r.index())?;
+                p.into_iter().map(|v| conv(v as u32)).collect()
+            } else {
+                let p = decode_planes_f32(r.bytes(), &self.header, r.index())?;
+                p.into_iter().map(|v| conv(v.to_bits())).collect()
             };
+            crate::stream::writer::phase("blocks", &mut clock);
+            debug_assert_eq!(planes.len(), n * c);
             planes
                 .par_chunks_mut(n)
                 .try_for_each(|p| inverse(p, self.header.dims, self.header.axis_wavelets()))?;
@@ -982,7 +1159,10 @@ impl Decoder {
     }
 
     /// The box `lo..hi` (half-open per axis) as a field of its own, with the
-    /// geometry of those samples, by point queries in parallel (Haar only).
+    /// geometry of those samples: for a version 2 stream by the local
+    /// inverse, which decodes only the code-blocks whose coefficients reach
+    /// the box and gives the values of the whole-field decode bit for bit;
+    /// for a version 1 Haar or compensated stream by point queries.
     pub fn decode_region(&self, lo: [usize; 4], hi: [usize; 4]) -> Result<LightField> {
         let d = self.header.dims;
         if (0..4).any(|k| lo[k] >= hi[k] || hi[k] > d[k]) {
@@ -1007,15 +1187,19 @@ impl Decoder {
             count * c,
             0f32,
         )?;
-        let row = rd[3];
-        out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
-            let i2 = r % rd[2];
-            let i1 = (r / rd[2]) % rd[1];
-            let i0 = r / (rd[2] * rd[1]);
-            for (j, oo) in o.chunks_mut(c).enumerate() {
-                self.query_in_range([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
-            }
-        });
+        if let Some(r) = &self.blocks {
+            out = self.region_embedded(r, lo, hi)?;
+        } else {
+            let row = rd[3];
+            out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {
+                let i2 = r % rd[2];
+                let i1 = (r / rd[2]) % rd[1];
+                let i0 = r / (rd[2] * rd[1]);
+                for (j, oo) in o.chunks_mut(c).enumerate() {
+                    self.query_in_range([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + j], oo);
+                }
+            });
+        }
         let lf = LightField::new(rd, c, Samples::from_f32(self.header.sample_type, &out))?;
         let g = self.header.geometry;
         let mut sub = Geometry {

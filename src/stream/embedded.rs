@@ -1079,23 +1079,25 @@ fn decode_planes<T: Copy + Default + Send>(
     Ok(planes)
 }
 
-/// Decodes every usable block of `index` into coefficient planes in the
-/// transform domain: dequantised (lfw §9.4) and divided by the subband
-/// weights.
-pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
-    let weight = position_weights(header.dims, header.wavelets)?;
-    let weighted = header.mode == crate::stream::header::Mode::LossyWeighted;
-    let off = header.offset as f64;
-    decode_planes(bytes, header, index, |d, st, j| {
+/// The dequantiser of a version 2 stream (lfw §9.4): a block's decoded
+/// state to transform-domain coefficients.
+struct Dequant<W> {
+    steps: [f64; 4],
+    offset: f64,
+    /// Subband weights by position (lossy weighted mode only).
+    weight: Option<W>,
+}
+
+impl<W: Fn([usize; 4]) -> f32> Dequant<W> {
+    fn f32(&self, d: &BlockDesc, st: &BlockState, j: usize) -> f32 {
         if !st.significant(j) {
             return 0.0;
         }
-        let step = header.steps[d.ch as usize] as f64;
-        let v = (st.mag[j] as f64 + off) * step * (1u64 << st.plane[j]) as f64;
-        let w = if weighted {
-            weight(pos_in(d, j)) as f64
-        } else {
-            1.0
+        let step = self.steps[d.ch as usize];
+        let v = (st.mag[j] as f64 + self.offset) * step * (1u64 << st.plane[j]) as f64;
+        let w = match &self.weight {
+            Some(w) => w(pos_in(d, j)) as f64,
+            None => 1.0,
         };
         let v = (v / w) as f32;
         if st.negative(j) {
@@ -1103,13 +1105,9 @@ pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result
         } else {
             v
         }
-    })
-}
+    }
 
-/// [`decode_planes_f32`] for lossless streams: exact integers where every
-/// pass is present, the approximation of lfw §9.4 elsewhere.
-pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
-    decode_planes(bytes, header, index, |_, st, j| {
+    fn i32(&self, st: &BlockState, j: usize) -> i32 {
         if !st.significant(j) {
             return 0;
         }
@@ -1119,7 +1117,206 @@ pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result
         } else {
             v
         }
+    }
+}
+
+fn dequant(header: &Header) -> Result<Dequant<impl Fn([usize; 4]) -> f32 + Send + Sync>> {
+    let weighted = header.mode == crate::stream::header::Mode::LossyWeighted;
+    Ok(Dequant {
+        steps: header.steps.map(f64::from),
+        offset: header.offset as f64,
+        weight: if weighted {
+            Some(position_weights(header.dims, header.wavelets)?)
+        } else {
+            None
+        },
     })
+}
+
+/// Decodes every usable block of `index` into coefficient planes in the
+/// transform domain: dequantised (lfw §9.4) and divided by the subband
+/// weights.
+pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
+    let dq = dequant(header)?;
+    decode_planes(bytes, header, index, |d, st, j| dq.f32(d, st, j))
+}
+
+/// [`decode_planes_f32`] for lossless streams: exact integers where every
+/// pass is present, the approximation of lfw §9.4 elsewhere.
+pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
+    let dq = dequant(header)?;
+    decode_planes(bytes, header, index, |_, st, j| dq.i32(st, j))
+}
+
+/// Decoded values of one code-block.
+enum Vals {
+    F32(Vec<f32>),
+    I32(Vec<i32>),
+}
+
+/// Random access to the coefficients of a version 2 stream (or prefix):
+/// each code-block is decoded the first time one of its coefficients is
+/// read, and kept. Memory: the stream's usable bytes, the tables, and the
+/// blocks read so far (at most the coefficient planes, 4 bytes a value).
+pub struct BlockReader {
+    bytes: Vec<u8>,
+    header: Header,
+    index: Index,
+    dq: Dequant<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>>,
+    /// Piece index of every coefficient position, per axis.
+    piece: [Vec<u32>; 4],
+    pieces: [usize; 4],
+    /// Block number of each (channel, piece grid cell).
+    at: Vec<u32>,
+    vals: Vec<std::sync::OnceLock<Vals>>,
+}
+
+impl std::fmt::Debug for BlockReader {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BlockReader")
+            .field("blocks", &self.vals.len())
+            .field("decoded", &self.decoded())
+            .finish()
+    }
+}
+
+impl BlockReader {
+    /// A reader over the stream `bytes` parsed into `index` (keeps a copy
+    /// of the bytes the index uses).
+    pub fn new(bytes: &[u8], header: &Header, index: Index) -> Result<BlockReader> {
+        let used = (index.bytes_used as usize).min(bytes.len());
+        let d = dequant(header)?;
+        let weight: Option<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>> = match d.weight {
+            Some(w) => Some(Box::new(w)),
+            None => None,
+        };
+        let dq = Dequant {
+            steps: d.steps,
+            offset: d.offset,
+            weight,
+        };
+        let dims = header.dims;
+        // Pieces start where a block starts on that axis.
+        let piece: [Vec<u32>; 4] = std::array::from_fn(|k| {
+            let mut starts: Vec<usize> = index.descs.iter().map(|b| b.lo[k] as usize).collect();
+            starts.sort_unstable();
+            starts.dedup();
+            let mut v = vec![0u32; dims[k]];
+            for (p, w) in starts.windows(2).enumerate() {
+                v[w[0]..w[1]].iter_mut().for_each(|x| *x = p as u32);
+            }
+            if let Some(&last) = starts.last() {
+                let p = starts.len() - 1;
+                v[last.min(dims[k])..]
+                    .iter_mut()
+                    .for_each(|x| *x = p as u32);
+            }
+            v
+        });
+        let pieces: [usize; 4] =
+            std::array::from_fn(|k| piece[k].last().map_or(1, |&p| p as usize + 1));
+        let cells: usize = pieces.iter().product();
+        let mut at = vec![u32::MAX; cells * header.channels];
+        for (b, d) in index.descs.iter().enumerate() {
+            let p: [usize; 4] = std::array::from_fn(|k| piece[k][d.lo[k] as usize] as usize);
+            let cell = ((p[0] * pieces[1] + p[1]) * pieces[2] + p[2]) * pieces[3] + p[3];
+            at[d.ch as usize * cells + cell] = b as u32;
+        }
+        let vals = (0..index.descs.len())
+            .map(|_| std::sync::OnceLock::new())
+            .collect();
+        Ok(BlockReader {
+            bytes: bytes[..used].to_vec(),
+            header: header.clone(),
+            index,
+            dq,
+            piece,
+            pieces,
+            at,
+            vals,
+        })
+    }
+
+    /// The parsed tables.
+    pub fn index(&self) -> &Index {
+        &self.index
+    }
+
+    /// The stream bytes the tables use.
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
+    /// Blocks decoded so far.
+    pub fn decoded(&self) -> usize {
+        self.vals.iter().filter(|v| v.get().is_some()).count()
+    }
+
+    /// The block holding coefficient `pos` of channel `ch` (in the plane's
+    /// Mallat layout; `pos` inside the dims).
+    pub fn block_of(&self, ch: usize, pos: [usize; 4]) -> usize {
+        let p = self.pieces;
+        let cell = pos.iter().enumerate().fold(0usize, |acc, (k, &x)| {
+            acc * p[k] + self.piece[k][x] as usize
+        });
+        let cells: usize = p.iter().product();
+        self.at[ch * cells + cell] as usize
+    }
+
+    fn block(&self, b: usize) -> &Vals {
+        self.vals[b].get_or_init(|| {
+            let d = &self.index.descs[b];
+            let r = &self.index.blocks[b];
+            let lossless = self.header.mode == crate::stream::header::Mode::Lossless;
+            if r.passes == 0 {
+                return if lossless {
+                    Vals::I32(Vec::new())
+                } else {
+                    Vals::F32(Vec::new())
+                };
+            }
+            let st = decode_state(&self.bytes, d, r);
+            if lossless {
+                Vals::I32((0..d.len()).map(|j| self.dq.i32(&st, j)).collect())
+            } else {
+                Vals::F32((0..d.len()).map(|j| self.dq.f32(d, &st, j)).collect())
+            }
+        })
+    }
+
+    /// Decodes the blocks `list` (block numbers) in parallel.
+    pub fn prefetch(&self, list: &[usize]) {
+        list.par_iter().for_each(|&b| {
+            if b < self.vals.len() {
+                self.block(b);
+            }
+        });
+    }
+
+    fn offset(&self, b: usize, pos: [usize; 4]) -> usize {
+        let d = &self.index.descs[b];
+        let e = d.ext.map(|v| v as usize);
+        let r: [usize; 4] = std::array::from_fn(|k| pos[k] - d.lo[k] as usize);
+        ((r[0] * e[1] + r[1]) * e[2] + r[2]) * e[3] + r[3]
+    }
+
+    /// Coefficient `pos` of channel `ch` of a lossy stream (0 when absent).
+    pub fn coef_f32(&self, ch: usize, pos: [usize; 4]) -> f32 {
+        let b = self.block_of(ch, pos);
+        match self.vals.get(b).map(|_| self.block(b)) {
+            Some(Vals::F32(v)) => v.get(self.offset(b, pos)).copied().unwrap_or(0.0),
+            _ => 0.0,
+        }
+    }
+
+    /// Coefficient `pos` of channel `ch` of a lossless stream (0 when absent).
+    pub fn coef_i32(&self, ch: usize, pos: [usize; 4]) -> i32 {
+        let b = self.block_of(ch, pos);
+        match self.vals.get(b).map(|_| self.block(b)) {
+            Some(Vals::I32(v)) => v.get(self.offset(b, pos)).copied().unwrap_or(0),
+            _ => 0,
+        }
+    }
 }
 
 /// Decodes one block's usable passes.
