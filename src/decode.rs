@@ -227,8 +227,8 @@ pub const TILE_SIDE: usize = 64;
 #[derive(Debug, Default)]
 struct Tiles {
     map: std::sync::Mutex<std::collections::HashMap<[usize; 4], std::sync::Arc<Vec<f32>>>>,
-    /// Samples held in `map`.
-    samples: std::sync::atomic::AtomicUsize,
+    /// Coefficients the tiles decoded so far have read.
+    reads: std::sync::atomic::AtomicUsize,
 }
 
 /// Coefficient planes in the Mallat layout of the transform, one per channel.
@@ -680,8 +680,10 @@ impl Decoder {
 
     /// A point query on a version 2 stream: from the tile that holds it
     /// (decoded by the local inverse on first use), or from the whole
-    /// field once the tiles decoded hold a quarter of it (a whole decode
-    /// is then cheaper than the tiles still to come).
+    /// field once the tiles decoded have read half as many coefficients
+    /// as the field has (queries spread over the field then cost at most
+    /// about 1.5 whole decodes, as in ski rental; queries in a few tiles
+    /// never pay for one).
     fn query_tiled(&self, r: &BlockReader, idx: [usize; 4], out: &mut [f32]) {
         let (d, c) = (self.header.dims, self.header.channels);
         if let Some(values) = self.decoded.get() {
@@ -710,8 +712,8 @@ impl Decoder {
             Some(t) => t,
             None => {
                 use std::sync::atomic::Ordering;
-                let n: usize = d.iter().product();
-                if self.tiles.samples.load(Ordering::Relaxed) * 4 >= n {
+                let n: usize = d.iter().product::<usize>() * c;
+                if self.tiles.reads.load(Ordering::Relaxed) * 2 >= n {
                     self.decoded
                         .get_or_init(|| self.decode_values().unwrap_or_default());
                     if let Ok(mut m) = self.tiles.map.lock() {
@@ -719,11 +721,11 @@ impl Decoder {
                     }
                     return self.query_tiled(r, idx, out);
                 }
-                let t = std::sync::Arc::new(self.region_embedded(r, lo, hi).unwrap_or_default());
-                let count = (hi[2] - lo[2]) * (hi[3] - lo[3]);
+                let (t, reads) = self.region_embedded(r, lo, hi).unwrap_or_default();
+                let t = std::sync::Arc::new(t);
                 if let Ok(mut m) = self.tiles.map.lock() {
                     if m.insert(key, t.clone()).is_none() {
-                        self.tiles.samples.fetch_add(count, Ordering::Relaxed);
+                        self.tiles.reads.fetch_add(reads, Ordering::Relaxed);
                     }
                 }
                 t
@@ -738,8 +740,14 @@ impl Decoder {
     /// The interleaved values (clamped, not rounded) of the box `lo..hi`
     /// of a version 2 stream, by the local inverse of each channel plane
     /// over the code-blocks whose coefficients reach the box
-    /// ([`transform::eval_region_compensated`], [`transform::eval_region`]).
-    fn region_embedded(&self, r: &BlockReader, lo: [usize; 4], hi: [usize; 4]) -> Result<Vec<f32>> {
+    /// ([`transform::eval_region_compensated`], [`transform::eval_region`]),
+    /// and the number of coefficients read.
+    fn region_embedded(
+        &self,
+        r: &BlockReader,
+        lo: [usize; 4],
+        hi: [usize; 4],
+    ) -> Result<(Vec<f32>, usize)> {
         let h = &self.header;
         let (dims, c) = (h.dims, h.channels);
         let wav = h.axis_wavelets();
@@ -766,11 +774,16 @@ impl Decoder {
             F(Vec<f32>),
             I(Vec<i32>),
         }
-        let planes: Vec<Result<P>> = (0..c)
+        let planes: Vec<Result<(P, usize)>> = (0..c)
             .into_par_iter()
             .map(|ch| {
-                Ok(if self.lossless {
-                    let coef = |p: [usize; 4]| r.coef_i32(ch, p);
+                let reads = std::cell::Cell::new(0usize);
+                let count = || reads.set(reads.get() + 1);
+                let p = if self.lossless {
+                    let coef = |p: [usize; 4]| {
+                        count();
+                        r.coef_i32(ch, p)
+                    };
                     P::I(match &disp {
                         None => transform::eval_region_i32(dims, wav, coef, elo, ehi)?,
                         Some(m) => {
@@ -778,17 +791,23 @@ impl Decoder {
                         }
                     })
                 } else {
-                    let coef = |p: [usize; 4]| r.coef_f32(ch, p);
+                    let coef = |p: [usize; 4]| {
+                        count();
+                        r.coef_f32(ch, p)
+                    };
                     P::F(match &disp {
                         None => transform::eval_region(dims, wav, coef, elo, ehi)?,
                         Some(m) => {
                             transform::eval_region_compensated(dims, wav, m, coef, elo, ehi)?
                         }
                     })
-                })
+                };
+                Ok((p, reads.get()))
             })
             .collect();
-        let planes: Vec<P> = planes.into_iter().collect::<Result<_>>()?;
+        let planes: Vec<(P, usize)> = planes.into_iter().collect::<Result<_>>()?;
+        let reads = planes.iter().map(|p| p.1).sum();
+        let planes: Vec<P> = planes.into_iter().map(|p| p.0).collect();
         let rd: [usize; 4] = std::array::from_fn(|k| hi[k] - lo[k]);
         let mut f = [0f32; 4];
         for (j, oo) in out.chunks_mut(c).enumerate() {
@@ -821,7 +840,7 @@ impl Decoder {
             }
             oo.copy_from_slice(&f[..c]);
         }
-        Ok(out)
+        Ok((out, reads))
     }
 
     /// Child mask and significance masks of the record at `o`.
@@ -1188,7 +1207,7 @@ impl Decoder {
             0f32,
         )?;
         if let Some(r) = &self.blocks {
-            out = self.region_embedded(r, lo, hi)?;
+            out = self.region_embedded(r, lo, hi)?.0;
         } else {
             let row = rd[3];
             out.par_chunks_mut(row * c).enumerate().for_each(|(r, o)| {

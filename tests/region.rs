@@ -158,3 +158,38 @@ fn a_tile_of_every_view_reads_part_of_the_blocks() {
         "the tile differs from the whole decode"
     );
 }
+
+#[test]
+fn lfw_view_of_a_stream_decodes_one_view_and_matches_the_whole_decode() {
+    let dir = std::env::temp_dir().join(format!("lfw-region-view-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let o = common::lfw_cli(&dir, args, None);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    run(&["synth", "planes", "--dims", "5,4,40,36", "-o", "p.npy"]);
+    run(&["encode", "p.npy", "-o", "p.lfw"]);
+    run(&["decode", "p.lfw", "-o", "back.npy"]);
+    run(&["view", "p.lfw", "--at", "3,1", "-o", "s.png"]);
+    run(&["view", "back.npy", "--at", "3,1", "-o", "f.png"]);
+    let (s, f) = (
+        std::fs::read(dir.join("s.png")).unwrap(),
+        std::fs::read(dir.join("f.png")).unwrap(),
+    );
+    assert!(
+        s == f,
+        "the view decoded alone differs from the whole decode's"
+    );
+    // The whole grid of a stream, and a view outside the grid.
+    run(&["view", "p.lfw", "-o", "grid/"]);
+    assert_eq!(std::fs::read_dir(dir.join("grid")).unwrap().count(), 20);
+    let o = common::lfw_cli(&dir, &["view", "p.lfw", "--at", "5,0", "-o", "x.png"], None);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!dir.join("x.png").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -18,7 +18,8 @@ Examples:
   lfw view planes.npy --at 0,8 -o top-right.png
   lfw view synth:paper -o paper-views/")]
 pub struct Args {
-    /// Light field: .npy file, folder of views, or synth:SCENE[@N1,N2,N3,N4].
+    /// Light field: .npy file, folder of views, synth:SCENE[@N1,N2,N3,N4],
+    /// or a .lfw stream (one view of it is decoded alone).
     input: String,
     /// Output folder (whole grid) or PNG file (one view).
     #[arg(short, long)]
@@ -51,7 +52,14 @@ pub fn load(spec: &str) -> Result<LightField> {
     let pb = indicatif::ProgressBar::new_spinner();
     pb.set_message(format!("loading {spec}"));
     pb.enable_steady_tick(std::time::Duration::from_millis(120));
-    let r = field::open(spec);
+    let r = if spec.ends_with(".lfw") {
+        let path = std::path::Path::new(spec);
+        std::fs::read(path)
+            .map_err(|e| Error::io(path, e))
+            .and_then(|b| lfw::decode::Decoder::new(&b)?.decode_field())
+    } else {
+        field::open(spec)
+    };
     pb.finish_and_clear();
     r
 }
@@ -75,6 +83,9 @@ pub fn run(a: Args) -> Result<()> {
         }
         util::check_output(&a.output, a.force)?;
     }
+    if single && a.input.ends_with(".lfw") {
+        return one_view_of_stream(&a);
+    }
     let lf = load(&a.input)?;
     let d = lf.dims();
     let views = if single {
@@ -89,12 +100,54 @@ pub fn run(a: Args) -> Result<()> {
         pb.finish_and_clear();
         d[0] * d[1]
     };
-    let report = Report {
-        output: a.output,
-        views,
-        dims: d,
-    };
-    if a.json {
+    report(
+        Report {
+            output: a.output,
+            views,
+            dims: d,
+        },
+        a.json,
+    )
+}
+
+/// One view of a `.lfw` stream, decoded alone: only the code-blocks whose
+/// coefficients reach that view are read (a version 2 stream's local
+/// inverse, `Decoder::decode_region`).
+fn one_view_of_stream(a: &Args) -> Result<()> {
+    let path = std::path::Path::new(&a.input);
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let pb = indicatif::ProgressBar::new_spinner();
+    pb.set_message(format!("decoding one view of {}", a.input));
+    pb.enable_steady_tick(std::time::Duration::from_millis(120));
+    let dec = lfw::decode::Decoder::new(&bytes)?;
+    let d = dec.header().dims;
+    let [r, c] = a.at.unwrap_or([d[0] / 2, d[1] / 2]);
+    if r >= d[0] || c >= d[1] {
+        pb.finish_and_clear();
+        return Err(Error::param(format!(
+            "view {r},{c} outside the {}x{} camera grid",
+            d[0], d[1]
+        )));
+    }
+    let view = dec.decode_region([r, c, 0, 0], [r + 1, c + 1, d[2], d[3]]);
+    pb.finish_and_clear();
+    let view = view?;
+    util::write_atomic(&a.output, a.force, |w| {
+        field::views::encode_view(&view, 0, 0, w)
+    })?;
+    report(
+        Report {
+            output: a.output.clone(),
+            views: 1,
+            dims: d,
+        },
+        a.json,
+    )
+}
+
+fn report(report: Report, json: bool) -> Result<()> {
+    let d = report.dims;
+    if json {
         return util::print_json(&report);
     }
     outln!(

@@ -125,18 +125,21 @@ fn plan_levels<T: Sample>(
     out
 }
 
-/// Undoes camera axis `axis` on the window `w` (dims `wd`, pixel window
-/// `px` of views of `full` pixels), shrinking that axis to the plan's output.
+/// Undoes camera axis `axis` of level `lv` (if it splits there) on the
+/// window `w` (dims `wd`, pixel window `lv.px_in`), shrinking that axis to
+/// the plan's output.
 fn camera_inverse<T: Sample>(
     wav: Wavelet,
-    cam: &Cam,
+    lv: &Level,
+    axis: usize,
     w: &mut Vec<T>,
     wd: &mut [usize; 4],
-    axis: usize,
-    px: [Span; 2],
-    full: [usize; 2],
     next: &mut Vec<T>,
 ) {
+    let Some(cam) = &lv.cam[axis] else {
+        return;
+    };
+    let (px, full) = (lv.px_in, [lv.m[2], lv.m[3]]);
     let p = &cam.plan;
     let n = wd[2] * wd[3];
     let img = Img {
@@ -280,12 +283,7 @@ pub(super) fn eval_box<T: Sample>(
                 }
             }
             for axis in [1, 0] {
-                if let Some(c) = &lv.cam[axis] {
-                    let full = [lv.m[2], lv.m[3]];
-                    camera_inverse(
-                        wav[axis], c, &mut w, &mut wd, axis, lv.px_in, full, &mut next,
-                    );
-                }
+                camera_inverse(wav[axis], lv, axis, &mut w, &mut wd, &mut next);
             }
             crop_pixels(&mut w, &mut wd, lv.px_in, lv.px_out, &mut next);
             r = Some((std::mem::take(&mut w), wd));
@@ -321,14 +319,8 @@ pub(super) fn eval_box<T: Sample>(
                 axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);
             }
         }
-        // An axis of one pixel has no plan: its window is that pixel.
         for axis in [1, 0] {
-            if let Some(c) = &lv.cam[axis] {
-                let full = [lv.m[2], lv.m[3]];
-                camera_inverse(
-                    wav[axis], c, &mut w, &mut wd, axis, lv.px_in, full, &mut next,
-                );
-            }
+            camera_inverse(wav[axis], lv, axis, &mut w, &mut wd, &mut next);
         }
         crop_pixels(&mut w, &mut wd, lv.px_in, lv.px_out, &mut next);
         std::mem::swap(&mut r, &mut w);

@@ -1,0 +1,128 @@
+//! Windowed access to a version 2 stream (the default): open, the first
+//! point query, one view, a tile of every view and the whole field, side
+//! by side in one run, each from a freshly opened decoder, with the
+//! code-blocks each decoded; then warm point queries.
+//!
+//! ```text
+//! cargo run --release --example window_bench -- FILE.lfw [QUERIES]
+//! ```
+use lfw::decode::Decoder;
+use lfw::{Error, Result};
+use std::time::Instant;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Median of 3 wall times (ms) of `f` on a fresh decoder, and the blocks it decoded.
+fn timed(bytes: &[u8], f: impl Fn(&Decoder) -> Result<()>) -> Result<(f64, usize, usize)> {
+    let mut t = Vec::new();
+    let mut used = (0, 0);
+    for _ in 0..3 {
+        let dec = Decoder::new(bytes)?;
+        let s = Instant::now();
+        f(&dec)?;
+        t.push(s.elapsed().as_secs_f64() * 1e3);
+        used = dec.blocks_decoded().unwrap_or((0, 0));
+    }
+    Ok((median(t), used.0, used.1))
+}
+
+fn main() -> Result<()> {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let path = a
+        .first()
+        .ok_or_else(|| Error::param("usage: window_bench FILE.lfw [QUERIES]"))?;
+    let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(2_000_000);
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let mut t = Vec::new();
+    for _ in 0..3 {
+        let s = Instant::now();
+        let d = Decoder::new(&bytes)?;
+        t.push(s.elapsed().as_secs_f64() * 1e3);
+        drop(d);
+    }
+    let open = median(t);
+    let dec = Decoder::new(&bytes)?;
+    let h = dec.header().clone();
+    let d = h.dims;
+    if dec.blocks_decoded().is_none() {
+        return Err(Error::param("a version 1 stream: see access_bench"));
+    }
+    println!(
+        "{path}: {} bytes, dims {:?} x {}, compensated {}; open {open:.2} ms",
+        bytes.len(),
+        d,
+        h.channels,
+        h.compensated()
+    );
+    let mid = [d[0] / 2, d[1] / 2, d[2] / 2, d[3] / 2];
+    let mut o = vec![0f32; h.channels];
+    let first = timed(&bytes, |dec| dec.query(mid, &mut o.clone()))?;
+    let view = timed(&bytes, |dec| {
+        dec.decode_region([mid[0], mid[1], 0, 0], [mid[0] + 1, mid[1] + 1, d[2], d[3]])
+            .map(drop)
+    })?;
+    let side = 64.min(d[2]).min(d[3]);
+    let tile = timed(&bytes, |dec| {
+        dec.decode_region(
+            [0, 0, mid[2], mid[3]],
+            [
+                d[0],
+                d[1],
+                (mid[2] + side).min(d[2]),
+                (mid[3] + side).min(d[3]),
+            ],
+        )
+        .map(drop)
+    })?;
+    let whole = timed(&bytes, |dec| dec.decode_values().map(drop))?;
+    let row = |name: &str, r: (f64, usize, usize)| {
+        println!(
+            "{name:<28} {:>9.1} ms  {:>6.3} of the whole decode  blocks {} of {}",
+            r.0,
+            r.0 / whole.0,
+            r.1,
+            r.2
+        )
+    };
+    row("first point query", first);
+    row("one view (centre)", view);
+    row(&format!("{side} x {side} px of every view"), tile);
+    row("whole field", whole);
+    // Warm queries: random over the field, and coherent along a view row.
+    let mut s = 0x2545_f491_4f6c_dd1du64;
+    let idx: Vec<[usize; 4]> = (0..n)
+        .map(|_| {
+            [0, 1, 2, 3].map(|k| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s % d[k] as u64) as usize
+            })
+        })
+        .collect();
+    let t = Instant::now();
+    for &i in &idx {
+        dec.query(i, &mut o)?;
+    }
+    let cold = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    for &i in &idx {
+        dec.query(i, &mut o)?;
+    }
+    let warm = n as f64 / t.elapsed().as_secs_f64() / 1e6;
+    let row_q: Vec<[usize; 4]> = (0..n)
+        .map(|j| [mid[0], mid[1], (j / d[3]) % d[2], j % d[3]])
+        .collect();
+    let t = Instant::now();
+    for &i in &row_q {
+        dec.query(i, &mut o)?;
+    }
+    let coherent = n as f64 / t.elapsed().as_secs_f64() / 1e6;
+    println!(
+        "{n} random queries, first pass {cold:.2} s; warm: random {warm:.2} M/s, along view rows {coherent:.2} M/s (1 thread)"
+    );
+    Ok(())
+}
