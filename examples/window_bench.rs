@@ -78,6 +78,29 @@ fn main() -> Result<()> {
         .map(drop)
     })?;
     let whole = timed(&bytes, |dec| dec.decode_values().map(drop))?;
+    // The local inverse alone: the same view again, its blocks decoded.
+    let again = timed(&bytes, |dec| {
+        let v = |d: &Decoder| {
+            d.decode_region(
+                [mid[0], mid[1], 0, 0],
+                [
+                    mid[0] + 1,
+                    mid[1] + 1,
+                    d.header().dims[2],
+                    d.header().dims[3],
+                ],
+            )
+        };
+        v(dec)?;
+        let t = Instant::now();
+        v(dec)?;
+        eprintln!(
+            "  (one view with its blocks already decoded: {:.1} ms)",
+            t.elapsed().as_secs_f64() * 1e3
+        );
+        Ok(())
+    })?;
+    let _ = again;
     let row = |name: &str, r: (f64, usize, usize)| {
         println!(
             "{name:<28} {:>9.1} ms  {:>6.3} of the whole decode  blocks {} of {}",

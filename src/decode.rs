@@ -216,6 +216,8 @@ pub struct Decoder {
     blocks: Option<std::sync::Arc<crate::stream::embedded::BlockReader>>,
     /// Tiles of a version 2 stream decoded for point queries.
     tiles: std::sync::Arc<Tiles>,
+    /// The whole field in its sample type, once a render needed it.
+    field: std::sync::OnceLock<LightField>,
 }
 
 /// Side of a query tile on the pixel axes (one view high and wide on the
@@ -304,6 +306,7 @@ impl Decoder {
             decoded: std::sync::OnceLock::new(),
             blocks: Some(std::sync::Arc::new(reader)),
             tiles: Default::default(),
+            field: std::sync::OnceLock::new(),
         })
     }
 
@@ -532,6 +535,7 @@ impl Decoder {
             decoded: std::sync::OnceLock::new(),
             blocks: None,
             tiles: Default::default(),
+            field: std::sync::OnceLock::new(),
         })
     }
 
@@ -1324,6 +1328,54 @@ impl RaySource for Decoder {
         let d = self.header.dims;
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
         self.query_in_range(i, out);
+    }
+    fn wants_footprint(&self) -> bool {
+        self.blocks.is_some()
+    }
+    /// A version 2 stream: the frame's footprint decoded alone, in the
+    /// sample type (the values a render of [`Decoder::decode_field`]
+    /// reads); the whole field, decoded once and kept, when the footprint
+    /// holds a sixteenth of it (the local inverse of a box costs several
+    /// times a whole decode's share per sample: its windows widen by the
+    /// filters and the disparities at every level) or the regions decoded
+    /// so far have read half the coefficients (a sequence of frames then
+    /// pays at most about one and a half whole decodes).
+    fn windowed(&self, lo: [usize; 4], hi: [usize; 4]) -> Option<Box<dyn RaySource + '_>> {
+        use std::sync::atomic::Ordering;
+        let (d, c) = (self.header.dims, self.header.channels);
+        let n: usize = d.iter().product();
+        let whole = || -> Option<Box<dyn RaySource + '_>> {
+            if self.field.get().is_none() {
+                let f = self.decode_field().ok()?;
+                let _ = self.field.set(f);
+            }
+            let f = self.field.get()?;
+            Some(Box::new(crate::field::Window {
+                lo: [0; 4],
+                field: std::borrow::Cow::Borrowed(f),
+                dims: d,
+                geometry: self.header.geometry,
+            }))
+        };
+        let boxed: usize = (0..4).map(|k| hi[k].saturating_sub(lo[k])).product();
+        if self.field.get().is_some()
+            || boxed * 16 >= n
+            || self.tiles.reads.load(Ordering::Relaxed) * 2 >= n * c
+        {
+            return whole();
+        }
+        let r = self.blocks.as_ref()?;
+        let (vals, reads) = self.region_embedded(r, lo, hi).ok()?;
+        self.tiles.reads.fetch_add(reads, Ordering::Relaxed);
+        let rd: [usize; 4] = std::array::from_fn(|k| hi[k] - lo[k]);
+        let samples = Samples::from_f32(self.header.sample_type, &vals);
+        let field = LightField::new(rd, c, samples).ok()?;
+        Some(Box::new(crate::field::Window {
+            lo,
+            field: std::borrow::Cow::Owned(field),
+            dims: d,
+            geometry: self.header.geometry,
+        }))
     }
 }
 

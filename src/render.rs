@@ -634,6 +634,8 @@ fn to_u8(x: f32) -> u8 {
 struct SliceFetch<'a, T> {
     data: &'a [T],
     strides: [usize; 4],
+    /// Offset of the data's first sample (a window of a larger field).
+    base: usize,
 }
 
 impl<T: Copy + Default> SliceFetch<'_, T> {
@@ -642,7 +644,8 @@ impl<T: Copy + Default> SliceFetch<'_, T> {
         let o = idx[0] * self.strides[0]
             + idx[1] * self.strides[1]
             + idx[2] * self.strides[2]
-            + idx[3] * self.strides[3];
+            + idx[3] * self.strides[3]
+            - self.base;
         let mut v = [T::default(); CH];
         v.copy_from_slice(&self.data[o..o + CH]);
         v
@@ -664,7 +667,7 @@ impl Fetch for SliceFetch<'_, u8> {
     #[inline(always)]
     fn quad_u8<const CH: usize>(&self, q: &Quad) -> [u8; CH] {
         let s = &self.strides;
-        let o = q.idx[0] * s[0] + q.idx[1] * s[1] + q.idx[2] * s[2] + q.idx[3] * s[3];
+        let o = q.idx[0] * s[0] + q.idx[1] * s[1] + q.idx[2] * s[2] + q.idx[3] * s[3] - self.base;
         let da = q.step[0] * s[q.axes[0]];
         let db = q.step[1] * s[q.axes[1]];
         let d = &self.data[o..o + da + db + CH];
@@ -776,19 +779,57 @@ fn render_into<O: Out>(src: &dyn RaySource, frame: &Frame, out: &mut [O]) -> Res
         )));
     }
     let plan = Plan::new(dims, &geom, frame);
-    let hits = match src.as_light_field() {
-        Some(lf) if lf.dims() == dims && lf.channels() == ch => {
+    // A stream decoded in part: decode the frame's footprint first.
+    let window = if src.as_light_field().is_none() && src.wants_footprint() {
+        footprint(&plan, frame).and_then(|(lo, hi)| src.windowed(lo, hi))
+    } else {
+        None
+    };
+    let src: &dyn RaySource = window.as_deref().unwrap_or(src);
+    // A window read straight from memory only when it is this frame's
+    // footprint: every index the plan reads lies inside it.
+    let hits = match src.as_offset_field() {
+        Some((lf, lo))
+            if (lo == [0; 4] || window.is_some())
+                && (0..4).all(|k| lo[k] + lf.dims()[k] <= dims[k])
+                && lf.channels() == ch =>
+        {
             let strides = lf.strides();
+            let base = (0..4).map(|k| lo[k] * strides[k]).sum();
             match lf.samples() {
-                Samples::U8(data) => {
-                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
-                }
-                Samples::U16(data) => {
-                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
-                }
-                Samples::F32(data) => {
-                    by_channels(&plan, &SliceFetch { data, strides }, frame, ch, out)
-                }
+                Samples::U8(data) => by_channels(
+                    &plan,
+                    &SliceFetch {
+                        data,
+                        strides,
+                        base,
+                    },
+                    frame,
+                    ch,
+                    out,
+                ),
+                Samples::U16(data) => by_channels(
+                    &plan,
+                    &SliceFetch {
+                        data,
+                        strides,
+                        base,
+                    },
+                    frame,
+                    ch,
+                    out,
+                ),
+                Samples::F32(data) => by_channels(
+                    &plan,
+                    &SliceFetch {
+                        data,
+                        strides,
+                        base,
+                    },
+                    frame,
+                    ch,
+                    out,
+                ),
             }
         }
         _ => by_channels(&plan, &DynFetch(src), frame, ch, out),
@@ -804,6 +845,55 @@ fn render_into<O: Out>(src: &dyn RaySource, frame: &Frame, out: &mut [O]) -> Res
         },
         rays_per_pixel: plan.taps.len().max(1),
     })
+}
+
+/// Records the box of the samples fetched (one instance per row, so the
+/// relaxed loads and stores are never raced).
+struct Bounds {
+    lo: [std::sync::atomic::AtomicUsize; 4],
+    hi: [std::sync::atomic::AtomicUsize; 4],
+}
+
+impl Fetch for Bounds {
+    #[inline]
+    fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH] {
+        use std::sync::atomic::Ordering::Relaxed;
+        for (k, &i) in idx.iter().enumerate() {
+            if i < self.lo[k].load(Relaxed) {
+                self.lo[k].store(i, Relaxed);
+            }
+            if i >= self.hi[k].load(Relaxed) {
+                self.hi[k].store(i + 1, Relaxed);
+            }
+        }
+        [0.0; CH]
+    }
+}
+
+/// The box `lo..hi` of the samples a frame reads (`None` when it reads none).
+fn footprint(plan: &Plan, frame: &Frame) -> Option<([usize; 4], [usize; 4])> {
+    use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
+    let rows: Vec<([usize; 4], [usize; 4])> = (0..frame.height)
+        .into_par_iter()
+        .map(|i| {
+            let b = Bounds {
+                lo: std::array::from_fn(|_| AtomicUsize::new(usize::MAX)),
+                hi: std::array::from_fn(|_| AtomicUsize::new(0)),
+            };
+            let mut row = vec![0f32; frame.width];
+            plan.row::<Bounds, f32, 1>(&b, i, &[0.0], &mut row);
+            (b.lo.map(|a| a.load(Relaxed)), b.hi.map(|a| a.load(Relaxed)))
+        })
+        .collect();
+    let mut lo = [usize::MAX; 4];
+    let mut hi = [0usize; 4];
+    for (l, h) in rows {
+        for k in 0..4 {
+            lo[k] = lo[k].min(l[k]);
+            hi[k] = hi[k].max(h[k]);
+        }
+    }
+    (0..4).all(|k| lo[k] < hi[k]).then_some((lo, hi))
 }
 
 fn by_channels<F: Fetch, O: Out>(

@@ -193,3 +193,55 @@ fn lfw_view_of_a_stream_decodes_one_view_and_matches_the_whole_decode() {
     assert!(!dir.join("x.png").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Rendering a stream renders what its whole decode renders, bit for bit,
+/// whether the frame's footprint is decoded alone or the whole field.
+#[test]
+fn renders_of_a_stream_equal_renders_of_its_decode() {
+    use lfw::render::render_u8;
+    let lf = scene([9, 9, 64, 64], SampleType::U8);
+    let enc = encode(
+        &lf,
+        &v2([Wavelet::Cdf53, Wavelet::Cdf97], Rate::Step(4.0), None),
+    )
+    .unwrap();
+    let whole = Decoder::new(&enc.bytes).unwrap().decode_field().unwrap();
+    let benches = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("formats/benches");
+    let mut windowed = 0;
+    for name in [
+        "ball-lens",
+        "perspective",
+        "orbit",
+        "two-lens",
+        "glass-slab",
+    ] {
+        let b = lfw::optics::Bench::from_path(&benches.join(format!("{name}.toml")))
+            .unwrap()
+            .with_pixels(96, 80)
+            .unwrap();
+        let mut fr = b.frame().unwrap();
+        for spread in [1.0, 3.0] {
+            // A field spread over a wider ray space: the frame reads its middle only.
+            let mut g = whole.geometry;
+            g.lo.iter_mut().for_each(|v| *v *= spread);
+            g.hi.iter_mut().for_each(|v| *v *= spread);
+            fr.geometry = Some(g);
+            let dec = Decoder::new(&enc.bytes).unwrap();
+            let mut a = vec![0u8; 96 * 80 * 3];
+            let mut w = a.clone();
+            let sa = render_u8(&dec, &fr, &mut a).unwrap();
+            let sw = render_u8(&whole, &fr, &mut w).unwrap();
+            assert_eq!(sa, sw);
+            assert!(a == w, "{name} x{spread}: the stream's render differs");
+            // The footprint path decodes blocks one by one; the whole
+            // decode leaves the block cache empty.
+            if dec.blocks_decoded().unwrap().0 > 0 {
+                windowed += 1;
+            }
+        }
+    }
+    assert!(
+        windowed > 0,
+        "no frame was rendered from its footprint alone"
+    );
+}

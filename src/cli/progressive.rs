@@ -108,9 +108,11 @@ struct FieldRow {
 }
 
 /// A random-access source over a stream prefix, chosen by its header: the
-/// chunk-lazy reader for Haar streams (point queries, lfw §6.2), the
-/// in-memory decoder for quality-layered ones (lfw §4.4), which the lazy
-/// reader does not walk, or a whole decode for streams with CDF axes. The
+/// decoder of version 2 streams, which decodes what a frame reads (lfw
+/// §9.8); for version 1, the chunk-lazy reader for Haar streams (point
+/// queries, lfw §6.2), the in-memory decoder for quality-layered ones (lfw
+/// §4.4), which the lazy reader does not walk, or a whole decode for
+/// streams with CDF axes. The
 /// one place that makes this choice, for `progressive` and (through
 /// [`Input::with_source`]) `render` and `sequence`.
 enum Opened<'a> {
@@ -133,7 +135,14 @@ impl<'a> Opened<'a> {
             salvage,
             ..DecodeOptions::default()
         };
-        if !is_haar(&h) {
+        if h.embedded() {
+            // Version 2: the renderer decodes each frame's footprint alone
+            // (`RaySource::windowed`), or the whole field once when the
+            // footprint covers half of it.
+            Ok(Opened::Memory(Box::new(Decoder::with_options(
+                bytes, opts,
+            )?)))
+        } else if !is_haar(&h) {
             let d = Decoder::with_options(bytes, opts)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))

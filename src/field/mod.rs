@@ -324,6 +324,63 @@ pub trait RaySource: Sync {
     fn as_light_field(&self) -> Option<&LightField> {
         None
     }
+    /// The in-memory samples behind this source and the index of their
+    /// first sample, when they are a box of the source's field (a
+    /// [`Window`]); the renderer reads them straight from memory.
+    fn as_offset_field(&self) -> Option<(&LightField, [usize; 4])> {
+        self.as_light_field().map(|f| (f, [0; 4]))
+    }
+    /// Whether [`windowed`](Self::windowed) may build a cheaper source for
+    /// part of the field (a stream decoded in part); the renderer finds a
+    /// frame's footprint only for such sources.
+    fn wants_footprint(&self) -> bool {
+        false
+    }
+    /// A source that answers the samples of the box `lo..hi` (the
+    /// footprint of a frame) exactly as this one does, when building it is
+    /// cheaper than sampling this one; `None` to sample this one.
+    fn windowed(&self, lo: [usize; 4], hi: [usize; 4]) -> Option<Box<dyn RaySource + '_>> {
+        let _ = (lo, hi);
+        None
+    }
+}
+
+/// A field standing for a box `lo..` of a larger one of `dims` with
+/// geometry `geometry`: what [`RaySource::windowed`] returns for a
+/// decoded region. Indices outside the box read its nearest sample.
+#[derive(Debug)]
+pub struct Window<'a> {
+    /// First sample of the box in the larger field.
+    pub lo: [usize; 4],
+    /// The samples of the box.
+    pub field: std::borrow::Cow<'a, LightField>,
+    /// Dims of the larger field.
+    pub dims: [usize; 4],
+    /// Geometry of the larger field.
+    pub geometry: Geometry,
+}
+
+impl RaySource for Window<'_> {
+    fn dims(&self) -> [usize; 4] {
+        self.dims
+    }
+    fn channels(&self) -> usize {
+        self.field.channels()
+    }
+    fn geometry(&self) -> Geometry {
+        self.geometry
+    }
+    fn sample(&self, idx: [usize; 4], out: &mut [f32]) {
+        let d = self.field.dims();
+        let i = [0, 1, 2, 3].map(|k| idx[k].saturating_sub(self.lo[k]).min(d[k] - 1));
+        self.field.sample(i, out);
+    }
+    fn as_light_field(&self) -> Option<&LightField> {
+        (self.lo == [0; 4] && self.field.dims() == self.dims).then_some(&*self.field)
+    }
+    fn as_offset_field(&self) -> Option<(&LightField, [usize; 4])> {
+        Some((&self.field, self.lo))
+    }
 }
 
 /// A light field `L(x1, x2, d1, d2)` with `C` channels, held in memory.
