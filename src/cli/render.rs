@@ -333,13 +333,14 @@ pub fn run(args: Args) -> Result<()> {
     let src = open_source(&args.common)?;
     let pb = util::spinner(format!("reading {}", args.common.source), args.common.json);
     let r = src.with_rays(args.common.salvage, |lf, ty, used, check| {
-        // Reading the source (and decoding it, where the stream needs that)
-        // is done by now: the render below only samples it.
-        pb.finish_and_clear();
+        // The source is read by now; a version 2 stream is decoded by the
+        // render below, as far as the frame reads it (lfw §9.8).
         let load_ms = t0.elapsed().as_secs_f64() * 1e3;
         let (bench, focus) = focus_bench(&bench, args.focus_disparity, args.focus_depth, lf)?;
         let fr = bench.frame()?;
+        pb.set_message("rendering");
         let (px, st, ms) = render_png_pixels(lf, ty, &fr)?;
+        pb.finish_and_clear();
         check()?;
         st.require_hits()?;
         write_png(
@@ -371,12 +372,17 @@ pub fn run(args: Args) -> Result<()> {
             ),
         });
         eprintln!(
-            "{}: {}x{}, source loaded in {:.2} s, rendered in {:.2} ms, {:.1}% of pixels hit the field{focus}",
+            "{}: {}x{}, source loaded in {:.2} s, rendered in {:.2} ms{}, {:.1}% of pixels hit the field{focus}",
             r.output,
             r.width,
             r.height,
             r.load_ms.unwrap_or(0.0) / 1e3,
             r.ms_per_frame,
+            if r.bytes_used.is_some() {
+                " (with the decoding the frame needed)"
+            } else {
+                ""
+            },
             100.0 * r.hit_fraction
         );
     }
