@@ -346,6 +346,48 @@ pub(super) fn axis_inverse<T: Sample>(
     wd[axis] = mo;
 }
 
+/// Window index list of one axis: (index in the Mallat layout, index into
+/// the coarser level's window when it is a low coefficient).
+pub(super) type List = Vec<(usize, Option<usize>)>;
+
+/// The window list of an axis with plan `p` (none: the axis has one sample).
+pub(super) fn list(p: Option<&Plan>, out: &mut List) {
+    out.clear();
+    match p {
+        Some(pl) => {
+            out.extend((pl.s.0..pl.s.1).map(|i| (i, Some(i - pl.s.0))));
+            out.extend((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)));
+        }
+        None => out.push((0, Some(0))),
+    }
+}
+
+/// Fills the window `w` of one level in C order of `lists`: low entries
+/// from the coarser level's window `r` (dims `rd`), the others from `coef`.
+pub(super) fn fill<T: Copy>(
+    lists: &[List; 4],
+    r: &[T],
+    rd: [usize; 4],
+    coef: &dyn Fn([usize; 4]) -> T,
+    w: &mut Vec<T>,
+) {
+    w.clear();
+    for &(g0, l0) in &lists[0] {
+        for &(g1, l1) in &lists[1] {
+            for &(g2, l2) in &lists[2] {
+                for &(g3, l3) in &lists[3] {
+                    w.push(match (l0, l1, l2, l3) {
+                        (Some(a), Some(b), Some(c), Some(d)) => {
+                            r[((a * rd[1] + b) * rd[2] + c) * rd[3] + d]
+                        }
+                        _ => coef([g0, g1, g2, g3]),
+                    });
+                }
+            }
+        }
+    }
+}
+
 /// Values of the full inverse on the box `[lo, hi)`, in C order; the box
 /// must be non-empty and inside `dims` (checked by the callers).
 pub(super) fn eval_box<T: Sample>(
@@ -379,34 +421,13 @@ pub(super) fn eval_box<T: Sample>(
     let mut sc = Scratch::default();
     // Window index lists per axis: (global index in the Mallat layout,
     // index into the coarser level's box when it is a low coefficient).
-    let mut lists: [Vec<(usize, Option<usize>)>; 4] = Default::default();
+    let mut lists: [List; 4] = Default::default();
     for p in plans.iter().rev() {
-        for (k, list) in lists.iter_mut().enumerate() {
-            list.clear();
-            match &p[k] {
-                Some(pl) => {
-                    list.extend((pl.s.0..pl.s.1).map(|i| (i, Some(i - pl.s.0))));
-                    list.extend((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)));
-                }
-                None => list.push((0, Some(0))),
-            }
+        for (k, l) in lists.iter_mut().enumerate() {
+            list(p[k].as_ref(), l);
         }
         let mut wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
-        w.clear();
-        for &(g0, l0) in &lists[0] {
-            for &(g1, l1) in &lists[1] {
-                for &(g2, l2) in &lists[2] {
-                    for &(g3, l3) in &lists[3] {
-                        w.push(match (l0, l1, l2, l3) {
-                            (Some(a), Some(b), Some(c), Some(d)) => {
-                                r[((a * rd[1] + b) * rd[2] + c) * rd[3] + d]
-                            }
-                            _ => coef([g0, g1, g2, g3]),
-                        });
-                    }
-                }
-            }
-        }
+        fill(&lists, &r, rd, coef, &mut w);
         for axis in (0..4).rev() {
             if let Some(pl) = &p[axis] {
                 axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);

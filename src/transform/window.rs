@@ -19,7 +19,7 @@
 //! outside the window are stale; no wanted value depends on them.
 
 use super::compensate::{self, DisparityMap, Img, Shifts, Win};
-use super::eval::{self, axis_inverse, len, plan, Plan, Scratch, Span};
+use super::eval::{self, axis_inverse, len, list, plan, Plan, Scratch, Span};
 use super::{levels, low_dims, Wavelet};
 
 /// The sample types: the inverse kernels of both transforms.
@@ -213,19 +213,6 @@ fn crop_pixels<T: Copy + Default>(
     wd[3] = wi;
 }
 
-/// Window index list of one axis: (index in the Mallat layout, index into
-/// the coarser level's window when it is a low coefficient).
-fn list(p: Option<&Plan>, out: &mut Vec<(usize, Option<usize>)>) {
-    out.clear();
-    match p {
-        Some(pl) => {
-            out.extend((pl.s.0..pl.s.1).map(|i| (i, Some(i - pl.s.0))));
-            out.extend((pl.d.0..pl.d.1).map(|i| (pl.ns + i, None)));
-        }
-        None => out.push((0, Some(0))),
-    }
-}
-
 /// Values of [`super::inverse_f32_compensated`] (or the i32 form) on the
 /// box `[lo, hi)`, in C order; the box must be non-empty and inside `dims`
 /// and the map valid (checked by the callers).
@@ -241,7 +228,7 @@ pub(super) fn eval_box<T: Sample>(
     let plans = plan_levels::<T>(dims, wav, map, &mut target);
     let mut sc = Scratch::default();
     let mut next = Vec::new();
-    let mut lists: [Vec<(usize, Option<usize>)>; 4] = Default::default();
+    let mut lists: [eval::List; 4] = Default::default();
     let mut w: Vec<T> = Vec::new();
     if map.camera_first {
         // The 2D pyramid of camera-coefficient view (g0, g1) on a pixel box.
@@ -299,21 +286,7 @@ pub(super) fn eval_box<T: Sample>(
         list(lv.pix[0].as_ref(), &mut lists[2]);
         list(lv.pix[1].as_ref(), &mut lists[3]);
         let mut wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
-        w.clear();
-        for &(g0, l0) in &lists[0] {
-            for &(g1, l1) in &lists[1] {
-                for &(g2, l2) in &lists[2] {
-                    for &(g3, l3) in &lists[3] {
-                        w.push(match (l0, l1, l2, l3) {
-                            (Some(a), Some(b), Some(c), Some(d)) => {
-                                r[((a * rd[1] + b) * rd[2] + c) * rd[3] + d]
-                            }
-                            _ => coef([g0, g1, g2, g3]),
-                        });
-                    }
-                }
-            }
-        }
+        eval::fill(&lists, &r, rd, coef, &mut w);
         for axis in [3, 2] {
             if let Some(pl) = &lv.pix[axis - 2] {
                 axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);
