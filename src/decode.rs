@@ -822,25 +822,22 @@ impl Decoder {
             let st = shear.stored([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + i3]);
             let q: [usize; 4] = std::array::from_fn(|k| st[k] - elo[k]);
             let o = ((q[0] * ed[1] + q[1]) * ed[2] + q[2]) * ed[3] + q[3];
-            match planes.first() {
-                Some(P::I(_)) => {
-                    let mut s = [0i32; 4];
-                    for (x, p) in s.iter_mut().zip(&planes) {
-                        if let P::I(v) = p {
-                            *x = v[o];
-                        }
+            if self.lossless {
+                let mut s = [0i32; 4];
+                for (x, p) in s.iter_mut().zip(&planes) {
+                    if let P::I(v) = p {
+                        *x = v[o];
                     }
-                    self.chain.finish_i32(s, &mut f);
                 }
-                _ => {
-                    let mut s = [0f32; 4];
-                    for (x, p) in s.iter_mut().zip(&planes) {
-                        if let P::F(v) = p {
-                            *x = v[o];
-                        }
+                self.chain.finish_i32(s, &mut f);
+            } else {
+                let mut s = [0f32; 4];
+                for (x, p) in s.iter_mut().zip(&planes) {
+                    if let P::F(v) = p {
+                        *x = v[o];
                     }
-                    self.chain.finish_f32(s, &mut f);
                 }
+                self.chain.finish_f32(s, &mut f);
             }
             oo.copy_from_slice(&f[..c]);
         }

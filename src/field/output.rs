@@ -164,14 +164,12 @@ fn file_name(path: &Path) -> String {
         .unwrap_or_else(|| "out".into())
 }
 
-/// Removes the temporaries `.NAME.PID.tmp` of `path` that an interrupted
-/// run left behind: regular files only, and only where process `PID` no
-/// longer exists (`/proc/PID`; nothing is removed where `/proc` is not
-/// there to tell, nor for a PID that is alive, be it another writer of the
-/// same output or an unrelated process that reuses the number).
-pub fn remove_stale_temps(path: &Path) {
+/// The entries `.NAME.PID.tmp` beside `path` whose process `PID` is not
+/// this one and no longer exists (`/proc/PID`); none where `/proc` is not
+/// there to tell.
+fn dead_temps(path: &Path) -> Vec<std::fs::DirEntry> {
     if !Path::new("/proc/self").exists() {
-        return;
+        return Vec::new();
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -179,20 +177,31 @@ pub fn remove_stale_temps(path: &Path) {
     };
     let prefix = format!(".{}.", file_name(path));
     let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
+        return Vec::new();
     };
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let Some(pid) = name
-            .to_str()
-            .and_then(|n| n.strip_prefix(&prefix))
-            .and_then(|r| r.strip_suffix(".tmp"))
-            .and_then(|p| p.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        let regular = e.file_type().is_ok_and(|t| t.is_file());
-        if regular && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+    entries
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name();
+            name.to_str()
+                .and_then(|n| n.strip_prefix(&prefix))
+                .and_then(|r| r.strip_suffix(".tmp"))
+                .and_then(|p| p.parse::<u32>().ok())
+                .is_some_and(|pid| {
+                    pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists()
+                })
+        })
+        .collect()
+}
+
+/// Removes the temporaries `.NAME.PID.tmp` of `path` that an interrupted
+/// run left behind: regular files only, and only where process `PID` no
+/// longer exists (`/proc/PID`; nothing is removed where `/proc` is not
+/// there to tell, nor for a PID that is alive, be it another writer of the
+/// same output or an unrelated process that reuses the number).
+pub fn remove_stale_temps(path: &Path) {
+    for e in dead_temps(path) {
+        if e.file_type().is_ok_and(|t| t.is_file()) {
             let _ = std::fs::remove_file(e.path());
         }
     }
@@ -204,29 +213,8 @@ pub fn remove_stale_temps(path: &Path) {
 /// it holds nothing but what a view export writes (`view_*.png` and their
 /// `.view_*.tmp` temporaries).
 pub fn remove_stale_temp_folders(path: &Path) {
-    if !Path::new("/proc/self").exists() {
-        return;
-    }
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let prefix = format!(".{}.", file_name(path));
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let Some(pid) = name
-            .to_str()
-            .and_then(|n| n.strip_prefix(&prefix))
-            .and_then(|r| r.strip_suffix(".tmp"))
-            .and_then(|p| p.parse::<u32>().ok())
-        else {
-            continue;
-        };
-        let folder = e.file_type().is_ok_and(|t| t.is_dir());
-        if !folder || pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists() {
+    for e in dead_temps(path) {
+        if !e.file_type().is_ok_and(|t| t.is_dir()) {
             continue;
         }
         let Ok(inside) = std::fs::read_dir(e.path()) else {

@@ -847,39 +847,33 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
                 get_var(bytes, &mut at)?,
             ))
         })();
-        let Some((lk, alen, dlen)) = fields.filter(|_| at + 6 <= bytes.len()) else {
-            if bytes.len() >= pos + LAYER_HEAD_MAX
-                || bytes.get(pos..pos + 2).is_some_and(|m| m != LAYER_MAGIC)
-            {
-                // Not a cut: a damaged head.
-                if salvage {
-                    index.lost.push(pos as u64);
-                    all_complete = false;
-                    break;
-                }
-                return Err(Error::format(
-                    pos as u64,
-                    format!("bad header of layer {k}"),
-                ));
+        let head = fields.filter(|_| at + 6 <= bytes.len());
+        // A head that is whole (or cannot be a cut) but wrong is damage.
+        let damaged = match head {
+            None => {
+                bytes.len() >= pos + LAYER_HEAD_MAX
+                    || bytes.get(pos..pos + 2).is_some_and(|m| m != LAYER_MAGIC)
             }
-            all_complete = false;
-            break;
+            Some(_) => {
+                let head_crc = u16::from_le_bytes([bytes[at], bytes[at + 1]]);
+                bytes[pos..pos + 2] != LAYER_MAGIC
+                    || head_crc != crc32fast::hash(&bytes[pos..at]) as u16
+            }
         };
-        let head_end = at;
-        let head_crc = u16::from_le_bytes([bytes[head_end], bytes[head_end + 1]]);
-        if bytes[pos..pos + 2] != LAYER_MAGIC
-            || head_crc != crc32fast::hash(&bytes[pos..head_end]) as u16
-        {
-            if salvage {
-                index.lost.push(pos as u64);
-                all_complete = false;
-                break;
-            }
+        if damaged && !salvage {
             return Err(Error::format(
                 pos as u64,
                 format!("bad header of layer {k}"),
             ));
         }
+        let Some((lk, alen, dlen)) = head.filter(|_| !damaged) else {
+            if damaged {
+                index.lost.push(pos as u64);
+            }
+            all_complete = false;
+            break;
+        };
+        let head_end = at;
         let tstart = head_end + 6;
         let avail = (bytes.len() - tstart) as u64;
         // Every count is bounded by the bytes present before use.
