@@ -1,6 +1,10 @@
 //! Times the 4D pyramid: `cargo run --release --example transform_bench [-- DIMS [REPS]]`.
 //!
 //! `-- DIMS REPS MIX` runs only wavelet mix MIX (0 Haar, 1 5/3, 2 9/7, 3 Haar x + 9/7 d).
+//! `-- compensated [REPS]` times the disparity-compensated pyramid
+//! (5/3 camera axes, 9/7 pixel axes) of one 9,9,512,512 plane with a map
+//! of 8 px blocks holding fractional disparities, both orders, float and
+//! integer (5/3 pixel axes), as ms per plane.
 //! `-- eval [DIMS]` times single-thread point queries ([`eval_point`]) instead.
 //! `-- compaction [VIEW_DIR]` measures energy compaction of every pair of
 //! wavelets (camera axes x1,x2; pixel axes d1,d2) on the luma of a view
@@ -59,6 +63,10 @@ fn main() -> lfw::Result<()> {
     if args.first().map(String::as_str) == Some("compaction") {
         args.remove(0);
         return compaction(&args);
+    }
+    if args.first().map(String::as_str) == Some("compensated") {
+        args.remove(0);
+        return compensated(&args);
     }
     let dims_list: Vec<[usize; 4]> = match args.first() {
         Some(s) => {
@@ -369,6 +377,80 @@ fn compaction(args: &[String]) -> lfw::Result<()> {
                 .sum();
             println!("| {xw:?} | {dw:?} | {h:.3} |");
         }
+    }
+    Ok(())
+}
+
+/// The compensated transforms of one HCI-sized plane: `-- compensated [REPS]`.
+fn compensated(args: &[String]) -> lfw::Result<()> {
+    use lfw::transform::{
+        forward_f32_compensated, forward_i32_compensated, inverse_f32_compensated,
+        inverse_i32_compensated, DisparityMap,
+    };
+    use Wavelet::*;
+    let reps: usize = args.first().and_then(|s| s.parse().ok()).unwrap_or(3);
+    let dims = [9, 9, 512, 512];
+    let n: usize = dims.iter().product();
+    let x: Vec<f32> = (0..n)
+        .map(|i| ((i as u64).wrapping_mul(2_654_435_761) % 256) as f32)
+        .collect();
+    let xi: Vec<i32> = x.iter().map(|&v| v as i32).collect();
+    let (rows, cols) = (64, 64);
+    // Fractional disparities in runs of a few blocks, as a depth map gives.
+    let px = |k: u64| -> Vec<f32> {
+        (0..rows * cols as u64)
+            .map(|b| (((b / 3).wrapping_mul(2_654_435_761 + k) % 33) as f32 - 16.0) / 8.0)
+            .collect()
+    };
+    println!("threads: {}", rayon::current_num_threads());
+    for camera_first in [false, true] {
+        let map = DisparityMap {
+            block: 8,
+            rows: rows as usize,
+            cols: cols as usize,
+            px: [px(0), px(7)],
+            camera_first,
+        };
+        let wf = [Cdf53, Cdf53, Cdf97, Cdf97];
+        let wi = [Cdf53, Cdf53, Cdf53, Cdf53];
+        let mut y = x.clone();
+        let (fw, fc) = time(reps, || {
+            y.copy_from_slice(&x);
+            forward_f32_compensated(&mut y, dims, wf, &map)
+        })?;
+        let c = y.clone();
+        let (iw, ic) = time(reps, || {
+            y.copy_from_slice(&c);
+            inverse_f32_compensated(&mut y, dims, wf, &map)
+        })?;
+        let err = y
+            .iter()
+            .zip(&x)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        let mut yi = xi.clone();
+        let (gw, gc) = time(reps, || {
+            yi.copy_from_slice(&xi);
+            forward_i32_compensated(&mut yi, dims, wi, &map)
+        })?;
+        let ci = yi.clone();
+        let (hw, hc) = time(reps, || {
+            yi.copy_from_slice(&ci);
+            inverse_i32_compensated(&mut yi, dims, wi, &map)
+        })?;
+        println!(
+            "camera_first {camera_first}: f32 forward {:.0} ms (cpu {:.0}), inverse {:.0} ms (cpu {:.0}), max error {err:.2e}; \
+             i32 forward {:.0} ms (cpu {:.0}), inverse {:.0} ms (cpu {:.0}), exact {}",
+            fw * 1e3,
+            fc * 1e3,
+            iw * 1e3,
+            ic * 1e3,
+            gw * 1e3,
+            gc * 1e3,
+            hw * 1e3,
+            hc * 1e3,
+            yi == xi
+        );
     }
     Ok(())
 }

@@ -70,6 +70,11 @@ fn lanczos3(u: f64) -> f64 {
 }
 
 impl Taps {
+    /// Whether two blocks shift alike, so their runs can go as one.
+    fn same(&self, o: &Taps) -> bool {
+        self.q == o.q && self.whole == o.whole && self.w == o.w
+    }
+
     /// `(offset from q, weight)` of every tap used.
     pub(super) fn offsets(&self) -> impl Iterator<Item = (i64, f32)> + '_ {
         let (lo, hi) = if self.whole { (2, 2) } else { (0, 5) };
@@ -177,14 +182,39 @@ fn add_row_shifted(
         dst[x] += c * edge(x);
     }
     if hi > lo {
-        let base = (lo as i64 + taps.q - 2) as usize;
+        let (base, n) = ((lo as i64 + taps.q - 2) as usize, hi - lo);
         let w = taps.w;
-        for (j, o) in dst[lo..hi].iter_mut().enumerate() {
-            let r = &row[base + j..base + j + 6];
-            let acc =
-                w[0] * r[0] + w[1] * r[1] + w[2] * r[2] + w[3] * r[3] + w[4] * r[4] + w[5] * r[5];
-            *o += c * acc;
+        // Six equal-length slices, one per tap: the loop runs across
+        // outputs in vector lanes with each output's sum in tap order.
+        let r: [&[f32]; 6] = std::array::from_fn(|k| &row[base + k..base + k + n]);
+        let o = &mut dst[lo..hi];
+        for j in 0..n {
+            let acc = w[0] * r[0][j]
+                + w[1] * r[1][j]
+                + w[2] * r[2][j]
+                + w[3] * r[3][j]
+                + w[4] * r[4][j]
+                + w[5] * r[5][j];
+            o[j] += c * acc;
         }
+    }
+}
+
+/// `out[j] += ck[0] r[0][j]; ...; out[j] += ck[5] r[5][j]` for every `j`:
+/// the taps of a vertical shift, one pass over `out`, each output summed
+/// in tap order as six separate passes would.
+fn add_rows(out: &mut [f32], r: [&[f32]; 6], ck: [f32; 6]) {
+    let n = out.len();
+    let r: [&[f32]; 6] = r.map(|x| &x[..n]);
+    for j in 0..n {
+        let mut v = out[j];
+        v += ck[0] * r[0][j];
+        v += ck[1] * r[1][j];
+        v += ck[2] * r[2][j];
+        v += ck[3] * r[3][j];
+        v += ck[4] * r[4][j];
+        v += ck[5] * r[5][j];
+        out[j] = v;
     }
 }
 
@@ -200,14 +230,22 @@ fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool,
         let row_taps = &taps[sh.rows[img.y0 + y] * sh.cols..];
         let out = &mut dst[y * w..(y + 1) * w];
         let gy = y0 + y as i64;
-        for &(ga, gb, bc) in &sh.runs {
+        let mut i = 0;
+        while i < sh.runs.len() {
+            let (ga, mut gb, bc) = sh.runs[i];
+            let t = &row_taps[bc];
+            i += 1;
+            // Neighbouring blocks with the same shift go as one run.
+            while i < sh.runs.len() && sh.runs[i].0 == gb && row_taps[sh.runs[i].2].same(t) {
+                gb = sh.runs[i].1;
+                i += 1;
+            }
             // The run's columns inside the window, in window coordinates.
             let (x0, x1) = (ga.max(x0w), gb.min(x0w + w));
             if x0 >= x1 {
                 continue;
             }
             let (x0, x1) = (x0 - x0w, x1 - x0w);
-            let t = &row_taps[bc];
             if img.vertical {
                 if t.whole {
                     let r = clamp(gy + t.q) * w;
@@ -216,13 +254,11 @@ fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool,
                     }
                     continue;
                 }
-                for (k, &wk) in t.w.iter().enumerate() {
+                let rows: [&[f32]; 6] = std::array::from_fn(|k| {
                     let r = clamp(gy + t.q + k as i64 - 2) * w;
-                    let ck = c * wk;
-                    for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
-                        *o += ck * v;
-                    }
-                }
+                    &src[r + x0..r + x1]
+                });
+                add_rows(&mut out[x0..x1], rows, t.w.map(|wk| c * wk));
             } else {
                 let row = &src[y * w..(y + 1) * w];
                 add_row_shifted(out, row, x0, x1, t, c, x0w, img.fw);
@@ -554,6 +590,14 @@ impl Sample for i32 {
     }
 }
 
+/// `x.floor() as i32` without the library call that baseline x86-64 makes
+/// of `floor`: truncate, then step down below a negative fraction. Same
+/// value for every `x`, NaN and out-of-range ones included (saturating).
+fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    i.saturating_sub((x < i as f32) as i32)
+}
+
 /// `d_i -/+= floor((S_{-t} s_i + S_{+t} s_{i+1}) / 2)`.
 fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool, win: &Win) {
     let n = img.h * img.w;
@@ -570,7 +614,7 @@ fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool, win:
         }
         let di = &mut d[(i - win.d.0) * n..(i - win.d.0 + 1) * n];
         for (x, &p) in di.iter_mut().zip(&pred) {
-            let t = (p * 0.5).floor() as i32;
+            let t = floor_i32(p * 0.5);
             *x = if undo {
                 x.wrapping_add(t)
             } else {
@@ -599,7 +643,7 @@ fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool, win: 
         }
         let si = &mut s[(i - win.s.0) * n..(i - win.s.0 + 1) * n];
         for (x, &v) in si.iter_mut().zip(&u) {
-            let t = ((v + 2.0) * 0.25).floor() as i32;
+            let t = floor_i32((v + 2.0) * 0.25);
             *x = if undo {
                 x.wrapping_sub(t)
             } else {
@@ -836,6 +880,42 @@ mod tests {
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
+    }
+
+    #[test]
+    fn floor_i32_is_floor_for_every_kind_of_value() {
+        let mut seed = 3u64;
+        let mut xs: Vec<f32> = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1.5,
+            2.5,
+            -2.0,
+            1e-30,
+            -1e-30,
+            8388607.5,
+            -8388607.5,
+            16777217.0,
+            2147483520.0,
+            2147483648.0,
+            -2147483648.0,
+            -2147483904.0,
+            3e9,
+            -3e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ];
+        xs.extend((0..100_000).map(|_| rng(&mut seed) * 4096.0));
+        for x in xs {
+            assert_eq!(floor_i32(x), x.floor() as i32, "x = {x:e}");
+        }
     }
 
     #[test]
