@@ -248,10 +248,27 @@ impl Decoder {
 
     /// Opens with explicit limits and salvage mode.
     pub fn with_options(bytes: &[u8], opts: DecodeOptions) -> Result<Decoder> {
+        Self::open_inner(bytes, None, opts)
+    }
+
+    /// Opens bytes it may keep without copying: a version 2 stream (lfw
+    /// §9) reads its code-blocks from `bytes` on first use, so a memory map
+    /// ([`crate::stream::mmap::MappedFile`]) is paged in only where queries
+    /// and regions go. Other versions decode into the decoder's own arena
+    /// and let `bytes` go.
+    pub fn from_shared(bytes: crate::stream::SharedBytes, opts: DecodeOptions) -> Result<Decoder> {
+        Self::open_inner((*bytes).as_ref(), Some(&bytes), opts)
+    }
+
+    fn open_inner(
+        bytes: &[u8],
+        shared: Option<&crate::stream::SharedBytes>,
+        opts: DecodeOptions,
+    ) -> Result<Decoder> {
         let mut clock = std::time::Instant::now();
         let header = Header::parse(bytes, &opts.limits)?;
         if header.embedded() {
-            return Self::from_embedded(bytes, header, opts);
+            return Self::from_embedded(bytes, shared, header, opts);
         }
         let index = reader::scan(bytes, &opts.limits, opts.salvage)?;
         crate::stream::writer::phase("scan", &mut clock);
@@ -260,9 +277,15 @@ impl Decoder {
         d
     }
 
-    /// Opens a version 2 stream (lfw §9): reads the tables, decodes every
-    /// usable block and places its coefficients.
-    fn from_embedded(bytes: &[u8], header: Header, opts: DecodeOptions) -> Result<Decoder> {
+    /// Opens a version 2 stream (lfw §9): reads the tables; the blocks are
+    /// decoded on first use, from `shared` or else from a copy of the bytes
+    /// the tables use.
+    fn from_embedded(
+        bytes: &[u8],
+        shared: Option<&crate::stream::SharedBytes>,
+        header: Header,
+        opts: DecodeOptions,
+    ) -> Result<Decoder> {
         let mut clock = std::time::Instant::now();
         // The coefficient planes (4 bytes a value) and the block tables,
         // both sized by the header, before anything is allocated.
@@ -289,7 +312,14 @@ impl Decoder {
             lost_unlocated: 0,
             trailing_bytes: index.trailing,
         };
-        let reader = crate::stream::embedded::BlockReader::new(bytes, &header, index)?;
+        let kept: crate::stream::SharedBytes = match shared {
+            Some(b) => b.clone(),
+            None => {
+                let used = (index.bytes_used as usize).min(bytes.len());
+                std::sync::Arc::new(bytes[..used].to_vec())
+            }
+        };
+        let reader = crate::stream::embedded::BlockReader::new(kept, &header, index)?;
         crate::stream::writer::phase("block reader", &mut clock);
         let c = header.channels;
         Ok(Decoder {

@@ -1153,7 +1153,9 @@ enum Vals {
 /// read, and kept. Memory: the stream's usable bytes, the tables, and the
 /// blocks read so far (at most the coefficient planes, 4 bytes a value).
 pub struct BlockReader {
-    bytes: Vec<u8>,
+    bytes: super::SharedBytes,
+    /// Bytes of `bytes` the tables use.
+    used: usize,
     header: Header,
     index: Index,
     dq: Dequant<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>>,
@@ -1175,10 +1177,10 @@ impl std::fmt::Debug for BlockReader {
 }
 
 impl BlockReader {
-    /// A reader over the stream `bytes` parsed into `index` (keeps a copy
-    /// of the bytes the index uses).
-    pub fn new(bytes: &[u8], header: &Header, index: Index) -> Result<BlockReader> {
-        let used = (index.bytes_used as usize).min(bytes.len());
+    /// A reader over the stream `bytes` parsed into `index` (shares them:
+    /// a memory map stays a map).
+    pub fn new(bytes: super::SharedBytes, header: &Header, index: Index) -> Result<BlockReader> {
+        let used = (index.bytes_used as usize).min((*bytes).as_ref().len());
         let d = dequant(header)?;
         let weight: Option<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>> = match d.weight {
             Some(w) => Some(Box::new(w)),
@@ -1220,7 +1222,8 @@ impl BlockReader {
             .map(|_| std::sync::OnceLock::new())
             .collect();
         Ok(BlockReader {
-            bytes: bytes[..used].to_vec(),
+            bytes,
+            used,
             header: header.clone(),
             index,
             dq,
@@ -1238,7 +1241,7 @@ impl BlockReader {
 
     /// The stream bytes the tables use.
     pub fn bytes(&self) -> &[u8] {
-        &self.bytes
+        &(*self.bytes).as_ref()[..self.used]
     }
 
     /// Blocks decoded so far.
@@ -1269,7 +1272,7 @@ impl BlockReader {
                     Vals::F32(Vec::new())
                 };
             }
-            let st = decode_state(&self.bytes, d, r);
+            let st = decode_state(self.bytes(), d, r);
             if lossless {
                 Vals::I32((0..d.len()).map(|j| self.dq.i32(&st, j)).collect())
             } else {

@@ -84,6 +84,12 @@ impl std::ops::Deref for MappedFile {
     }
 }
 
+impl AsRef<[u8]> for MappedFile {
+    fn as_ref(&self) -> &[u8] {
+        &self.map
+    }
+}
+
 impl ByteSource for MappedFile {
     fn len(&self) -> u64 {
         self.map.len() as u64

@@ -21,6 +21,12 @@ pub mod reader;
 pub mod writer;
 
 pub use header::{Coder, Colour, Header, Mode};
+
+/// Stream bytes a decoder shares with its opener instead of copying them:
+/// an owned buffer (`Arc::new(vec)`) or a memory map
+/// ([`mmap::MappedFile`]). Version 2 decoders read their code-blocks from
+/// it on first use.
+pub type SharedBytes = std::sync::Arc<dyn AsRef<[u8]> + Send + Sync>;
 pub use reader::{ChunkInfo, StreamIndex};
 pub use writer::{encode, encode_lossless, EncodeOptions, EncodeStats, Encoded, Rate};
 
