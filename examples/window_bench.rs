@@ -1,7 +1,8 @@
 //! Windowed access to a version 2 stream (the default): open, the first
 //! point query, one view, a tile of every view and the whole field, side
-//! by side in one run, each from a freshly opened decoder, with the
-//! code-blocks each decoded; then warm point queries.
+//! by side in one run, each from a file freshly opened through
+//! `lfw::open` (a memory map), with the code-blocks each decoded; then
+//! warm point queries.
 //!
 //! ```text
 //! cargo run --release --example window_bench -- FILE.lfw [QUERIES]
@@ -15,12 +16,21 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median of 3 wall times (ms) of `f` on a fresh decoder, and the blocks it decoded.
-fn timed(bytes: &[u8], f: impl Fn(&Decoder) -> Result<()>) -> Result<(f64, usize, usize)> {
+/// The file opened through `lfw::open`, as the decoder of a version 2 stream.
+fn open(path: &str) -> Result<Decoder> {
+    match lfw::open(path)? {
+        lfw::Opened::Decoder(d) => Ok(d),
+        lfw::Opened::Chunks(_) => Err(Error::param("a version 1 stream: see access_bench")),
+    }
+}
+
+/// Median of 3 wall times (ms) of `f` on a freshly opened file, and the
+/// blocks it decoded.
+fn timed(path: &str, f: impl Fn(&Decoder) -> Result<()>) -> Result<(f64, usize, usize)> {
     let mut t = Vec::new();
     let mut used = (0, 0);
     for _ in 0..3 {
-        let dec = Decoder::new(bytes)?;
+        let dec = open(path)?;
         let s = Instant::now();
         f(&dec)?;
         t.push(s.elapsed().as_secs_f64() * 1e3);
@@ -35,37 +45,42 @@ fn main() -> Result<()> {
         .first()
         .ok_or_else(|| Error::param("usage: window_bench FILE.lfw [QUERIES]"))?;
     let n: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(2_000_000);
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = std::fs::metadata(path)
+        .map_err(|e| Error::io(path, e))?
+        .len();
     let mut t = Vec::new();
     for _ in 0..3 {
         let s = Instant::now();
-        let d = Decoder::new(&bytes)?;
+        let d = open(path)?;
         t.push(s.elapsed().as_secs_f64() * 1e3);
         drop(d);
     }
-    let open = median(t);
-    let dec = Decoder::new(&bytes)?;
+    let open_ms = median(t);
+    let dec = open(path)?;
     let h = dec.header().clone();
     let d = h.dims;
     if dec.blocks_decoded().is_none() {
         return Err(Error::param("a version 1 stream: see access_bench"));
     }
     println!(
-        "{path}: {} bytes, dims {:?} x {}, compensated {}; open {open:.2} ms",
-        bytes.len(),
+        "{path}: {bytes} bytes, dims {:?} x {}, compensated {}; open (map + tables) {open_ms:.2} ms",
         d,
         h.channels,
         h.compensated()
     );
     let mid = [d[0] / 2, d[1] / 2, d[2] / 2, d[3] / 2];
     let mut o = vec![0f32; h.channels];
-    let first = timed(&bytes, |dec| dec.query(mid, &mut o.clone()))?;
-    let view = timed(&bytes, |dec| {
+    let first = timed(path, |dec| dec.query(mid, &mut o.clone()))?;
+    let view = timed(path, |dec| {
         dec.decode_region([mid[0], mid[1], 0, 0], [mid[0] + 1, mid[1] + 1, d[2], d[3]])
             .map(drop)
     })?;
+    let sample = timed(path, |dec| {
+        let lo = mid;
+        dec.decode_region(lo, lo.map(|v| v + 1)).map(drop)
+    })?;
     let side = 64.min(d[2]).min(d[3]);
-    let tile = timed(&bytes, |dec| {
+    let tile = timed(path, |dec| {
         dec.decode_region(
             [0, 0, mid[2], mid[3]],
             [
@@ -77,9 +92,9 @@ fn main() -> Result<()> {
         )
         .map(drop)
     })?;
-    let whole = timed(&bytes, |dec| dec.decode_values().map(drop))?;
+    let whole = timed(path, |dec| dec.decode_values().map(drop))?;
     // The local inverse alone: the same view again, its blocks decoded.
-    let again = timed(&bytes, |dec| {
+    let again = timed(path, |dec| {
         let v = |d: &Decoder| {
             d.decode_region(
                 [mid[0], mid[1], 0, 0],
@@ -111,6 +126,7 @@ fn main() -> Result<()> {
         )
     };
     row("first point query", first);
+    row("one sample as a region", sample);
     row("one view (centre)", view);
     row(&format!("{side} x {side} px of every view"), tile);
     row("whole field", whole);
