@@ -220,6 +220,36 @@ pub struct Decoder {
     field: std::sync::OnceLock<LightField>,
 }
 
+/// The coefficients of one channel of a version 2 stream, as a local
+/// inverse reads them, counting the reads (the tile cache's ski rental).
+struct ChannelCoefs<'a> {
+    r: &'a BlockReader,
+    ch: usize,
+    reads: std::cell::Cell<usize>,
+}
+
+impl transform::Coefs<f32> for ChannelCoefs<'_> {
+    fn at(&self, p: [usize; 4]) -> f32 {
+        self.reads.set(self.reads.get() + 1);
+        self.r.coef_f32(self.ch, p)
+    }
+    fn run(&self, p: [usize; 4], out: &mut [f32]) {
+        self.reads.set(self.reads.get() + out.len());
+        self.r.run_f32(self.ch, p, out)
+    }
+}
+
+impl transform::Coefs<i32> for ChannelCoefs<'_> {
+    fn at(&self, p: [usize; 4]) -> i32 {
+        self.reads.set(self.reads.get() + 1);
+        self.r.coef_i32(self.ch, p)
+    }
+    fn run(&self, p: [usize; 4], out: &mut [i32]) {
+        self.reads.set(self.reads.get() + out.len());
+        self.r.run_i32(self.ch, p, out)
+    }
+}
+
 /// Side of a query tile on the pixel axes (one view high and wide on the
 /// camera axes): point queries on a version 2 stream decode the tile that
 /// holds them ([`Decoder::decode_region`]'s local inverse) and keep it.
@@ -811,32 +841,31 @@ impl Decoder {
         let planes: Vec<Result<(P, usize)>> = (0..c)
             .into_par_iter()
             .map(|ch| {
-                let reads = std::cell::Cell::new(0usize);
-                let count = || reads.set(reads.get() + 1);
-                let p = if self.lossless {
-                    let coef = |p: [usize; 4]| {
-                        count();
-                        r.coef_i32(ch, p)
-                    };
-                    P::I(match &disp {
-                        None => transform::eval_region_i32(dims, wav, coef, elo, ehi)?,
-                        Some(m) => {
-                            transform::eval_region_compensated_i32(dims, wav, m, coef, elo, ehi)?
-                        }
-                    })
-                } else {
-                    let coef = |p: [usize; 4]| {
-                        count();
-                        r.coef_f32(ch, p)
-                    };
-                    P::F(match &disp {
-                        None => transform::eval_region(dims, wav, coef, elo, ehi)?,
-                        Some(m) => {
-                            transform::eval_region_compensated(dims, wav, m, coef, elo, ehi)?
-                        }
-                    })
+                let coef = ChannelCoefs {
+                    r,
+                    ch,
+                    reads: std::cell::Cell::new(0),
                 };
-                Ok((p, reads.get()))
+                let p = if self.lossless {
+                    P::I(transform::region_i32(
+                        dims,
+                        wav,
+                        disp.as_ref(),
+                        &coef,
+                        elo,
+                        ehi,
+                    )?)
+                } else {
+                    P::F(transform::region_f32(
+                        dims,
+                        wav,
+                        disp.as_ref(),
+                        &coef,
+                        elo,
+                        ehi,
+                    )?)
+                };
+                Ok((p, coef.reads.get()))
             })
             .collect();
         let planes: Vec<(P, usize)> = planes.into_iter().collect::<Result<_>>()?;

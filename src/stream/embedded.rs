@@ -1314,6 +1314,51 @@ impl BlockReader {
             _ => 0,
         }
     }
+
+    /// Coefficients `pos`, `pos + (0, 0, 0, 1)`, ... of channel `ch` into
+    /// `out` (0 where absent), a block's row at a time: the region reader's
+    /// fill, one block lookup per run instead of per coefficient.
+    pub fn run_f32(&self, ch: usize, pos: [usize; 4], out: &mut [f32]) {
+        self.run(ch, pos, out, |v| match v {
+            Vals::F32(v) => Some(v),
+            Vals::I32(_) => None,
+        })
+    }
+
+    /// [`BlockReader::run_f32`] of a lossless stream.
+    pub fn run_i32(&self, ch: usize, pos: [usize; 4], out: &mut [i32]) {
+        self.run(ch, pos, out, |v| match v {
+            Vals::I32(v) => Some(v),
+            Vals::F32(_) => None,
+        })
+    }
+
+    fn run<T: Copy + Default>(
+        &self,
+        ch: usize,
+        pos: [usize; 4],
+        out: &mut [T],
+        vals: impl Fn(&Vals) -> Option<&Vec<T>>,
+    ) {
+        let mut k = 0;
+        while k < out.len() {
+            let p = [pos[0], pos[1], pos[2], pos[3] + k];
+            let b = self.block_of(ch, p);
+            let (Some(d), Some(_)) = (self.index.descs.get(b), self.vals.get(b)) else {
+                out[k..].fill(T::default());
+                return;
+            };
+            // The block's end on the last axis bounds this piece of the run.
+            let end = (d.lo[3] + d.ext[3]) as usize;
+            let n = end.saturating_sub(p[3]).clamp(1, out.len() - k);
+            let o = self.offset(b, p);
+            match vals(self.block(b)).and_then(|v| v.get(o..o + n)) {
+                Some(src) => out[k..k + n].copy_from_slice(src),
+                None => out[k..k + n].fill(T::default()),
+            }
+            k += n;
+        }
+    }
 }
 
 /// Decodes one block's usable passes.

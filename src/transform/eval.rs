@@ -362,26 +362,77 @@ pub(super) fn list(p: Option<&Plan>, out: &mut List) {
     }
 }
 
+/// Where a local inverse reads its coefficients (the Mallat layout of the
+/// whole transform; a missing one is 0): one at a time, or a run along
+/// the last axis, which a decoder copies out of its code-blocks. Every
+/// closure `Fn([usize; 4]) -> T` is one.
+pub(crate) trait Coefs<T> {
+    /// The coefficient at `p`.
+    fn at(&self, p: [usize; 4]) -> T;
+    /// `out[k] = at([p[0], p[1], p[2], p[3] + k])`.
+    fn run(&self, p: [usize; 4], out: &mut [T]) {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.at([p[0], p[1], p[2], p[3] + k]);
+        }
+    }
+}
+
+impl<T, F: Fn([usize; 4]) -> T> Coefs<T> for F {
+    fn at(&self, p: [usize; 4]) -> T {
+        self(p)
+    }
+}
+
 /// Fills the window `w` of one level in C order of `lists`: low entries
-/// from the coarser level's window `r` (dims `rd`), the others from `coef`.
-pub(super) fn fill<T: Copy>(
+/// from the coarser level's window `r` (dims `rd`), the others from `coef`,
+/// in runs of the last axis.
+pub(super) fn fill<T: Copy + Default>(
     lists: &[List; 4],
     r: &[T],
     rd: [usize; 4],
-    coef: &dyn Fn([usize; 4]) -> T,
+    coef: &dyn Coefs<T>,
     w: &mut Vec<T>,
 ) {
     w.clear();
+    // Runs of the last axis's list: (first entry, length), each with
+    // consecutive global indices and one kind (low from `r` or not).
+    let l3 = &lists[3];
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for (i, e) in l3.iter().enumerate() {
+        match runs.last_mut() {
+            Some((a, n))
+                if l3[*a + *n - 1].0 + 1 == e.0
+                    && l3[*a + *n - 1].1.map(|x| x + 1) == e.1
+                    && l3[*a + *n - 1].1.is_some() == e.1.is_some() =>
+            {
+                *n += 1
+            }
+            // Detail entries: consecutive global indices suffice.
+            Some((a, n))
+                if e.1.is_none() && l3[*a + *n - 1].1.is_none() && l3[*a + *n - 1].0 + 1 == e.0 =>
+            {
+                *n += 1
+            }
+            _ => runs.push((i, 1)),
+        }
+    }
     for &(g0, l0) in &lists[0] {
         for &(g1, l1) in &lists[1] {
             for &(g2, l2) in &lists[2] {
-                for &(g3, l3) in &lists[3] {
-                    w.push(match (l0, l1, l2, l3) {
-                        (Some(a), Some(b), Some(c), Some(d)) => {
-                            r[((a * rd[1] + b) * rd[2] + c) * rd[3] + d]
+                let low = match (l0, l1, l2) {
+                    (Some(a), Some(b), Some(c)) => Some(((a * rd[1] + b) * rd[2] + c) * rd[3]),
+                    _ => None,
+                };
+                for &(a, n) in &runs {
+                    let (g3, l) = l3[a];
+                    match (low, l) {
+                        (Some(o), Some(d)) => w.extend_from_slice(&r[o + d..o + d + n]),
+                        _ => {
+                            let at = w.len();
+                            w.resize(at + n, T::default());
+                            coef.run([g0, g1, g2, g3], &mut w[at..]);
                         }
-                        _ => coef([g0, g1, g2, g3]),
-                    });
+                    }
                 }
             }
         }
@@ -393,7 +444,7 @@ pub(super) fn fill<T: Copy>(
 pub(super) fn eval_box<T: Sample>(
     dims: [usize; 4],
     wav: [Wavelet; 4],
-    coef: &dyn Fn([usize; 4]) -> T,
+    coef: &dyn Coefs<T>,
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Vec<T> {
@@ -415,7 +466,7 @@ pub(super) fn eval_box<T: Sample>(
     }
     debug_assert_eq!(m, low_dims(dims, nl));
     // The coarsest low block is the single DC coefficient.
-    let mut r = vec![coef([0; 4])];
+    let mut r = vec![coef.at([0; 4])];
     let mut rd = [1usize; 4];
     let mut w: Vec<T> = Vec::new();
     let mut sc = Scratch::default();

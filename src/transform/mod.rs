@@ -89,6 +89,7 @@
 mod compensate;
 pub use compensate::DisparityMap;
 mod eval;
+pub(crate) use eval::Coefs;
 mod haar;
 mod lifting;
 mod pyramid;
@@ -438,6 +439,46 @@ pub fn eval_region_compensated(
     check_box(dims, lo, hi)?;
     check_compensated(dims, wavelets, map)?;
     Ok(window::eval_box::<f32>(dims, wavelets, map, &coef, lo, hi))
+}
+
+/// [`eval_region`] or [`eval_region_compensated`] (with `map`) over any
+/// [`Coefs`]: the decoder's, which copies runs out of its code-blocks.
+pub(crate) fn region_f32(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: Option<&DisparityMap>,
+    coef: &dyn Coefs<f32>,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<f32>> {
+    check_box(dims, lo, hi)?;
+    Ok(match map {
+        None => eval::eval_box::<f32>(dims, wavelets, coef, lo, hi),
+        Some(m) => {
+            check_compensated(dims, wavelets, m)?;
+            window::eval_box::<f32>(dims, wavelets, m, coef, lo, hi)
+        }
+    })
+}
+
+/// Integer form of [`region_f32`].
+pub(crate) fn region_i32(
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: Option<&DisparityMap>,
+    coef: &dyn Coefs<i32>,
+    lo: [usize; 4],
+    hi: [usize; 4],
+) -> Result<Vec<i32>> {
+    check_integer(wavelets)?;
+    check_box(dims, lo, hi)?;
+    Ok(match map {
+        None => eval::eval_box::<i32>(dims, wavelets, coef, lo, hi),
+        Some(m) => {
+            check_compensated(dims, wavelets, m)?;
+            window::eval_box::<i32>(dims, wavelets, m, coef, lo, hi)
+        }
+    })
 }
 
 /// Integer form of [`eval_region_compensated`]; bit-identical to

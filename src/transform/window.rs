@@ -213,6 +213,21 @@ fn crop_pixels<T: Copy + Default>(
     wd[3] = wi;
 }
 
+/// The coefficients of camera-coefficient view `g` as a field of one view.
+struct ViewCoefs<'a, T> {
+    coef: &'a dyn eval::Coefs<T>,
+    g: [usize; 2],
+}
+
+impl<T> eval::Coefs<T> for ViewCoefs<'_, T> {
+    fn at(&self, p: [usize; 4]) -> T {
+        self.coef.at([self.g[0], self.g[1], p[2], p[3]])
+    }
+    fn run(&self, p: [usize; 4], out: &mut [T]) {
+        self.coef.run([self.g[0], self.g[1], p[2], p[3]], out)
+    }
+}
+
 /// Values of [`super::inverse_f32_compensated`] (or the i32 form) on the
 /// box `[lo, hi)`, in C order; the box must be non-empty and inside `dims`
 /// and the map valid (checked by the callers).
@@ -220,7 +235,7 @@ pub(super) fn eval_box<T: Sample>(
     dims: [usize; 4],
     wav: [Wavelet; 4],
     map: &DisparityMap,
-    coef: &dyn Fn([usize; 4]) -> T,
+    coef: &dyn eval::Coefs<T>,
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Vec<T> {
@@ -234,7 +249,7 @@ pub(super) fn eval_box<T: Sample>(
         // The 2D pyramid of camera-coefficient view (g0, g1) on a pixel box.
         let view = |g0: usize, g1: usize, px: [Span; 2]| {
             let vd = [1, 1, dims[2], dims[3]];
-            let c = |p: [usize; 4]| coef([g0, g1, p[2], p[3]]);
+            let c = ViewCoefs { coef, g: [g0, g1] };
             eval::eval_box::<T>(
                 vd,
                 wav,
@@ -278,7 +293,7 @@ pub(super) fn eval_box<T: Sample>(
         return r.map(|x| x.0).unwrap_or_default();
     }
     // The coarsest low block is the single DC coefficient.
-    let mut r = vec![coef([0; 4])];
+    let mut r = vec![coef.at([0; 4])];
     let mut rd = [1usize; 4];
     for lv in plans.iter().rev() {
         list(lv.cam[0].as_ref().map(|c| &c.plan), &mut lists[0]);
