@@ -228,25 +228,14 @@ struct ChannelCoefs<'a> {
     reads: std::cell::Cell<usize>,
 }
 
-impl transform::Coefs<f32> for ChannelCoefs<'_> {
-    fn at(&self, p: [usize; 4]) -> f32 {
+impl<T: crate::stream::embedded::BlockValue> transform::Coefs<T> for ChannelCoefs<'_> {
+    fn at(&self, p: [usize; 4]) -> T {
         self.reads.set(self.reads.get() + 1);
-        self.r.coef_f32(self.ch, p)
+        self.r.coef(self.ch, p)
     }
-    fn run(&self, p: [usize; 4], out: &mut [f32]) {
+    fn run(&self, p: [usize; 4], out: &mut [T]) {
         self.reads.set(self.reads.get() + out.len());
-        self.r.run_f32(self.ch, p, out)
-    }
-}
-
-impl transform::Coefs<i32> for ChannelCoefs<'_> {
-    fn at(&self, p: [usize; 4]) -> i32 {
-        self.reads.set(self.reads.get() + 1);
-        self.r.coef_i32(self.ch, p)
-    }
-    fn run(&self, p: [usize; 4], out: &mut [i32]) {
-        self.reads.set(self.reads.get() + out.len());
-        self.r.run_i32(self.ch, p, out)
+        self.r.run(self.ch, p, out)
     }
 }
 

@@ -6,7 +6,6 @@ use crate::field::{Geometry, LightField, RaySource};
 use crate::stream::header::Header;
 use crate::stream::lazy::{LazyDecoder, LazyOptions};
 use crate::stream::mmap::MappedFile;
-use crate::transform::Wavelet;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -53,8 +52,7 @@ pub fn open(path: impl AsRef<Path>) -> Result<Opened> {
 pub fn open_with(path: impl AsRef<Path>, opts: DecodeOptions) -> Result<Opened> {
     let map = MappedFile::open(path.as_ref())?;
     let h = Header::parse(map.bytes(), &opts.limits)?;
-    let chunked = !h.embedded() && h.layers <= 1 && h.wavelets == [Wavelet::Haar; 2];
-    if chunked && !opts.salvage {
+    if h.chain_readable() && !opts.salvage {
         let lazy = LazyOptions {
             limits: opts.limits,
             ..LazyOptions::default()

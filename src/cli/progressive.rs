@@ -146,7 +146,7 @@ impl<'a> Opened<'a> {
             let d = Decoder::with_options(bytes, opts)?;
             let f = d.decode_field()?;
             Ok(Opened::Field(Box::new(d), Box::new(f)))
-        } else if h.layers > 1 || salvage {
+        } else if !h.chain_readable() || salvage {
             Ok(Opened::Memory(Box::new(Decoder::with_options(
                 bytes, opts,
             )?)))
@@ -750,7 +750,7 @@ fn read_stdin(r: impl Read, limit: Option<u64>, incremental: bool) -> Result<Inp
         match Header::parse(&kept, &Limits::default()) {
             // Quality layers (lfw §4.4): no incremental point queries
             // either; the in-memory decoder gets the whole stream.
-            Ok(h) if is_haar(&h) && h.layers == 1 => break,
+            Ok(h) if h.chain_readable() => break,
             Ok(_) => {
                 let rest = read_stream_body(&mut r, kept.len() as u64)?;
                 kept.extend_from_slice(&rest);

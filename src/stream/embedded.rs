@@ -1143,7 +1143,7 @@ pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result
 }
 
 /// Decoded values of one code-block.
-enum Vals {
+pub(crate) enum Vals {
     F32(Vec<f32>),
     I32(Vec<i32>),
 }
@@ -1281,15 +1281,6 @@ impl BlockReader {
         })
     }
 
-    /// Decodes the blocks `list` (block numbers) in parallel.
-    pub fn prefetch(&self, list: &[usize]) {
-        list.par_iter().for_each(|&b| {
-            if b < self.vals.len() {
-                self.block(b);
-            }
-        });
-    }
-
     fn offset(&self, b: usize, pos: [usize; 4]) -> usize {
         let d = &self.index.descs[b];
         let e = d.ext.map(|v| v as usize);
@@ -1297,49 +1288,21 @@ impl BlockReader {
         ((r[0] * e[1] + r[1]) * e[2] + r[2]) * e[3] + r[3]
     }
 
-    /// Coefficient `pos` of channel `ch` of a lossy stream (0 when absent).
-    pub fn coef_f32(&self, ch: usize, pos: [usize; 4]) -> f32 {
+    /// Coefficient `pos` of channel `ch` (0 when absent): f32 of a lossy
+    /// stream, i32 of a lossless one.
+    pub(crate) fn coef<T: BlockValue>(&self, ch: usize, pos: [usize; 4]) -> T {
         let b = self.block_of(ch, pos);
-        match self.vals.get(b).map(|_| self.block(b)) {
-            Some(Vals::F32(v)) => v.get(self.offset(b, pos)).copied().unwrap_or(0.0),
-            _ => 0.0,
-        }
-    }
-
-    /// Coefficient `pos` of channel `ch` of a lossless stream (0 when absent).
-    pub fn coef_i32(&self, ch: usize, pos: [usize; 4]) -> i32 {
-        let b = self.block_of(ch, pos);
-        match self.vals.get(b).map(|_| self.block(b)) {
-            Some(Vals::I32(v)) => v.get(self.offset(b, pos)).copied().unwrap_or(0),
-            _ => 0,
-        }
+        self.vals
+            .get(b)
+            .and_then(|_| T::of(self.block(b)))
+            .and_then(|v| v.get(self.offset(b, pos)).copied())
+            .unwrap_or_default()
     }
 
     /// Coefficients `pos`, `pos + (0, 0, 0, 1)`, ... of channel `ch` into
     /// `out` (0 where absent), a block's row at a time: the region reader's
     /// fill, one block lookup per run instead of per coefficient.
-    pub fn run_f32(&self, ch: usize, pos: [usize; 4], out: &mut [f32]) {
-        self.run(ch, pos, out, |v| match v {
-            Vals::F32(v) => Some(v),
-            Vals::I32(_) => None,
-        })
-    }
-
-    /// [`BlockReader::run_f32`] of a lossless stream.
-    pub fn run_i32(&self, ch: usize, pos: [usize; 4], out: &mut [i32]) {
-        self.run(ch, pos, out, |v| match v {
-            Vals::I32(v) => Some(v),
-            Vals::F32(_) => None,
-        })
-    }
-
-    fn run<T: Copy + Default>(
-        &self,
-        ch: usize,
-        pos: [usize; 4],
-        out: &mut [T],
-        vals: impl Fn(&Vals) -> Option<&Vec<T>>,
-    ) {
+    pub(crate) fn run<T: BlockValue>(&self, ch: usize, pos: [usize; 4], out: &mut [T]) {
         let mut k = 0;
         while k < out.len() {
             let p = [pos[0], pos[1], pos[2], pos[3] + k];
@@ -1352,11 +1315,36 @@ impl BlockReader {
             let end = (d.lo[3] + d.ext[3]) as usize;
             let n = end.saturating_sub(p[3]).clamp(1, out.len() - k);
             let o = self.offset(b, p);
-            match vals(self.block(b)).and_then(|v| v.get(o..o + n)) {
+            match T::of(self.block(b)).and_then(|v| v.get(o..o + n)) {
                 Some(src) => out[k..k + n].copy_from_slice(src),
                 None => out[k..k + n].fill(T::default()),
             }
             k += n;
+        }
+    }
+}
+
+/// The value types of decoded blocks: f32 (lossy streams) and i32
+/// (lossless ones).
+pub(crate) trait BlockValue: Copy + Default {
+    /// The values of a block decoded as this type, if it was.
+    fn of(v: &Vals) -> Option<&[Self]>;
+}
+
+impl BlockValue for f32 {
+    fn of(v: &Vals) -> Option<&[f32]> {
+        match v {
+            Vals::F32(v) => Some(v),
+            Vals::I32(_) => None,
+        }
+    }
+}
+
+impl BlockValue for i32 {
+    fn of(v: &Vals) -> Option<&[i32]> {
+        match v {
+            Vals::I32(v) => Some(v),
+            Vals::F32(_) => None,
         }
     }
 }

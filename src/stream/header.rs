@@ -155,6 +155,13 @@ impl Header {
         self.coder == Coder::Embedded
     }
 
+    /// Whether every sample is one chain of nodes (lfw §6.2): a
+    /// single-layer version 1 Haar tree, what the chunk-lazy, memory-mapped
+    /// and incremental readers walk.
+    pub fn chain_readable(&self) -> bool {
+        !self.embedded() && self.layers <= 1 && self.wavelets == [Wavelet::Haar; 2]
+    }
+
     /// The wavelet per axis, as the transform takes it.
     pub fn axis_wavelets(&self) -> [Wavelet; 4] {
         let [a, b] = self.wavelets;

@@ -394,28 +394,11 @@ pub(super) fn fill<T: Copy + Default>(
     w: &mut Vec<T>,
 ) {
     w.clear();
-    // Runs of the last axis's list: (first entry, length), each with
-    // consecutive global indices and one kind (low from `r` or not).
+    // A [`list`] is a run of low entries, then a run of details, each with
+    // consecutive indices: the last axis is read in those two runs.
     let l3 = &lists[3];
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    for (i, e) in l3.iter().enumerate() {
-        match runs.last_mut() {
-            Some((a, n))
-                if l3[*a + *n - 1].0 + 1 == e.0
-                    && l3[*a + *n - 1].1.map(|x| x + 1) == e.1
-                    && l3[*a + *n - 1].1.is_some() == e.1.is_some() =>
-            {
-                *n += 1
-            }
-            // Detail entries: consecutive global indices suffice.
-            Some((a, n))
-                if e.1.is_none() && l3[*a + *n - 1].1.is_none() && l3[*a + *n - 1].0 + 1 == e.0 =>
-            {
-                *n += 1
-            }
-            _ => runs.push((i, 1)),
-        }
-    }
+    let split = l3.iter().position(|e| e.1.is_none()).unwrap_or(l3.len());
+    let runs = [(0, split), (split, l3.len() - split)];
     for &(g0, l0) in &lists[0] {
         for &(g1, l1) in &lists[1] {
             for &(g2, l2) in &lists[2] {
@@ -423,7 +406,7 @@ pub(super) fn fill<T: Copy + Default>(
                     (Some(a), Some(b), Some(c)) => Some(((a * rd[1] + b) * rd[2] + c) * rd[3]),
                     _ => None,
                 };
-                for &(a, n) in &runs {
+                for &(a, n) in runs.iter().filter(|r| r.1 > 0) {
                     let (g3, l) = l3[a];
                     match (low, l) {
                         (Some(o), Some(d)) => w.extend_from_slice(&r[o + d..o + d + n]),

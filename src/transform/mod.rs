@@ -404,8 +404,7 @@ pub fn eval_region(
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Result<Vec<f32>> {
-    check_box(dims, lo, hi)?;
-    Ok(eval::eval_box::<f32>(dims, wavelets, &coef, lo, hi))
+    region_f32(dims, wavelets, None, &coef, lo, hi)
 }
 
 /// Integer form of [`eval_region`]; bit-identical to [`inverse_i32`].
@@ -416,9 +415,7 @@ pub fn eval_region_i32(
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Result<Vec<i32>> {
-    check_integer(wavelets)?;
-    check_box(dims, lo, hi)?;
-    Ok(eval::eval_box::<i32>(dims, wavelets, &coef, lo, hi))
+    region_i32(dims, wavelets, None, &coef, lo, hi)
 }
 
 /// The values [`inverse_f32_compensated`] would produce on the box
@@ -436,13 +433,12 @@ pub fn eval_region_compensated(
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Result<Vec<f32>> {
-    check_box(dims, lo, hi)?;
-    check_compensated(dims, wavelets, map)?;
-    Ok(window::eval_box::<f32>(dims, wavelets, map, &coef, lo, hi))
+    region_f32(dims, wavelets, Some(map), &coef, lo, hi)
 }
 
 /// [`eval_region`] or [`eval_region_compensated`] (with `map`) over any
-/// [`Coefs`]: the decoder's, which copies runs out of its code-blocks.
+/// [`Coefs`] (the decoder's copies runs out of its code-blocks): where the
+/// public region functions land.
 pub(crate) fn region_f32(
     dims: [usize; 4],
     wavelets: [Wavelet; 4],
@@ -491,10 +487,7 @@ pub fn eval_region_compensated_i32(
     lo: [usize; 4],
     hi: [usize; 4],
 ) -> Result<Vec<i32>> {
-    check_integer(wavelets)?;
-    check_box(dims, lo, hi)?;
-    check_compensated(dims, wavelets, map)?;
-    Ok(window::eval_box::<i32>(dims, wavelets, map, &coef, lo, hi))
+    region_i32(dims, wavelets, Some(map), &coef, lo, hi)
 }
 
 #[cfg(test)]
