@@ -410,6 +410,7 @@ fn compensated(args: &[String]) -> lfw::Result<()> {
             cols: cols as usize,
             px: [px(0), px(7)],
             camera_first,
+            sides: [Vec::new(), Vec::new()],
         };
         let wf = [Cdf53, Cdf53, Cdf97, Cdf97];
         let wi = [Cdf53, Cdf53, Cdf53, Cdf53];

@@ -245,6 +245,131 @@ pub fn subband_weights(dims: [usize; 4], wavelets: [Wavelet; 2]) -> Vec<[f32; 16
     out
 }
 
+/// One weight table of [`PositionWeights`] and the band level of every
+/// position along each axis (`usize::MAX` for the last low one).
+struct WeightTable {
+    wt: std::sync::Arc<Vec<[f32; 16]>>,
+    lev: [Vec<usize>; 4],
+}
+
+impl WeightTable {
+    fn new(dims: [usize; 4], wavelets: [Wavelet; 2]) -> crate::Result<WeightTable> {
+        let wt = cached_subband_weights(dims, wavelets)?;
+        let levels = wt.len().saturating_sub(1);
+        let lev = std::array::from_fn(|k| {
+            let mut v = vec![usize::MAX; dims[k]];
+            for l in 1..=levels {
+                let (lo, hi) = (
+                    crate::transform::low_dims(dims, l)[k],
+                    crate::transform::low_dims(dims, l - 1)[k],
+                );
+                v[lo..hi].iter_mut().for_each(|x| *x = l);
+            }
+            v
+        });
+        Ok(WeightTable { wt, lev })
+    }
+
+    /// The weight of position `p` (an axis of one sample reads index 0).
+    fn at(&self, p: [usize; 4]) -> f32 {
+        let a: [usize; 4] =
+            std::array::from_fn(|k| self.lev[k].get(p[k]).copied().unwrap_or(usize::MAX));
+        let m = a.iter().copied().min().unwrap_or(usize::MAX);
+        let levels = self.wt.len().saturating_sub(1);
+        if m == usize::MAX {
+            return self.wt[levels][0];
+        }
+        let s = (0..4).fold(0usize, |s, k| s | usize::from(a[k] == m) << (3 - k));
+        self.wt[m][s]
+    }
+}
+
+/// The subband weight of every position of a plane (lfw §3.3): of its
+/// level and subband in the 4D pyramid, or, for the camera-first order
+/// with separable weights (lfw §3.6), the product of its weight in the 2D
+/// pyramid of the camera axes and in that of the pixel axes, which is
+/// what its synthesis norm is there.
+pub struct PositionWeights {
+    dims: [usize; 4],
+    /// The 4D table, or the camera table then the pixel table.
+    tables: Vec<WeightTable>,
+}
+
+impl PositionWeights {
+    /// The weights of a plane of `dims`; `separable` for the camera-first
+    /// order's.
+    pub fn new(
+        dims: [usize; 4],
+        wavelets: [Wavelet; 2],
+        separable: bool,
+    ) -> crate::Result<PositionWeights> {
+        let tables = if separable {
+            vec![
+                WeightTable::new([dims[0], dims[1], 1, 1], wavelets)?,
+                WeightTable::new([1, 1, dims[2], dims[3]], wavelets)?,
+            ]
+        } else {
+            vec![WeightTable::new(dims, wavelets)?]
+        };
+        Ok(PositionWeights { dims, tables })
+    }
+
+    /// The weight of position `p`.
+    pub fn at(&self, p: [usize; 4]) -> f32 {
+        match &self.tables[..] {
+            [t] => t.at(p),
+            [c, q] => c.at([p[0], p[1], 0, 0]) * q.at([0, 0, p[2], p[3]]),
+            _ => 1.0,
+        }
+    }
+
+    /// Multiplies every coefficient of `plane` (the Mallat layout of the
+    /// dims) by its weight, so that one step per channel quantises it with
+    /// the step `Δ_c / w`.
+    pub fn apply(&self, plane: &mut [f32]) {
+        use rayon::prelude::*;
+        let d = self.dims;
+        let img = d[2] * d[3];
+        if img == 0 {
+            return;
+        }
+        match &self.tables[..] {
+            [c, q] => {
+                let pix: Vec<f32> = (0..img).map(|j| q.at([0, 0, j / d[3], j % d[3]])).collect();
+                plane.par_chunks_mut(img).enumerate().for_each(|(v, view)| {
+                    let f = c.at([v / d[1], v % d[1], 0, 0]);
+                    for (x, &w) in view.iter_mut().zip(&pix) {
+                        *x *= f * w;
+                    }
+                });
+            }
+            [t] => {
+                let levels = t.wt.len().saturating_sub(1);
+                let lev = &t.lev;
+                plane.par_chunks_mut(img).enumerate().for_each(|(v, view)| {
+                    let (a, b) = (lev[0][v / d[1]], lev[1][v % d[1]]);
+                    for (row, &c) in view.chunks_exact_mut(d[3]).zip(&lev[2]) {
+                        let m3 = a.min(b).min(c);
+                        for (x, &e) in row.iter_mut().zip(&lev[3]) {
+                            let m = m3.min(e);
+                            *x *= if m == usize::MAX {
+                                t.wt[levels][0]
+                            } else {
+                                let s = ((a == m) as usize) << 3
+                                    | ((b == m) as usize) << 2
+                                    | ((c == m) as usize) << 1
+                                    | (e == m) as usize;
+                                t.wt[m][s]
+                            };
+                        }
+                    }
+                });
+            }
+            _ => {}
+        }
+    }
+}
+
 /// [`subband_weights`] of the last few layouts asked for (a decoder asks
 /// once per chunk). The computation holds a line as long as the longest
 /// axis (8 bytes a sample): dims from a stream header are checked against
@@ -458,6 +583,54 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn weights_shape_noise_flat_in_each_order() {
+        // Noise of variance 1 / w^2 at each position (what one step does to
+        // weighted coefficients), inverse transformed, comes out at about
+        // unit power per sample when the weights are the synthesis norms:
+        // then one step means one distortion in either order.
+        use crate::transform::{inverse_f32_compensated, DisparityMap};
+        let dims = [9, 9, 32, 32];
+        let w = [Wavelet::Cdf53, Wavelet::Cdf97];
+        let axis_w = [w[0], w[0], w[1], w[1]];
+        let n: usize = dims.iter().product();
+        let mut seed = 11u64;
+        let noise: Vec<f32> = (0..n)
+            .map(|_| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                // Uniform on [-sqrt 3, sqrt 3]: variance 1.
+                ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 2.0 * 3f32.sqrt()
+            })
+            .collect();
+        let power = |camera_first: bool, separable: bool| {
+            let pw = PositionWeights::new(dims, w, separable).unwrap();
+            let mut x = noise.clone();
+            for (i, v) in x.iter_mut().enumerate() {
+                let p = [
+                    i / (dims[1] * dims[2] * dims[3]),
+                    (i / (dims[2] * dims[3])) % dims[1],
+                    (i / dims[3]) % dims[2],
+                    i % dims[3],
+                ];
+                *v /= pw.at(p);
+            }
+            let map = DisparityMap {
+                camera_first,
+                ..DisparityMap::uniform(dims, [0.0, 0.0])
+            };
+            inverse_f32_compensated(&mut x, dims, axis_w, &map).unwrap();
+            x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n as f64
+        };
+        let (four, sep, wrong) = (power(false, false), power(true, true), power(true, false));
+        eprintln!("noise power: 4D {four:.3}, camera first {sep:.3}, camera first with 4D weights {wrong:.3}");
+        assert!((four - 1.0).abs() < 0.1, "4D pyramid: {four}");
+        assert!((sep - 1.0).abs() < 0.1, "camera first: {sep}");
+        assert!(
+            (wrong - 1.0).abs() > 2.0 * (sep - 1.0).abs(),
+            "the 4D weights on the camera-first order: {wrong}"
+        );
     }
 
     #[test]

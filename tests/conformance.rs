@@ -764,3 +764,135 @@ fn version_2_vectors_decode_as_recorded() {
         }
     }
 }
+
+fn dir_v2_1() -> PathBuf {
+    dir().join("v2.1")
+}
+
+/// A textured background at disparity 1 behind a textured square moving
+/// by `+4` px per view step on both camera axes: occlusions at its edges.
+fn occluded(dims: [usize; 4]) -> LightField {
+    let [n1, n2, h, w] = dims;
+    let mut v = Vec::with_capacity(n1 * n2 * h * w);
+    for i1 in 0..n1 {
+        for i2 in 0..n2 {
+            for y in 0..h {
+                for x in 0..w {
+                    let (y0, x0) = (8 + 4 * i1, 12 + 4 * i2);
+                    let fg = (y0..y0 + 14).contains(&y) && (x0..x0 + 16).contains(&x);
+                    let (yy, xx, a) = if fg {
+                        ((y - 4 * i1) as f64, (x - 4 * i2) as f64, 1.3)
+                    } else {
+                        ((y - i1) as f64, (x - i2) as f64, 0.35)
+                    };
+                    let t = 128.0 + 70.0 * (a * yy).sin() * (0.5 * a * xx + 0.4).cos();
+                    v.push(t.round().clamp(0.0, 255.0) as u8);
+                }
+            }
+        }
+    }
+    LightField::new(dims, 1, Samples::U8(v)).unwrap()
+}
+
+/// Writes the version 2.1 vectors (lfw §3.6: separable camera-first
+/// weights, one-sided blocks) and their manifest, apart from the 2.0 ones.
+fn bless_v2_1() {
+    let d = dir_v2_1();
+    std::fs::create_dir_all(&d).unwrap();
+    let best = EncodeOptions::default().wavelets;
+    let sources: Vec<(&str, &str, LightField, Rate)> = vec![
+        (
+            "v2.1-camera-first",
+            "u8 grey 4x3x16x24, one plane at 0.75 px per view step: one disparity, camera first with separable weights (byte 63 = 13), quality 40",
+            two_depths([4, 3, 16, 24], 16, 0.75, 0.75),
+            Rate::Quality(40),
+        ),
+        (
+            "v2.1-occlusion",
+            "u8 grey 3x3x48x64, a square at +4 px per view step over a background at +1: a disparity map with one-sided blocks (minor 1), quality 90",
+            occluded([3, 3, 48, 64]),
+            Rate::Quality(90),
+        ),
+    ];
+    let mut entries = Vec::new();
+    for (name, what, field, rate) in sources {
+        let e = encode(
+            &field,
+            &EncodeOptions {
+                rate,
+                wavelets: best,
+                ..EncodeOptions::default()
+            },
+        )
+        .unwrap();
+        let bytes = e.bytes;
+        let dec = Decoder::new(&bytes).unwrap();
+        let file = format!("{name}.lfw");
+        std::fs::write(d.join(&file), &bytes).unwrap();
+        let h = dec.header();
+        entries.push(json!({
+            "file": file,
+            "what": what,
+            "bytes": bytes.len(),
+            "file_sha256": file_sha256(&bytes),
+            "version_minor": h.version_minor,
+            "byte_63": bytes[63],
+            "complete": true,
+            "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+        }));
+    }
+    let manifest = json!({
+        "format": "lfw 2.1 (formats/lfw.md §3.6, §9)",
+        "decoded_crc32": "as in ../manifest.json",
+        "vectors": entries,
+    });
+    std::fs::write(
+        d.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
+    )
+    .unwrap();
+}
+
+#[test]
+fn version_2_1_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2_1").is_some() {
+        bless_v2_1();
+        eprintln!("LFW_BLESS_V2_1: regenerated {}", dir_v2_1().display());
+    }
+    let text = std::fs::read_to_string(dir_v2_1().join("manifest.json"))
+        .expect("formats/vectors/v2.1/manifest.json");
+    let m: Value = serde_json::from_str(&text).unwrap();
+    let vectors = m["vectors"].as_array().unwrap();
+    assert_eq!(vectors.len(), 2);
+    for v in vectors {
+        let file = v["file"].as_str().unwrap();
+        let bytes = std::fs::read(dir_v2_1().join(file)).unwrap();
+        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
+        assert!(
+            is_recorded_file(v, &bytes),
+            "{file}: the file itself changed"
+        );
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        assert_eq!(h.version_major(), 2, "{file}");
+        assert_eq!(
+            u64::from(h.version_minor),
+            v["version_minor"].as_u64().unwrap()
+        );
+        assert_eq!(u64::from(bytes[63]), v["byte_63"].as_u64().unwrap());
+        let sided = h
+            .disparity_map
+            .as_ref()
+            .is_some_and(|m| m.sides.iter().any(|s| !s.is_empty()));
+        if file.contains("camera-first") {
+            assert!(h.camera_first && h.separable_weights, "{file}");
+        } else {
+            assert!(sided && h.version_minor == 1, "{file}: one-sided blocks");
+        }
+        assert_eq!(
+            decoded_crc(&dec.decode_field().unwrap()),
+            v["decoded_crc32"].as_str().unwrap(),
+            "{file}"
+        );
+    }
+}

@@ -165,8 +165,11 @@ fn header_mismatches_are_errors() {
     // = 1) with this lossy stream's 9/7 pixel axes and BT.601 colour.
     assert!(Decoder::new(&patch(&comp.bytes, 36, 0)).is_err());
     assert!(Decoder::new(&patch(&comp.bytes, 35, 1)).is_err());
-    // The other decomposition order (bit 2) decodes to something else.
-    let other = patch(&comp.bytes, 63, comp.bytes[63] ^ 4);
+    // Separable weights (bit 3) without the camera-first order.
+    assert!(comp.bytes[63] & 12 == 12);
+    assert!(Decoder::new(&patch(&comp.bytes, 63, comp.bytes[63] ^ 4)).is_err());
+    // The other decomposition order (bits 2 and 3) decodes to something else.
+    let other = patch(&comp.bytes, 63, comp.bytes[63] ^ 12);
     let o = Decoder::new(&other).unwrap().decode_values().unwrap();
     let a0 = Decoder::new(&comp.bytes).unwrap().decode_values().unwrap();
     assert!(a0.iter().zip(&o).any(|(x, y)| (x - y).abs() > 1.0));
@@ -247,10 +250,11 @@ fn a_disparity_map_follows_the_depths_and_pays() {
         (m.rows, m.cols),
         (64usize.div_ceil(m.block), 64usize.div_ceil(m.block))
     );
+    let sided = m.sides.iter().any(|v| !v.is_empty());
     assert_eq!(
         (h.version_major(), h.version_minor),
-        (2, 0),
-        "a 2.0 stream carries the 1.2 features"
+        (2, u16::from(sided)),
+        "a 2.0 stream carries the 1.2 features; one-sided blocks make it 2.1"
     );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
     // Blocks wholly in one plane (the seam is at row 32) carry its
@@ -342,7 +346,8 @@ fn a_corrupt_disparity_map_is_an_error() {
 /// On the Lytro capture (uniform disparity) the encoder picks the
 /// camera-first order, which codes it far better than the 4D pyramid did
 /// (session 3: 0.0937 bpp at 34.3 dB PSNR-YUV with the pyramid at step 32;
-/// camera first 0.0723 bpp at 40.1 dB).
+/// camera first 0.0723 bpp at 40.1 dB; with separable weights 40.9 dB at
+/// that rate).
 #[test]
 fn lytro_codes_camera_first() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/lytro-flowers1");
@@ -351,9 +356,16 @@ fn lytro_codes_camera_first() {
         return;
     }
     let lf = lfw::field::open(dir.to_str().unwrap()).unwrap();
-    let enc = encode(&lf, &opts(32.0, None)).unwrap();
+    let enc = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Bpp(0.0723),
+            ..opts(32.0, None)
+        },
+    )
+    .unwrap();
     let h = Header::parse(&enc.bytes, &Limits::default()).unwrap();
-    assert!(h.camera_first && h.compensated());
+    assert!(h.camera_first && h.separable_weights && h.compensated());
     let y = lfw::metrics::compare(
         &lf,
         &Decoder::new(&enc.bytes).unwrap().decode_field().unwrap(),
@@ -362,7 +374,7 @@ fn lytro_codes_camera_first() {
     .psnr_yuv
     .unwrap();
     let bpp = enc.stats.bpp;
-    assert!(bpp < 0.08 && y > 39.5, "{bpp} bpp at {y} dB");
+    assert!(bpp < 0.0731 && y > 40.5, "{bpp} bpp at {y} dB");
 }
 
 /// Lossless mode compensates with the reversible 5/3 (lfw §3.6): bit-exact,
@@ -415,4 +427,163 @@ fn map_search_on_small_views_is_safe() {
         let e = encode(&lf, &opts(2.0, None)).unwrap();
         assert!(Decoder::new(&e.bytes).unwrap().decode_values().is_ok());
     }
+}
+
+/// A textured background at disparity 0 behind a square moving `+4` px per
+/// view step along `d2` (camera axis `x2`), drawn by plain geometry: view
+/// `i2` shows the square at columns `16 + 4 i2 .. 32 + 4 i2`, rows 16..32.
+fn occluder(dims: [usize; 4]) -> Vec<f32> {
+    let [n1, n2, h, w] = dims;
+    let mut v = Vec::with_capacity(n1 * n2 * h * w);
+    for _ in 0..n1 {
+        for i2 in 0..n2 {
+            for y in 0..h {
+                for x in 0..w {
+                    let x0 = 16 + 4 * i2;
+                    let fg = (16..32).contains(&y) && (x0..x0 + 16).contains(&x);
+                    v.push(if fg {
+                        texture(y as f64 + 40.0, (x - 4 * i2) as f64 * 1.7, 1) as f32
+                    } else {
+                        texture(y as f64, x as f64, 0) as f32
+                    });
+                }
+            }
+        }
+    }
+    v
+}
+
+/// Where one neighbour view does not see what a block of the predicted
+/// view shows, the block is predicted from the other alone (lfw §3.6): the
+/// background strip the square uncovers on its left is hidden in the lower
+/// view and seen in the higher, the strip it covers on its right the reverse.
+#[test]
+fn one_sided_blocks_follow_an_occluding_edge() {
+    use lfw::transform::{DisparityMap, Side};
+    let dims = [1, 3, 48, 64];
+    let plane = occluder(dims);
+    let (rows, cols) = (12, 16);
+    let map = DisparityMap {
+        block: 4,
+        rows,
+        cols,
+        px: [vec![0.0; rows * cols], vec![0.0; rows * cols]],
+        camera_first: false,
+        sides: [Vec::new(), Vec::new()],
+    };
+    let sides = lfw::transform::shear::estimate_sides(&plane, dims, &map, 0.9);
+    assert!(sides[0].is_empty(), "one view on x1: nothing to choose");
+    let s = &sides[1];
+    assert_eq!(s.len(), rows * cols);
+    // View 1 shows the square at columns 20..36: background columns 16..20
+    // (block column 4) are under the square in view 0 and clear in view 2;
+    // columns 36..40 (block column 9) the other way round.
+    for r in 4..8 {
+        assert_eq!(s[r * cols + 4], Side::Higher, "row {r} left strip");
+        assert_eq!(s[r * cols + 9], Side::Lower, "row {r} right strip");
+    }
+    // Rows the square never reaches see the same background in all views.
+    for r in (0..4).chain(8..rows) {
+        for c in 0..cols {
+            assert_eq!(s[r * cols + c], Side::Both, "block {r},{c}");
+        }
+    }
+}
+
+/// One-sided blocks travel in the map's header extension: they round-trip,
+/// the stream decodes to the same values as its in-memory transform says,
+/// and a bad side code or frame is an error.
+#[test]
+fn one_sided_maps_round_trip_and_bad_ones_are_errors() {
+    use lfw::transform::Side;
+    let lf = two_planes([5, 5, 64, 64], 32, 1.5, -1.0);
+    let enc = encode(&lf, &opts(4.0, None)).unwrap();
+    let mut h = Header::parse(&enc.bytes, &Limits::default()).unwrap();
+    let m = h.disparity_map.as_mut().unwrap();
+    let n = m.rows * m.cols;
+    m.sides = [
+        (0..n)
+            .map(|b| [Side::Both, Side::Lower, Side::Higher][b % 3])
+            .collect(),
+        Vec::new(),
+    ];
+    h.len = h.to_bytes().len();
+    let bytes = h.to_bytes();
+    let back = Header::parse(&bytes, &Limits::default()).unwrap();
+    let bm = back.disparity_map.as_ref().unwrap();
+    assert_eq!(bm.sides[0], h.disparity_map.as_ref().unwrap().sides[0]);
+    // An axis with no side given reads as both neighbours everywhere.
+    assert!(bm.sides[1].iter().all(|&s| s == Side::Both));
+    // The sides frame is the last thing before the CRC: replace it with
+    // one that holds a code 3.
+    let hl = bytes.len();
+    let zlen = u32::from_le_bytes(bytes[146..150].try_into().unwrap()) as usize;
+    let mut codes = vec![0u8; 2 * n];
+    codes[5] = 3;
+    let z = zstd::bulk::compress(&codes, 3).unwrap();
+    let mut bad = bytes[..150 + zlen].to_vec();
+    bad.extend_from_slice(&(z.len() as u32).to_le_bytes());
+    bad.extend_from_slice(&z);
+    bad.extend_from_slice(&[0; 4]);
+    let len = bad.len() as u32;
+    bad[12..16].copy_from_slice(&len.to_le_bytes());
+    let crc = crc32fast::hash(&bad[..bad.len() - 4]);
+    let at = bad.len() - 4;
+    bad[at..].copy_from_slice(&crc.to_le_bytes());
+    let e = Header::parse(&bad, &Limits::default()).unwrap_err();
+    assert!(e.to_string().contains("side code"), "{e}");
+    // A sides frame length that overruns the header.
+    let mut over = bytes.clone();
+    let so = 150 + zlen;
+    over[so..so + 4].copy_from_slice(&(1u32 << 20).to_le_bytes());
+    let crc = crc32fast::hash(&over[..hl - 4]);
+    over[hl - 4..].copy_from_slice(&crc.to_le_bytes());
+    assert!(Header::parse(&over, &Limits::default()).is_err());
+}
+
+/// Version 2 camera-first streams weight each position by the product of
+/// its camera and pixel pyramid weights (byte 63 bit 3, lfw §3.6); the bit
+/// is what the decoder goes by, and a version 1 stream may not set it.
+#[test]
+fn camera_first_streams_weight_separably() {
+    let lf = plane([6, 5, 32, 40], [0.625, -0.75]);
+    let v2 = encode(&lf, &opts(4.0, None)).unwrap();
+    let h = Header::parse(&v2.bytes, &Limits::default()).unwrap();
+    assert!(
+        h.camera_first && h.separable_weights,
+        "one disparity: camera first"
+    );
+    assert_eq!(v2.bytes[63] & 12, 12);
+    let dec = Decoder::new(&v2.bytes).unwrap().decode_field().unwrap();
+    let y = lfw::metrics::compare(&lf, &dec).unwrap().psnr_yuv.unwrap();
+    assert!(y > 40.0, "PSNR-YUV {y}");
+    // Without the bit the same coefficients are weighted as the 4D
+    // pyramid's: other values.
+    let hl = h.len;
+    let mut off = v2.bytes.clone();
+    off[63] &= !8;
+    let crc = crc32fast::hash(&off[..hl - 4]);
+    off[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+    let other = Decoder::new(&off).unwrap().decode_values().unwrap();
+    assert_ne!(
+        other,
+        Decoder::new(&v2.bytes).unwrap().decode_values().unwrap()
+    );
+    // Version 1 (the range coder) keeps the 4D weights and refuses the bit.
+    let v1 = encode(
+        &lf,
+        &EncodeOptions {
+            coder: lfw::stream::Coder::Range,
+            ..opts(4.0, None)
+        },
+    )
+    .unwrap();
+    let h1 = Header::parse(&v1.bytes, &Limits::default()).unwrap();
+    assert!(h1.camera_first && !h1.separable_weights);
+    let mut b = v1.bytes.clone();
+    b[63] |= 8;
+    let crc = crc32fast::hash(&b[..h1.len - 4]);
+    b[h1.len - 4..h1.len].copy_from_slice(&crc.to_le_bytes());
+    let e = Header::parse(&b, &Limits::default()).unwrap_err();
+    assert!(e.to_string().contains("version 2"), "{e}");
 }

@@ -291,10 +291,10 @@ fn print_header(h: &Header) -> Result<()> {
         )?;
     }
     if let Some(m) = h.disparity() {
-        let order = if m.camera_first {
-            "camera axes first"
-        } else {
-            "4D pyramid order"
+        let order = match (m.camera_first, h.separable_weights) {
+            (true, true) => "camera axes first, separable weights",
+            (true, false) => "camera axes first",
+            _ => "4D pyramid order",
         };
         let blocks = if m.rows * m.cols == 1 {
             "one for the whole view".to_string()
@@ -306,6 +306,19 @@ fn print_header(h: &Header) -> Result<()> {
             util::span(&m.px[0]),
             util::span(&m.px[1])
         )?;
+        let one_sided = |v: &[lfw::transform::Side]| {
+            v.iter()
+                .filter(|&&s| s != lfw::transform::Side::Both)
+                .count()
+        };
+        if m.sides.iter().any(|v| !v.is_empty()) {
+            outln!(
+                "sides     one-sided blocks x1 {}, x2 {} of {} (occlusions, lfw §3.6)",
+                one_sided(&m.sides[0]),
+                one_sided(&m.sides[1]),
+                m.rows * m.cols
+            )?;
+        }
     }
     Ok(())
 }

@@ -116,38 +116,6 @@ pub struct Coded {
     pub layer_bytes: Vec<u64>,
 }
 
-/// Per-axis band level of every position (0 for the last low coefficient),
-/// for the weights of lossless distortions (lfw §3.3).
-fn position_weights(
-    dims: [usize; 4],
-    wavelets: [crate::transform::Wavelet; 2],
-) -> Result<impl Fn([usize; 4]) -> f32> {
-    let wt = crate::quant::cached_subband_weights(dims, wavelets)?;
-    let levels = wt.len().saturating_sub(1);
-    let lev: Vec<Vec<usize>> = (0..4)
-        .map(|k| {
-            let mut v = vec![usize::MAX; dims[k]];
-            for l in 1..=levels {
-                let (lo, hi) = (
-                    crate::transform::low_dims(dims, l)[k],
-                    crate::transform::low_dims(dims, l - 1)[k],
-                );
-                v[lo..hi].iter_mut().for_each(|x| *x = l);
-            }
-            v
-        })
-        .collect();
-    Ok(move |p: [usize; 4]| {
-        let a = [lev[0][p[0]], lev[1][p[1]], lev[2][p[2]], lev[3][p[3]]];
-        let m = a.iter().copied().min().unwrap_or(usize::MAX);
-        if m == usize::MAX {
-            return wt[levels][0];
-        }
-        let s = (0..4).fold(0usize, |s, k| s | usize::from(a[k] == m) << (3 - k));
-        wt[m][s]
-    })
-}
-
 /// Position of coefficient `j` of block `b` in the plane, per axis.
 #[inline]
 fn pos_in(b: &BlockDesc, j: usize) -> [usize; 4] {
@@ -210,7 +178,11 @@ fn code_blocks(
             })
             .collect(),
         Planes::Lossless { planes } => {
-            let weight = position_weights(dims, header.wavelets)?;
+            let weight = crate::quant::PositionWeights::new(
+                dims,
+                header.wavelets,
+                header.separable_weights,
+            )?;
             descs
                 .par_iter()
                 .map_init(Vec::new, |buf: &mut Vec<i32>, b| {
@@ -218,7 +190,7 @@ fn code_blocks(
                     blocks::gather(&planes[ch * n..(ch + 1) * n], dims, b, buf);
                     let ext = b.ext.map(|v| v as usize);
                     let w2: Vec<f32> = (0..buf.len())
-                        .map(|j| weight(pos_in(b, j)).powi(2))
+                        .map(|j| weight.at(pos_in(b, j)).powi(2))
                         .collect();
                     let q = &*buf;
                     let energy: f64 = q
@@ -1075,14 +1047,14 @@ fn decode_planes<T: Copy + Default + Send>(
 
 /// The dequantiser of a version 2 stream (lfw §9.4): a block's decoded
 /// state to transform-domain coefficients.
-struct Dequant<W> {
+struct Dequant {
     steps: [f64; 4],
     offset: f64,
     /// Subband weights by position (lossy weighted mode only).
-    weight: Option<W>,
+    weight: Option<crate::quant::PositionWeights>,
 }
 
-impl<W: Fn([usize; 4]) -> f32> Dequant<W> {
+impl Dequant {
     fn f32(&self, d: &BlockDesc, st: &BlockState, j: usize) -> f32 {
         if !st.significant(j) {
             return 0.0;
@@ -1090,7 +1062,7 @@ impl<W: Fn([usize; 4]) -> f32> Dequant<W> {
         let step = self.steps[d.ch as usize];
         let v = (st.mag[j] as f64 + self.offset) * step * (1u64 << st.plane[j]) as f64;
         let w = match &self.weight {
-            Some(w) => w(pos_in(d, j)) as f64,
+            Some(w) => w.at(pos_in(d, j)) as f64,
             None => 1.0,
         };
         let v = (v / w) as f32;
@@ -1114,13 +1086,17 @@ impl<W: Fn([usize; 4]) -> f32> Dequant<W> {
     }
 }
 
-fn dequant(header: &Header) -> Result<Dequant<impl Fn([usize; 4]) -> f32 + Send + Sync>> {
+fn dequant(header: &Header) -> Result<Dequant> {
     let weighted = header.mode == crate::stream::header::Mode::LossyWeighted;
     Ok(Dequant {
         steps: header.steps.map(f64::from),
         offset: header.offset as f64,
         weight: if weighted {
-            Some(position_weights(header.dims, header.wavelets)?)
+            Some(crate::quant::PositionWeights::new(
+                header.dims,
+                header.wavelets,
+                header.separable_weights,
+            )?)
         } else {
             None
         },
@@ -1158,7 +1134,7 @@ pub struct BlockReader {
     used: usize,
     header: Header,
     index: Index,
-    dq: Dequant<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>>,
+    dq: Dequant,
     /// Piece index of every coefficient position, per axis.
     piece: [Vec<u32>; 4],
     pieces: [usize; 4],
@@ -1181,16 +1157,7 @@ impl BlockReader {
     /// a memory map stays a map).
     pub fn new(bytes: super::SharedBytes, header: &Header, index: Index) -> Result<BlockReader> {
         let used = (index.bytes_used as usize).min((*bytes).as_ref().len());
-        let d = dequant(header)?;
-        let weight: Option<Box<dyn Fn([usize; 4]) -> f32 + Send + Sync>> = match d.weight {
-            Some(w) => Some(Box::new(w)),
-            None => None,
-        };
-        let dq = Dequant {
-            steps: d.steps,
-            offset: d.offset,
-            weight,
-        };
+        let dq = dequant(header)?;
         let dims = header.dims;
         // Pieces start where a block starts on that axis.
         let piece: [Vec<u32>; 4] = std::array::from_fn(|k| {

@@ -3,7 +3,7 @@
 use crate::error::{Error, Result};
 use crate::field::{Geometry, SampleType};
 use crate::stream::Limits;
-use crate::transform::{DisparityMap, Wavelet};
+use crate::transform::{DisparityMap, Side, Wavelet};
 use crate::tree::Layout;
 use byteorder::{ByteOrder, LittleEndian as LE};
 
@@ -24,6 +24,11 @@ pub const VERSION_MINOR_SHEAR: u16 = 1;
 /// Minor version of streams with disparity-compensated lifting (byte 63 =
 /// 1, lfw §3.6), which a 1.0 or 1.1 reader would decode wrongly.
 pub const VERSION_MINOR_DISPARITY: u16 = 2;
+/// Minor version of 1.x streams whose disparity map has one-sided blocks
+/// (lfw §3.6), which a 1.2 reader refuses (its map extension is longer).
+pub const VERSION_MINOR_SIDES: u16 = 3;
+/// Minor version of 2.x streams whose disparity map has one-sided blocks.
+pub const VERSION_MINOR_SIDES_EMBEDDED: u16 = 1;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
 /// Smallest block side of a disparity map (lfw §3.6).
@@ -127,6 +132,10 @@ pub struct Header {
     /// Compensated streams only: the camera axes are transformed first, on
     /// whole views, then the pixel axes (byte 63 bit 2, lfw §3.6).
     pub camera_first: bool,
+    /// Version 2 camera-first streams: each position's subband weight is
+    /// the product of its weights in the camera axes' and the pixel axes'
+    /// 2D pyramids (byte 63 bit 3, lfw §3.6; [`crate::quant::PositionWeights`]).
+    pub separable_weights: bool,
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -190,7 +199,9 @@ impl Header {
     }
 
     /// The header extension of a disparity map (lfw §3.6): block, rows,
-    /// columns, the zstd frame's length and the frame of both maps in eighths.
+    /// columns, the zstd frame's length and the frame of both maps in
+    /// eighths; then, with one-sided blocks, the length and frame of the
+    /// side codes.
     fn map_extension(m: &DisparityMap) -> Vec<u8> {
         let raw: Vec<u8> =
             m.px.iter()
@@ -206,6 +217,17 @@ impl Header {
         }
         b.extend_from_slice(&(z.len() as u32).to_le_bytes());
         b.extend_from_slice(&z);
+        if m.sides.iter().any(|v| !v.is_empty()) {
+            let n = m.rows * m.cols;
+            let codes: Vec<u8> = m
+                .sides
+                .iter()
+                .flat_map(|v| (0..n).map(|b| v.get(b).map_or(0, |s| s.code())))
+                .collect();
+            let z = zstd::bulk::compress(&codes, 19).unwrap_or_default();
+            b.extend_from_slice(&(z.len() as u32).to_le_bytes());
+            b.extend_from_slice(&z);
+        }
         b
     }
 
@@ -225,19 +247,47 @@ impl Header {
         {
             return Err(bad("grid does not fit the views"));
         }
-        if ext.len() != 10 + zlen {
-            return Err(bad("frame length disagrees with the header length"));
-        }
+        // The disparities' frame, then optionally the sides' (u32 length
+        // and frame): nothing else may follow.
+        let rest = ext.len().checked_sub(10 + zlen);
+        let side_frame = match rest {
+            Some(0) => None,
+            Some(r) if r >= 4 => {
+                let slen = u32_at(ext, 10 + zlen) as usize;
+                if r != 4 + slen {
+                    return Err(bad("sides frame length disagrees with the header length"));
+                }
+                Some(&ext[14 + zlen..])
+            }
+            _ => return Err(bad("frame length disagrees with the header length")),
+        };
         let n = 2 * rows * cols;
-        let mut raw = Vec::with_capacity(n);
-        zstd::stream::read::Decoder::with_buffer(&ext[10..])
-            .and_then(|d| {
-                std::io::Read::read_to_end(&mut std::io::Read::take(d, n as u64 + 1), &mut raw)
-            })
-            .map_err(|e| bad(&format!("zstd: {e}")))?;
-        if raw.len() != n {
-            return Err(bad("wrong number of values"));
-        }
+        // At most `n` values come out of a frame, whatever it claims.
+        let inflate = |frame: &[u8]| -> Result<Vec<u8>> {
+            let mut raw = Vec::with_capacity(n);
+            zstd::stream::read::Decoder::with_buffer(frame)
+                .and_then(|d| {
+                    std::io::Read::read_to_end(&mut std::io::Read::take(d, n as u64 + 1), &mut raw)
+                })
+                .map_err(|e| bad(&format!("zstd: {e}")))?;
+            if raw.len() != n {
+                return Err(bad("wrong number of values"));
+            }
+            Ok(raw)
+        };
+        let raw = inflate(&ext[10..10 + zlen])?;
+        let sides = match side_frame {
+            None => [Vec::new(), Vec::new()],
+            Some(f) => {
+                let codes = inflate(f)?;
+                let v = codes
+                    .iter()
+                    .map(|&c| Side::from_code(c))
+                    .collect::<Option<Vec<Side>>>()
+                    .ok_or_else(|| bad("a side code is not 0, 1 or 2"))?;
+                [v[..n / 2].to_vec(), v[n / 2..].to_vec()]
+            }
+        };
         let px = |h: &[u8]| {
             h.iter()
                 .map(|&v| (v as i8) as f32 * DISPARITY_UNIT as f32)
@@ -249,6 +299,7 @@ impl Header {
             cols,
             px: [px(&raw[..n / 2]), px(&raw[n / 2..])],
             camera_first: false,
+            sides,
         })
     }
 
@@ -313,7 +364,8 @@ impl Header {
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
         // or a disparity map in the extension (byte 63 = 2).
         let ext = self.disparity_map.as_ref().map(Self::map_extension);
-        let order = if self.camera_first { 4 } else { 0 };
+        let order =
+            if self.camera_first { 4 } else { 0 } | if self.separable_weights { 8 } else { 0 };
         if ext.is_some() {
             b.extend_from_slice(&[0, 0, 2 | order]);
         } else if self.disparity != [0, 0] {
@@ -477,9 +529,16 @@ impl Header {
         let pair = [bytes[61] as i8, bytes[62] as i8];
         let mut disparity_map = None;
         let camera_first = bytes[63] & 4 != 0;
+        let separable_weights = bytes[63] & 8 != 0;
+        if separable_weights && !v2 {
+            return Err(Error::format(
+                63,
+                "separable weights (byte 63 bit 3) need a version 2 stream",
+            ));
+        }
         let (shear, disparity) = match bytes[63] {
             0 => (pair, [0; 2]),
-            1 | 2 | 5 | 6 => {
+            1 | 2 | 5 | 6 | 13 | 14 => {
                 // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
                 // Lossless mode has already refused 9/7 (checked below too).
                 if wavelets[0] == Wavelet::Haar {
@@ -558,6 +617,7 @@ impl Header {
             disparity,
             disparity_map,
             camera_first,
+            separable_weights,
             geometry,
             total_nodes,
             total_chunks,

@@ -249,7 +249,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
-    let (disparity, mut maps) = choose_disparity(field, opts, lossless)?;
+    let (disparity, maps) = choose_disparity(field, opts, lossless)?;
     // Lossless rates dwarf any map: the finest serves best. Lossy streams
     // start from the middle side and let `pick_map` move.
     let first_map = if lossless {
@@ -334,6 +334,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         // dB at step 32, lossless 8.21 bpp; hci (a map) 0.3 dB better and
         // lossless 5.86 against 6.28 bpp in the pyramid (docs/DISPARITY.md).
         camera_first: disparity != [0, 0] && disparity_map.is_none(),
+        separable_weights: false,
         disparity_map,
         geometry: field.geometry,
         total_nodes: 0,
@@ -345,6 +346,8 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         // Version 2.0 holds every 1.x feature (lfw §9.1).
         header.version_minor = 0;
     }
+    let v2 = opts.coder == Coder::Embedded;
+    header.separable_weights = header.camera_first && v2;
     header.len = header.to_bytes().len();
     let centre = header.centre();
     if lossless {
@@ -389,12 +392,10 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut planes = vec![0f32; n * c];
     fill_planes_f32(field, colour, centre, &mut planes);
     phase("colour", &mut clock);
-    // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
-    let weights = quant::subband_weights(dims, w);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
     let mut luma_done = false;
-    if maps.len() > 1 {
+    if !maps.is_empty() {
         let at = match opts.rate {
             Rate::Step(s) if s.is_finite() && s > 0.0 => MapRate::Step(s),
             Rate::Quality(qv) => MapRate::Step(quant::quality_to_step(qv, peak)),
@@ -405,8 +406,17 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             Rate::Bpp(b) if b.is_finite() && b > 0.0 => MapRate::Bits(b * n as f64),
             _ => MapRate::Step(unit),
         };
-        let (k, luma) = pick_map(&planes[..n], &header, &maps, first_map, &weights, unit, at)?;
-        header.disparity_map = Some(maps.swap_remove(k));
+        let (map, luma) = pick_map(&planes[..n], &header, &maps, first_map, unit, at)?;
+        if map.sides.iter().any(|v| !v.is_empty()) {
+            header.version_minor = if opts.coder == Coder::Embedded {
+                crate::stream::header::VERSION_MINOR_SIDES_EMBEDDED
+            } else {
+                crate::stream::header::VERSION_MINOR_SIDES
+            };
+        }
+        header.camera_first = map.camera_first;
+        header.separable_weights = map.camera_first && v2;
+        header.disparity_map = Some(map);
         header.len = header.to_bytes().len();
         planes[..n].copy_from_slice(&luma);
         luma_done = true;
@@ -425,9 +435,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
     }
     phase("transform", &mut clock);
-    planes
-        .par_chunks_mut(n)
-        .for_each(|p| apply_weights(p, dims, &weights));
+    // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
+    let weights = quant::PositionWeights::new(dims, w, header.separable_weights)?;
+    planes.chunks_mut(n).for_each(|p| weights.apply(p));
     phase("weights", &mut clock);
     let matrices = colour::lossy_matrices(colour);
     // Sum of squared coefficient errors of plane `ch` at `step`, over every
@@ -645,27 +655,29 @@ fn pick_map(
     header: &Header,
     maps: &[crate::transform::DisparityMap],
     first: usize,
-    weights: &[[f32; 16]],
     unit: f32,
     at: MapRate,
-) -> Result<(usize, Vec<f32>)> {
+) -> Result<(crate::transform::DisparityMap, Vec<f32>)> {
     let dims = header.dims;
     let w = header.wavelets;
     let axis_w = [w[0], w[0], w[1], w[1]];
+    let v2 = header.coder == Coder::Embedded;
     // The transformed luma, its weighted copy, and the map's header bits.
-    let transformed = |k: usize| -> Result<(Vec<f32>, Vec<f32>, f64)> {
+    let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Vec<f32>, f64)> {
         let mut h = header.clone();
-        h.disparity_map = Some(maps[k].clone());
+        h.disparity_map = Some(m.clone());
+        h.camera_first = m.camera_first;
+        h.separable_weights = m.camera_first && v2;
         let d = h
             .disparity()
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         let mut p = luma.to_vec();
         transform::forward_f32_compensated(&mut p, dims, axis_w, &d)?;
         let mut wp = p.clone();
-        apply_weights(&mut wp, dims, weights);
+        quant::PositionWeights::new(dims, w, h.separable_weights)?.apply(&mut wp);
         Ok((p, wp, 8.0 * h.to_bytes().len() as f64))
     };
-    let (p0, wp0, head0) = transformed(first)?;
+    let (p0, wp0, head0) = transformed(&maps[first])?;
     let step = match at {
         MapRate::Step(s) => s,
         MapRate::Bits(bits) => {
@@ -676,18 +688,18 @@ fn pick_map(
             .0
         }
     };
-    let mut best = (first, p0, rate_proxy(&wp0, step) + head0);
+    let mut best = (maps[first].clone(), p0, rate_proxy(&wp0, step) + head0);
     drop(wp0);
     for dir in [-1isize, 1] {
         let mut k = first as isize + dir;
         let mut moved = false;
         while k >= 0 && (k as usize) < maps.len() {
-            let (p, wp, head) = transformed(k as usize)?;
+            let (p, wp, head) = transformed(&maps[k as usize])?;
             let est = rate_proxy(&wp, step) + head;
             if est >= best.2 {
                 break;
             }
-            best = (k as usize, p, est);
+            best = (maps[k as usize].clone(), p, est);
             moved = true;
             k += dir;
         }
@@ -695,8 +707,35 @@ fn pick_map(
             break;
         }
     }
+    // The camera-first order (lfw §3.6) with the chosen map, kept when
+    // the estimate falls: with separable weights a step means about the
+    // same distortion in either order, so the rates compare.
+    if v2 {
+        let mut cf = best.0.clone();
+        cf.camera_first = true;
+        let (p, wp, head) = transformed(&cf)?;
+        let est = rate_proxy(&wp, step) + head;
+        if est < best.2 {
+            best = (cf, p, est);
+        }
+    }
+    // One-sided prediction where a neighbour is occluded, kept when the
+    // estimate falls.
+    let mut sided = best.0.clone();
+    sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
+    if sided.sides.iter().any(|s| !s.is_empty()) {
+        let (p, wp, head) = transformed(&sided)?;
+        let est = rate_proxy(&wp, step) + head;
+        if est < best.2 {
+            best = (sided, p, est);
+        }
+    }
     Ok((best.0, best.1))
 }
+
+/// A block predicts from one neighbour alone when that leaves less than
+/// this fraction of the residual of both ([`shear::estimate_sides`]).
+const SIDE_KEEP: f64 = 0.9;
 
 /// Writes a version 2 stream (lfw §9): header, block table, layers. Sets
 /// the header's block and layer counts.
@@ -756,50 +795,6 @@ fn auto_chroma(dy: f64, mse: impl Fn(f32) -> f64) -> f32 {
         m = (6.0 * mse(m) / dy).sqrt().clamp(0.25, 4.0) as f32;
     }
     m
-}
-
-/// Multiplies every coefficient of a plane in the Mallat layout by the
-/// weight of its level and subband (lfw §3.3), so that one step per channel
-/// quantises it with the step `Δ_c / w[l][s]`.
-fn apply_weights(plane: &mut [f32], dims: [usize; 4], wt: &[[f32; 16]]) {
-    let levels = wt.len().saturating_sub(1);
-    // Level of each position along each axis: `l` on `[G_l, G_{l-1})`, and
-    // `usize::MAX` for position 0 (low at every level).
-    let lev: Vec<Vec<usize>> = (0..4)
-        .map(|k| {
-            let mut v = vec![usize::MAX; dims[k]];
-            for l in 1..=levels {
-                let (lo, hi) = (
-                    transform::low_dims(dims, l)[k],
-                    transform::low_dims(dims, l - 1)[k],
-                );
-                v[lo..hi].iter_mut().for_each(|x| *x = l);
-            }
-            v
-        })
-        .collect();
-    let mut i = 0;
-    for &a in &lev[0] {
-        for &b in &lev[1] {
-            for &c in &lev[2] {
-                let m3 = a.min(b).min(c);
-                for &d in &lev[3] {
-                    let m = m3.min(d);
-                    let w = if m == usize::MAX {
-                        wt[levels][0]
-                    } else {
-                        let s = ((a == m) as usize) << 3
-                            | ((b == m) as usize) << 2
-                            | ((c == m) as usize) << 1
-                            | (d == m) as usize;
-                        wt[m][s]
-                    };
-                    plane[i] *= w;
-                    i += 1;
-                }
-            }
-        }
-    }
 }
 
 /// The sample values of a field as f32, channel by channel through `f`.

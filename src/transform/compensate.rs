@@ -90,6 +90,23 @@ impl Taps {
         }
     }
 
+    /// These taps times `f` (0, 1 or 2: one-sided prediction, see
+    /// [`Side`]); exact in f32, and `self` itself for 1.
+    fn scaled(self, f: f32) -> Taps {
+        if f == 0.0 {
+            // Reads one sample, weighted 0.
+            return Taps {
+                q: self.q,
+                w: [0.0; 6],
+                whole: true,
+            };
+        }
+        Taps {
+            w: self.w.map(|v| v * f),
+            ..self
+        }
+    }
+
     pub(super) fn new(t: f64) -> Taps {
         let q = t.floor();
         let f = t - q;
@@ -163,6 +180,8 @@ fn add_row_shifted(
         ((off + x as i64 + taps.q + k - 2).clamp(0, flast) - off).clamp(0, last) as usize
     };
     if taps.whole {
+        // w[2] is 1 but for a scaled (one-sided) read: c * 1 is c exactly.
+        let c = c * taps.w[2];
         for x in x0..x1 {
             dst[x] += c * row[at(x, 2)];
         }
@@ -219,10 +238,19 @@ fn add_rows(out: &mut [f32], r: [&[f32]; 6], ck: [f32; 6]) {
 }
 
 /// `dst += c * S(src)` for one view (or its window), with the taps of
-/// each pixel's block.
-fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool, c: f32) {
+/// each pixel's block: `S_{+t}` when `right`, else `S_{-t}`, times the
+/// block's factor for the lower (`higher == false`) or the higher
+/// neighbour's role (see [`Side`]).
+fn add_shifted(
+    dst: &mut [f32],
+    src: &[f32],
+    img: Img,
+    sh: &Shifts,
+    (right, higher): (bool, bool),
+    c: f32,
+) {
     let (h, w) = (img.h, img.w);
-    let taps = if right { &sh.right } else { &sh.left };
+    let taps = &sh.taps[usize::from(right)][usize::from(higher)];
     let (y0, x0w, fl) = (img.y0 as i64, img.x0, img.fh as i64 - 1);
     // Global rows clamp to the view, then into the window.
     let clamp = |r: i64| (r.clamp(0, fl) - y0).clamp(0, h as i64 - 1) as usize;
@@ -249,6 +277,7 @@ fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool,
             if img.vertical {
                 if t.whole {
                     let r = clamp(gy + t.q) * w;
+                    let c = c * t.w[2];
                     for (o, &v) in out[x0..x1].iter_mut().zip(&src[r + x0..r + x1]) {
                         *o += c * v;
                     }
@@ -268,16 +297,17 @@ fn add_shifted(dst: &mut [f32], src: &[f32], img: Img, sh: &Shifts, right: bool,
 }
 
 /// The shift operators of one camera axis at one level: `S_{-t}` (left
-/// neighbour) and `S_{+t}` per disparity block, and which block each pixel
-/// of the level's views falls in.
+/// neighbour) and `S_{+t}` per disparity block, each times the block's
+/// factor of the lower and of the higher neighbour's role ([`Side`]), and
+/// which block each pixel of the level's views falls in.
 pub(super) struct Shifts {
     /// Block row of each view row.
     rows: Vec<usize>,
     /// Runs `(x0, x1, block column)` of view columns in one block.
     runs: Vec<(usize, usize, usize)>,
     cols: usize,
-    left: Vec<Taps>,
-    right: Vec<Taps>,
+    /// `taps[right][higher][block]`.
+    taps: [[Vec<Taps>; 2]; 2],
 }
 
 impl Shifts {
@@ -303,12 +333,20 @@ impl Shifts {
             }
         }
         let t: Vec<f64> = map.px[axis].iter().map(|&d| d as f64 * scale).collect();
+        let side = |b: usize| map.sides[axis].get(b).copied().unwrap_or(Side::Both);
+        let taps = [-1.0, 1.0].map(|sign| {
+            [false, true].map(|higher| {
+                t.iter()
+                    .enumerate()
+                    .map(|(b, &v)| Taps::new(sign * v).scaled(side(b).factor(higher)))
+                    .collect()
+            })
+        });
         Shifts {
             rows,
             runs,
             cols: map.cols,
-            left: t.iter().map(|&v| Taps::new(-v)).collect(),
-            right: t.iter().map(|&v| Taps::new(v)).collect(),
+            taps,
         }
     }
 }
@@ -316,9 +354,10 @@ impl Shifts {
 impl Shifts {
     /// The farthest a shifted read reaches from its pixel, in pixels.
     pub(super) fn reach(&self) -> usize {
-        self.left
+        self.taps
             .iter()
-            .chain(&self.right)
+            .flatten()
+            .flatten()
             .map(|t| {
                 let (a, b) = t.span();
                 (t.q + a).unsigned_abs().max((t.q + b).unsigned_abs()) as usize
@@ -354,6 +393,49 @@ pub struct DisparityMap {
     /// whole views first, then the 2D pixel pyramid of each view. Same
     /// Mallat layout of the coefficients either way.
     pub camera_first: bool,
+    /// Which neighbours predict each block, per camera axis (row-major like
+    /// `px`); empty for both neighbours everywhere.
+    pub sides: [Vec<Side>; 2],
+}
+
+/// Which neighbour views a block's predict step reads (lfw §3.6): both, or
+/// one alone where the other sees something else (an occlusion). A
+/// one-sided block reads its one neighbour with twice the weight, and the
+/// update step gives each neighbour the same factor of the detail it
+/// predicted (the lifting's adjoint): a Haar pair on the connected views.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Side {
+    /// Both neighbours, weight 1 each (the plain lifting).
+    #[default]
+    Both,
+    /// The lower view index only.
+    Lower,
+    /// The higher view index only.
+    Higher,
+}
+
+impl Side {
+    /// The factor of the higher (`higher`) or lower neighbour's read.
+    fn factor(self, higher: bool) -> f32 {
+        match (self, higher) {
+            (Side::Both, _) => 1.0,
+            (Side::Lower, false) | (Side::Higher, true) => 2.0,
+            _ => 0.0,
+        }
+    }
+
+    /// The stored code (lfw §3.6): 0 both, 1 lower, 2 higher.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The side of a stored code.
+    pub fn from_code(c: u8) -> Option<Side> {
+        [Side::Both, Side::Lower, Side::Higher]
+            .get(c as usize)
+            .copied()
+    }
 }
 
 impl DisparityMap {
@@ -365,6 +447,7 @@ impl DisparityMap {
             cols: 1,
             px: [vec![d[0] as f32], vec![d[1] as f32]],
             camera_first: false,
+            sides: [Vec::new(), Vec::new()],
         }
     }
 
@@ -373,7 +456,11 @@ impl DisparityMap {
         let ok = self.block >= 1
             && self.rows == dims[2].div_ceil(self.block)
             && self.cols == dims[3].div_ceil(self.block)
-            && self.px.iter().all(|v| v.len() == self.rows * self.cols);
+            && self.px.iter().all(|v| v.len() == self.rows * self.cols)
+            && self
+                .sides
+                .iter()
+                .all(|v| v.is_empty() || v.len() == self.rows * self.cols);
         if !ok {
             return Err(crate::Error::param(format!(
                 "disparity grid {}x{} of {} px blocks does not fit views of {}x{}",
@@ -457,9 +544,10 @@ fn predict(s: &[f32], d: &mut [f32], img: Img, sh: &Shifts, a: f32, win: &Win) {
             continue;
         };
         let di = &mut d[(i - win.d.0) * n..(i - win.d.0 + 1) * n];
-        for (j, right) in reads {
+        // Read 1 stands for the higher neighbour (mirrored or not).
+        for (role, (j, right)) in reads.into_iter().enumerate() {
             let sj = &s[(j - win.s.0) * n..(j - win.s.0 + 1) * n];
-            add_shifted(di, sj, img, sh, right, a);
+            add_shifted(di, sj, img, sh, (right, role == 1), a);
         }
     }
 }
@@ -475,9 +563,11 @@ fn update(s: &mut [f32], d: &[f32], img: Img, sh: &Shifts, b: f32, win: &Win) {
             continue;
         };
         let si = &mut s[(i - win.s.0) * n..(i - win.s.0 + 1) * n];
-        for (j, right) in reads {
+        // Read 0 (d_{i-1}) saw s_i as its higher neighbour, read 1 (d_i)
+        // as its lower one: each takes that role's factor.
+        for (role, (j, right)) in reads.into_iter().enumerate() {
             let dj = &d[(j - win.d.0) * n..(j - win.d.0 + 1) * n];
-            add_shifted(si, dj, img, sh, right, b);
+            add_shifted(si, dj, img, sh, (right, role == 0), b);
         }
     }
 }
@@ -608,9 +698,9 @@ fn predict_i32(s: &[i32], d: &mut [i32], img: Img, sh: &Shifts, undo: bool, win:
             continue;
         };
         pred.fill(0.0);
-        for (j, right) in reads {
+        for (role, (j, right)) in reads.into_iter().enumerate() {
             let sj = &sf[(j - win.s.0) * n..(j - win.s.0 + 1) * n];
-            add_shifted(&mut pred, sj, img, sh, right, 1.0);
+            add_shifted(&mut pred, sj, img, sh, (right, role == 1), 1.0);
         }
         let di = &mut d[(i - win.d.0) * n..(i - win.d.0 + 1) * n];
         for (x, &p) in di.iter_mut().zip(&pred) {
@@ -637,9 +727,9 @@ fn update_i32(s: &mut [i32], d: &[i32], img: Img, sh: &Shifts, undo: bool, win: 
             continue;
         };
         u.fill(0.0);
-        for (j, right) in reads {
+        for (role, (j, right)) in reads.into_iter().enumerate() {
             let dj = &df[(j - win.d.0) * n..(j - win.d.0 + 1) * n];
-            add_shifted(&mut u, dj, img, sh, right, 1.0);
+            add_shifted(&mut u, dj, img, sh, (right, role == 0), 1.0);
         }
         let si = &mut s[(i - win.s.0) * n..(i - win.s.0 + 1) * n];
         for (x, &v) in si.iter_mut().zip(&u) {
@@ -882,6 +972,12 @@ mod tests {
         ((*seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5
     }
 
+    fn random_sides(n: usize, seed: &mut u64) -> Vec<Side> {
+        (0..n)
+            .map(|_| Side::from_code(((rng(seed) + 0.5) * 2.999) as u8).unwrap_or_default())
+            .collect()
+    }
+
     #[test]
     fn floor_i32_is_floor_for_every_kind_of_value() {
         let mut seed = 3u64;
@@ -954,6 +1050,7 @@ mod tests {
                     cols,
                     px: [0, 1].map(|_| (0..rows * cols).map(|_| rng(&mut seed) * 8.0).collect()),
                     camera_first: case % 2 == 0,
+                    sides: [0, 1].map(|_| random_sides(rows * cols, &mut seed)),
                 }
             } else {
                 DisparityMap {
@@ -1009,6 +1106,13 @@ mod tests {
                         .collect()
                 }),
                 camera_first: case % 3 == 0,
+                sides: [0, 1].map(|_| {
+                    if case % 2 == 0 {
+                        random_sides(rows * cols, &mut seed)
+                    } else {
+                        Vec::new()
+                    }
+                }),
             };
             let n: usize = dims.iter().product();
             let orig: Vec<i32> = (0..n).map(|_| (rng(&mut seed) * 65535.0) as i32).collect();

@@ -87,7 +87,7 @@
 //! random access matters.
 
 mod compensate;
-pub use compensate::DisparityMap;
+pub use compensate::{DisparityMap, Side};
 mod eval;
 pub(crate) use eval::Coefs;
 mod haar;

@@ -22,7 +22,7 @@
 use crate::error::{Error, Result};
 use crate::field::{LightField, Samples};
 use crate::transform::compensate::Taps;
-use crate::transform::DisparityMap;
+use crate::transform::{DisparityMap, Side};
 use rayon::prelude::*;
 
 /// Largest shear magnitude the estimator tries, in pixels per view step.
@@ -406,6 +406,107 @@ fn disparity_of(p: &Probe) -> [i8; 2] {
     }
     best
 }
+/// Per camera axis and block of `map`: the neighbours that predict the
+/// block best (lfw §3.6, [`Side`]), from the luma `plane` of a field of
+/// `dims`. At the first camera level every odd view is predicted from its
+/// two neighbours read at `p -+ δ`; per block the mean absolute residual of
+/// that prediction is compared with each neighbour's alone, and a block goes
+/// one-sided when one neighbour alone leaves less than `keep` times the
+/// residual of both (an occlusion: the other neighbour sees something
+/// else). Axes with fewer than three views keep both.
+pub fn estimate_sides(
+    plane: &[f32],
+    dims: [usize; 4],
+    map: &DisparityMap,
+    keep: f64,
+) -> [Vec<Side>; 2] {
+    let (h, w) = (dims[2], dims[3]);
+    let img = h * w;
+    let nb = map.rows * map.cols;
+    let block_of = |y: usize, x: usize| {
+        (y / map.block).min(map.rows - 1) * map.cols + (x / map.block).min(map.cols - 1)
+    };
+    [0usize, 1].map(|axis| {
+        if dims[axis] < 3 || plane.len() < dims.iter().product::<usize>() {
+            return Vec::new();
+        }
+        let taps: [Vec<Taps>; 2] = [-1.0, 1.0].map(|sign| {
+            map.px[axis]
+                .iter()
+                .map(|&d| Taps::new(sign * d as f64))
+                .collect()
+        });
+        let view = |v: usize, o: usize| {
+            let (i1, i2) = if axis == 0 { (v, o) } else { (o, v) };
+            &plane[(i1 * dims[1] + i2) * img..(i1 * dims[1] + i2 + 1) * img]
+        };
+        // `(S_t x)[y, x]` along pixel axis `axis + 2`, reads clamped to the view.
+        let read = |src: &[f32], t: &Taps, y: usize, x: usize| -> f32 {
+            t.offsets()
+                .map(|(k, wk)| {
+                    let (yy, xx) = if axis == 0 {
+                        ((y as i64 + t.q + k).clamp(0, h as i64 - 1) as usize, x)
+                    } else {
+                        (y, (x as i64 + t.q + k).clamp(0, w as i64 - 1) as usize)
+                    };
+                    wk * src[yy * w + xx]
+                })
+                .sum()
+        };
+        let lines: Vec<(usize, usize)> = (0..dims[1 - axis])
+            .flat_map(|o| (1..dims[axis] - 1).step_by(2).map(move |v| (v, o)))
+            .collect();
+        // Per block: |both|, |lower alone|, |higher alone|.
+        let cost = lines
+            .par_iter()
+            .map(|&(v, o)| {
+                let (a, c, b) = (view(v - 1, o), view(v, o), view(v + 1, o));
+                let mut acc = vec![[0f64; 3]; nb];
+                for y in (0..h).step_by(2) {
+                    for x in 0..w {
+                        let k = block_of(y, x);
+                        let el = read(a, &taps[0][k], y, x) - c[y * w + x];
+                        let er = read(b, &taps[1][k], y, x) - c[y * w + x];
+                        let e = &mut acc[k];
+                        e[0] += (0.5 * (el + er)).abs() as f64;
+                        e[1] += el.abs() as f64;
+                        e[2] += er.abs() as f64;
+                    }
+                }
+                acc
+            })
+            .reduce(
+                || vec![[0f64; 3]; nb],
+                |mut x, y| {
+                    x.iter_mut()
+                        .zip(&y)
+                        .for_each(|(p, q)| (0..3).for_each(|i| p[i] += q[i]));
+                    x
+                },
+            );
+        let sides: Vec<Side> = cost
+            .iter()
+            .map(|e| {
+                let (k, best) = if e[1] <= e[2] {
+                    (Side::Lower, e[1])
+                } else {
+                    (Side::Higher, e[2])
+                };
+                if best < keep * e[0] {
+                    k
+                } else {
+                    Side::Both
+                }
+            })
+            .collect();
+        if sides.iter().all(|&s| s == Side::Both) {
+            Vec::new()
+        } else {
+            sides
+        }
+    })
+}
+
 /// Block side of the disparity map [`estimate_disparity_map`] returns, in pixels.
 pub const MAP_BLOCK: usize = 16;
 
@@ -567,6 +668,7 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
                 cols,
                 px,
                 camera_first: false,
+                sides: [Vec::new(), Vec::new()],
             });
         }
     }

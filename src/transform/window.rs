@@ -18,6 +18,8 @@
 //! [`super::inverse_i32_compensated`]. Window entries whose inputs lie
 //! outside the window are stale; no wanted value depends on them.
 
+#[cfg(test)]
+use super::compensate::Side;
 use super::compensate::{self, DisparityMap, Img, Shifts, Win};
 use super::eval::{self, axis_inverse, len, list, plan, Plan, Scratch, Span};
 use super::{levels, low_dims, Wavelet};
@@ -347,6 +349,13 @@ mod tests {
                 cols,
                 px: [0, 1].map(|_| (0..rows * cols).map(|_| unit(seed) * 9.0).collect()),
                 camera_first,
+                // One-sided blocks on every other such case.
+                sides: [0, 1].map(|_| {
+                    (0..rows * cols)
+                        .filter(|_| case % 2 == 0)
+                        .map(|_| Side::from_code((rng(seed) % 3) as u8).unwrap_or_default())
+                        .collect()
+                }),
             }
         } else {
             // Whole-pixel and fractional single disparities.
