@@ -34,7 +34,9 @@
 //! let decoded = Decoder::new(&stream.bytes)?.decode_field()?;
 //! let m = lfw::metrics::compare(&field, &decoded)?;
 //! assert!(m.psnr_rgb > 33.0, "PSNR {} dB", m.psnr_rgb);
-//! assert!(m.max_abs_error <= 32.0, "max error {}", m.max_abs_error);
+//! // The chroma steps are coarser by design (lfw §3.3): the worst RGB
+//! // sample is off by far more than the luma step.
+//! assert!(m.max_abs_error <= 40.0, "max error {}", m.max_abs_error);
 //!
 //! // Any prefix that holds the header decodes, to a coarser field.
 //! let prefix = &stream.bytes[..stream.bytes.len() / 2];

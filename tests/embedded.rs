@@ -100,6 +100,24 @@ fn full_stream_equals_the_tree_at_the_same_step_and_is_smaller() {
                 },
             )
             .unwrap();
+            let ha = Decoder::new(&a.bytes).unwrap().header().clone();
+            if ha.separable_weights {
+                // Camera first in version 2 weights separably (lfw §3.6)
+                // and version 1 does not: other steps per subband, so
+                // compare rate and distortion instead of values.
+                let psnr = |bytes: &[u8]| {
+                    let f = Decoder::new(bytes).unwrap().decode_field().unwrap();
+                    lfw::metrics::compare(&lf, &f).unwrap().psnr_yuv.unwrap()
+                };
+                let (pa, pb) = (psnr(&a.bytes), psnr(&b.bytes));
+                assert!(
+                    a.bytes.len() < b.bytes.len() && pa > pb - 1.0,
+                    "step {step}: v2 {} bytes at {pa} dB, v1 {} at {pb}",
+                    a.bytes.len(),
+                    b.bytes.len()
+                );
+                continue;
+            }
             let va = Decoder::new(&a.bytes).unwrap().decode_values().unwrap();
             let vb = Decoder::new(&b.bytes).unwrap().decode_values().unwrap();
             let max = va
