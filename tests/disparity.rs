@@ -587,3 +587,45 @@ fn camera_first_streams_weight_separably() {
     let e = Header::parse(&b, &Limits::default()).unwrap_err();
     assert!(e.to_string().contains("version 2"), "{e}");
 }
+
+/// A focal plane at disparity 0 over most of the view and a nearer plane
+/// at +2 px per view step below it: no one disparity beats none, yet a map
+/// pays (lfw §3.6), and the encoder, weighing it against no compensation,
+/// codes it. Noise, which a map cannot predict, keeps plain lifting.
+#[test]
+fn a_map_compensates_depths_around_a_focal_plane_at_zero() {
+    let dims = [5, 5, 64, 64];
+    let lf = two_planes(dims, 40, 0.0, 2.0);
+    assert_eq!(estimate_disparity(&lf), [0, 0], "the focal plane dominates");
+    let auto = encode(&lf, &opts(4.0, None)).unwrap();
+    let h = Header::parse(&auto.bytes, &Limits::default()).unwrap();
+    assert!(h.disparity_map.is_some() && h.disparity == [0, 0] && h.shear == [0, 0]);
+    let plain = encode(&lf, &opts(4.0, Some([0.0, 0.0]))).unwrap();
+    let psnr = |b: &[u8]| {
+        let f = Decoder::new(b).unwrap().decode_field().unwrap();
+        lfw::metrics::compare(&lf, &f).unwrap().psnr_yuv.unwrap()
+    };
+    let (pa, pp) = (psnr(&auto.bytes), psnr(&plain.bytes));
+    assert!(
+        auto.bytes.len() * 10 < plain.bytes.len() * 9 && pa > pp - 0.3,
+        "map {} bytes at {pa} dB, plain {} at {pp}",
+        auto.bytes.len(),
+        plain.bytes.len()
+    );
+    // Noise: whatever the map search offers, plain lifting is kept.
+    let mut seed = 5u64;
+    let noise: Vec<u8> = (0..dims.iter().product::<usize>() * 3)
+        .map(|_| {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(7);
+            (seed >> 56) as u8
+        })
+        .collect();
+    let nf = LightField::new(dims, 3, Samples::U8(noise)).unwrap();
+    let e = encode(&nf, &opts(4.0, None)).unwrap();
+    let hn = Header::parse(&e.bytes, &Limits::default()).unwrap();
+    assert!(
+        !hn.compensated(),
+        "noise: {:?}",
+        hn.disparity_map.map(|m| m.block)
+    );
+}

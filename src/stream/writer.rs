@@ -249,7 +249,12 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
-    let (disparity, maps) = choose_disparity(field, opts, lossless)?;
+    let (disparity, mut maps) = choose_disparity(field, opts, lossless)?;
+    // Maps beside no disparity compete with no compensation (`pick_map`),
+    // which lossless mode, taking the finest map unweighed, cannot do.
+    if lossless && disparity == [0, 0] {
+        maps.clear();
+    }
     // Lossless rates dwarf any map: the finest serves best. Lossy streams
     // start from the middle side and let `pick_map` move.
     let first_map = if lossless {
@@ -261,6 +266,8 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     };
     let disparity_map = (!maps.is_empty()).then(|| maps[first_map].clone());
     let shear = match (disparity, opts.shear) {
+        // A map beside no disparity: the estimate found no shear either.
+        _ if disparity_map.is_some() => [0, 0],
         ([0, 0], None) => shear::estimate(field),
         ([0, 0], Some(s)) => s,
         _ => [0, 0],
@@ -295,7 +302,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         (true, false) => Colour::Ycbcr601,
     };
     let mut header = Header {
-        version_minor: if disparity != [0, 0] {
+        version_minor: if disparity != [0, 0] || disparity_map.is_some() {
             crate::stream::header::VERSION_MINOR_DISPARITY
         } else if view_shear.is_identity() {
             crate::stream::header::VERSION_MINOR
@@ -394,8 +401,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     phase("colour", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
-    let mut luma_done = false;
-    if !maps.is_empty() {
+    let picked = if maps.is_empty() {
+        None
+    } else {
         let at = match opts.rate {
             Rate::Step(s) if s.is_finite() && s > 0.0 => MapRate::Step(s),
             Rate::Quality(qv) => MapRate::Step(quant::quality_to_step(qv, peak)),
@@ -406,7 +414,10 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             Rate::Bpp(b) if b.is_finite() && b > 0.0 => MapRate::Bits(b * n as f64),
             _ => MapRate::Step(unit),
         };
-        let (map, luma) = pick_map(&planes[..n], &header, &maps, first_map, unit, at)?;
+        Some(pick_map(&planes[..n], &header, &maps, first_map, unit, at)?)
+    };
+    let luma_done = matches!(picked, Some(Some(_)));
+    if let Some(Some((map, luma))) = picked {
         if map.sides.iter().any(|v| !v.is_empty()) {
             header.version_minor = if opts.coder == Coder::Embedded {
                 crate::stream::header::VERSION_MINOR_SIDES_EMBEDDED
@@ -417,10 +428,17 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         header.camera_first = map.camera_first;
         header.separable_weights = map.camera_first && v2;
         header.disparity_map = Some(map);
-        header.len = header.to_bytes().len();
         planes[..n].copy_from_slice(&luma);
-        luma_done = true;
+    } else if picked.is_some() {
+        // No compensation beat the maps: plain lifting.
+        header.disparity_map = None;
+        header.camera_first = false;
+        header.separable_weights = false;
+        if !v2 {
+            header.version_minor = crate::stream::header::VERSION_MINOR;
+        }
     }
+    header.len = header.to_bytes().len();
     phase("disparity map", &mut clock);
     let skip = usize::from(luma_done);
     match header.disparity() {
@@ -649,7 +667,10 @@ enum MapRate {
 /// budget the step is the one whose luma proxy fills 3/4 of it (about the
 /// luma's share at the automatic chroma steps) with the map `first`. The
 /// walk starts at `first` and moves to finer, then coarser sides while the
-/// estimate falls, so it transforms the luma two to four times.
+/// estimate falls, so it transforms the luma two to four times; then the
+/// camera-first order and one-sided blocks are tried on the winner. With
+/// no disparity in `header`, plain lifting competes too (`None` when it
+/// wins).
 fn pick_map(
     luma: &[f32],
     header: &Header,
@@ -657,7 +678,7 @@ fn pick_map(
     first: usize,
     unit: f32,
     at: MapRate,
-) -> Result<(crate::transform::DisparityMap, Vec<f32>)> {
+) -> Result<Option<(crate::transform::DisparityMap, Vec<f32>)>> {
     let dims = header.dims;
     let w = header.wavelets;
     let axis_w = [w[0], w[0], w[1], w[1]];
@@ -730,7 +751,20 @@ fn pick_map(
             best = (sided, p, est);
         }
     }
-    Ok((best.0, best.1))
+    if header.disparity == [0, 0] {
+        // Maps beside no disparity compete with plain lifting, the
+        // compensated transform of a zero map.
+        let zero = crate::transform::DisparityMap::uniform(dims, [0.0, 0.0]);
+        let (_, wp, _) = transformed(&zero)?;
+        let plain = Header {
+            disparity_map: None,
+            ..header.clone()
+        };
+        if rate_proxy(&wp, step) + 8.0 * plain.to_bytes().len() as f64 <= best.2 {
+            return Ok(None);
+        }
+    }
+    Ok(Some((best.0, best.1)))
 }
 
 /// A block predicts from one neighbour alone when that leaves less than

@@ -377,11 +377,16 @@ pub fn estimate_disparity(field: &LightField) -> [i8; 2] {
 /// side of the global value, then quarter pixels within one pixel of each
 /// 16-pixel block's best whole pixel), kept where it beats the global value
 /// by 3%, then a 3x3 median. A map pays when it lowers the total difference
-/// by 5% over the global value.
+/// by 5% over the global value. With a global value of 0 the maps are
+/// offered only where the whole-pixel shear is 0 as well.
 pub fn estimate_alignment(field: &LightField) -> ([i8; 2], Vec<DisparityMap>) {
     let p = Probe::new(field);
     let g = disparity_of(&p);
-    let maps = if g != [0, 0] {
+    // Where no one disparity pays, the dominant depth sits at 0 (a focal
+    // plane) and other depths may still move: the maps are offered then
+    // too, unless a whole-pixel shear is what the field wants, and the
+    // encoder weighs them against no compensation at all.
+    let maps = if g != [0, 0] || [p.whole(0), p.whole(1)] == [0, 0] {
         maps_of(&p, g)
     } else {
         Vec::new()
