@@ -414,7 +414,17 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             Rate::Bpp(b) if b.is_finite() && b > 0.0 => MapRate::Bits(b * n as f64),
             _ => MapRate::Step(unit),
         };
-        Some(pick_map(&planes[..n], &header, &maps, first_map, unit, at)?)
+        // With no global disparity, plain lifting competes with the maps.
+        let plain = disparity == [0, 0];
+        Some(pick_map(
+            &planes[..n],
+            &header,
+            &maps,
+            first_map,
+            unit,
+            at,
+            plain,
+        )?)
     };
     let luma_done = matches!(picked, Some(Some(_)));
     if let Some(Some((map, luma))) = picked {
@@ -669,8 +679,8 @@ enum MapRate {
 /// walk starts at `first` and moves to finer, then coarser sides while the
 /// estimate falls, so it transforms the luma two to four times; then the
 /// camera-first order and one-sided blocks are tried on the winner. With
-/// no disparity in `header`, plain lifting competes too (`None` when it
-/// wins).
+/// `plain` (no global disparity), plain lifting competes too (`None` when
+/// it wins).
 fn pick_map(
     luma: &[f32],
     header: &Header,
@@ -678,6 +688,7 @@ fn pick_map(
     first: usize,
     unit: f32,
     at: MapRate,
+    plain: bool,
 ) -> Result<Option<(crate::transform::DisparityMap, Vec<f32>)>> {
     let dims = header.dims;
     let w = header.wavelets;
@@ -751,8 +762,8 @@ fn pick_map(
             best = (sided, p, est);
         }
     }
-    if header.disparity == [0, 0] {
-        // Maps beside no disparity compete with plain lifting, the
+    if plain {
+        // Maps beside no global disparity compete with plain lifting, the
         // compensated transform of a zero map.
         let zero = crate::transform::DisparityMap::uniform(dims, [0.0, 0.0]);
         let (_, wp, _) = transformed(&zero)?;
