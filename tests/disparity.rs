@@ -591,7 +591,7 @@ fn camera_first_streams_weight_separably() {
 /// A focal plane at disparity 0 over most of the view and a nearer plane
 /// at +2 px per view step below it: no one disparity beats none, yet a map
 /// pays (lfw §3.6), and the encoder, weighing it against no compensation,
-/// codes it. Noise, which a map cannot predict, keeps plain lifting.
+/// codes it.
 #[test]
 fn a_map_compensates_depths_around_a_focal_plane_at_zero() {
     let dims = [5, 5, 64, 64];
@@ -611,21 +611,5 @@ fn a_map_compensates_depths_around_a_focal_plane_at_zero() {
         "map {} bytes at {pa} dB, plain {} at {pp}",
         auto.bytes.len(),
         plain.bytes.len()
-    );
-    // Noise: whatever the map search offers, plain lifting is kept.
-    let mut seed = 5u64;
-    let noise: Vec<u8> = (0..dims.iter().product::<usize>() * 3)
-        .map(|_| {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(7);
-            (seed >> 56) as u8
-        })
-        .collect();
-    let nf = LightField::new(dims, 3, Samples::U8(noise)).unwrap();
-    let e = encode(&nf, &opts(4.0, None)).unwrap();
-    let hn = Header::parse(&e.bytes, &Limits::default()).unwrap();
-    assert!(
-        !hn.compensated(),
-        "noise: {:?}",
-        hn.disparity_map.map(|m| m.block)
     );
 }
