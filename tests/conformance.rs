@@ -558,6 +558,28 @@ fn the_manifest_sees_a_header_change_with_a_valid_header_crc() {
     );
 }
 
+/// Writes the manifest of a set of version 2 vectors in `d`.
+fn write_manifest(d: &Path, format: &str, entries: Vec<Value>) {
+    let manifest = json!({
+        "format": format,
+        "decoded_crc32": "as in ../manifest.json",
+        "vectors": entries,
+    });
+    std::fs::write(
+        d.join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
+    )
+    .unwrap();
+}
+
+/// The vector entries of the manifest in `d`.
+fn read_manifest(d: &Path) -> Vec<Value> {
+    let text = std::fs::read_to_string(d.join("manifest.json"))
+        .unwrap_or_else(|e| panic!("{}/manifest.json: {e}", d.display()));
+    let m: Value = serde_json::from_str(&text).unwrap();
+    m["vectors"].as_array().unwrap().clone()
+}
+
 fn dir_v2() -> PathBuf {
     dir().join("v2")
 }
@@ -683,16 +705,7 @@ fn bless_v2() {
             "decoded_crc32": decoded_crc(&salv.decode_field().unwrap()),
         },
     }));
-    let manifest = json!({
-        "format": "lfw 2.0 (formats/lfw.md §9)",
-        "decoded_crc32": "as in ../manifest.json",
-        "vectors": entries,
-    });
-    std::fs::write(
-        d.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
-    )
-    .unwrap();
+    write_manifest(&d, "lfw 2.0 (formats/lfw.md §9)", entries);
 }
 
 #[test]
@@ -701,10 +714,7 @@ fn version_2_vectors_decode_as_recorded() {
         bless_v2();
         eprintln!("LFW_BLESS_V2: regenerated {}", dir_v2().display());
     }
-    let text = std::fs::read_to_string(dir_v2().join("manifest.json"))
-        .expect("formats/vectors/v2/manifest.json");
-    let m: Value = serde_json::from_str(&text).unwrap();
-    let vectors = m["vectors"].as_array().unwrap();
+    let vectors = &read_manifest(&dir_v2());
     assert!(vectors.len() >= 8, "{} vectors", vectors.len());
     for v in vectors {
         let file = v["file"].as_str().unwrap();
@@ -841,16 +851,7 @@ fn bless_v2_1() {
             "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
         }));
     }
-    let manifest = json!({
-        "format": "lfw 2.1 (formats/lfw.md §3.6, §9)",
-        "decoded_crc32": "as in ../manifest.json",
-        "vectors": entries,
-    });
-    std::fs::write(
-        d.join("manifest.json"),
-        serde_json::to_string_pretty(&manifest).unwrap() + "\n",
-    )
-    .unwrap();
+    write_manifest(&d, "lfw 2.1 (formats/lfw.md §3.6, §9)", entries);
 }
 
 #[test]
@@ -859,10 +860,7 @@ fn version_2_1_vectors_decode_as_recorded() {
         bless_v2_1();
         eprintln!("LFW_BLESS_V2_1: regenerated {}", dir_v2_1().display());
     }
-    let text = std::fs::read_to_string(dir_v2_1().join("manifest.json"))
-        .expect("formats/vectors/v2.1/manifest.json");
-    let m: Value = serde_json::from_str(&text).unwrap();
-    let vectors = m["vectors"].as_array().unwrap();
+    let vectors = &read_manifest(&dir_v2_1());
     assert_eq!(vectors.len(), 2);
     for v in vectors {
         let file = v["file"].as_str().unwrap();
