@@ -403,13 +403,13 @@ fn compensated(args: &[String]) -> lfw::Result<()> {
             .collect()
     };
     println!("threads: {}", rayon::current_num_threads());
-    for camera_first in [false, true] {
+    for camera_levels in [0, 1, 9] {
         let map = DisparityMap {
             block: 8,
             rows: rows as usize,
             cols: cols as usize,
             px: [px(0), px(7)],
-            camera_first,
+            camera_levels,
             sides: [Vec::new(), Vec::new()],
         };
         let wf = [Cdf53, Cdf53, Cdf97, Cdf97];
@@ -440,7 +440,7 @@ fn compensated(args: &[String]) -> lfw::Result<()> {
             inverse_i32_compensated(&mut yi, dims, wi, &map)
         })?;
         println!(
-            "camera_first {camera_first}: f32 forward {:.0} ms (cpu {:.0}), inverse {:.0} ms (cpu {:.0}), max error {err:.2e}; \
+            "camera levels {camera_levels}: f32 forward {:.0} ms (cpu {:.0}), inverse {:.0} ms (cpu {:.0}), max error {err:.2e}; \
              i32 forward {:.0} ms (cpu {:.0}), inverse {:.0} ms (cpu {:.0}), exact {}",
             fw * 1e3,
             fc * 1e3,

@@ -293,17 +293,134 @@ pub struct PositionWeights {
     dims: [usize; 4],
     /// The 4D table, or the camera table then the pixel table.
     tables: Vec<WeightTable>,
+    /// The hybrid order's per-axis levels and norms.
+    hybrid: Option<Hybrid>,
+}
+
+/// A weight rounded as the tables of [`subband_weights`] are.
+fn round_weight(w: f64) -> f32 {
+    ((w * WEIGHT_DEN).round().max(1.0) / WEIGHT_DEN) as f32
+}
+
+/// Weights of the hybrid order: `h` camera levels on whole views, then the
+/// 4D pyramid on the camera low block.
+struct Hybrid {
+    h: usize,
+    lev: [Vec<usize>; 4],
+    norms: [Vec<[f64; 2]>; 4],
+    lsub: usize,
+    lpix: usize,
+}
+
+impl Hybrid {
+    fn new(dims: [usize; 4], wavelets: [Wavelet; 2], h: usize) -> Hybrid {
+        let lev = std::array::from_fn(|k| {
+            let mut v = vec![usize::MAX; dims[k]];
+            let mut hi = dims[k];
+            let mut l = 0;
+            while hi > 1 {
+                l += 1;
+                let lo = hi.div_ceil(2);
+                v[lo..hi].iter_mut().for_each(|x| *x = l);
+                hi = lo;
+            }
+            v
+        });
+        let norms = std::array::from_fn(|k| axis_norms(wavelets[k / 2], dims[k]));
+        let cam = [dims[0], dims[1], 1, 1];
+        let c = crate::transform::low_dims(cam, h);
+        Hybrid {
+            h,
+            lev,
+            norms,
+            lsub: crate::transform::levels([c[0], c[1], dims[2], dims[3]]),
+            lpix: crate::transform::levels([1, 1, dims[2], dims[3]]),
+        }
+    }
+
+    fn norm(&self, k: usize, l: usize, high: bool) -> f64 {
+        let nk = &self.norms[k];
+        match (nk.len(), high) {
+            (0, _) => 1.0,
+            (lk, true) if l <= lk => nk[l - 1][1],
+            (_, true) => 1.0,
+            (lk, false) => nk[l.min(lk) - 1][0],
+        }
+    }
+
+    /// The camera factor of a view whose camera level is on whole views.
+    fn camera_at(&self, i0: usize, i1: usize) -> f32 {
+        let (a0, a1) = (self.lev[0][i0], self.lev[1][i1]);
+        let mc = a0.min(a1);
+        round_weight(self.norm(0, mc, a0 == mc) * self.norm(1, mc, a1 == mc))
+    }
+
+    /// The pixel factor there: the 2D pyramid's weight.
+    fn pixel_at(&self, p: [usize; 4]) -> f32 {
+        let (a2, a3) = (self.lev[2][p[2]], self.lev[3][p[3]]);
+        let mp = a2.min(a3);
+        round_weight(if mp == usize::MAX {
+            self.norm(2, self.lpix, false) * self.norm(3, self.lpix, false)
+        } else {
+            self.norm(2, mp, a2 == mp) * self.norm(3, mp, a3 == mp)
+        })
+    }
+
+    fn at(&self, p: [usize; 4]) -> f32 {
+        let round = round_weight;
+        let a: [usize; 4] = std::array::from_fn(|k| self.lev[k][p[k]]);
+        let mc = a[0].min(a[1]);
+        if mc <= self.h {
+            return self.camera_at(p[0], p[1]) * self.pixel_at(p);
+        }
+        let s: [usize; 4] = std::array::from_fn(|k| {
+            if k < 2 && a[k] != usize::MAX {
+                a[k] - self.h
+            } else {
+                a[k]
+            }
+        });
+        let m = s.iter().copied().min().unwrap_or(usize::MAX);
+        let (m, any) = if m == usize::MAX {
+            (self.lsub, false)
+        } else {
+            (m, true)
+        };
+        let w: f64 = (0..4)
+            .map(|k| {
+                let l = if k < 2 { m + self.h } else { m };
+                self.norm(k, l, any && s[k] == m)
+            })
+            .product();
+        round(w)
+    }
 }
 
 impl PositionWeights {
-    /// The weights of a plane of `dims`; `separable` for the camera-first
-    /// order's.
+    /// The weights of a plane of `dims` in the order with `camera_levels`
+    /// camera levels on whole views ([`crate::transform::DisparityMap::camera_levels`]):
+    /// 0 for the 4D table of lfw §3.3, the camera grid's level count or
+    /// more for the separable weights of camera first, the hybrid weights
+    /// in between (lfw §3.6).
     pub fn new(
         dims: [usize; 4],
         wavelets: [Wavelet; 2],
-        separable: bool,
+        camera_levels: usize,
     ) -> crate::Result<PositionWeights> {
-        let tables = if separable {
+        let lc = crate::transform::levels([dims[0], dims[1], 1, 1]);
+        if camera_levels > 0 && camera_levels < lc {
+            // The table holds a line as long as the longest axis.
+            crate::field::memory::check(
+                "bytes to compute the subband weights (memory budget)",
+                (dims.iter().copied().max().unwrap_or(1) as u64).checked_mul(8),
+            )?;
+            return Ok(PositionWeights {
+                dims,
+                tables: Vec::new(),
+                hybrid: Some(Hybrid::new(dims, wavelets, camera_levels)),
+            });
+        }
+        let tables = if camera_levels > 0 {
             vec![
                 WeightTable::new([dims[0], dims[1], 1, 1], wavelets)?,
                 WeightTable::new([1, 1, dims[2], dims[3]], wavelets)?,
@@ -311,11 +428,18 @@ impl PositionWeights {
         } else {
             vec![WeightTable::new(dims, wavelets)?]
         };
-        Ok(PositionWeights { dims, tables })
+        Ok(PositionWeights {
+            dims,
+            tables,
+            hybrid: None,
+        })
     }
 
     /// The weight of position `p`.
     pub fn at(&self, p: [usize; 4]) -> f32 {
+        if let Some(h) = &self.hybrid {
+            return h.at(p);
+        }
         match &self.tables[..] {
             [t] => t.at(p),
             [c, q] => c.at([p[0], p[1], 0, 0]) * q.at([0, 0, p[2], p[3]]),
@@ -331,6 +455,54 @@ impl PositionWeights {
         let d = self.dims;
         let img = d[2] * d[3];
         if img == 0 {
+            return;
+        }
+        if let Some(h) = &self.hybrid {
+            // Views of one class (a whole-view camera weight, or the same
+            // camera levels in the 4D pyramid of the low block) share
+            // their pixel weights: one image per class, then products.
+            let mut images: Vec<((bool, usize, usize), Vec<f32>)> = Vec::new();
+            let keys: Vec<(bool, usize, usize)> = (0..d[0] * d[1])
+                .map(|v| {
+                    let (a0, a1) = (h.lev[0][v / d[1]], h.lev[1][v % d[1]]);
+                    if a0.min(a1) <= h.h {
+                        (true, 0, 0)
+                    } else {
+                        (false, a0, a1)
+                    }
+                })
+                .collect();
+            for (v, k) in keys.iter().enumerate() {
+                if images.iter().any(|(e, _)| e == k) {
+                    continue;
+                }
+                let (i0, i1) = (v / d[1], v % d[1]);
+                let im: Vec<f32> = (0..img)
+                    .into_par_iter()
+                    .map(|j| {
+                        let p = [i0, i1, j / d[3], j % d[3]];
+                        if k.0 {
+                            h.pixel_at(p)
+                        } else {
+                            h.at(p)
+                        }
+                    })
+                    .collect();
+                images.push((*k, im));
+            }
+            plane.par_chunks_mut(img).enumerate().for_each(|(v, view)| {
+                let k = keys[v];
+                let f = if k.0 {
+                    h.camera_at(v / d[1], v % d[1])
+                } else {
+                    1.0
+                };
+                if let Some((_, im)) = images.iter().find(|(e, _)| *e == k) {
+                    for (x, &w) in view.iter_mut().zip(im) {
+                        *x *= f * w;
+                    }
+                }
+            });
             return;
         }
         match &self.tables[..] {
@@ -604,8 +776,8 @@ mod tests {
                 ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 2.0 * 3f32.sqrt()
             })
             .collect();
-        let power = |camera_first: bool, separable: bool| {
-            let pw = PositionWeights::new(dims, w, separable).unwrap();
+        let power = |camera_levels: usize, weight_levels: usize| {
+            let pw = PositionWeights::new(dims, w, weight_levels).unwrap();
             let mut x = noise.clone();
             for (i, v) in x.iter_mut().enumerate() {
                 let p = [
@@ -617,20 +789,60 @@ mod tests {
                 *v /= pw.at(p);
             }
             let map = DisparityMap {
-                camera_first,
+                camera_levels,
                 ..DisparityMap::uniform(dims, [0.0, 0.0])
             };
             inverse_f32_compensated(&mut x, dims, axis_w, &map).unwrap();
             x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n as f64
         };
-        let (four, sep, wrong) = (power(false, false), power(true, true), power(true, false));
-        eprintln!("noise power: 4D {four:.3}, camera first {sep:.3}, camera first with 4D weights {wrong:.3}");
+        let (four, sep, wrong) = (power(0, 0), power(9, 9), power(9, 0));
+        let (one, two, one_wrong) = (power(1, 1), power(2, 2), power(1, 0));
+        eprintln!(
+            "noise power: 4D {four:.3}, camera first {sep:.3}, with 4D weights {wrong:.3}; \
+             hybrid 1 {one:.3} (with 4D weights {one_wrong:.3}), hybrid 2 {two:.3}"
+        );
         assert!((four - 1.0).abs() < 0.1, "4D pyramid: {four}");
         assert!((sep - 1.0).abs() < 0.1, "camera first: {sep}");
+        assert!((one - 1.0).abs() < 0.1, "hybrid, one level: {one}");
+        assert!((two - 1.0).abs() < 0.1, "hybrid, two levels: {two}");
         assert!(
             (wrong - 1.0).abs() > 2.0 * (sep - 1.0).abs(),
             "the 4D weights on the camera-first order: {wrong}"
         );
+        assert!(
+            (one_wrong - 1.0).abs() > 1.5 * (one - 1.0).abs(),
+            "the 4D weights on the hybrid order: {one_wrong} against {one}"
+        );
+    }
+
+    #[test]
+    fn hybrid_weights_meet_both_ends() {
+        // The hybrid formula with no level on whole views is the 4D table
+        // (exactly), and its whole-view part is the separable product.
+        let dims = [9, 7, 20, 12];
+        let w = [Wavelet::Cdf53, Wavelet::Cdf97];
+        let four = PositionWeights::new(dims, w, 0).unwrap();
+        let sep = PositionWeights::new(dims, w, 9).unwrap();
+        let h0 = Hybrid::new(dims, w, 0);
+        let h2 = Hybrid::new(dims, w, 2);
+        let two = PositionWeights::new(dims, w, 2).unwrap();
+        let mut ones = vec![1f32; dims.iter().product()];
+        two.apply(&mut ones);
+        for (i, &one) in ones.iter().enumerate() {
+            let p = [
+                i / (dims[1] * dims[2] * dims[3]),
+                (i / (dims[2] * dims[3])) % dims[1],
+                (i / dims[3]) % dims[2],
+                i % dims[3],
+            ];
+            assert_eq!(h0.at(p), four.at(p), "{p:?}");
+            assert_eq!(two.at(p), h2.at(p), "{p:?}");
+            assert_eq!(one, two.at(p), "apply at {p:?}");
+            // Outside the 3 x 2 camera low block left after two levels.
+            if p[0] >= 3 || p[1] >= 2 {
+                assert_eq!(h2.at(p), sep.at(p), "{p:?}");
+            }
+        }
     }
 
     #[test]

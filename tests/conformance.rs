@@ -883,7 +883,8 @@ fn version_2_1_vectors_decode_as_recorded() {
             .as_ref()
             .is_some_and(|m| m.sides.iter().any(|s| !s.is_empty()));
         if file.contains("camera-first") {
-            assert!(h.camera_first && h.separable_weights, "{file}");
+            let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
+            assert!(h.camera_levels >= lc && h.separable_weights, "{file}");
         } else {
             assert!(sided && h.version_minor == 1, "{file}: one-sided blocks");
         }

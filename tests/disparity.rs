@@ -63,6 +63,13 @@ fn estimate_finds_a_fractional_disparity() {
     }
 }
 
+/// Whether the stream is in the hybrid order (lfw §3.6: some but not all
+/// camera levels on whole views).
+fn hybrid(h: &Header) -> bool {
+    let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
+    h.camera_levels > 0 && h.camera_levels < lc
+}
+
 #[test]
 fn compensated_streams_are_smaller_and_queries_equal_the_decode() {
     let dims = [6, 5, 32, 40];
@@ -76,9 +83,10 @@ fn compensated_streams_are_smaller_and_queries_equal_the_decode() {
         "the estimate is written to the header"
     );
     assert_eq!(h.shear, [0, 0]);
+    // The order is the rate proxy's pick; a hybrid one makes the stream 2.2.
     assert_eq!(
         (h.version_major(), h.version_minor),
-        (2, 0),
+        (2, if hybrid(&h) { 2 } else { 0 }),
         "a 2.0 stream carries the 1.2 features"
     );
     assert!(
@@ -165,11 +173,24 @@ fn header_mismatches_are_errors() {
     // = 1) with this lossy stream's 9/7 pixel axes and BT.601 colour.
     assert!(Decoder::new(&patch(&comp.bytes, 36, 0)).is_err());
     assert!(Decoder::new(&patch(&comp.bytes, 35, 1)).is_err());
-    // Separable weights (bit 3) without the camera-first order.
-    assert!(comp.bytes[63] & 12 == 12);
-    assert!(Decoder::new(&patch(&comp.bytes, 63, comp.bytes[63] ^ 4)).is_err());
-    // The other decomposition order (bits 2 and 3) decodes to something else.
-    let other = patch(&comp.bytes, 63, comp.bytes[63] ^ 12);
+    // The order's weights (bit 3) without camera levels on whole views; a
+    // hybrid count without them, or as large as the camera grid's levels
+    // (2 for 3 x 3 views: camera first is bit 2), or with bit 2.
+    let base = comp.bytes[63] & 3;
+    assert!(comp.bytes[63] & 8 == 8);
+    assert!(Decoder::new(&patch(&comp.bytes, 63, base | 8)).is_err());
+    assert!(Decoder::new(&patch(&comp.bytes, 63, base | 0x10)).is_err());
+    assert!(Decoder::new(&patch(&comp.bytes, 63, base | 8 | 0x20)).is_err());
+    assert!(Decoder::new(&patch(&comp.bytes, 63, base | 12 | 0x10)).is_err());
+    for order in [8 | 0x10, 12] {
+        assert!(
+            Decoder::new(&patch(&comp.bytes, 63, base | order)).is_ok(),
+            "byte 63 = {}",
+            base | order
+        );
+    }
+    // Another decomposition order (the 4D pyramid) decodes to something else.
+    let other = patch(&comp.bytes, 63, base);
     let o = Decoder::new(&other).unwrap().decode_values().unwrap();
     let a0 = Decoder::new(&comp.bytes).unwrap().decode_values().unwrap();
     assert!(a0.iter().zip(&o).any(|(x, y)| (x - y).abs() > 1.0));
@@ -253,8 +274,8 @@ fn a_disparity_map_follows_the_depths_and_pays() {
     let sided = m.sides.iter().any(|v| !v.is_empty());
     assert_eq!(
         (h.version_major(), h.version_minor),
-        (2, u16::from(sided)),
-        "a 2.0 stream carries the 1.2 features; one-sided blocks make it 2.1"
+        (2, if hybrid(&h) { 2 } else { u16::from(sided) }),
+        "a 2.0 stream carries the 1.2 features; one-sided blocks make it 2.1, the hybrid order 2.2"
     );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
     // Blocks wholly in one plane (the seam is at row 32) carry its
@@ -365,7 +386,13 @@ fn lytro_codes_camera_first() {
     )
     .unwrap();
     let h = Header::parse(&enc.bytes, &Limits::default()).unwrap();
-    assert!(h.camera_first && h.separable_weights && h.compensated());
+    // Camera first (the grid's 4 levels) on whole views: the rate proxy's
+    // pick on this capture.
+    assert!(
+        h.camera_levels >= 4 && h.separable_weights && h.compensated(),
+        "camera levels {}",
+        h.camera_levels
+    );
     let y = lfw::metrics::compare(
         &lf,
         &Decoder::new(&enc.bytes).unwrap().decode_field().unwrap(),
@@ -468,7 +495,7 @@ fn one_sided_blocks_follow_an_occluding_edge() {
         rows,
         cols,
         px: [vec![0.0; rows * cols], vec![0.0; rows * cols]],
-        camera_first: false,
+        camera_levels: 0,
         sides: [Vec::new(), Vec::new()],
     };
     let sides = lfw::transform::shear::estimate_sides(&plane, dims, &map, 0.9);
@@ -541,19 +568,22 @@ fn one_sided_maps_round_trip_and_bad_ones_are_errors() {
     assert!(Header::parse(&over, &Limits::default()).is_err());
 }
 
-/// Version 2 camera-first streams weight each position by the product of
-/// its camera and pixel pyramid weights (byte 63 bit 3, lfw §3.6); the bit
-/// is what the decoder goes by, and a version 1 stream may not set it.
+/// Version 2 streams with camera levels on whole views weight each
+/// position as their order does (byte 63 bit 3, lfw §3.6: the product of
+/// its camera and pixel pyramid weights on those levels); the bit is what
+/// the decoder goes by, a hybrid order needs it, and a version 1 stream
+/// may not set it.
 #[test]
-fn camera_first_streams_weight_separably() {
+fn ordered_streams_weight_by_their_order() {
     let lf = plane([6, 5, 32, 40], [0.625, -0.75]);
     let v2 = encode(&lf, &opts(4.0, None)).unwrap();
     let h = Header::parse(&v2.bytes, &Limits::default()).unwrap();
     assert!(
-        h.camera_first && h.separable_weights,
-        "one disparity: camera first"
+        h.camera_levels > 0 && h.separable_weights,
+        "one disparity: camera levels on whole views, {}",
+        h.camera_levels
     );
-    assert_eq!(v2.bytes[63] & 12, 12);
+    assert_eq!(v2.bytes[63] & 8, 8);
     let dec = Decoder::new(&v2.bytes).unwrap().decode_field().unwrap();
     let y = lfw::metrics::compare(&lf, &dec).unwrap().psnr_yuv.unwrap();
     assert!(y > 40.0, "PSNR-YUV {y}");
@@ -564,6 +594,13 @@ fn camera_first_streams_weight_separably() {
     off[63] &= !8;
     let crc = crc32fast::hash(&off[..hl - 4]);
     off[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+    if hybrid(&h) {
+        assert!(Decoder::new(&off).is_err(), "a hybrid order without bit 3");
+        // Camera first with the 4D weights: other values.
+        off[63] = (v2.bytes[63] & 3) | 4;
+        let crc = crc32fast::hash(&off[..hl - 4]);
+        off[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+    }
     let other = Decoder::new(&off).unwrap().decode_values().unwrap();
     assert_ne!(
         other,
@@ -579,7 +616,7 @@ fn camera_first_streams_weight_separably() {
     )
     .unwrap();
     let h1 = Header::parse(&v1.bytes, &Limits::default()).unwrap();
-    assert!(h1.camera_first && !h1.separable_weights);
+    assert!(h1.camera_levels == 3 && !h1.separable_weights);
     let mut b = v1.bytes.clone();
     b[63] |= 8;
     let crc = crc32fast::hash(&b[..h1.len - 4]);

@@ -291,10 +291,14 @@ fn print_header(h: &Header) -> Result<()> {
         )?;
     }
     if let Some(m) = h.disparity() {
-        let order = match (m.camera_first, h.separable_weights) {
-            (true, true) => "camera axes first, separable weights",
-            (true, false) => "camera axes first",
-            _ => "4D pyramid order",
+        let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
+        let order = match (m.camera_levels, h.separable_weights) {
+            (0, _) => "4D pyramid order".to_string(),
+            (l, true) if l >= lc => "camera axes first, separable weights".to_string(),
+            (l, false) if l >= lc => "camera axes first".to_string(),
+            (l, _) => format!(
+                "hybrid order: {l} of {lc} camera levels on whole views, then the 4D pyramid"
+            ),
         };
         let blocks = if m.rows * m.cols == 1 {
             "one for the whole view".to_string()

@@ -178,11 +178,8 @@ fn code_blocks(
             })
             .collect(),
         Planes::Lossless { planes } => {
-            let weight = crate::quant::PositionWeights::new(
-                dims,
-                header.wavelets,
-                header.separable_weights,
-            )?;
+            let weight =
+                crate::quant::PositionWeights::new(dims, header.wavelets, header.weight_levels())?;
             descs
                 .par_iter()
                 .map_init(Vec::new, |buf: &mut Vec<i32>, b| {
@@ -1095,7 +1092,7 @@ fn dequant(header: &Header) -> Result<Dequant> {
             Some(crate::quant::PositionWeights::new(
                 header.dims,
                 header.wavelets,
-                header.separable_weights,
+                header.weight_levels(),
             )?)
         } else {
             None

@@ -29,6 +29,9 @@ pub const VERSION_MINOR_DISPARITY: u16 = 2;
 pub const VERSION_MINOR_SIDES: u16 = 3;
 /// Minor version of 2.x streams whose disparity map has one-sided blocks.
 pub const VERSION_MINOR_SIDES_EMBEDDED: u16 = 1;
+/// Minor version of 2.x streams in the hybrid order (byte 63 bits 4-7,
+/// lfw §3.6), which a 2.0 or 2.1 reader refuses (an unknown byte 63).
+pub const VERSION_MINOR_HYBRID: u16 = 2;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
 /// Smallest block side of a disparity map (lfw §3.6).
@@ -129,12 +132,17 @@ pub struct Header {
     /// A disparity per block instead (byte 63 = 2, lfw §3.6): values in
     /// eighths of a pixel, stored in the header extension at byte 140.
     pub disparity_map: Option<DisparityMap>,
-    /// Compensated streams only: the camera axes are transformed first, on
-    /// whole views, then the pixel axes (byte 63 bit 2, lfw §3.6).
-    pub camera_first: bool,
-    /// Version 2 camera-first streams: each position's subband weight is
-    /// the product of its weights in the camera axes' and the pixel axes'
-    /// 2D pyramids (byte 63 bit 3, lfw §3.6; [`crate::quant::PositionWeights`]).
+    /// Compensated streams only: the camera levels transformed first, on
+    /// whole views, before the 4D pyramid takes the camera low block
+    /// ([`DisparityMap::camera_levels`], lfw §3.6). 0 is the 4D pyramid;
+    /// camera first (byte 63 bit 2) reads as the camera grid's level
+    /// count (at least 1); a hybrid count in between is byte 63 bits 4-7
+    /// (version 2.2).
+    pub camera_levels: usize,
+    /// Version 2 streams in the camera-first or hybrid order: each
+    /// position's subband weight is that of the order (byte 63 bit 3, lfw
+    /// §3.6; [`crate::quant::PositionWeights`]), separable on the camera
+    /// levels done on whole views.
     pub separable_weights: bool,
     /// Placement in ray space.
     pub geometry: Geometry,
@@ -189,8 +197,18 @@ impl Header {
             }
             None => return None,
         };
-        m.camera_first = self.camera_first;
+        m.camera_levels = self.camera_levels;
         Some(m)
+    }
+
+    /// The `camera_levels` of [`crate::quant::PositionWeights`] for this
+    /// stream: its order's with byte 63 bit 3, else the 4D table's.
+    pub fn weight_levels(&self) -> usize {
+        if self.separable_weights {
+            self.camera_levels
+        } else {
+            0
+        }
     }
 
     /// Whether the stream uses disparity-compensated lifting (lfw §3.6).
@@ -298,7 +316,7 @@ impl Header {
             rows,
             cols,
             px: [px(&raw[..n / 2]), px(&raw[n / 2..])],
-            camera_first: false,
+            camera_levels: 0,
             sides,
         })
     }
@@ -364,8 +382,14 @@ impl Header {
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
         // or a disparity map in the extension (byte 63 = 2).
         let ext = self.disparity_map.as_ref().map(Self::map_extension);
-        let order =
-            if self.camera_first { 4 } else { 0 } | if self.separable_weights { 8 } else { 0 };
+        let d = self.dims;
+        let lc = crate::transform::levels([d[0], d[1], 1, 1]);
+        let order = match self.camera_levels {
+            0 => 0,
+            h if h >= lc => 4,
+            // Fits: a camera axis of at most 2^16 views has 16 levels.
+            h => (h as u8) << 4,
+        } | if self.separable_weights { 8 } else { 0 };
         if ext.is_some() {
             b.extend_from_slice(&[0, 0, 2 | order]);
         } else if self.disparity != [0, 0] {
@@ -528,17 +552,45 @@ impl Header {
         };
         let pair = [bytes[61] as i8, bytes[62] as i8];
         let mut disparity_map = None;
-        let camera_first = bytes[63] & 4 != 0;
+        let lc = crate::transform::levels([dims[0], dims[1], 1, 1]);
+        let hybrid = (bytes[63] >> 4) as usize;
+        let camera_levels = if bytes[63] & 4 != 0 {
+            lc.max(1)
+        } else {
+            hybrid
+        };
         let separable_weights = bytes[63] & 8 != 0;
+        if hybrid > 0 && !(v2 && separable_weights && hybrid < lc) {
+            return Err(Error::format(
+                63,
+                format!(
+                    "a hybrid order of {hybrid} camera levels needs a version 2 stream, \
+                     byte 63 bit 3 and fewer levels than the camera grid's {lc}"
+                ),
+            ));
+        }
         if separable_weights && !v2 {
             return Err(Error::format(
                 63,
                 "separable weights (byte 63 bit 3) need a version 2 stream",
             ));
         }
-        let (shear, disparity) = match bytes[63] {
+        // The low nibble: the alignment, camera first and the weights; a
+        // hybrid count goes with the weights alone.
+        let known = match bytes[63] & 15 {
+            0 | 1 | 2 | 5 | 6 | 13 | 14 => hybrid == 0,
+            9 | 10 => hybrid > 0,
+            _ => false,
+        };
+        let (shear, disparity) = match bytes[63] & 15 {
+            _ if !known => {
+                return Err(Error::format(
+                    63,
+                    format!("unknown view alignment {}", bytes[63]),
+                ))
+            }
             0 => (pair, [0; 2]),
-            1 | 2 | 5 | 6 | 13 | 14 => {
+            _ => {
                 // lfw §3.6: compensated lifting is float lifting on CDF camera axes.
                 // Lossless mode has already refused 9/7 (checked below too).
                 if wavelets[0] == Wavelet::Haar {
@@ -558,7 +610,6 @@ impl Header {
                 }
                 ([0; 2], pair)
             }
-            v => return Err(Error::format(63, format!("unknown view alignment {v}"))),
         };
         let total_nodes = LE::read_u64(&bytes[128..136]);
         // Each layer is a tree of at most the full tree's nodes (lfw §4.4);
@@ -616,7 +667,7 @@ impl Header {
             shear,
             disparity,
             disparity_map,
-            camera_first,
+            camera_levels,
             separable_weights,
             geometry,
             total_nodes,

@@ -333,14 +333,17 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         } else {
             disparity
         },
-        // lfw §3.6: one disparity is best served camera first (halved views
-        // alias differently, so the 4D pyramid's deeper camera levels
-        // predict badly), a map in the 4D pyramid (camera first scales its
-        // block disparities by up to the camera grid's size, which breaks
-        // at depth edges). Measured: lytro (one disparity) 40.1 against 34.3
-        // dB at step 32, lossless 8.21 bpp; hci (a map) 0.3 dB better and
-        // lossless 5.86 against 6.28 bpp in the pyramid (docs/DISPARITY.md).
-        camera_first: disparity != [0, 0] && disparity_map.is_none(),
+        // lfw §3.6: one disparity starts camera first (halved views alias
+        // differently, so the 4D pyramid's deeper camera levels predict
+        // badly), a map in the 4D pyramid (camera first scales its block
+        // disparities by up to the camera grid's size, which breaks at
+        // depth edges); version 2 lossy streams then let `pick_map` move
+        // the order by the rate proxy (docs/DISPARITY.md).
+        camera_levels: if disparity != [0, 0] && disparity_map.is_none() {
+            transform::levels([dims[0], dims[1], 1, 1]).max(1)
+        } else {
+            0
+        },
         separable_weights: false,
         disparity_map,
         geometry: field.geometry,
@@ -354,7 +357,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         header.version_minor = 0;
     }
     let v2 = opts.coder == Coder::Embedded;
-    header.separable_weights = header.camera_first && v2;
+    header.separable_weights = header.camera_levels > 0 && v2;
     header.len = header.to_bytes().len();
     let centre = header.centre();
     if lossless {
@@ -401,6 +404,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     phase("colour", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
+    // A global disparity's order is chosen like a map's (version 2 lossy).
+    let global = maps.is_empty() && v2 && header.disparity().is_some();
+    if global {
+        maps = header.disparity().into_iter().collect();
+    }
     let picked = if maps.is_empty() {
         None
     } else {
@@ -420,10 +428,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             &planes[..n],
             &header,
             &maps,
-            first_map,
+            if global { 0 } else { first_map },
             unit,
             at,
-            plain,
+            plain && !global,
+            global,
         )?)
     };
     let luma_done = matches!(picked, Some(Some(_)));
@@ -435,14 +444,20 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
                 crate::stream::header::VERSION_MINOR_SIDES
             };
         }
-        header.camera_first = map.camera_first;
-        header.separable_weights = map.camera_first && v2;
-        header.disparity_map = Some(map);
+        let lc = transform::levels([dims[0], dims[1], 1, 1]);
+        if v2 && map.camera_levels > 0 && map.camera_levels < lc {
+            header.version_minor = crate::stream::header::VERSION_MINOR_HYBRID;
+        }
+        header.camera_levels = map.camera_levels;
+        header.separable_weights = map.camera_levels > 0 && v2;
+        if !global {
+            header.disparity_map = Some(map);
+        }
         planes[..n].copy_from_slice(&luma);
     } else if picked.is_some() {
         // No compensation beat the maps: plain lifting.
         header.disparity_map = None;
-        header.camera_first = false;
+        header.camera_levels = 0;
         header.separable_weights = false;
         if !v2 {
             header.version_minor = crate::stream::header::VERSION_MINOR;
@@ -464,7 +479,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     }
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
-    let weights = quant::PositionWeights::new(dims, w, header.separable_weights)?;
+    let weights = quant::PositionWeights::new(dims, w, header.weight_levels())?;
     planes.chunks_mut(n).for_each(|p| weights.apply(p));
     phase("weights", &mut clock);
     let matrices = colour::lossy_matrices(colour);
@@ -669,18 +684,23 @@ enum MapRate {
 }
 
 /// Which of the candidate disparity maps `maps` (finest first) to code
-/// with, and the luma plane `luma` transformed with it (not yet weighted).
+/// with, in which order, and the luma plane `luma` transformed with it
+/// (not yet weighted).
 ///
-/// The same step gives about the same error whatever the map, so the map
-/// with the least estimated rate at the operating point wins: the rate
-/// proxy of the weighted luma plane plus the map's header bytes. For a
-/// budget the step is the one whose luma proxy fills 3/4 of it (about the
-/// luma's share at the automatic chroma steps) with the map `first`. The
-/// walk starts at `first` and moves to finer, then coarser sides while the
-/// estimate falls, so it transforms the luma two to four times; then the
-/// camera-first order and one-sided blocks are tried on the winner. With
-/// `plain` (no global disparity), plain lifting competes too (`None` when
-/// it wins).
+/// The same step gives about the same error whatever the map and order
+/// (the weights follow the order), so the candidate with the least
+/// estimated rate at the operating point wins: the rate proxy of the
+/// weighted luma plane plus the map's header bytes. For a budget the step
+/// is the one whose luma proxy fills 3/4 of it (about the luma's share at
+/// the automatic chroma steps) with the map `first`. The walk starts at
+/// `first` and moves to finer, then coarser sides while the estimate
+/// falls, so it transforms the luma two to four times; then the order
+/// (version 2 only: every count of camera levels on whole views, lfw
+/// §3.6, in one incremental sweep) and one-sided blocks are tried on the
+/// winner. With `plain` (no global disparity), plain lifting competes too
+/// (`None` when it wins). With `global`, `maps` is the global disparity
+/// alone, which the header keeps in bytes 61-62: only its order is chosen.
+#[allow(clippy::too_many_arguments)]
 fn pick_map(
     luma: &[f32],
     header: &Header,
@@ -689,24 +709,43 @@ fn pick_map(
     unit: f32,
     at: MapRate,
     plain: bool,
+    global: bool,
 ) -> Result<Option<(crate::transform::DisparityMap, Vec<f32>)>> {
     let dims = header.dims;
     let w = header.wavelets;
     let axis_w = [w[0], w[0], w[1], w[1]];
     let v2 = header.coder == Coder::Embedded;
     // The transformed luma, its weighted copy, and the map's header bits.
-    let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Vec<f32>, f64)> {
+    let header_of = |m: &crate::transform::DisparityMap| -> Header {
         let mut h = header.clone();
-        h.disparity_map = Some(m.clone());
-        h.camera_first = m.camera_first;
-        h.separable_weights = m.camera_first && v2;
+        if !global {
+            h.disparity_map = Some(m.clone());
+        }
+        h.camera_levels = m.camera_levels;
+        h.separable_weights = m.camera_levels > 0 && v2;
+        h
+    };
+    let weighted = |h: &Header, p: &[f32]| -> Result<Vec<f32>> {
+        let mut wp = p.to_vec();
+        quant::PositionWeights::new(dims, w, h.weight_levels())?.apply(&mut wp);
+        Ok(wp)
+    };
+    let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Vec<f32>, f64)> {
+        let h = header_of(m);
         let d = h
             .disparity()
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         let mut p = luma.to_vec();
         transform::forward_f32_compensated(&mut p, dims, axis_w, &d)?;
-        let mut wp = p.clone();
-        quant::PositionWeights::new(dims, w, h.separable_weights)?.apply(&mut wp);
+        let wp = weighted(&h, &p)?;
+        if std::env::var_os("LFW_TIMING").is_some() {
+            eprintln!(
+                "lfw trial: block {} camera levels {} sides {}",
+                m.block,
+                m.camera_levels,
+                m.sides.iter().any(|s| !s.is_empty())
+            );
+        }
         Ok((p, wp, 8.0 * h.to_bytes().len() as f64))
     };
     let (p0, wp0, head0) = transformed(&maps[first])?;
@@ -739,23 +778,41 @@ fn pick_map(
             break;
         }
     }
-    // The camera-first order (lfw §3.6) with the chosen map, kept when
-    // the estimate falls: with separable weights a step means about the
-    // same distortion in either order, so the rates compare.
+    // The order (lfw §3.6): every count of camera levels on whole views,
+    // from the 4D pyramid to camera first, in one incremental sweep.
     if v2 {
-        let mut cf = best.0.clone();
-        cf.camera_first = true;
-        let (p, wp, head) = transformed(&cf)?;
-        let est = rate_proxy(&wp, step) + head;
-        if est < best.2 {
-            best = (cf, p, est);
+        if best.0.camera_levels != 0 {
+            let mut m = best.0.clone();
+            m.camera_levels = 0;
+            let (p, wp, head) = transformed(&m)?;
+            let est = rate_proxy(&wp, step) + head;
+            if est < best.2 {
+                best = (m, p, est);
+            }
         }
+        let base = best.0.clone();
+        let d = header_of(&base)
+            .disparity()
+            .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
+        transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
+            let mut m = base.clone();
+            m.camera_levels = h;
+            let hd = header_of(&m);
+            let est = rate_proxy(&weighted(&hd, p)?, step) + 8.0 * hd.to_bytes().len() as f64;
+            if std::env::var_os("LFW_TIMING").is_some() {
+                eprintln!("lfw trial: camera levels {h}: {est:.0} bits");
+            }
+            if est < best.2 {
+                best = (m, p.to_vec(), est);
+            }
+            Ok(())
+        })?;
     }
     // One-sided prediction where a neighbour is occluded, kept when the
-    // estimate falls.
+    // estimate falls (a global disparity has no map to hold the sides).
     let mut sided = best.0.clone();
     sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
-    if sided.sides.iter().any(|s| !s.is_empty()) {
+    if !global && sided.sides.iter().any(|s| !s.is_empty()) {
         let (p, wp, head) = transformed(&sided)?;
         let est = rate_proxy(&wp, step) + head;
         if est < best.2 {

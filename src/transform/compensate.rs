@@ -388,11 +388,15 @@ pub struct DisparityMap {
     /// Disparity of camera axis `x1` (a shift along `d1`) and `x2` (along
     /// `d2`) per block, row-major, pixels per view step.
     pub px: [Vec<f32>; 2],
-    /// Order of the decomposition: `false` is the 4D pyramid (camera and
-    /// pixel axes split level by level); `true` does every camera level on
-    /// whole views first, then the 2D pixel pyramid of each view. Same
-    /// Mallat layout of the coefficients either way.
-    pub camera_first: bool,
+    /// Order of the decomposition: how many camera levels are done first,
+    /// on whole views (the 2D pixel pyramid of each of their detail views
+    /// follows), before the 4D pyramid takes the camera low block that is
+    /// left (lfw §3.6). 0 is the 4D pyramid (camera and pixel axes split
+    /// level by level); the camera grid's level count or more is camera
+    /// first (every camera level on whole views, then the 2D pixel pyramid
+    /// of each view); in between is the hybrid order. Same per-axis Mallat
+    /// layout of the coefficients in every order.
+    pub camera_levels: usize,
     /// Which neighbours predict each block, per camera axis (row-major like
     /// `px`); empty for both neighbours everywhere.
     pub sides: [Vec<Side>; 2],
@@ -446,7 +450,7 @@ impl DisparityMap {
             rows: 1,
             cols: 1,
             px: [vec![d[0] as f32], vec![d[1] as f32]],
-            camera_first: false,
+            camera_levels: 0,
             sides: [Vec::new(), Vec::new()],
         }
     }
@@ -863,46 +867,62 @@ enum Pass {
     },
     /// The pixel axes of one 4D-pyramid level on the low block `lo`.
     Pixels { lo: [usize; 4] },
-    /// The whole 2D pixel pyramid of every view.
-    Views,
+    /// The whole 2D pixel pyramid of every view outside the camera low
+    /// block `[0, low[0]) x [0, low[1])`.
+    Views { low: [usize; 2] },
 }
 
-/// The passes of the compensated transform (lfw §3.6). The 4D pyramid: per
-/// level the camera axes on the level's (halved) views, disparities scaled
-/// by `2^(L-1) / 2^(splits of the pixel axis before L)`, then the pixel
-/// axes. Camera first: every camera level on whole views at full
-/// resolution, disparities scaled by `2^(L-1)` (a shift is still a shift of
-/// the samples there; halved views differ by aliasing as well), then the
-/// pixel pyramid of every view.
-fn passes(dims: [usize; 4], camera_first: bool) -> Vec<Pass> {
+/// The camera levels of `dims` done on whole views in the order
+/// `camera_levels` ([`DisparityMap::camera_levels`]): at most the camera
+/// grid's level count.
+pub(crate) fn whole_view_levels(dims: [usize; 4], camera_levels: usize) -> usize {
+    camera_levels.min(levels([dims[0], dims[1], 1, 1]))
+}
+
+/// The passes of the compensated transform (lfw §3.6), forward in this
+/// order. First `h` camera levels on whole views at full resolution,
+/// disparities scaled by `2^(L-1)` (a shift is still a shift of the
+/// samples there; halved views differ by aliasing as well), then the 2D
+/// pixel pyramid of every view outside the camera low block. Then the 4D
+/// pyramid on that block: per level `L'` the camera axes on the level's
+/// (halved) views, disparities scaled by `2^(h+L'-1) / 2^(splits of the
+/// pixel axis before L')`, then the pixel axes. `h = 0` is the 4D pyramid;
+/// `h` = the camera levels is camera first (the low block is one view, and
+/// its 2D pyramid is the last pass).
+fn passes(dims: [usize; 4], camera_levels: usize) -> Vec<Pass> {
     let step = |l: usize| (1u64 << (l - 1)) as f64;
-    if camera_first {
-        let cam = [dims[0], dims[1], 1, 1];
-        let mut p: Vec<Pass> = (1..=levels(cam))
-            .map(|l| {
-                let c = low_dims(cam, l - 1);
-                Pass::Camera {
-                    lo: [c[0], c[1], dims[2], dims[3]],
-                    k: [0, 0],
-                    scale: [step(l); 2],
-                }
-            })
-            .collect();
-        p.push(Pass::Views);
+    let cam = [dims[0], dims[1], 1, 1];
+    let h = whole_view_levels(dims, camera_levels);
+    let mut p: Vec<Pass> = (1..=h)
+        .map(|l| {
+            let c = low_dims(cam, l - 1);
+            Pass::Camera {
+                lo: [c[0], c[1], dims[2], dims[3]],
+                k: [0, 0],
+                scale: [step(l); 2],
+            }
+        })
+        .collect();
+    if h > 0 && h == levels(cam) {
+        p.push(Pass::Views { low: [0, 0] });
         return p;
     }
-    (1..=levels(dims))
-        .flat_map(|l| {
-            let lo = low_dims(dims, l - 1);
-            let k = [2, 3].map(|a| splits_before(dims, l, a));
-            let scale = k.map(|s| step(l) / (1u64 << s) as f64);
-            [Pass::Camera { lo, k, scale }, Pass::Pixels { lo }]
-        })
-        .collect()
+    let c = low_dims(cam, h);
+    if h > 0 {
+        p.push(Pass::Views { low: [c[0], c[1]] });
+    }
+    let sub = [c[0], c[1], dims[2], dims[3]];
+    p.extend((1..=levels(sub)).flat_map(|l| {
+        let lo = low_dims(sub, l - 1);
+        let k = [2, 3].map(|a| splits_before(sub, l, a));
+        let scale = k.map(|s| step(h + l) / (1u64 << s) as f64);
+        [Pass::Camera { lo, k, scale }, Pass::Pixels { lo }]
+    }));
+    p
 }
 
 /// The compensated transform of one channel plane (lfw §3.6), forward or
-/// inverse, in the map's [`DisparityMap::camera_first`] order.
+/// inverse, in the map's [`DisparityMap::camera_levels`] order.
 fn transform<T: Sample, K: Kernels<T = T>>(
     data: &mut [T],
     dims: [usize; 4],
@@ -912,30 +932,112 @@ fn transform<T: Sample, K: Kernels<T = T>>(
     fwd: bool,
 ) {
     let mut work = Vec::new();
-    let mut passes = passes(dims, map.camera_first);
+    let mut passes = passes(dims, map.camera_levels);
     if !fwd {
         passes.reverse();
     }
     for pass in passes {
-        match pass {
-            Pass::Camera { lo, k, scale } => with_low_block(data, dims, lo, &mut work, |blk| {
-                camera_axes(blk, lo, k, scale, [wav[0], wav[1]], map, fwd)
-            }),
-            Pass::Pixels { lo } => with_low_block(data, dims, lo, &mut work, |blk| {
-                pixel_axes(blk, lo, [wav[2], wav[3]], fwd, kern)
-            }),
-            Pass::Views => {
-                let view = [1, 1, dims[2], dims[3]];
-                data.par_chunks_mut(dims[2] * dims[3]).for_each(|v| {
+        run_pass(data, dims, wav, map, kern, fwd, pass, &mut work);
+    }
+}
+
+/// One pass of [`transform`].
+#[allow(clippy::too_many_arguments)]
+fn run_pass<T: Sample, K: Kernels<T = T>>(
+    data: &mut [T],
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    map: &DisparityMap,
+    kern: &K,
+    fwd: bool,
+    pass: Pass,
+    work: &mut Vec<T>,
+) {
+    match pass {
+        Pass::Camera { lo, k, scale } => with_low_block(data, dims, lo, work, |blk| {
+            camera_axes(blk, lo, k, scale, [wav[0], wav[1]], map, fwd)
+        }),
+        Pass::Pixels { lo } => with_low_block(data, dims, lo, work, |blk| {
+            pixel_axes(blk, lo, [wav[2], wav[3]], fwd, kern)
+        }),
+        Pass::Views { low } => {
+            let view = [1, 1, dims[2], dims[3]];
+            let n2 = dims[1];
+            data.par_chunks_mut(dims[2] * dims[3])
+                .enumerate()
+                .for_each(|(i, v)| {
+                    if i / n2 < low[0] && i % n2 < low[1] {
+                        return;
+                    }
                     if fwd {
                         super::pyramid::forward(v, view, wav, kern)
                     } else {
                         super::pyramid::inverse(v, view, wav, kern)
                     }
                 });
-            }
         }
     }
+}
+
+/// The forward transform of `data` in every order with camera levels on
+/// whole views, `h = 1, 2, ...` up to camera first, handed to `each(h,
+/// coefficients)`; bit-identical to [`forward`] with `camera_levels = h`.
+/// Incremental: order `h` adds one camera level on whole views to the
+/// state of order `h - 1` and shares its detail views' 2D pyramids, so all
+/// orders cost little more than one transform.
+pub(super) fn forward_orders<K: Kernels<T = f32>>(
+    data: &[f32],
+    dims: [usize; 4],
+    wav: [Wavelet; 4],
+    map: &DisparityMap,
+    kern: &K,
+    each: &mut dyn FnMut(usize, &[f32]) -> crate::Result<()>,
+) -> crate::Result<()> {
+    let cam = [dims[0], dims[1], 1, 1];
+    let lc = levels(cam);
+    let n = dims[2] * dims[3];
+    let mut work = Vec::new();
+    // The plane after the camera levels on whole views so far.
+    let mut state = data.to_vec();
+    let mut prev: Vec<f32> = Vec::new();
+    for h in 1..=lc {
+        let whole = passes(dims, h);
+        // Pass h - 1 is this order's last camera level on whole views.
+        run_pass(
+            &mut state,
+            dims,
+            wav,
+            map,
+            kern,
+            true,
+            whole[h - 1],
+            &mut work,
+        );
+        let mut out = state.clone();
+        let c = low_dims(cam, h - 1);
+        let ch = if h == lc {
+            [0, 0]
+        } else {
+            [low_dims(cam, h)[0], low_dims(cam, h)[1]]
+        };
+        let view = [1, 1, dims[2], dims[3]];
+        out.par_chunks_mut(n).enumerate().for_each(|(i, v)| {
+            let (i0, i1) = (i / dims[1], i % dims[1]);
+            if !(i0 < c[0] && i1 < c[1]) {
+                // A detail view of an earlier level: as order h - 1 has it.
+                v.copy_from_slice(&prev[i * n..(i + 1) * n]);
+            } else if !(i0 < ch[0] && i1 < ch[1]) {
+                super::pyramid::forward(v, view, wav, kern);
+            }
+        });
+        // The 4D pyramid of the camera low block.
+        for &pass in &whole[h + 1..] {
+            run_pass(&mut out, dims, wav, map, kern, true, pass, &mut work);
+        }
+        each(h, &out)?;
+        prev = out;
+    }
+    Ok(())
 }
 
 /// The forward transform of one channel plane with compensated camera axes.
@@ -1049,12 +1151,12 @@ mod tests {
                     rows,
                     cols,
                     px: [0, 1].map(|_| (0..rows * cols).map(|_| rng(&mut seed) * 8.0).collect()),
-                    camera_first: case % 2 == 0,
+                    camera_levels: case % 4,
                     sides: [0, 1].map(|_| random_sides(rows * cols, &mut seed)),
                 }
             } else {
                 DisparityMap {
-                    camera_first: case % 4 == 1,
+                    camera_levels: [0, 9, 1, 2][case % 4],
                     ..DisparityMap::uniform(dims, delta)
                 }
             };
@@ -1073,6 +1175,55 @@ mod tests {
                 err < 0.0255,
                 "dims {dims:?} delta {delta:?}: max error {err}"
             );
+        }
+    }
+
+    /// The incremental sweep over the orders gives each order's own
+    /// transform, bit for bit, and hands over every order once.
+    #[test]
+    fn order_sweep_equals_each_order() {
+        use super::super::forward_f32_compensated_orders;
+        let mut seed = 3u64;
+        let cases: [[usize; 4]; 4] = [[9, 9, 20, 24], [5, 3, 16, 12], [2, 7, 8, 8], [4, 1, 12, 10]];
+        for dims in cases {
+            let wav = [
+                Wavelet::Cdf53,
+                Wavelet::Cdf53,
+                Wavelet::Cdf97,
+                Wavelet::Cdf97,
+            ];
+            let block = 4usize;
+            let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
+            let map = DisparityMap {
+                block,
+                rows,
+                cols,
+                px: [0, 1].map(|_| (0..rows * cols).map(|_| rng(&mut seed) * 4.0).collect()),
+                camera_levels: 0,
+                sides: [0, 1].map(|_| random_sides(rows * cols, &mut seed)),
+            };
+            let n: usize = dims.iter().product();
+            let orig: Vec<f32> = (0..n).map(|_| rng(&mut seed) * 255.0).collect();
+            let mut seen = Vec::new();
+            forward_f32_compensated_orders(&orig, dims, wav, &map, |h, got| {
+                let mut want = orig.clone();
+                let m = DisparityMap {
+                    camera_levels: h,
+                    ..map.clone()
+                };
+                forward_f32_compensated(&mut want, dims, wav, &m).unwrap();
+                assert!(
+                    want.iter()
+                        .zip(got)
+                        .all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "dims {dims:?}, {h} camera levels"
+                );
+                seen.push(h);
+                Ok(())
+            })
+            .unwrap();
+            let lc = levels([dims[0], dims[1], 1, 1]);
+            assert_eq!(seen, (1..=lc).collect::<Vec<_>>(), "dims {dims:?}");
         }
     }
 
@@ -1105,7 +1256,7 @@ mod tests {
                         .map(|_| (rng(&mut seed) * 64.0).round() / 8.0)
                         .collect()
                 }),
-                camera_first: case % 3 == 0,
+                camera_levels: case % 3,
                 sides: [0, 1].map(|_| {
                     if case % 2 == 0 {
                         random_sides(rows * cols, &mut seed)
@@ -1204,7 +1355,7 @@ mod tests {
         };
         let mut first = f.clone();
         let map = DisparityMap {
-            camera_first: true,
+            camera_levels: 9,
             ..DisparityMap::uniform(dims, delta)
         };
         forward_f32_compensated(&mut first, dims, wav, &map).unwrap();
@@ -1234,23 +1385,33 @@ mod tests {
             let mut plain = noise.clone();
             inverse_f32(&mut plain, dims, w).unwrap();
             for d in [[1.0f64, -1.0], [0.625, 0.375], [-2.5, 1.75]] {
-                for camera_first in [false, true] {
-                    // Camera first shifts by up to 8 steps of disparity at
-                    // full resolution: 20 px on these 40-px views would be
-                    // mostly clamped border, not what the test is about.
-                    if camera_first && d[0].abs() > 2.0 {
+                for camera_levels in [0, 1, 9] {
+                    // Levels on whole views shift by up to 8 steps of
+                    // disparity at full resolution (and the hybrid's 4D
+                    // levels by twice the pyramid's): 20 px on these 40-px
+                    // views would be mostly clamped border, not what the
+                    // test is about.
+                    if camera_levels > 0 && d[0].abs() > 2.0 {
                         continue;
                     }
                     let map = DisparityMap {
-                        camera_first,
+                        camera_levels,
                         ..DisparityMap::uniform(dims, d)
                     };
                     let mut x = noise.clone();
                     inverse_f32_compensated(&mut x, dims, w, &map).unwrap();
-                    let ratio = power(&x) / power(&plain);
+                    // Against the same order without disparity (the plain
+                    // pyramid for the 4D order).
+                    let mut same = noise.clone();
+                    let still = DisparityMap {
+                        camera_levels,
+                        ..DisparityMap::uniform(dims, [0.0, 0.0])
+                    };
+                    inverse_f32_compensated(&mut same, dims, w, &still).unwrap();
+                    let ratio = power(&x) / power(&same);
                     assert!(
                         (0.93..1.08).contains(&ratio),
-                        "{cam:?} {d:?} camera first {camera_first}: gain ratio {ratio}"
+                        "{cam:?} {d:?} camera levels {camera_levels}: gain ratio {ratio}"
                     );
                 }
             }
@@ -1275,8 +1436,8 @@ mod tests {
 
     #[test]
     fn level_disparity_scales_with_the_pyramid() {
-        let scales = |dims, camera_first| -> Vec<[f64; 2]> {
-            passes(dims, camera_first)
+        let scales = |dims, camera_levels| -> Vec<[f64; 2]> {
+            passes(dims, camera_levels)
                 .into_iter()
                 .filter_map(|p| match p {
                     Pass::Camera { scale, .. } => Some(scale),
@@ -1286,17 +1447,29 @@ mod tests {
         };
         // Both axes split at every level: the disparity stays constant in
         // the level's pixels (views 2^(L-1) apart, pixels halved L-1 times).
-        let s = scales([9, 9, 512, 512], false);
+        let s = scales([9, 9, 512, 512], 0);
         assert_eq!(s.len(), 9);
         assert!(s.iter().all(|&v| v == [1.0, 1.0]), "{s:?}");
         // A pixel axis of length 2 splits once: at level 3 the views are 4
         // steps apart and the pixels 2 apart.
-        assert_eq!(scales([8, 8, 2, 2], false)[2], [2.0, 2.0]);
+        assert_eq!(scales([8, 8, 2, 2], 0)[2], [2.0, 2.0]);
         // Camera first: full-resolution pixels, views 1, 2, 4, 8 apart.
         assert_eq!(
-            scales([9, 9, 512, 512], true),
+            scales([9, 9, 512, 512], 4),
             vec![[1.0; 2], [2.0; 2], [4.0; 2], [8.0; 2]]
         );
-        assert_eq!(passes([9, 9, 512, 512], true).last(), Some(&Pass::Views));
+        assert_eq!(scales([9, 9, 512, 512], 9), scales([9, 9, 512, 512], 4));
+        assert_eq!(
+            passes([9, 9, 512, 512], 4).last(),
+            Some(&Pass::Views { low: [0, 0] })
+        );
+        // Hybrid: one level on whole views (1 step), then the 4D pyramid of
+        // the 5 x 5 low block, whose views are 2, 4, 8 steps apart at
+        // pixels halved 0, 1, 2 times: 2 pixels at every level.
+        let s = scales([9, 9, 512, 512], 1);
+        assert_eq!(s[0], [1.0; 2]);
+        assert_eq!(s.len(), 10);
+        assert!(s[1..].iter().all(|&v| v == [2.0, 2.0]), "{s:?}");
+        assert!(passes([9, 9, 512, 512], 1).contains(&Pass::Views { low: [5, 5] }));
     }
 }

@@ -244,6 +244,23 @@ pub fn forward_f32_compensated(
     Ok(())
 }
 
+/// [`forward_f32_compensated`] of `data` in every order with camera
+/// levels on whole views ([`DisparityMap::camera_levels`] `= 1, 2, ...`
+/// up to camera first; `map`'s own is ignored), each handed to `each(h,
+/// coefficients)` in turn: what the encoder weighs the orders with, at
+/// little more than the cost of one transform.
+pub(crate) fn forward_f32_compensated_orders(
+    data: &[f32],
+    dims: [usize; 4],
+    wavelets: [Wavelet; 4],
+    map: &DisparityMap,
+    mut each: impl FnMut(usize, &[f32]) -> Result<()>,
+) -> Result<()> {
+    check_plane(data.len(), dims)?;
+    check_compensated(dims, wavelets, map)?;
+    compensate::forward_orders(data, dims, wavelets, map, &pyramid::F32Kernels, &mut each)
+}
+
 /// Inverse of [`forward_f32_compensated`].
 pub fn inverse_f32_compensated(
     data: &mut [f32],

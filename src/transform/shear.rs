@@ -672,7 +672,7 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
                 rows,
                 cols,
                 px,
-                camera_first: false,
+                camera_levels: 0,
                 sides: [Vec::new(), Vec::new()],
             });
         }

@@ -11,9 +11,11 @@
 //! and mirrors the compensated steps share.
 //!
 //! Evaluation runs from the coarsest level down, in exactly the order and
-//! arithmetic of the full inverse (per level of the 4D pyramid: pixel axes
-//! 3 and 2, then the compensated camera axes 1 and 0; camera first: the 2D
-//! pyramid of each view the window needs, then the camera levels), so the
+//! arithmetic of the full inverse (per level of the 4D pyramid of the
+//! camera low block: pixel axes 3 and 2, then the compensated camera axes
+//! 1 and 0; then, for the camera levels done on whole views, the 2D
+//! pyramid of each detail view the window needs and the camera levels
+//! coarse to fine, their low views from the level above), so the
 //! result is bit-identical to [`super::inverse_f32_compensated`] /
 //! [`super::inverse_i32_compensated`]. Window entries whose inputs lie
 //! outside the window are stale; no wanted value depends on them.
@@ -76,35 +78,41 @@ fn plan_camera<T: Sample>(
     cam
 }
 
+/// The plan of every level, finest first: the camera levels done on whole
+/// views, then the 4D pyramid levels of the camera low block left.
 fn plan_levels<T: Sample>(
     dims: [usize; 4],
     wav: [Wavelet; 4],
     map: &DisparityMap,
     target: &mut [Span; 4],
-) -> Vec<Level> {
+) -> (Vec<Level>, Vec<Level>) {
     let step = |l: usize| (1u64 << (l - 1)) as f64;
-    let mut out = Vec::new();
-    if map.camera_first {
-        let cam_dims = [dims[0], dims[1], 1, 1];
-        for l in 1..=levels(cam_dims) {
-            let c = low_dims(cam_dims, l - 1);
-            let m = [c[0], c[1], dims[2], dims[3]];
-            let px_out = [target[2], target[3]];
-            let cam = plan_camera::<T>(m, [0, 0], [step(l); 2], wav, map, target);
-            out.push(Level {
-                m,
-                cam,
-                pix: [None, None],
-                px_in: [target[2], target[3]],
-                px_out,
-            });
-        }
-        return out;
+    let cam_dims = [dims[0], dims[1], 1, 1];
+    let h = compensate::whole_view_levels(dims, map.camera_levels);
+    let mut whole = Vec::new();
+    for l in 1..=h {
+        let c = low_dims(cam_dims, l - 1);
+        let m = [c[0], c[1], dims[2], dims[3]];
+        let px_out = [target[2], target[3]];
+        let cam = plan_camera::<T>(m, [0, 0], [step(l); 2], wav, map, target);
+        whole.push(Level {
+            m,
+            cam,
+            pix: [None, None],
+            px_in: [target[2], target[3]],
+            px_out,
+        });
     }
-    for l in 1..=levels(dims) {
-        let m = low_dims(dims, l - 1);
-        let k = [2, 3].map(|a| compensate::splits_before(dims, l, a));
-        let scale = k.map(|s| step(l) / (1u64 << s) as f64);
+    let mut pyramid = Vec::new();
+    if h > 0 && h == levels(cam_dims) {
+        return (whole, pyramid);
+    }
+    let c = low_dims(cam_dims, h);
+    let sub = [c[0], c[1], dims[2], dims[3]];
+    for l in 1..=levels(sub) {
+        let m = low_dims(sub, l - 1);
+        let k = [2, 3].map(|a| compensate::splits_before(sub, l, a));
+        let scale = k.map(|s| step(h + l) / (1u64 << s) as f64);
         let px_out = [target[2], target[3]];
         let cam = plan_camera::<T>(m, k, scale, wav, map, target);
         let px_in = [target[2], target[3]];
@@ -116,7 +124,7 @@ fn plan_levels<T: Sample>(
                 pix[a - 2] = Some(pl);
             }
         }
-        out.push(Level {
+        pyramid.push(Level {
             m,
             cam,
             pix,
@@ -124,7 +132,7 @@ fn plan_levels<T: Sample>(
             px_out,
         });
     }
-    out
+    (whole, pyramid)
 }
 
 /// Undoes camera axis `axis` of level `lv` (if it splits there) on the
@@ -242,81 +250,85 @@ pub(super) fn eval_box<T: Sample>(
     hi: [usize; 4],
 ) -> Vec<T> {
     let mut target: [Span; 4] = std::array::from_fn(|k| (lo[k], hi[k]));
-    let plans = plan_levels::<T>(dims, wav, map, &mut target);
+    let (whole, pyramid) = plan_levels::<T>(dims, wav, map, &mut target);
     let mut sc = Scratch::default();
     let mut next = Vec::new();
     let mut lists: [eval::List; 4] = Default::default();
     let mut w: Vec<T> = Vec::new();
-    if map.camera_first {
-        // The 2D pyramid of camera-coefficient view (g0, g1) on a pixel box.
-        let view = |g0: usize, g1: usize, px: [Span; 2]| {
-            let vd = [1, 1, dims[2], dims[3]];
-            let c = ViewCoefs { coef, g: [g0, g1] };
-            eval::eval_box::<T>(
-                vd,
-                wav,
-                &c,
-                [0, 0, px[0].0, px[1].0],
-                [1, 1, px[0].1, px[1].1],
-            )
-        };
-        if plans.is_empty() {
-            return view(0, 0, [target[2], target[3]]);
-        }
-        let mut r: Option<(Vec<T>, [usize; 4])> = None;
-        for lv in plans.iter().rev() {
+    // The 4D pyramid of the camera low block (the whole plane in the 4D
+    // order), coarsest level first; its coarsest low block is the single
+    // DC coefficient.
+    let mut r: Option<(Vec<T>, [usize; 4])> = None;
+    if whole.is_empty() || !pyramid.is_empty() {
+        let mut rv = vec![coef.at([0; 4])];
+        let mut rd = [1usize; 4];
+        for lv in pyramid.iter().rev() {
             list(lv.cam[0].as_ref().map(|c| &c.plan), &mut lists[0]);
             list(lv.cam[1].as_ref().map(|c| &c.plan), &mut lists[1]);
-            let np = len(lv.px_in[0]) * len(lv.px_in[1]);
-            let mut wd = [
-                lists[0].len(),
-                lists[1].len(),
-                len(lv.px_in[0]),
-                len(lv.px_in[1]),
-            ];
-            w.clear();
-            for &(g0, l0) in &lists[0] {
-                for &(g1, l1) in &lists[1] {
-                    match (&r, l0, l1) {
-                        (Some((rv, rd)), Some(a), Some(b)) => {
-                            let o = (a * rd[1] + b) * np;
-                            w.extend_from_slice(&rv[o..o + np]);
-                        }
-                        _ => w.extend(view(g0, g1, lv.px_in)),
-                    }
+            list(lv.pix[0].as_ref(), &mut lists[2]);
+            list(lv.pix[1].as_ref(), &mut lists[3]);
+            let mut wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
+            eval::fill(&lists, &rv, rd, coef, &mut w);
+            for axis in [3, 2] {
+                if let Some(pl) = &lv.pix[axis - 2] {
+                    axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);
                 }
             }
             for axis in [1, 0] {
                 camera_inverse(wav[axis], lv, axis, &mut w, &mut wd, &mut next);
             }
             crop_pixels(&mut w, &mut wd, lv.px_in, lv.px_out, &mut next);
-            r = Some((std::mem::take(&mut w), wd));
+            std::mem::swap(&mut rv, &mut w);
+            rd = wd;
         }
-        return r.map(|x| x.0).unwrap_or_default();
+        if whole.is_empty() {
+            return rv;
+        }
+        r = Some((rv, rd));
     }
-    // The coarsest low block is the single DC coefficient.
-    let mut r = vec![coef.at([0; 4])];
-    let mut rd = [1usize; 4];
-    for lv in plans.iter().rev() {
+    // The camera levels on whole views, coarsest first: their low views
+    // come from the level above (or the pyramid), the others from the 2D
+    // pyramid of the camera-coefficient view.
+    let view = |g0: usize, g1: usize, px: [Span; 2]| {
+        let vd = [1, 1, dims[2], dims[3]];
+        let c = ViewCoefs { coef, g: [g0, g1] };
+        eval::eval_box::<T>(
+            vd,
+            wav,
+            &c,
+            [0, 0, px[0].0, px[1].0],
+            [1, 1, px[0].1, px[1].1],
+        )
+    };
+    for lv in whole.iter().rev() {
         list(lv.cam[0].as_ref().map(|c| &c.plan), &mut lists[0]);
         list(lv.cam[1].as_ref().map(|c| &c.plan), &mut lists[1]);
-        list(lv.pix[0].as_ref(), &mut lists[2]);
-        list(lv.pix[1].as_ref(), &mut lists[3]);
-        let mut wd: [usize; 4] = std::array::from_fn(|k| lists[k].len());
-        eval::fill(&lists, &r, rd, coef, &mut w);
-        for axis in [3, 2] {
-            if let Some(pl) = &lv.pix[axis - 2] {
-                axis_inverse(wav[axis], pl, &mut w, &mut wd, axis, &mut sc);
+        let np = len(lv.px_in[0]) * len(lv.px_in[1]);
+        let mut wd = [
+            lists[0].len(),
+            lists[1].len(),
+            len(lv.px_in[0]),
+            len(lv.px_in[1]),
+        ];
+        w.clear();
+        for &(g0, l0) in &lists[0] {
+            for &(g1, l1) in &lists[1] {
+                match (&r, l0, l1) {
+                    (Some((rv, rd)), Some(a), Some(b)) => {
+                        let o = (a * rd[1] + b) * np;
+                        w.extend_from_slice(&rv[o..o + np]);
+                    }
+                    _ => w.extend(view(g0, g1, lv.px_in)),
+                }
             }
         }
         for axis in [1, 0] {
             camera_inverse(wav[axis], lv, axis, &mut w, &mut wd, &mut next);
         }
         crop_pixels(&mut w, &mut wd, lv.px_in, lv.px_out, &mut next);
-        std::mem::swap(&mut r, &mut w);
-        rd = wd;
+        r = Some((std::mem::take(&mut w), wd));
     }
-    r
+    r.map(|x| x.0).unwrap_or_default()
 }
 
 #[cfg(test)]
@@ -339,7 +351,8 @@ mod tests {
     }
 
     fn map_for(dims: [usize; 4], case: usize, seed: &mut u64) -> DisparityMap {
-        let camera_first = case % 2 == 1;
+        // The 4D pyramid, one or two levels on whole views, camera first.
+        let camera_levels = [0, 1, 2, 9][(case / 2) % 4];
         if case % 3 == 0 {
             let block = 1 + case % 5;
             let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
@@ -348,7 +361,7 @@ mod tests {
                 rows,
                 cols,
                 px: [0, 1].map(|_| (0..rows * cols).map(|_| unit(seed) * 9.0).collect()),
-                camera_first,
+                camera_levels,
                 // One-sided blocks on every other such case.
                 sides: [0, 1].map(|_| {
                     (0..rows * cols)
@@ -365,7 +378,7 @@ mod tests {
                 [unit(seed) as f64 * 7.0, unit(seed) as f64 * 7.0]
             };
             DisparityMap {
-                camera_first,
+                camera_levels,
                 ..DisparityMap::uniform(dims, d)
             }
         }
@@ -445,8 +458,8 @@ mod tests {
                     .all(|(a, b)| a.to_bits() == b.to_bits());
                 assert!(
                     same && got.len() == want.len(),
-                    "case {case} dims {dims:?} box {lo:?}..{hi:?} camera_first {}",
-                    map.camera_first
+                    "case {case} dims {dims:?} box {lo:?}..{hi:?} camera levels {}",
+                    map.camera_levels
                 );
             }
             // Lossless: the reversible 5/3 on the camera axes.
@@ -482,9 +495,9 @@ mod tests {
             Wavelet::Cdf97,
             Wavelet::Cdf97,
         ];
-        for camera_first in [false, true] {
+        for camera_levels in [0, 1, 9] {
             let map = DisparityMap {
-                camera_first,
+                camera_levels,
                 ..DisparityMap::uniform(dims, [1.25, -0.5])
             };
             let reads = std::cell::Cell::new(0usize);
@@ -496,7 +509,7 @@ mod tests {
             let n: usize = dims.iter().product();
             assert!(
                 reads.get() < n / 3,
-                "camera_first {camera_first}: {} of {n}",
+                "camera levels {camera_levels}: {} of {n}",
                 reads.get()
             );
         }
