@@ -895,3 +895,89 @@ fn version_2_1_vectors_decode_as_recorded() {
         );
     }
 }
+
+fn dir_v2_2() -> PathBuf {
+    dir().join("v2.2")
+}
+
+/// Writes the version 2.2 vector (lfw §3.6: the hybrid order, byte 63
+/// bits 4-7) and its manifest, apart from the earlier sets.
+fn bless_v2_2() {
+    let d = dir_v2_2();
+    std::fs::create_dir_all(&d).unwrap();
+    let field = two_depths([9, 9, 32, 32], 16, 0.75, 1.5);
+    let e = encode(
+        &field,
+        &EncodeOptions {
+            rate: Rate::Quality(40),
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
+    let bytes = e.bytes;
+    let dec = Decoder::new(&bytes).unwrap();
+    let h = dec.header();
+    let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
+    assert!(
+        h.camera_levels > 0 && h.camera_levels < lc,
+        "the encoder picked {} of {lc} camera levels: not a hybrid vector",
+        h.camera_levels
+    );
+    let file = "v2.2-hybrid.lfw".to_string();
+    std::fs::write(d.join(&file), &bytes).unwrap();
+    let entries = vec![json!({
+        "file": file,
+        "what": "u8 grey 9x9x32x32, two planes at 0.75 and 1.5 px per view step: the hybrid order, camera levels on whole views then the 4D pyramid (byte 63 bits 4-7, minor 2), quality 40",
+        "bytes": bytes.len(),
+        "file_sha256": file_sha256(&bytes),
+        "version_minor": h.version_minor,
+        "byte_63": bytes[63],
+        "camera_levels": h.camera_levels,
+        "complete": true,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    })];
+    write_manifest(&d, "lfw 2.2 (formats/lfw.md §3.6, §9)", entries);
+}
+
+#[test]
+fn version_2_2_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2_2").is_some() {
+        bless_v2_2();
+        eprintln!("LFW_BLESS_V2_2: regenerated {}", dir_v2_2().display());
+    }
+    let vectors = &read_manifest(&dir_v2_2());
+    assert_eq!(vectors.len(), 1);
+    for v in vectors {
+        let file = v["file"].as_str().unwrap();
+        let bytes = std::fs::read(dir_v2_2().join(file)).unwrap();
+        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
+        assert!(
+            is_recorded_file(v, &bytes),
+            "{file}: the file itself changed"
+        );
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        assert_eq!((h.version_major(), h.version_minor), (2, 2), "{file}");
+        assert_eq!(u64::from(bytes[63]), v["byte_63"].as_u64().unwrap());
+        let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
+        assert_eq!(
+            h.camera_levels as u64,
+            v["camera_levels"].as_u64().unwrap()
+        );
+        assert!(h.camera_levels > 0 && h.camera_levels < lc && h.separable_weights);
+        assert_eq!(usize::from(bytes[63] >> 4), h.camera_levels, "{file}");
+        assert_eq!(
+            decoded_crc(&dec.decode_field().unwrap()),
+            v["decoded_crc32"].as_str().unwrap(),
+            "{file}"
+        );
+        // A view decoded alone (the windowed inverse of the hybrid order)
+        // is the same view of the whole decode, bit for bit.
+        let whole = dec.decode_field().unwrap().samples().to_f32();
+        let d = h.dims;
+        let n = d[2] * d[3] * h.channels;
+        let view = dec.decode_region([4, 5, 0, 0], [5, 6, d[2], d[3]]).unwrap();
+        let at = (4 * d[1] + 5) * n;
+        assert_eq!(view.samples().to_f32(), whole[at..at + n], "{file}: view (4, 5)");
+    }
+}
