@@ -960,10 +960,7 @@ fn version_2_2_vectors_decode_as_recorded() {
         assert_eq!((h.version_major(), h.version_minor), (2, 2), "{file}");
         assert_eq!(u64::from(bytes[63]), v["byte_63"].as_u64().unwrap());
         let lc = lfw::transform::levels([h.dims[0], h.dims[1], 1, 1]);
-        assert_eq!(
-            h.camera_levels as u64,
-            v["camera_levels"].as_u64().unwrap()
-        );
+        assert_eq!(h.camera_levels as u64, v["camera_levels"].as_u64().unwrap());
         assert!(h.camera_levels > 0 && h.camera_levels < lc && h.separable_weights);
         assert_eq!(usize::from(bytes[63] >> 4), h.camera_levels, "{file}");
         assert_eq!(
@@ -978,6 +975,10 @@ fn version_2_2_vectors_decode_as_recorded() {
         let n = d[2] * d[3] * h.channels;
         let view = dec.decode_region([4, 5, 0, 0], [5, 6, d[2], d[3]]).unwrap();
         let at = (4 * d[1] + 5) * n;
-        assert_eq!(view.samples().to_f32(), whole[at..at + n], "{file}: view (4, 5)");
+        assert_eq!(
+            view.samples().to_f32(),
+            whole[at..at + n],
+            "{file}: view (4, 5)"
+        );
     }
 }
