@@ -674,6 +674,32 @@ fn rate_proxy(plane: &[f32], step: f32) -> f64 {
     bits * CHROMA_STRIDE as f64
 }
 
+/// Squared error of a weighted plane's coefficients quantised at `step`
+/// with reconstruction offset `offset` (every [`CHROMA_STRIDE`]-th one,
+/// scaled to the whole).
+fn weighted_distortion(plane: &[f32], step: f32, offset: f32) -> f64 {
+    let inv = 1.0 / step;
+    let e: f64 = plane
+        .par_chunks(1 << 16)
+        .map(|b| {
+            b.iter()
+                .step_by(CHROMA_STRIDE)
+                .map(|&w| {
+                    let a = w.abs();
+                    let m = (a * inv) as u32;
+                    let r = if m == 0 {
+                        0.0
+                    } else {
+                        (m as f32 + offset) * step
+                    };
+                    ((a - r) as f64).powi(2)
+                })
+                .sum::<f64>()
+        })
+        .sum();
+    e * CHROMA_STRIDE as f64
+}
+
 /// The operating point [`pick_map`] compares the maps at.
 #[derive(Clone, Copy)]
 enum MapRate {
@@ -779,13 +805,47 @@ fn pick_map(
         }
     }
     // The order (lfw §3.6): every count of camera levels on whole views,
-    // from the 4D pyramid to camera first, in one incremental sweep.
+    // from the 4D pyramid to camera first, in one incremental sweep. The
+    // orders' syntheses turn one weighted step into different errors (up
+    // to 11% apart on hci-antinous, docs/DISPARITY.md): from here on each
+    // candidate is weighed at the step that gives the distortion the walk's
+    // winner has at `step`, its noise gain times its weighted error.
+    let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
+        noise_gain(m, dims, w, header_of(m).weight_levels())
+    };
+    let offset = header.offset;
+    let target = {
+        let wp = weighted(&header_of(&best.0), &best.1)?;
+        gain(&best.0)? * weighted_distortion(&wp, step, offset)
+    };
+    // The estimate of `m` (weighted plane `wp`) at the target distortion.
+    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32]| -> Result<f64> {
+        let g = gain(m)?;
+        let mut s = step;
+        // D grows about as the step squared: a few fixed-point steps.
+        for _ in 0..3 {
+            let d = g * weighted_distortion(wp, s, offset);
+            if !(d > 0.0 && target > 0.0) {
+                break;
+            }
+            s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0) as f32;
+        }
+        let est = rate_proxy(wp, s) + 8.0 * header_of(m).to_bytes().len() as f64;
+        if std::env::var_os("LFW_TIMING").is_some() {
+            eprintln!(
+                "lfw trial: camera levels {} sides {}: noise gain {g:.4}, step {s:.4}, {est:.0} bits",
+                m.camera_levels,
+                m.sides.iter().any(|s| !s.is_empty())
+            );
+        }
+        Ok(est)
+    };
     if v2 {
         if best.0.camera_levels != 0 {
             let mut m = best.0.clone();
             m.camera_levels = 0;
-            let (p, wp, head) = transformed(&m)?;
-            let est = rate_proxy(&wp, step) + head;
+            let (p, wp, _) = transformed(&m)?;
+            let est = at_target(&m, &wp)?;
             if est < best.2 {
                 best = (m, p, est);
             }
@@ -797,11 +857,7 @@ fn pick_map(
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
             let mut m = base.clone();
             m.camera_levels = h;
-            let hd = header_of(&m);
-            let est = rate_proxy(&weighted(&hd, p)?, step) + 8.0 * hd.to_bytes().len() as f64;
-            if std::env::var_os("LFW_TIMING").is_some() {
-                eprintln!("lfw trial: camera levels {h}: {est:.0} bits");
-            }
+            let est = at_target(&m, &weighted(&header_of(&m), p)?)?;
             if est < best.2 {
                 best = (m, p.to_vec(), est);
             }
@@ -813,8 +869,8 @@ fn pick_map(
     let mut sided = best.0.clone();
     sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
     if !global && sided.sides.iter().any(|s| !s.is_empty()) {
-        let (p, wp, head) = transformed(&sided)?;
-        let est = rate_proxy(&wp, step) + head;
+        let (p, wp, _) = transformed(&sided)?;
+        let est = at_target(&sided, &wp)?;
         if est < best.2 {
             best = (sided, p, est);
         }
@@ -828,11 +884,76 @@ fn pick_map(
             disparity_map: None,
             ..header.clone()
         };
-        if rate_proxy(&wp, step) + 8.0 * plain.to_bytes().len() as f64 <= best.2 {
+        let map_bytes = header_of(&zero).to_bytes().len() as f64;
+        let est = at_target(&zero, &wp)? + 8.0 * (plain.to_bytes().len() as f64 - map_bytes);
+        if est <= best.2 {
             return Ok(None);
         }
     }
     Ok(Some((best.0, best.1)))
+}
+
+/// The power per sample that unit noise in the weighted domain has after
+/// the synthesis of `map`'s transform and order (1 when the weights are
+/// the synthesis norms), on the middle half of each long pixel axis.
+fn noise_gain(
+    map: &crate::transform::DisparityMap,
+    dims: [usize; 4],
+    w: [Wavelet; 2],
+    weight_levels: usize,
+) -> Result<f64> {
+    let b = map.block;
+    let mut cd = dims;
+    let mut at = [0usize; 2];
+    for k in 0..2 {
+        let n = dims[2 + k];
+        if n >= 8 * b && n > 128 {
+            let len = (n / 2).div_ceil(b) * b;
+            at[k] = (n - len) / 2 / b * b;
+            cd[2 + k] = len;
+        }
+    }
+    let (r0, c0) = (at[0] / b, at[1] / b);
+    let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
+    let pick = |v: &Vec<f32>| -> Vec<f32> {
+        (0..rows * cols)
+            .map(|i| v[(r0 + i / cols) * map.cols + c0 + i % cols])
+            .collect()
+    };
+    let sides = map.sides.clone().map(|v| {
+        if v.is_empty() {
+            v
+        } else {
+            (0..rows * cols)
+                .map(|i| v[(r0 + i / cols) * map.cols + c0 + i % cols])
+                .collect()
+        }
+    });
+    let cm = crate::transform::DisparityMap {
+        block: b,
+        rows,
+        cols,
+        px: [pick(&map.px[0]), pick(&map.px[1])],
+        camera_levels: map.camera_levels,
+        sides,
+    };
+    let pw = quant::PositionWeights::new(cd, w, weight_levels)?;
+    let n: usize = cd.iter().product();
+    let mut x = vec![0f32; n];
+    let mut seed = 1u64;
+    for v in x.iter_mut() {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        *v = ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 2.0 * 3f32.sqrt();
+    }
+    // Unweight: noise of variance 1 / w^2 at each coefficient.
+    let mut ones = vec![1f32; n];
+    pw.apply(&mut ones);
+    x.iter_mut().zip(&ones).for_each(|(v, &wt)| *v /= wt);
+    let axis_w = [w[0], w[0], w[1], w[1]];
+    transform::inverse_f32_compensated(&mut x, cd, axis_w, &cm)?;
+    Ok(x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n as f64)
 }
 
 /// A block predicts from one neighbour alone when that leaves less than
