@@ -808,44 +808,61 @@ fn pick_map(
     // from the 4D pyramid to camera first, in one incremental sweep. The
     // orders' syntheses turn one weighted step into different errors (up
     // to 11% apart on hci-antinous, docs/DISPARITY.md): from here on each
-    // candidate is weighed at the step that gives the distortion the walk's
-    // winner has at `step`, its noise gain times its weighted error.
+    // candidate is weighed at the steps that give the distortions the
+    // walk's winner has at `step` and at ORDER_STEPS coarser ones (its noise
+    // gain times its weighted error), by the mean log of its rates there:
+    // an embedded stream serves every prefix, and BD-PSNR averages over
+    // log rate.
     let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
         noise_gain(m, dims, w, header_of(m).weight_levels())
     };
+    let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
     let offset = header.offset;
-    let target = {
+    let targets: Vec<f64> = {
         let wp = weighted(&header_of(&best.0), &best.1)?;
-        gain(&best.0)? * weighted_distortion(&wp, step, offset)
+        let g = gain(&best.0)?;
+        ORDER_STEPS
+            .iter()
+            .map(|&f| g * weighted_distortion(&wp, step * f, offset))
+            .collect()
     };
-    // The estimate of `m` (weighted plane `wp`) at the target distortion.
-    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32]| -> Result<f64> {
+    // The score of `m` (weighted plane `wp`, header bits `head`) at the
+    // target distortions.
+    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32], head: f64| -> Result<f64> {
         let g = gain(m)?;
-        let mut s = step;
-        // D grows about as the step squared: a few fixed-point steps.
-        for _ in 0..3 {
-            let d = g * weighted_distortion(wp, s, offset);
-            if !(d > 0.0 && target > 0.0) {
-                break;
+        let mut score = 0.0;
+        for (&f, &target) in ORDER_STEPS.iter().zip(&targets) {
+            let mut s = step * f;
+            // D grows about as the step squared: a few fixed-point steps.
+            for _ in 0..3 {
+                let d = g * weighted_distortion(wp, s, offset);
+                if !(d > 0.0 && target > 0.0) {
+                    break;
+                }
+                s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0) as f32;
             }
-            s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0) as f32;
+            score += (rate_proxy(wp, s) + head).max(1.0).ln();
         }
-        let est = rate_proxy(wp, s) + 8.0 * header_of(m).to_bytes().len() as f64;
+        let score = score / ORDER_STEPS.len() as f64;
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!(
-                "lfw trial: camera levels {} sides {}: noise gain {g:.4}, step {s:.4}, {est:.0} bits",
+                "lfw trial: camera levels {} sides {}: noise gain {g:.4}, score {score:.5}",
                 m.camera_levels,
                 m.sides.iter().any(|s| !s.is_empty())
             );
         }
-        Ok(est)
+        Ok(score)
+    };
+    best.2 = {
+        let wp = weighted(&header_of(&best.0), &best.1)?;
+        at_target(&best.0, &wp, head_of(&best.0))?
     };
     if v2 {
         if best.0.camera_levels != 0 {
             let mut m = best.0.clone();
             m.camera_levels = 0;
             let (p, wp, _) = transformed(&m)?;
-            let est = at_target(&m, &wp)?;
+            let est = at_target(&m, &wp, head_of(&m))?;
             if est < best.2 {
                 best = (m, p, est);
             }
@@ -857,7 +874,7 @@ fn pick_map(
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
             let mut m = base.clone();
             m.camera_levels = h;
-            let est = at_target(&m, &weighted(&header_of(&m), p)?)?;
+            let est = at_target(&m, &weighted(&header_of(&m), p)?, head_of(&m))?;
             if est < best.2 {
                 best = (m, p.to_vec(), est);
             }
@@ -870,7 +887,7 @@ fn pick_map(
     sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
     if !global && sided.sides.iter().any(|s| !s.is_empty()) {
         let (p, wp, _) = transformed(&sided)?;
-        let est = at_target(&sided, &wp)?;
+        let est = at_target(&sided, &wp, head_of(&sided))?;
         if est < best.2 {
             best = (sided, p, est);
         }
@@ -884,8 +901,7 @@ fn pick_map(
             disparity_map: None,
             ..header.clone()
         };
-        let map_bytes = header_of(&zero).to_bytes().len() as f64;
-        let est = at_target(&zero, &wp)? + 8.0 * (plain.to_bytes().len() as f64 - map_bytes);
+        let est = at_target(&zero, &wp, 8.0 * plain.to_bytes().len() as f64)?;
         if est <= best.2 {
             return Ok(None);
         }
@@ -955,6 +971,11 @@ fn noise_gain(
     transform::inverse_f32_compensated(&mut x, cd, axis_w, &cm)?;
     Ok(x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n as f64)
 }
+
+/// The steps, as multiples of the operating step, at whose distortions
+/// [`pick_map`] weighs the orders: the target and about one and two
+/// decades of rate below it.
+const ORDER_STEPS: [f32; 3] = [1.0, 4.0, 16.0];
 
 /// A block predicts from one neighbour alone when that leaves less than
 /// this fraction of the residual of both ([`shear::estimate_sides`]).
