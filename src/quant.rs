@@ -231,13 +231,7 @@ pub fn subband_weights(dims: [usize; 4], wavelets: [Wavelet; 2]) -> Vec<[f32; 16
             let mut p = 1f64;
             for (k, nk) in norms.iter().enumerate() {
                 let high = s >> (3 - k) & 1 == 1;
-                p *= match (nk.len(), high) {
-                    (0, _) => 1.0,
-                    (lk, true) if l <= lk => nk[l - 1][1],
-                    // A high band on an axis that does not split: no such subband.
-                    (_, true) => 1.0,
-                    (lk, false) => nk[l.min(lk) - 1][0],
-                };
+                p *= axis_factor(nk, l, high);
             }
             *w = ((p * WEIGHT_DEN).round().max(1.0) / WEIGHT_DEN) as f32;
         }
@@ -255,18 +249,7 @@ struct WeightTable {
 impl WeightTable {
     fn new(dims: [usize; 4], wavelets: [Wavelet; 2]) -> crate::Result<WeightTable> {
         let wt = cached_subband_weights(dims, wavelets)?;
-        let levels = wt.len().saturating_sub(1);
-        let lev = std::array::from_fn(|k| {
-            let mut v = vec![usize::MAX; dims[k]];
-            for l in 1..=levels {
-                let (lo, hi) = (
-                    crate::transform::low_dims(dims, l)[k],
-                    crate::transform::low_dims(dims, l - 1)[k],
-                );
-                v[lo..hi].iter_mut().for_each(|x| *x = l);
-            }
-            v
-        });
+        let lev = std::array::from_fn(|k| band_levels(dims[k]));
         Ok(WeightTable { wt, lev })
     }
 
@@ -297,6 +280,32 @@ pub struct PositionWeights {
     hybrid: Option<Hybrid>,
 }
 
+/// The band level of every index of an axis of `n` samples (its level in
+/// the axis's own pyramid, `usize::MAX` for index 0 after the last level).
+fn band_levels(n: usize) -> Vec<usize> {
+    let mut v = vec![usize::MAX; n];
+    let (mut hi, mut l) = (n, 0);
+    while hi > 1 {
+        l += 1;
+        let lo = hi.div_ceil(2);
+        v[lo..hi].iter_mut().for_each(|x| *x = l);
+        hi = lo;
+    }
+    v
+}
+
+/// The factor of one axis, whose per-level norms are `nk`, in the weight
+/// of a band at level `l` that is high (`high`) or low on that axis.
+fn axis_factor(nk: &[[f64; 2]], l: usize, high: bool) -> f64 {
+    match (nk.len(), high) {
+        (0, _) => 1.0,
+        (lk, true) if l <= lk => nk[l - 1][1],
+        // A high band on an axis that does not split: no such subband.
+        (_, true) => 1.0,
+        (lk, false) => nk[l.min(lk) - 1][0],
+    }
+}
+
 /// A weight rounded as the tables of [`subband_weights`] are.
 fn round_weight(w: f64) -> f32 {
     ((w * WEIGHT_DEN).round().max(1.0) / WEIGHT_DEN) as f32
@@ -314,18 +323,7 @@ struct Hybrid {
 
 impl Hybrid {
     fn new(dims: [usize; 4], wavelets: [Wavelet; 2], h: usize) -> Hybrid {
-        let lev = std::array::from_fn(|k| {
-            let mut v = vec![usize::MAX; dims[k]];
-            let mut hi = dims[k];
-            let mut l = 0;
-            while hi > 1 {
-                l += 1;
-                let lo = hi.div_ceil(2);
-                v[lo..hi].iter_mut().for_each(|x| *x = l);
-                hi = lo;
-            }
-            v
-        });
+        let lev = std::array::from_fn(|k| band_levels(dims[k]));
         let norms = std::array::from_fn(|k| axis_norms(wavelets[k / 2], dims[k]));
         let cam = [dims[0], dims[1], 1, 1];
         let c = crate::transform::low_dims(cam, h);
@@ -339,13 +337,7 @@ impl Hybrid {
     }
 
     fn norm(&self, k: usize, l: usize, high: bool) -> f64 {
-        let nk = &self.norms[k];
-        match (nk.len(), high) {
-            (0, _) => 1.0,
-            (lk, true) if l <= lk => nk[l - 1][1],
-            (_, true) => 1.0,
-            (lk, false) => nk[l.min(lk) - 1][0],
-        }
+        axis_factor(&self.norms[k], l, high)
     }
 
     /// The camera factor of a view whose camera level is on whole views.

@@ -655,23 +655,24 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
 /// the base step of an embedded code, which is then cut at the exact size.
 fn rate_proxy(plane: &[f32], step: f32) -> f64 {
     let inv = 1.0 / step;
-    let bits: f64 = plane
+    sampled_sum(plane, |w| {
+        let m = (w.abs() * inv) as u32;
+        if m == 0 {
+            0.0
+        } else {
+            (32 - m.leading_zeros()) as f64 + 2.0
+        }
+    })
+}
+
+/// The sum of `f` over every [`CHROMA_STRIDE`]-th value of `plane` (in
+/// runs of 2^16, over threads), scaled to the whole plane.
+fn sampled_sum(plane: &[f32], f: impl Fn(f32) -> f64 + Sync) -> f64 {
+    let sum: f64 = plane
         .par_chunks(1 << 16)
-        .map(|b| {
-            b.iter()
-                .step_by(CHROMA_STRIDE)
-                .map(|&w| {
-                    let m = (w.abs() * inv) as u32;
-                    if m == 0 {
-                        0.0
-                    } else {
-                        (32 - m.leading_zeros()) as f64 + 2.0
-                    }
-                })
-                .sum::<f64>()
-        })
+        .map(|b| b.iter().step_by(CHROMA_STRIDE).map(|&w| f(w)).sum::<f64>())
         .sum();
-    bits * CHROMA_STRIDE as f64
+    sum * CHROMA_STRIDE as f64
 }
 
 /// Squared error of a weighted plane's coefficients quantised at `step`
@@ -679,25 +680,16 @@ fn rate_proxy(plane: &[f32], step: f32) -> f64 {
 /// scaled to the whole).
 fn weighted_distortion(plane: &[f32], step: f32, offset: f32) -> f64 {
     let inv = 1.0 / step;
-    let e: f64 = plane
-        .par_chunks(1 << 16)
-        .map(|b| {
-            b.iter()
-                .step_by(CHROMA_STRIDE)
-                .map(|&w| {
-                    let a = w.abs();
-                    let m = (a * inv) as u32;
-                    let r = if m == 0 {
-                        0.0
-                    } else {
-                        (m as f32 + offset) * step
-                    };
-                    ((a - r) as f64).powi(2)
-                })
-                .sum::<f64>()
-        })
-        .sum();
-    e * CHROMA_STRIDE as f64
+    sampled_sum(plane, |w| {
+        let a = w.abs();
+        let m = (a * inv) as u32;
+        let r = if m == 0 {
+            0.0
+        } else {
+            (m as f32 + offset) * step
+        };
+        ((a - r) as f64).powi(2)
+    })
 }
 
 /// The operating point [`pick_map`] compares the maps at.
@@ -818,18 +810,15 @@ fn pick_map(
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
     let offset = header.offset;
-    let targets: Vec<f64> = {
-        let wp = weighted(&header_of(&best.0), &best.1)?;
-        let g = gain(&best.0)?;
-        ORDER_STEPS
-            .iter()
-            .map(|&f| g * weighted_distortion(&wp, step * f, offset))
-            .collect()
-    };
-    // The score of `m` (weighted plane `wp`, header bits `head`) at the
-    // target distortions.
-    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32], head: f64| -> Result<f64> {
-        let g = gain(m)?;
+    let best_wp = weighted(&header_of(&best.0), &best.1)?;
+    let best_gain = gain(&best.0)?;
+    let targets: Vec<f64> = ORDER_STEPS
+        .iter()
+        .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
+        .collect();
+    // The score of `m` (weighted plane `wp`, noise gain `g`, header bits
+    // `head`) at the target distortions.
+    let score_of = |m: &crate::transform::DisparityMap, wp: &[f32], g: f64, head: f64| -> f64 {
         let mut score = 0.0;
         for (&f, &target) in ORDER_STEPS.iter().zip(&targets) {
             let mut s = step * f;
@@ -851,12 +840,13 @@ fn pick_map(
                 m.sides.iter().any(|s| !s.is_empty())
             );
         }
-        Ok(score)
+        score
     };
-    best.2 = {
-        let wp = weighted(&header_of(&best.0), &best.1)?;
-        at_target(&best.0, &wp, head_of(&best.0))?
+    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32], head: f64| -> Result<f64> {
+        Ok(score_of(m, wp, gain(m)?, head))
     };
+    best.2 = score_of(&best.0, &best_wp, best_gain, head_of(&best.0));
+    drop(best_wp);
     if v2 {
         if best.0.camera_levels != 0 {
             let mut m = best.0.clone();
