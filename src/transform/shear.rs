@@ -279,22 +279,30 @@ impl Probe {
         }
     }
 
-    /// Per block of `block` pixels: the sum and count of [`Probe::diff_row`]
-    /// over the view pairs on camera axis `axis` in the middle of the other
-    /// camera axis, every other row.
+    /// Per block of `block` pixels of the predicted views: the sum and count
+    /// of [`Probe::diff_row`] between each odd view on camera axis `axis`
+    /// (in the middle of the other camera axis) and its neighbours read at
+    /// `p -+ t`, every other row. The blocks lie on the grid of the view the
+    /// first camera level predicts, where the lifting applies the map
+    /// (lfw §3.6).
     fn block_cost(&self, axis: usize, t: f64, block: usize) -> Vec<(f64, u64)> {
         let d = self.d;
         let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
-        let taps = Taps::new(t);
+        let taps = [Taps::new(-t), Taps::new(t)];
         let o = d[1 - axis] / 2;
-        (0..d[axis] - 1)
+        let reads: Vec<(usize, usize, usize)> = (1..d[axis])
+            .step_by(2)
+            .flat_map(|v| [(v, v - 1, 0), (v, v + 1, 1)])
+            .filter(|&(_, n, _)| n < d[axis])
+            .collect();
+        reads
             .into_par_iter()
-            .map(|v| {
-                let (a, b) = (self.view(axis, v, o), self.view(axis, v + 1, o));
+            .map(|(v, n, k)| {
+                let (a, b) = (self.view(axis, v, o), self.view(axis, n, o));
                 let mut out = vec![(0f64, 0u64); rows * cols];
                 let mut acc = vec![0f32; d[3]];
                 for y in (0..d[2]).step_by(2) {
-                    let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) else {
+                    let Some((lo, hi)) = self.diff_row(axis, &taps[k], a, b, y, &mut acc) else {
                         continue;
                     };
                     let br = y / block;
@@ -678,4 +686,43 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
         }
     }
     maps
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::Samples;
+
+    /// A block's cost counts the pixel pairs of the view the lifting
+    /// predicts (lfw §3.6): damage to the lower view where only the second
+    /// block of the middle view reads it leaves the first block at zero.
+    #[test]
+    fn block_costs_lie_on_the_predicted_view() {
+        let (w, t) = (64usize, 8usize);
+        let tex = |x: i64| {
+            (100.0 + 60.0 * (0.37 * x as f64).sin() + 30.0 * (0.11 * x as f64).cos()) as f32
+        };
+        let mut v = Vec::with_capacity(3 * 4 * w);
+        for view in 0..3i64 {
+            for _y in 0..4 {
+                for x in 0..w as i64 {
+                    // Content moves +t per view step: view k at x shows T(x - t (k - 1)).
+                    let mut s = tex(x - t as i64 * (view - 1));
+                    // The lower view's columns 8..24 are read by the middle
+                    // view's columns 16..32 (its second block) only.
+                    if view == 0 && (8..24).contains(&x) {
+                        s += 80.0;
+                    }
+                    v.push(s);
+                }
+            }
+        }
+        let lf = LightField::new([1, 3, 4, w], 1, Samples::F32(v)).unwrap();
+        let p = Probe::new(&lf);
+        let c = p.block_cost(1, t as f64, 16);
+        assert_eq!(c.len(), 4);
+        assert!(c[0].1 > 0 && c[0].0 < 1e-3, "first block {:?}", c[0]);
+        assert!(mean_cost(c[1]) > 20.0, "second block {:?}", c[1]);
+        assert!(c[2].0 < 1e-3 && c[3].0 < 1e-3, "{c:?}");
+    }
 }
