@@ -483,24 +483,27 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     planes.chunks_mut(n).for_each(|p| weights.apply(p));
     phase("weights", &mut clock);
     let matrices = colour::lossy_matrices(colour);
-    // Sum of squared coefficient errors of plane `ch` at `step`, over every
-    // `stride`-th coefficient (the weighted planes: about the sample-domain error).
-    let sampled = (n / (1 << 16)) * (1usize << 16).div_ceil(CHROMA_STRIDE)
-        + (n % (1 << 16)).div_ceil(CHROMA_STRIDE);
-    let se_of = |ch: usize, step: f32, stride: usize| -> f64 {
+    // Squared coefficient errors of the weighted planes (about the
+    // sample-domain error): on each plane's sample for the chroma steps, on
+    // the whole plane for a PSNR target.
+    let samples: Vec<Sampled> = planes.chunks(n).map(Sampled::of).collect();
+    let sq_error = |step: f32| {
         let q = Quantiser::new(step).with_offset(opts.offset);
         let inv = 1.0 / step;
+        move |x: f32| {
+            let e = (x - q.dequantise(q.quantise_with_inverse(x, inv))) as f64;
+            e * e
+        }
+    };
+    // Mean squared error of plane `ch`'s sample at `step`.
+    let sampled_mse = |ch: usize, step: f32| -> f64 {
+        samples[ch].sum(sq_error(step)) / (CHROMA_STRIDE * samples[ch].len()) as f64
+    };
+    let se_of = |ch: usize, step: f32| -> f64 {
+        let f = sq_error(step);
         planes[ch * n..(ch + 1) * n]
-            .par_chunks(1 << 16)
-            .map(|b| {
-                b.iter()
-                    .step_by(stride)
-                    .map(|&x| {
-                        let e = (x - q.dequantise(q.quantise_with_inverse(x, inv))) as f64;
-                        e * e
-                    })
-                    .sum::<f64>()
-            })
+            .par_chunks(RUN)
+            .map(|b| b.iter().map(|&x| f(x)).sum::<f64>())
             .sum::<f64>()
     };
     // Variance of the final rounding to integer samples, per coded channel.
@@ -514,9 +517,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             _ if colour == Colour::None => {}
             Some(m) => (s[1], s[2]) = (step * m, step * m),
             None => {
-                let mse = |ch: usize, m: f32| {
-                    se_of(ch, step * m, CHROMA_STRIDE) / sampled as f64 + rounding[ch]
-                };
+                let mse = |ch: usize, m: f32| sampled_mse(ch, step * m) + rounding[ch];
                 let dy = mse(0, 1.0);
                 for (ch, sc) in s.iter_mut().enumerate().take(3).skip(1) {
                     *sc = step * auto_chroma(dy, |m| mse(ch, m));
@@ -534,7 +535,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         }
     }
     let psnr_of = |steps: &[f32; 4]| -> f64 {
-        let se: f64 = (0..c).map(|ch| se_of(ch, steps[ch], 1) * to_rgb[ch]).sum();
+        let se: f64 = (0..c).map(|ch| se_of(ch, steps[ch]) * to_rgb[ch]).sum();
         let mse = se / (n * c) as f64;
         if mse <= 0.0 {
             f64::INFINITY
@@ -567,13 +568,13 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
             // at the step where the luma alone would fill the budget.
             let (luma_s, _) =
                 quant::search_step(unit / 64.0, unit * 4096.0, 20, target_bits, false, |s| {
-                    Ok(rate_proxy(&planes[..n], s))
+                    Ok(rate_proxy(&samples[0], s))
                 })?;
             let factors = steps_for(luma_s).map(|x| x / luma_s);
             let (s, _) =
                 quant::search_step(unit / 64.0, unit * 4096.0, 20, target_bits, false, |s| {
                     Ok((0..c)
-                        .map(|ch| rate_proxy(&planes[ch * n..(ch + 1) * n], s * factors[ch]))
+                        .map(|ch| rate_proxy(&samples[ch], s * factors[ch]))
                         .sum::<f64>())
                 })?;
             s / 2.0
@@ -648,14 +649,14 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     Ok(Encoded { bytes, stats })
 }
 
-/// A rough size in bits of a plane's coefficients at `step`, from every
-/// [`CHROMA_STRIDE`]-th one: about `log2 |q| + 2` bits for a nonzero index
-/// and none for a zero (zeros cost little in a context-coded bit-plane and
-/// any fixed cost would swamp the budget at low rates). Only used to pick
-/// the base step of an embedded code, which is then cut at the exact size.
-fn rate_proxy(plane: &[f32], step: f32) -> f64 {
+/// A rough size in bits of a plane's coefficients at `step`, from its
+/// [`Sampled`] values: about `log2 |q| + 2` bits for a nonzero index and
+/// none for a zero (zeros cost little in a context-coded bit-plane and any
+/// fixed cost would swamp the budget at low rates). Only used to pick the
+/// base step of an embedded code, which is then cut at the exact size.
+fn rate_proxy(plane: &Sampled, step: f32) -> f64 {
     let inv = 1.0 / step;
-    sampled_sum(plane, |w| {
+    plane.sum(|w| {
         let m = (w.abs() * inv) as u32;
         if m == 0 {
             0.0
@@ -665,22 +666,50 @@ fn rate_proxy(plane: &[f32], step: f32) -> f64 {
     })
 }
 
-/// The sum of `f` over every [`CHROMA_STRIDE`]-th value of `plane` (in
-/// runs of 2^16, over threads), scaled to the whole plane.
-fn sampled_sum(plane: &[f32], f: impl Fn(f32) -> f64 + Sync) -> f64 {
-    let sum: f64 = plane
-        .par_chunks(1 << 16)
-        .map(|b| b.iter().step_by(CHROMA_STRIDE).map(|&w| f(w)).sum::<f64>())
-        .sum();
-    sum * CHROMA_STRIDE as f64
+/// Values per run of a plane that [`Sampled`] keeps.
+const RUN: usize = 1 << 16;
+/// Samples [`Sampled`] keeps of a whole run.
+const RUN_SAMPLES: usize = RUN.div_ceil(CHROMA_STRIDE);
+
+/// Every [`CHROMA_STRIDE`]-th value of a plane in runs of [`RUN`]: what
+/// the estimates look at. The encoder evaluates dozens
+/// of estimates per candidate transform; a compact copy lets each read a
+/// seventh of the plane's memory instead of every cache line of it.
+struct Sampled(Vec<f32>);
+
+impl Sampled {
+    /// The sample of `plane`.
+    fn of(plane: &[f32]) -> Sampled {
+        Sampled(
+            plane
+                .par_chunks(RUN)
+                .flat_map_iter(|b| b.iter().step_by(CHROMA_STRIDE).copied())
+                .collect(),
+        )
+    }
+
+    /// Values in the sample.
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// The sum of `f` over the sample (per run, over threads), scaled to the
+    /// whole plane.
+    fn sum(&self, f: impl Fn(f32) -> f64 + Sync) -> f64 {
+        let sum: f64 = self
+            .0
+            .par_chunks(RUN_SAMPLES)
+            .map(|b| b.iter().map(|&w| f(w)).sum::<f64>())
+            .sum();
+        sum * CHROMA_STRIDE as f64
+    }
 }
 
 /// Squared error of a weighted plane's coefficients quantised at `step`
-/// with reconstruction offset `offset` (every [`CHROMA_STRIDE`]-th one,
-/// scaled to the whole).
-fn weighted_distortion(plane: &[f32], step: f32, offset: f32) -> f64 {
+/// with reconstruction offset `offset`, from its [`Sampled`] values.
+fn weighted_distortion(plane: &Sampled, step: f32, offset: f32) -> f64 {
     let inv = 1.0 / step;
-    sampled_sum(plane, |w| {
+    plane.sum(|w| {
         let a = w.abs();
         let m = (a * inv) as u32;
         let r = if m == 0 {
@@ -743,12 +772,12 @@ fn pick_map(
         h.separable_weights = m.camera_levels > 0 && v2;
         h
     };
-    let weighted = |h: &Header, p: &[f32]| -> Result<Vec<f32>> {
+    let weighted = |h: &Header, p: &[f32]| -> Result<Sampled> {
         let mut wp = p.to_vec();
         quant::PositionWeights::new(dims, w, h.weight_levels())?.apply(&mut wp);
-        Ok(wp)
+        Ok(Sampled::of(&wp))
     };
-    let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Vec<f32>, f64)> {
+    let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
         let h = header_of(m);
         let d = h
             .disparity()
@@ -818,7 +847,7 @@ fn pick_map(
         .collect();
     // The score of `m` (weighted plane `wp`, noise gain `g`, header bits
     // `head`) at the target distortions.
-    let score_of = |m: &crate::transform::DisparityMap, wp: &[f32], g: f64, head: f64| -> f64 {
+    let score_of = |m: &crate::transform::DisparityMap, wp: &Sampled, g: f64, head: f64| -> f64 {
         let mut score = 0.0;
         for (&f, &target) in ORDER_STEPS.iter().zip(&targets) {
             let mut s = step * f;
@@ -842,7 +871,7 @@ fn pick_map(
         }
         score
     };
-    let at_target = |m: &crate::transform::DisparityMap, wp: &[f32], head: f64| -> Result<f64> {
+    let at_target = |m: &crate::transform::DisparityMap, wp: &Sampled, head: f64| -> Result<f64> {
         Ok(score_of(m, wp, gain(m)?, head))
     };
     best.2 = score_of(&best.0, &best_wp, best_gain, head_of(&best.0));
