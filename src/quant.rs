@@ -306,6 +306,24 @@ fn axis_factor(nk: &[[f64; 2]], l: usize, high: bool) -> f64 {
     }
 }
 
+/// Per position of an axis with band levels `lev`: the index of its level
+/// among the distinct ones, and one position of each of them.
+fn level_slots(lev: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let mut reps: Vec<usize> = Vec::new();
+    let slots = lev
+        .iter()
+        .enumerate()
+        .map(|(x, &l)| match reps.iter().position(|&r| lev[r] == l) {
+            Some(s) => s,
+            None => {
+                reps.push(x);
+                reps.len() - 1
+            }
+        })
+        .collect();
+    (slots, reps)
+}
+
 /// A weight rounded as the tables of [`subband_weights`] are.
 fn round_weight(w: f64) -> f32 {
     ((w * WEIGHT_DEN).round().max(1.0) / WEIGHT_DEN) as f32
@@ -464,21 +482,33 @@ impl PositionWeights {
                     }
                 })
                 .collect();
+            // A pixel's weight depends on its position only through its
+            // band level on each pixel axis: one value per pair of levels.
+            let (slot2, rep2) = level_slots(&h.lev[2]);
+            let (slot3, rep3) = level_slots(&h.lev[3]);
             for (v, k) in keys.iter().enumerate() {
                 if images.iter().any(|(e, _)| e == k) {
                     continue;
                 }
                 let (i0, i1) = (v / d[1], v % d[1]);
+                let table: Vec<Vec<f32>> = rep2
+                    .iter()
+                    .map(|&y| {
+                        rep3.iter()
+                            .map(|&x| {
+                                let p = [i0, i1, y, x];
+                                if k.0 {
+                                    h.pixel_at(p)
+                                } else {
+                                    h.at(p)
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect();
                 let im: Vec<f32> = (0..img)
                     .into_par_iter()
-                    .map(|j| {
-                        let p = [i0, i1, j / d[3], j % d[3]];
-                        if k.0 {
-                            h.pixel_at(p)
-                        } else {
-                            h.at(p)
-                        }
-                    })
+                    .map(|j| table[slot2[j / d[3]]][slot3[j % d[3]]])
                     .collect();
                 images.push((*k, im));
             }
@@ -805,6 +835,31 @@ mod tests {
             (one_wrong - 1.0).abs() > 1.5 * (one - 1.0).abs(),
             "the 4D weights on the hybrid order: {one_wrong} against {one}"
         );
+    }
+
+    /// `apply` (one image per class of views, a table per pair of pixel
+    /// levels) gives every coefficient its `at` weight, in every order.
+    #[test]
+    fn applied_weights_are_the_position_weights() {
+        let dims = [5, 6, 24, 20];
+        let w = [Wavelet::Cdf53, Wavelet::Cdf97];
+        for h in 0..=3 {
+            let pw = PositionWeights::new(dims, w, h).unwrap();
+            let mut ones = vec![1f32; dims.iter().product()];
+            pw.apply(&mut ones);
+            let mut i = 0;
+            for i0 in 0..dims[0] {
+                for i1 in 0..dims[1] {
+                    for i2 in 0..dims[2] {
+                        for i3 in 0..dims[3] {
+                            let want = pw.at([i0, i1, i2, i3]);
+                            assert_eq!(ones[i], want, "order {h} at {:?}", [i0, i1, i2, i3]);
+                            i += 1;
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
