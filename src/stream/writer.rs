@@ -930,7 +930,10 @@ fn pick_map(
 
 /// The power per sample that unit noise in the weighted domain has after
 /// the synthesis of `map`'s transform and order (1 when the weights are
-/// the synthesis norms), on the middle half of each long pixel axis.
+/// the synthesis norms), on the middle quarter (at least 128 px) of each
+/// long pixel axis: the candidates' gains keep their order and spacing
+/// within about 1% of the whole view's (hci-antinous, blender-shop), at a
+/// sixteenth of its cost.
 fn noise_gain(
     map: &crate::transform::DisparityMap,
     dims: [usize; 4],
@@ -943,7 +946,7 @@ fn noise_gain(
     for k in 0..2 {
         let n = dims[2 + k];
         if n >= 8 * b && n > 128 {
-            let len = (n / 2).div_ceil(b) * b;
+            let len = (n / 4).max(128).div_ceil(b) * b;
             at[k] = (n - len) / 2 / b * b;
             cd[2 + k] = len;
         }
