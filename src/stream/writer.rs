@@ -465,6 +465,7 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     }
     header.len = header.to_bytes().len();
     phase("disparity map", &mut clock);
+    // `pick_map` hands back its luma transformed and weighted.
     let skip = usize::from(luma_done);
     match header.disparity() {
         None => planes
@@ -480,7 +481,10 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     phase("transform", &mut clock);
     // Weighted steps (lfw §3.3): one step per channel on the scaled planes.
     let weights = quant::PositionWeights::new(dims, w, header.weight_levels())?;
-    planes.chunks_mut(n).for_each(|p| weights.apply(p));
+    planes
+        .chunks_mut(n)
+        .skip(skip)
+        .for_each(|p| weights.apply(p));
     phase("weights", &mut clock);
     let matrices = colour::lossy_matrices(colour);
     // Squared coefficient errors of the weighted planes (about the
@@ -732,7 +736,7 @@ enum MapRate {
 
 /// Which of the candidate disparity maps `maps` (finest first) to code
 /// with, in which order, and the luma plane `luma` transformed with it
-/// (not yet weighted).
+/// and weighted (lfw §3.3), as the stream codes it.
 ///
 /// The same step gives about the same error whatever the map and order
 /// (the weights follow the order), so the candidate with the least
@@ -772,10 +776,10 @@ fn pick_map(
         h.separable_weights = m.camera_levels > 0 && v2;
         h
     };
-    let weighted = |h: &Header, p: &[f32]| -> Result<Sampled> {
-        let mut wp = p.to_vec();
-        quant::PositionWeights::new(dims, w, h.weight_levels())?.apply(&mut wp);
-        Ok(Sampled::of(&wp))
+    // Candidates are kept weighted (the caller codes the winner as it is).
+    let weigh = |h: &Header, p: &mut [f32]| -> Result<Sampled> {
+        quant::PositionWeights::new(dims, w, h.weight_levels())?.apply(p);
+        Ok(Sampled::of(p))
     };
     let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
         let h = header_of(m);
@@ -784,7 +788,7 @@ fn pick_map(
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         let mut p = luma.to_vec();
         transform::forward_f32_compensated(&mut p, dims, axis_w, &d)?;
-        let wp = weighted(&h, &p)?;
+        let wp = weigh(&h, &mut p)?;
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!(
                 "lfw trial: block {} camera levels {} sides {}",
@@ -839,7 +843,7 @@ fn pick_map(
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
     let offset = header.offset;
-    let best_wp = weighted(&header_of(&best.0), &best.1)?;
+    let best_wp = Sampled::of(&best.1);
     let best_gain = gain(&best.0)?;
     let targets: Vec<f64> = ORDER_STEPS
         .iter()
@@ -893,9 +897,10 @@ fn pick_map(
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
             let mut m = base.clone();
             m.camera_levels = h;
-            let est = at_target(&m, &weighted(&header_of(&m), p)?, head_of(&m))?;
+            let mut wp = p.to_vec();
+            let est = at_target(&m, &weigh(&header_of(&m), &mut wp)?, head_of(&m))?;
             if est < best.2 {
-                best = (m, p.to_vec(), est);
+                best = (m, wp, est);
             }
             Ok(())
         })?;
