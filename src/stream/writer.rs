@@ -936,9 +936,10 @@ fn pick_map(
 /// The power per sample that unit noise in the weighted domain has after
 /// the synthesis of `map`'s transform and order (1 when the weights are
 /// the synthesis norms), on the middle quarter (at least 128 px) of each
-/// long pixel axis: the candidates' gains keep their order and spacing
-/// within about 1% of the whole view's (hci-antinous, blender-shop), at a
-/// sixteenth of its cost.
+/// long pixel axis, a sixteenth of the views' pixels: its gains differ
+/// from those of the middle half by 0.3-2.2% (lower on hci-antinous,
+/// higher on blender-shop), in the same order, and picked what the half
+/// did on the four shared fields.
 fn noise_gain(
     map: &crate::transform::DisparityMap,
     dims: [usize; 4],
