@@ -845,7 +845,20 @@ fn pick_map(
     let offset = header.offset;
     let best_wp = Sampled::of(&best.1);
     let best_gain = gain(&best.0)?;
-    let targets: Vec<f64> = ORDER_STEPS
+    // The coarser steps count while the walk winner's stream there (its
+    // proxy over the luma's share of a budget, plus the header) is worth
+    // scoring: at least MIN_SCORED_BPP.
+    let samples: f64 = dims.iter().map(|&v| v as f64).product();
+    let scored: Vec<f32> = ORDER_STEPS
+        .iter()
+        .copied()
+        .filter(|&f| {
+            f == 1.0
+                || rate_proxy(&best_wp, step * f) / 0.75 + head_of(&best.0)
+                    >= MIN_SCORED_BPP * samples
+        })
+        .collect();
+    let targets: Vec<f64> = scored
         .iter()
         .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
         .collect();
@@ -853,7 +866,7 @@ fn pick_map(
     // `head`) at the target distortions.
     let score_of = |m: &crate::transform::DisparityMap, wp: &Sampled, g: f64, head: f64| -> f64 {
         let mut score = 0.0;
-        for (&f, &target) in ORDER_STEPS.iter().zip(&targets) {
+        for (&f, &target) in scored.iter().zip(&targets) {
             let mut s = step * f;
             // D grows about as the step squared: a few fixed-point steps.
             for _ in 0..3 {
@@ -865,7 +878,7 @@ fn pick_map(
             }
             score += (rate_proxy(wp, s) + head).max(1.0).ln();
         }
-        let score = score / ORDER_STEPS.len() as f64;
+        let score = score / scored.len() as f64;
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!(
                 "lfw trial: camera levels {} sides {}: noise gain {g:.4}, score {score:.5}",
@@ -1004,6 +1017,14 @@ fn noise_gain(
 /// [`pick_map`] weighs the orders: the target and about one and two
 /// decades of rate below it.
 const ORDER_STEPS: [f32; 3] = [1.0, 4.0, 16.0];
+
+/// The lowest rate, in bits per sample, at which [`pick_map`] weighs the
+/// orders: half the lowest rate that codec comparisons score (JPEG Pleno's
+/// common test conditions and our peers' sweeps start at 0.01 bpp). Below
+/// it a stream's header is a large part of its bytes and no order decides
+/// anything a reader sees, yet the mean log rate would let it swing the
+/// choice.
+const MIN_SCORED_BPP: f64 = 0.005;
 
 /// A block predicts from one neighbour alone when that leaves less than
 /// this fraction of the residual of both ([`shear::estimate_sides`]).
