@@ -982,3 +982,80 @@ fn version_2_2_vectors_decode_as_recorded() {
         );
     }
 }
+
+fn dir_v2_3() -> PathBuf {
+    dir().join("v2.3")
+}
+
+/// Writes the version 2.3 vector (lfw §3.6 "Map frames": the disparity
+/// map and its sides range coded) and its manifest, apart from the
+/// earlier sets.
+fn bless_v2_3() {
+    let d = dir_v2_3();
+    std::fs::create_dir_all(&d).unwrap();
+    let field = occluded([3, 3, 48, 64]);
+    let e = encode(
+        &field,
+        &EncodeOptions {
+            rate: Rate::Quality(90),
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
+    let bytes = e.bytes;
+    let dec = Decoder::new(&bytes).unwrap();
+    let h = dec.header();
+    let map = h.disparity_map.as_ref().expect("a map vector needs a map");
+    assert!(
+        map.sides.iter().any(|s| !s.is_empty()),
+        "the encoder kept no one-sided block: not a sides vector"
+    );
+    let file = "v2.3-map-frames.lfw".to_string();
+    std::fs::write(d.join(&file), &bytes).unwrap();
+    let entries = vec![json!({
+        "file": file,
+        "what": "u8 grey 3x3x48x64, a square at +4 px per view step over a background at +1: a disparity map with one-sided blocks, both frames range coded (minor 3), quality 90",
+        "bytes": bytes.len(),
+        "file_sha256": file_sha256(&bytes),
+        "version_minor": h.version_minor,
+        "byte_63": bytes[63],
+        "map_block": map.block,
+        "complete": true,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    })];
+    write_manifest(&d, "lfw 2.3 (formats/lfw.md §3.6, §9)", entries);
+}
+
+#[test]
+fn version_2_3_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2_3").is_some() {
+        bless_v2_3();
+        eprintln!("LFW_BLESS_V2_3: regenerated {}", dir_v2_3().display());
+    }
+    let vectors = &read_manifest(&dir_v2_3());
+    assert_eq!(vectors.len(), 1);
+    for v in vectors {
+        let file = v["file"].as_str().unwrap();
+        let bytes = std::fs::read(dir_v2_3().join(file)).unwrap();
+        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
+        assert!(
+            is_recorded_file(v, &bytes),
+            "{file}: the file itself changed"
+        );
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        assert_eq!((h.version_major(), h.version_minor), (2, 3), "{file}");
+        let map = h.disparity_map.as_ref().expect("a map");
+        assert_eq!(map.block as u64, v["map_block"].as_u64().unwrap());
+        assert!(map.sides.iter().any(|s| !s.is_empty()), "{file}: sides");
+        // The map's frames are not zstd frames (magic 28 b5 2f fd).
+        assert_ne!(bytes[150..154], [0x28, 0xb5, 0x2f, 0xfd], "{file}");
+        assert_eq!(
+            decoded_crc(&dec.decode_field().unwrap()),
+            v["decoded_crc32"].as_str().unwrap(),
+            "{file}"
+        );
+        // The header says again what it parsed, byte for byte.
+        assert_eq!(h.to_bytes(), bytes[..h.len], "{file}: header round trip");
+    }
+}

@@ -271,11 +271,10 @@ fn a_disparity_map_follows_the_depths_and_pays() {
         (m.rows, m.cols),
         (64usize.div_ceil(m.block), 64usize.div_ceil(m.block))
     );
-    let sided = m.sides.iter().any(|v| !v.is_empty());
     assert_eq!(
         (h.version_major(), h.version_minor),
-        (2, if hybrid(&h) { 2 } else { u16::from(sided) }),
-        "a 2.0 stream carries the 1.2 features; one-sided blocks make it 2.1, the hybrid order 2.2"
+        (2, 3),
+        "a 2.x stream with a map has range-coded map frames: 2.3"
     );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
     // Blocks wholly in one plane (the seam is at row 32) carry its
@@ -353,13 +352,39 @@ fn a_corrupt_disparity_map_is_an_error() {
         ("block of 3 px", 140, vec![3u8, 0]),
         ("rows disagree", 142, vec![9, 0]),
         ("frame length", 146, vec![1, 0, 0, 0]),
-        ("garbage frame", 150, vec![0xde, 0xad, 0xbe, 0xef]),
         ("a shear beside the map", 61, vec![1]),
     ] {
         let b = patched(at, &v);
         assert!(Decoder::new(&b).is_err(), "{what}");
         assert!(Header::parse(&b, &Limits::default()).is_err(), "{what}");
     }
+    // A garbage frame: zstd's refuses its bytes (2.0-2.2), the range
+    // coded one of 2.3 decodes residuals out of range from zeros.
+    assert_eq!(h.version_minor, 3);
+    let zlen = u32::from_le_bytes(enc.bytes[146..150].try_into().unwrap()) as usize;
+    let b = patched(150, &vec![0u8; zlen]);
+    assert!(Header::parse(&b, &Limits::default()).is_err(), "zero frame");
+    let mut old = h.clone();
+    old.version_minor = 0;
+    old.len = old.to_bytes().len();
+    let zstd_frame = old.to_bytes();
+    assert_eq!(zstd_frame[150..154], [0x28, 0xb5, 0x2f, 0xfd], "2.0: zstd");
+    assert_eq!(
+        Header::parse(&zstd_frame, &Limits::default())
+            .unwrap()
+            .disparity_map,
+        h.disparity_map,
+        "the same map either way"
+    );
+    let mut g = zstd_frame.clone();
+    g[150..154].copy_from_slice(&[0xde, 0xad, 0xbe, 0xef]);
+    let crc = crc32fast::hash(&g[..old.len - 4]);
+    let at = old.len - 4;
+    g[at..at + 4].copy_from_slice(&crc.to_le_bytes());
+    assert!(
+        Header::parse(&g, &Limits::default()).is_err(),
+        "garbage zstd frame"
+    );
     // Header bytes without the map's: truncated.
     assert!(Decoder::new(&enc.bytes[..150]).is_err());
 }
@@ -534,6 +559,15 @@ fn one_sided_maps_round_trip_and_bad_ones_are_errors() {
             .collect(),
         Vec::new(),
     ];
+    // The range-coded frames of 2.3 round trip.
+    h.len = h.to_bytes().len();
+    let coded = Header::parse(&h.to_bytes(), &Limits::default()).unwrap();
+    let cm = coded.disparity_map.as_ref().unwrap();
+    let hm = h.disparity_map.as_ref().unwrap();
+    assert_eq!((&cm.px, &cm.sides[0]), (&hm.px, &hm.sides[0]));
+    assert!(cm.sides[1].iter().all(|&s| s == Side::Both));
+    // The zstd frames of 2.1 do too; the damage below is done to them.
+    h.version_minor = 1;
     h.len = h.to_bytes().len();
     let bytes = h.to_bytes();
     let back = Header::parse(&bytes, &Limits::default()).unwrap();

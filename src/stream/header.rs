@@ -32,6 +32,11 @@ pub const VERSION_MINOR_SIDES_EMBEDDED: u16 = 1;
 /// Minor version of 2.x streams in the hybrid order (byte 63 bits 4-7,
 /// lfw §3.6), which a 2.0 or 2.1 reader refuses (an unknown byte 63).
 pub const VERSION_MINOR_HYBRID: u16 = 2;
+/// Minor version of 2.x streams whose disparity map frames are range coded
+/// ([`crate::stream::mapcode`], lfw §3.6 "Map frames"), which a 2.2 reader
+/// would hand to zstd and refuse. Written with every 2.x map; the order and
+/// sides of 2.1 and 2.2 are read as there.
+pub const VERSION_MINOR_MAP_CODED: u16 = 3;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
 /// Smallest block side of a disparity map (lfw §3.6).
@@ -220,15 +225,28 @@ impl Header {
     /// columns, the zstd frame's length and the frame of both maps in
     /// eighths; then, with one-sided blocks, the length and frame of the
     /// side codes.
-    fn map_extension(m: &DisparityMap) -> Vec<u8> {
+    fn map_extension(m: &DisparityMap, coded: bool) -> Vec<u8> {
         let raw: Vec<u8> =
             m.px.iter()
                 .flatten()
                 .map(|&d| ((d as f64 / DISPARITY_UNIT).round().clamp(-128.0, 127.0) as i8) as u8)
                 .collect();
+        let n = m.rows * m.cols;
         // Compressing a few KiB in memory cannot fail; an empty frame would
         // be rejected by the reader, not misread.
-        let z = zstd::bulk::compress(&raw, 19).unwrap_or_default();
+        let frame = |raw: &[u8], values: bool| -> Vec<u8> {
+            match (coded, values) {
+                (false, _) => zstd::bulk::compress(raw, 19).unwrap_or_default(),
+                (true, true) => {
+                    let v: Vec<i8> = raw.iter().map(|&b| b as i8).collect();
+                    crate::stream::mapcode::encode_values([&v[..n], &v[n..]], m.rows, m.cols)
+                }
+                (true, false) => {
+                    crate::stream::mapcode::encode_sides([&raw[..n], &raw[n..]], m.rows, m.cols)
+                }
+            }
+        };
+        let z = frame(&raw, true);
         let mut b = Vec::with_capacity(10 + z.len());
         for v in [m.block, m.rows, m.cols] {
             b.extend_from_slice(&(v as u16).to_le_bytes());
@@ -242,7 +260,7 @@ impl Header {
                 .iter()
                 .flat_map(|v| (0..n).map(|b| v.get(b).map_or(0, |s| s.code())))
                 .collect();
-            let z = zstd::bulk::compress(&codes, 19).unwrap_or_default();
+            let z = frame(&codes, false);
             b.extend_from_slice(&(z.len() as u32).to_le_bytes());
             b.extend_from_slice(&z);
         }
@@ -250,7 +268,7 @@ impl Header {
     }
 
     /// Parses the map extension `ext` (bytes 140 to the CRC) for `dims`.
-    fn parse_map(ext: &[u8], dims: [usize; 4]) -> Result<DisparityMap> {
+    fn parse_map(ext: &[u8], dims: [usize; 4], coded: bool) -> Result<DisparityMap> {
         let bad = |what: &str| Error::format(140, format!("disparity map: {what}"));
         if ext.len() < 10 {
             return Err(bad("extension too short"));
@@ -293,11 +311,21 @@ impl Header {
             }
             Ok(raw)
         };
-        let raw = inflate(&ext[10..10 + zlen])?;
+        let raw = if coded {
+            let [a, b] = crate::stream::mapcode::decode_values(&ext[10..10 + zlen], rows, cols)?;
+            a.into_iter().chain(b).map(|v| v as u8).collect()
+        } else {
+            inflate(&ext[10..10 + zlen])?
+        };
         let sides = match side_frame {
             None => [Vec::new(), Vec::new()],
             Some(f) => {
-                let codes = inflate(f)?;
+                let codes = if coded {
+                    let [a, b] = crate::stream::mapcode::decode_sides(f, rows, cols)?;
+                    [a, b].concat()
+                } else {
+                    inflate(f)?
+                };
                 let v = codes
                     .iter()
                     .map(|&c| Side::from_code(c))
@@ -381,7 +409,11 @@ impl Header {
         });
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
         // or a disparity map in the extension (byte 63 = 2).
-        let ext = self.disparity_map.as_ref().map(Self::map_extension);
+        let coded = self.coder == Coder::Embedded && self.version_minor >= VERSION_MINOR_MAP_CODED;
+        let ext = self
+            .disparity_map
+            .as_ref()
+            .map(|m| Self::map_extension(m, coded));
         let d = self.dims;
         let lc = crate::transform::levels([d[0], d[1], 1, 1]);
         let order = match self.camera_levels {
@@ -606,7 +638,8 @@ impl Header {
                             "bytes 61-62 must be 0 with a disparity map",
                         ));
                     }
-                    disparity_map = Some(Self::parse_map(&bytes[140..crc_at], dims)?);
+                    let coded = v2 && minor >= VERSION_MINOR_MAP_CODED;
+                    disparity_map = Some(Self::parse_map(&bytes[140..crc_at], dims, coded)?);
                 }
                 ([0; 2], pair)
             }

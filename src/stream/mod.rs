@@ -16,6 +16,7 @@ pub mod header;
 pub mod incremental;
 pub mod layers;
 pub mod lazy;
+pub mod mapcode;
 pub mod mmap;
 pub mod reader;
 pub mod writer;

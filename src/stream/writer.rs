@@ -452,6 +452,9 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         header.separable_weights = map.camera_levels > 0 && v2;
         if !global {
             header.disparity_map = Some(map);
+            if v2 {
+                header.version_minor = crate::stream::header::VERSION_MINOR_MAP_CODED;
+            }
         }
         planes[..n].copy_from_slice(&luma);
     } else if picked.is_some() {
@@ -771,6 +774,9 @@ fn pick_map(
         let mut h = header.clone();
         if !global {
             h.disparity_map = Some(m.clone());
+            if v2 {
+                h.version_minor = crate::stream::header::VERSION_MINOR_MAP_CODED;
+            }
         }
         h.camera_levels = m.camera_levels;
         h.separable_weights = m.camera_levels > 0 && v2;
