@@ -10,7 +10,7 @@ secs="${1:-60}"
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-    targets=(decode embedded chunk_index import roundtrip transform bench_file split)
+    targets=(decode embedded chunk_index import roundtrip transform bench_file split map_frames)
 fi
 if ! command -v cargo-fuzz >/dev/null 2>&1 && [ ! -x "$HOME/.cargo/bin/cargo-fuzz" ]; then
     cargo install cargo-fuzz --locked

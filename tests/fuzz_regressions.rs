@@ -13,6 +13,8 @@ mod decode;
 mod embedded;
 #[path = "../fuzz/bodies/import.rs"]
 mod import;
+#[path = "../fuzz/bodies/map_frames.rs"]
+mod map_frames;
 #[path = "../fuzz/bodies/roundtrip.rs"]
 mod roundtrip;
 #[path = "../fuzz/bodies/split.rs"]
@@ -54,6 +56,35 @@ fn replay(target: &str, body: fn(&[u8])) -> usize {
 #[test]
 fn decode_inputs() {
     assert!(replay("decode", decode::run) > 0);
+}
+
+/// Map frames: real ones (from the encoder), their every prefix and
+/// single-byte damage, and a spread of grids over arbitrary bytes.
+#[test]
+fn map_frame_inputs() {
+    let n = replay("map_frames", map_frames::run);
+    let (rows, cols) = (9usize, 13usize);
+    let v: Vec<i8> = (0..rows * cols)
+        .map(|i| ((i / cols) as i32 * 3 - (i % cols) as i32 + (i % 5) as i32) as i8)
+        .collect();
+    let frame = lfw::stream::mapcode::encode_values([&v, &v], rows, cols);
+    let mut input = vec![(rows - 1) as u8, (cols - 1) as u8];
+    input.extend_from_slice(&frame);
+    for cut in 2..=input.len() {
+        map_frames::run(&input[..cut]);
+    }
+    for i in 2..input.len() {
+        for bit in [1u8, 0x80] {
+            let mut d = input.clone();
+            d[i] ^= bit;
+            map_frames::run(&d);
+        }
+    }
+    for r in 0..16u8 {
+        let junk: Vec<u8> = (0..64u32).map(|j| (j * 97 + r as u32 * 31) as u8).collect();
+        map_frames::run(&[[r, 15 - r].as_slice(), &junk].concat());
+    }
+    eprintln!("map frames: {n} seeds, {} cuts", input.len() - 1);
 }
 
 #[test]
