@@ -717,13 +717,8 @@ fn version_2_vectors_decode_as_recorded() {
     let vectors = &read_manifest(&dir_v2());
     assert!(vectors.len() >= 8, "{} vectors", vectors.len());
     for v in vectors {
-        let file = v["file"].as_str().unwrap();
-        let bytes = std::fs::read(dir_v2().join(file)).unwrap();
-        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
-        assert!(
-            is_recorded_file(v, &bytes),
-            "{file}: the file itself changed"
-        );
+        let (file, bytes) = recorded_vector(&dir_v2(), v);
+        let file = file.as_str();
         assert_eq!(&bytes[8..10], &[2, 0], "{file}: major version 2");
         if v["error"].is_string() {
             let e = Decoder::new(&bytes)
@@ -863,13 +858,8 @@ fn version_2_1_vectors_decode_as_recorded() {
     let vectors = &read_manifest(&dir_v2_1());
     assert_eq!(vectors.len(), 2);
     for v in vectors {
-        let file = v["file"].as_str().unwrap();
-        let bytes = std::fs::read(dir_v2_1().join(file)).unwrap();
-        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
-        assert!(
-            is_recorded_file(v, &bytes),
-            "{file}: the file itself changed"
-        );
+        let (file, bytes) = recorded_vector(&dir_v2_1(), v);
+        let file = file.as_str();
         let dec = Decoder::new(&bytes).unwrap();
         let h = dec.header();
         assert_eq!(h.version_major(), 2, "{file}");
@@ -948,13 +938,8 @@ fn version_2_2_vectors_decode_as_recorded() {
     let vectors = &read_manifest(&dir_v2_2());
     assert_eq!(vectors.len(), 1);
     for v in vectors {
-        let file = v["file"].as_str().unwrap();
-        let bytes = std::fs::read(dir_v2_2().join(file)).unwrap();
-        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
-        assert!(
-            is_recorded_file(v, &bytes),
-            "{file}: the file itself changed"
-        );
+        let (file, bytes) = recorded_vector(&dir_v2_2(), v);
+        let file = file.as_str();
         let dec = Decoder::new(&bytes).unwrap();
         let h = dec.header();
         assert_eq!((h.version_major(), h.version_minor), (2, 2), "{file}");
@@ -981,6 +966,19 @@ fn version_2_2_vectors_decode_as_recorded() {
             "{file}: view (4, 5)"
         );
     }
+}
+
+/// The file of manifest entry `v` in `dir`: small, and the bytes the
+/// manifest recorded.
+fn recorded_vector(dir: &Path, v: &Value) -> (String, Vec<u8>) {
+    let file = v["file"].as_str().unwrap().to_string();
+    let bytes = std::fs::read(dir.join(&file)).unwrap();
+    assert!(bytes.len() <= 16384, "{file}: keep vectors small");
+    assert!(
+        is_recorded_file(v, &bytes),
+        "{file}: the file itself changed"
+    );
+    (file, bytes)
 }
 
 fn dir_v2_3() -> PathBuf {
@@ -1035,13 +1033,8 @@ fn version_2_3_vectors_decode_as_recorded() {
     let vectors = &read_manifest(&dir_v2_3());
     assert_eq!(vectors.len(), 1);
     for v in vectors {
-        let file = v["file"].as_str().unwrap();
-        let bytes = std::fs::read(dir_v2_3().join(file)).unwrap();
-        assert!(bytes.len() <= 16384, "{file}: keep vectors small");
-        assert!(
-            is_recorded_file(v, &bytes),
-            "{file}: the file itself changed"
-        );
+        let (file, bytes) = recorded_vector(&dir_v2_3(), v);
+        let file = file.as_str();
         let dec = Decoder::new(&bytes).unwrap();
         let h = dec.header();
         assert_eq!((h.version_major(), h.version_minor), (2, 3), "{file}");

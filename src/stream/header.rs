@@ -216,6 +216,26 @@ impl Header {
         }
     }
 
+    /// The minor version a version 2 header's features need (lfw §9.1): 3
+    /// with a disparity map (its frames range coded, sides or not), 2 in
+    /// the hybrid order with one disparity, else 0.
+    pub fn embedded_minor(&self) -> u16 {
+        let lc = crate::transform::levels([self.dims[0], self.dims[1], 1, 1]);
+        if self.disparity_map.is_some() {
+            VERSION_MINOR_MAP_CODED
+        } else if self.camera_levels > 0 && self.camera_levels < lc {
+            VERSION_MINOR_HYBRID
+        } else {
+            0
+        }
+    }
+
+    /// Whether a stream of this major (`v2`) and minor version codes its
+    /// map frames with the range coder (lfw §3.6 "Map frames") or zstd.
+    fn map_frames_coded(v2: bool, minor: u16) -> bool {
+        v2 && minor >= VERSION_MINOR_MAP_CODED
+    }
+
     /// Whether the stream uses disparity-compensated lifting (lfw §3.6).
     pub fn compensated(&self) -> bool {
         self.disparity != [0, 0] || self.disparity_map.is_some()
@@ -226,27 +246,20 @@ impl Header {
     /// eighths; then, with one-sided blocks, the length and frame of the
     /// side codes.
     fn map_extension(m: &DisparityMap, coded: bool) -> Vec<u8> {
-        let raw: Vec<u8> =
+        let v: Vec<i8> =
             m.px.iter()
                 .flatten()
-                .map(|&d| ((d as f64 / DISPARITY_UNIT).round().clamp(-128.0, 127.0) as i8) as u8)
+                .map(|&d| (d as f64 / DISPARITY_UNIT).round().clamp(-128.0, 127.0) as i8)
                 .collect();
         let n = m.rows * m.cols;
         // Compressing a few KiB in memory cannot fail; an empty frame would
         // be rejected by the reader, not misread.
-        let frame = |raw: &[u8], values: bool| -> Vec<u8> {
-            match (coded, values) {
-                (false, _) => zstd::bulk::compress(raw, 19).unwrap_or_default(),
-                (true, true) => {
-                    let v: Vec<i8> = raw.iter().map(|&b| b as i8).collect();
-                    crate::stream::mapcode::encode_values([&v[..n], &v[n..]], m.rows, m.cols)
-                }
-                (true, false) => {
-                    crate::stream::mapcode::encode_sides([&raw[..n], &raw[n..]], m.rows, m.cols)
-                }
-            }
+        let zstd = |raw: &[u8]| zstd::bulk::compress(raw, 19).unwrap_or_default();
+        let z = if coded {
+            crate::stream::mapcode::encode_values([&v[..n], &v[n..]], m.rows, m.cols)
+        } else {
+            zstd(&v.iter().map(|&x| x as u8).collect::<Vec<u8>>())
         };
-        let z = frame(&raw, true);
         let mut b = Vec::with_capacity(10 + z.len());
         for v in [m.block, m.rows, m.cols] {
             b.extend_from_slice(&(v as u16).to_le_bytes());
@@ -260,7 +273,11 @@ impl Header {
                 .iter()
                 .flat_map(|v| (0..n).map(|b| v.get(b).map_or(0, |s| s.code())))
                 .collect();
-            let z = frame(&codes, false);
+            let z = if coded {
+                crate::stream::mapcode::encode_sides([&codes[..n], &codes[n..]], m.rows, m.cols)
+            } else {
+                zstd(&codes)
+            };
             b.extend_from_slice(&(z.len() as u32).to_le_bytes());
             b.extend_from_slice(&z);
         }
@@ -409,7 +426,7 @@ impl Header {
         });
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
         // or a disparity map in the extension (byte 63 = 2).
-        let coded = self.coder == Coder::Embedded && self.version_minor >= VERSION_MINOR_MAP_CODED;
+        let coded = Self::map_frames_coded(self.coder == Coder::Embedded, self.version_minor);
         let ext = self
             .disparity_map
             .as_ref()
@@ -638,7 +655,7 @@ impl Header {
                             "bytes 61-62 must be 0 with a disparity map",
                         ));
                     }
-                    let coded = v2 && minor >= VERSION_MINOR_MAP_CODED;
+                    let coded = Self::map_frames_coded(v2, minor);
                     disparity_map = Some(Self::parse_map(&bytes[140..crc_at], dims, coded)?);
                 }
                 ([0; 2], pair)

@@ -352,12 +352,12 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         len: 0,
         layers: opts.layers,
     };
-    if opts.coder == Coder::Embedded {
-        // Version 2.0 holds every 1.x feature (lfw §9.1).
-        header.version_minor = 0;
-    }
     let v2 = opts.coder == Coder::Embedded;
     header.separable_weights = header.camera_levels > 0 && v2;
+    if v2 {
+        // Version 2.0 holds every 1.x feature (lfw §9.1).
+        header.version_minor = header.embedded_minor();
+    }
     header.len = header.to_bytes().len();
     let centre = header.centre();
     if lossless {
@@ -437,24 +437,16 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     };
     let luma_done = matches!(picked, Some(Some(_)));
     if let Some(Some((map, luma))) = picked {
-        if map.sides.iter().any(|v| !v.is_empty()) {
-            header.version_minor = if opts.coder == Coder::Embedded {
-                crate::stream::header::VERSION_MINOR_SIDES_EMBEDDED
-            } else {
-                crate::stream::header::VERSION_MINOR_SIDES
-            };
-        }
-        let lc = transform::levels([dims[0], dims[1], 1, 1]);
-        if v2 && map.camera_levels > 0 && map.camera_levels < lc {
-            header.version_minor = crate::stream::header::VERSION_MINOR_HYBRID;
+        if !v2 && map.sides.iter().any(|v| !v.is_empty()) {
+            header.version_minor = crate::stream::header::VERSION_MINOR_SIDES;
         }
         header.camera_levels = map.camera_levels;
         header.separable_weights = map.camera_levels > 0 && v2;
         if !global {
             header.disparity_map = Some(map);
-            if v2 {
-                header.version_minor = crate::stream::header::VERSION_MINOR_MAP_CODED;
-            }
+        }
+        if v2 {
+            header.version_minor = header.embedded_minor();
         }
         planes[..n].copy_from_slice(&luma);
     } else if picked.is_some() {
@@ -462,9 +454,11 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
         header.disparity_map = None;
         header.camera_levels = 0;
         header.separable_weights = false;
-        if !v2 {
-            header.version_minor = crate::stream::header::VERSION_MINOR;
-        }
+        header.version_minor = if v2 {
+            header.embedded_minor()
+        } else {
+            crate::stream::header::VERSION_MINOR
+        };
     }
     header.len = header.to_bytes().len();
     phase("disparity map", &mut clock);
@@ -774,12 +768,12 @@ fn pick_map(
         let mut h = header.clone();
         if !global {
             h.disparity_map = Some(m.clone());
-            if v2 {
-                h.version_minor = crate::stream::header::VERSION_MINOR_MAP_CODED;
-            }
         }
         h.camera_levels = m.camera_levels;
         h.separable_weights = m.camera_levels > 0 && v2;
+        if v2 {
+            h.version_minor = h.embedded_minor();
+        }
         h
     };
     // Candidates are kept weighted (the caller codes the winner as it is).
@@ -855,13 +849,13 @@ fn pick_map(
     // proxy over the luma's share of a budget, plus the header) is worth
     // scoring: at least MIN_SCORED_BPP.
     let samples: f64 = dims.iter().map(|&v| v as f64).product();
+    let best_head = head_of(&best.0);
     let scored: Vec<f32> = ORDER_STEPS
         .iter()
         .copied()
         .filter(|&f| {
             f == 1.0
-                || rate_proxy(&best_wp, step * f) / 0.75 + head_of(&best.0)
-                    >= MIN_SCORED_BPP * samples
+                || rate_proxy(&best_wp, step * f) / 0.75 + best_head >= MIN_SCORED_BPP * samples
         })
         .collect();
     let targets: Vec<f64> = scored
@@ -897,7 +891,7 @@ fn pick_map(
     let at_target = |m: &crate::transform::DisparityMap, wp: &Sampled, head: f64| -> Result<f64> {
         Ok(score_of(m, wp, gain(m)?, head))
     };
-    best.2 = score_of(&best.0, &best_wp, best_gain, head_of(&best.0));
+    best.2 = score_of(&best.0, &best_wp, best_gain, best_head);
     drop(best_wp);
     if v2 {
         if best.0.camera_levels != 0 {
