@@ -405,6 +405,7 @@ fn compensated(args: &[String]) -> lfw::Result<()> {
     println!("threads: {}", rayon::current_num_threads());
     for camera_levels in [0, 1, 9] {
         let map = DisparityMap {
+            warped: true,
             block: 8,
             rows: rows as usize,
             cols: cols as usize,

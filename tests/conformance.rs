@@ -786,9 +786,9 @@ fn occluded(dims: [usize; 4]) -> LightField {
                     let (y0, x0) = (8 + 4 * i1, 12 + 4 * i2);
                     let fg = (y0..y0 + 14).contains(&y) && (x0..x0 + 16).contains(&x);
                     let (yy, xx, a) = if fg {
-                        ((y - 4 * i1) as f64, (x - 4 * i2) as f64, 1.3)
+                        (y as f64 - 4.0 * i1 as f64, x as f64 - 4.0 * i2 as f64, 1.3)
                     } else {
-                        ((y - i1) as f64, (x - i2) as f64, 0.35)
+                        (y as f64 - i1 as f64, x as f64 - i2 as f64, 0.35)
                     };
                     let t = 128.0 + 70.0 * (a * yy).sin() * (0.5 * a * xx + 0.4).cos();
                     v.push(t.round().clamp(0.0, 255.0) as u8);
@@ -1050,5 +1050,94 @@ fn version_2_3_vectors_decode_as_recorded() {
         );
         // The header says again what it parsed, byte for byte.
         assert_eq!(h.to_bytes(), bytes[..h.len], "{file}: header round trip");
+    }
+}
+
+fn dir_v2_4() -> PathBuf {
+    dir().join("v2.4")
+}
+
+/// Writes the version 2.4 vector (lfw §3.6 "Deeper levels": the map read
+/// warped at the camera levels whose neighbours are two view steps apart)
+/// and its manifest, apart from the earlier sets.
+fn bless_v2_4() {
+    let d = dir_v2_4();
+    std::fs::create_dir_all(&d).unwrap();
+    let field = occluded([3, 3, 48, 64]);
+    let e = encode(
+        &field,
+        &EncodeOptions {
+            rate: Rate::Quality(90),
+            ..EncodeOptions::default()
+        },
+    )
+    .unwrap();
+    let bytes = e.bytes;
+    let dec = Decoder::new(&bytes).unwrap();
+    let h = dec.header();
+    let map = h.disparity_map.as_ref().expect("a map vector needs a map");
+    assert!(map.warped, "the encoder wrote an unwarped map");
+    let file = "v2.4-map-warped.lfw".to_string();
+    std::fs::write(d.join(&file), &bytes).unwrap();
+    let entries = vec![json!({
+        "file": file,
+        "what": "u8 grey 3x3x48x64, a square at +4 px per view step over a background at +1: a disparity map read warped at the second camera level (byte 63 alignment 3, minor 4), quality 90",
+        "bytes": bytes.len(),
+        "file_sha256": file_sha256(&bytes),
+        "version_minor": h.version_minor,
+        "byte_63": bytes[63],
+        "map_block": map.block,
+        "complete": true,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    })];
+    write_manifest(&d, "lfw 2.4 (formats/lfw.md §3.6, §9)", entries);
+}
+
+/// `bytes` with byte 63 and the minor version replaced, the header CRC
+/// made valid again.
+fn with_alignment(bytes: &[u8], b63: u8, minor: u16) -> Vec<u8> {
+    let len = lfw::stream::Header::parse(bytes, &Limits::default())
+        .unwrap()
+        .len;
+    let mut b = bytes.to_vec();
+    b[63] = b63;
+    b[10..12].copy_from_slice(&minor.to_le_bytes());
+    let crc = crc32fast::hash(&b[..len - 4]);
+    b[len - 4..len].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn version_2_4_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2_4").is_some() {
+        bless_v2_4();
+        eprintln!("LFW_BLESS_V2_4: regenerated {}", dir_v2_4().display());
+    }
+    let vectors = &read_manifest(&dir_v2_4());
+    assert_eq!(vectors.len(), 1);
+    for v in vectors {
+        let (file, bytes) = recorded_vector(&dir_v2_4(), v);
+        let file = file.as_str();
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        assert_eq!((h.version_major(), h.version_minor), (2, 4), "{file}");
+        assert_eq!(bytes[63] & 3, 3, "{file}: alignment 3");
+        let map = h.disparity_map.as_ref().expect("a map");
+        assert!(map.warped, "{file}");
+        assert_eq!(map.block as u64, v["map_block"].as_u64().unwrap());
+        let crc = decoded_crc(&dec.decode_field().unwrap());
+        assert_eq!(crc, v["decoded_crc32"].as_str().unwrap(), "{file}");
+        assert_eq!(h.to_bytes(), bytes[..h.len], "{file}: header round trip");
+        // Read unwarped (as 2.3 with alignment 2), the same bytes decode to
+        // another field: the vector exercises the warped reading.
+        let plain = with_alignment(&bytes, bytes[63] & !1, 3);
+        let other = Decoder::new(&plain).unwrap().decode_field().unwrap();
+        assert_ne!(decoded_crc(&other), crc, "{file}: the warp changed nothing");
+        // Alignment 3 in a stream that says minor 3 is refused.
+        let old = with_alignment(&bytes, bytes[63], 3);
+        assert!(
+            Decoder::new(&old).is_err(),
+            "{file}: alignment 3 at minor 3"
+        );
     }
 }

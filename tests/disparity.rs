@@ -273,8 +273,8 @@ fn a_disparity_map_follows_the_depths_and_pays() {
     );
     assert_eq!(
         (h.version_major(), h.version_minor),
-        (2, 3),
-        "a 2.x stream with a map has range-coded map frames: 2.3"
+        (2, 4),
+        "a 2.x stream with a map has range-coded map frames read warped: 2.4"
     );
     assert!(h.len > 144, "the map extends the header: {} bytes", h.len);
     // Blocks wholly in one plane (the seam is at row 32) carry its
@@ -360,12 +360,14 @@ fn a_corrupt_disparity_map_is_an_error() {
     }
     // A garbage frame: zstd's refuses its bytes (2.0-2.2), the range
     // coded one of 2.3 decodes residuals out of range from zeros.
-    assert_eq!(h.version_minor, 3);
+    assert_eq!(h.version_minor, 4);
     let zlen = u32::from_le_bytes(enc.bytes[146..150].try_into().unwrap()) as usize;
     let b = patched(150, &vec![0u8; zlen]);
     assert!(Header::parse(&b, &Limits::default()).is_err(), "zero frame");
     let mut old = h.clone();
     old.version_minor = 0;
+    // A 2.0 map is read unwarped (lfw §3.6 "Deeper levels").
+    old.disparity_map.as_mut().unwrap().warped = false;
     old.len = old.to_bytes().len();
     let zstd_frame = old.to_bytes();
     assert_eq!(zstd_frame[150..154], [0x28, 0xb5, 0x2f, 0xfd], "2.0: zstd");
@@ -373,7 +375,7 @@ fn a_corrupt_disparity_map_is_an_error() {
         Header::parse(&zstd_frame, &Limits::default())
             .unwrap()
             .disparity_map,
-        h.disparity_map,
+        old.disparity_map,
         "the same map either way"
     );
     let mut g = zstd_frame.clone();
@@ -516,6 +518,7 @@ fn one_sided_blocks_follow_an_occluding_edge() {
     let plane = occluder(dims);
     let (rows, cols) = (12, 16);
     let map = DisparityMap {
+        warped: false,
         block: 4,
         rows,
         cols,
@@ -566,8 +569,10 @@ fn one_sided_maps_round_trip_and_bad_ones_are_errors() {
     let hm = h.disparity_map.as_ref().unwrap();
     assert_eq!((&cm.px, &cm.sides[0]), (&hm.px, &hm.sides[0]));
     assert!(cm.sides[1].iter().all(|&s| s == Side::Both));
-    // The zstd frames of 2.1 do too; the damage below is done to them.
+    // The zstd frames of 2.1 do too (a 2.1 map is read unwarped); the
+    // damage below is done to them.
     h.version_minor = 1;
+    h.disparity_map.as_mut().unwrap().warped = false;
     h.len = h.to_bytes().len();
     let bytes = h.to_bytes();
     let back = Header::parse(&bytes, &Limits::default()).unwrap();
@@ -682,5 +687,83 @@ fn a_map_compensates_depths_around_a_focal_plane_at_zero() {
         "map {} bytes at {pa} dB, plain {} at {pp}",
         auto.bytes.len(),
         plain.bytes.len()
+    );
+}
+
+/// lfw §3.6 "Deeper levels", against plain geometry: a textured bar 8 px
+/// wide moves `D` = 12 px per view step over a still textured background,
+/// three views along `x2`. The map holds the disparity of what view 1
+/// (the first level's odd view) shows per 4-px block: `D` on the bar's
+/// columns 36-43 there. The second camera level predicts view 2 from view
+/// 0, two steps apart. View 2 shows background on those columns (its bar
+/// is at 48-55), and so does view 0 (its bar is at 24-31): read per block
+/// of view 2's own pixels they would take `D` and read view 0 24 px away;
+/// read warped they take what view 1 shows 12 px back (background, 0) and
+/// read view 0 in place, exactly. (The bar's own columns in view 2 read 0
+/// either way.) The second level's detail view (camera index 1 after
+/// camera first) holds far less energy warped.
+#[test]
+fn a_warped_map_follows_the_bar_at_the_second_camera_level() {
+    use lfw::transform::{forward_f32_compensated, DisparityMap};
+    const D: usize = 12;
+    let (h, w, x0, bar) = (32usize, 96usize, 24usize, 8usize);
+    let dims = [1, 3, h, w];
+    let at = |v: usize, y: usize, x: usize| -> f32 {
+        let start = x0 + D * v;
+        if (start..start + bar).contains(&x) {
+            texture(y as f64, (x - start) as f64, 1) as f32
+        } else {
+            texture(y as f64 * 0.7, x as f64, 2) as f32
+        }
+    };
+    let base: Vec<f32> = (0..3)
+        .flat_map(|v| (0..h).flat_map(move |y| (0..w).map(move |x| at(v, y, x))))
+        .collect();
+    let block = 4;
+    let (rows, cols) = (h / block, w / block);
+    // What view 1 shows at each block's centre.
+    let px1: Vec<f32> = (0..rows * cols)
+        .map(|b| {
+            let cx = (b % cols) * block + block / 2;
+            if (x0 + D..x0 + D + bar).contains(&cx) {
+                D as f32
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let energy = |warped: bool| -> f64 {
+        let map = DisparityMap {
+            block,
+            rows,
+            cols,
+            px: [vec![0.0; rows * cols], px1.clone()],
+            camera_levels: 9,
+            sides: [Vec::new(), Vec::new()],
+            warped,
+        };
+        let mut p = base.clone();
+        forward_f32_compensated(
+            &mut p,
+            dims,
+            [
+                Wavelet::Cdf53,
+                Wavelet::Cdf53,
+                Wavelet::Cdf97,
+                Wavelet::Cdf97,
+            ],
+            &map,
+        )
+        .unwrap();
+        p[h * w..2 * h * w]
+            .iter()
+            .map(|&v| (v as f64).powi(2))
+            .sum()
+    };
+    let (plain, warped) = (energy(false), energy(true));
+    eprintln!("second-level detail energy {warped:.0} warped, {plain:.0} per block");
+    assert!(
+        warped < 0.75 * plain,
+        "second-level detail energy {warped:.0} warped against {plain:.0}"
     );
 }

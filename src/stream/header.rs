@@ -37,6 +37,11 @@ pub const VERSION_MINOR_HYBRID: u16 = 2;
 /// would hand to zstd and refuse. Written with every 2.x map; the order and
 /// sides of 2.1 and 2.2 are read as there.
 pub const VERSION_MINOR_MAP_CODED: u16 = 3;
+/// Minor version of 2.x streams whose deeper camera levels read their
+/// disparity map warped to the views they predict (lfw §3.6 "Deeper
+/// levels", byte 63 alignment 3), which a 2.3 reader refuses (an unknown
+/// byte 63). Written with every 2.x map; the frames are those of 2.3.
+pub const VERSION_MINOR_MAP_WARPED: u16 = 4;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
 /// Smallest block side of a disparity map (lfw §3.6).
@@ -216,13 +221,18 @@ impl Header {
         }
     }
 
-    /// The minor version a version 2 header's features need (lfw §9.1): 3
-    /// with a disparity map (its frames range coded, sides or not), 2 in
+    /// The minor version a version 2 header's features need (lfw §9.1): 4
+    /// with a disparity map (its frames range coded, read warped at the
+    /// deeper levels, sides or not), 2 in
     /// the hybrid order with one disparity, else 0.
     pub fn embedded_minor(&self) -> u16 {
         let lc = crate::transform::levels([self.dims[0], self.dims[1], 1, 1]);
-        if self.disparity_map.is_some() {
-            VERSION_MINOR_MAP_CODED
+        if let Some(m) = &self.disparity_map {
+            if m.warped {
+                VERSION_MINOR_MAP_WARPED
+            } else {
+                VERSION_MINOR_MAP_CODED
+            }
         } else if self.camera_levels > 0 && self.camera_levels < lc {
             VERSION_MINOR_HYBRID
         } else {
@@ -357,6 +367,7 @@ impl Header {
                 .collect()
         };
         Ok(DisparityMap {
+            warped: false,
             block,
             rows,
             cols,
@@ -425,7 +436,7 @@ impl Header {
             0
         });
         // Bytes 61-63: a view shear (byte 63 = 0), a disparity (byte 63 = 1)
-        // or a disparity map in the extension (byte 63 = 2).
+        // or a disparity map in the extension (byte 63 = 2, or 3 read warped).
         let coded = Self::map_frames_coded(self.coder == Coder::Embedded, self.version_minor);
         let ext = self
             .disparity_map
@@ -439,8 +450,8 @@ impl Header {
             // Fits: a camera axis of at most 2^16 views has 16 levels.
             h => (h as u8) << 4,
         } | if self.separable_weights { 8 } else { 0 };
-        if ext.is_some() {
-            b.extend_from_slice(&[0, 0, 2 | order]);
+        if let Some(m) = &self.disparity_map {
+            b.extend_from_slice(&[0, 0, if m.warped { 3 } else { 2 } | order]);
         } else if self.disparity != [0, 0] {
             b.extend_from_slice(&self.disparity.map(|v| v as u8));
             b.push(1 | order);
@@ -626,11 +637,12 @@ impl Header {
         }
         // The low nibble: the alignment, camera first and the weights; a
         // hybrid count goes with the weights alone.
+        let warped = bytes[63] & 3 == 3;
         let known = match bytes[63] & 15 {
-            0 | 1 | 2 | 5 | 6 | 13 | 14 => hybrid == 0,
-            9 | 10 => hybrid > 0,
+            0 | 1 | 2 | 3 | 5 | 6 | 13 | 14 | 15 => hybrid == 0,
+            9..=11 => hybrid > 0,
             _ => false,
-        };
+        } && (!warped || (v2 && minor >= VERSION_MINOR_MAP_WARPED));
         let (shear, disparity) = match bytes[63] & 15 {
             _ if !known => {
                 return Err(Error::format(
@@ -648,7 +660,7 @@ impl Header {
                         "a disparity needs CDF 5/3 or 9/7 on the camera axes",
                     ));
                 }
-                if bytes[63] & 3 == 2 {
+                if bytes[63] & 3 >= 2 {
                     if pair != [0, 0] {
                         return Err(Error::format(
                             61,
@@ -656,7 +668,9 @@ impl Header {
                         ));
                     }
                     let coded = Self::map_frames_coded(v2, minor);
-                    disparity_map = Some(Self::parse_map(&bytes[140..crc_at], dims, coded)?);
+                    let mut m = Self::parse_map(&bytes[140..crc_at], dims, coded)?;
+                    m.warped = warped;
+                    disparity_map = Some(m);
                 }
                 ([0; 2], pair)
             }

@@ -255,6 +255,10 @@ pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     if lossless && disparity == [0, 0] {
         maps.clear();
     }
+    // Version 2 reads a map warped at the deeper camera levels (lfw §3.6).
+    for m in &mut maps {
+        m.warped = opts.coder == Coder::Embedded;
+    }
     // Lossless rates dwarf any map: the finest serves best. Lossy streams
     // start from the middle side and let `pick_map` move.
     let first_map = if lossless {
@@ -987,6 +991,7 @@ fn noise_gain(
         }
     });
     let cm = crate::transform::DisparityMap {
+        warped: map.warped,
         block: b,
         rows,
         cols,

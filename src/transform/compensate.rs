@@ -321,34 +321,104 @@ impl Shifts {
         scale: f64,
         axis: usize,
     ) -> Shifts {
+        // Neighbours `step` view steps apart: the level-1 odd views the map
+        // was measured on lie between, so a warped map is read there.
+        let step = scale * (1u64 << k[axis]) as f64;
+        let n = map.rows * map.cols;
+        let warp = map.warped && step > 1.5 && n > 1 && map.px[axis].len() == n;
+        let side = |b: usize| map.sides[axis].get(b).copied().unwrap_or(Side::Both);
+        let (block, grid, src) = if warp {
+            warp_sources(map, axis)
+        } else {
+            let own: Vec<usize> = (0..n).collect();
+            (map.block, [map.rows, map.cols], [own.clone(), own])
+        };
         let rows = (0..lo[2])
-            .map(|y| ((y << k[0]) / map.block).min(map.rows - 1))
+            .map(|y| ((y << k[0]) / block).min(grid[0] - 1))
             .collect();
         let mut runs: Vec<(usize, usize, usize)> = Vec::new();
         for x in 0..lo[3] {
-            let bc = ((x << k[1]) / map.block).min(map.cols - 1);
+            let bc = ((x << k[1]) / block).min(grid[1] - 1);
             match runs.last_mut() {
                 Some(r) if r.2 == bc => r.1 = x + 1,
                 _ => runs.push((x, x + 1, bc)),
             }
         }
-        let t: Vec<f64> = map.px[axis].iter().map(|&d| d as f64 * scale).collect();
-        let side = |b: usize| map.sides[axis].get(b).copied().unwrap_or(Side::Both);
-        let taps = [-1.0, 1.0].map(|sign| {
+        // The block each cell lies in (its side), and the one each read's
+        // disparity comes from.
+        let own = |i: usize| -> usize {
+            if warp {
+                let (r, c) = (i / grid[1], i % grid[1]);
+                let f = map.block / block;
+                (r / f).min(map.rows - 1) * map.cols + (c / f).min(map.cols - 1)
+            } else {
+                i
+            }
+        };
+        let taps = [0usize, 1].map(|right| {
+            let sign = if right == 1 { 1.0 } else { -1.0 };
+            let per_block: Vec<Taps> = map.px[axis]
+                .iter()
+                .map(|&d| Taps::new(sign * d as f64 * scale))
+                .collect();
             [false, true].map(|higher| {
-                t.iter()
+                src[right]
+                    .iter()
                     .enumerate()
-                    .map(|(b, &v)| Taps::new(sign * v).scaled(side(b).factor(higher)))
+                    .map(|(i, &b)| per_block[b].scaled(side(own(i)).factor(higher)))
                     .collect()
             })
         });
         Shifts {
             rows,
             runs,
-            cols: map.cols,
+            cols: grid[1],
             taps,
         }
     }
+}
+
+/// The warped reading of `map` along camera axis `axis` at a level whose
+/// neighbours are two or more view steps apart (lfw §3.6, minor version 4):
+/// the map holds the disparity of what each block of a first-level odd
+/// view shows, but such a level predicts views between those. A point at
+/// `p` in its view lies at `p - δ` in the odd view below and at `p + δ` in
+/// the one above, so the read towards the lower neighbour takes the
+/// disparity of the block at `p - δ(p)`, the read towards the higher one
+/// that at `p + δ(p)`, on cells of a quarter block (of a half or the
+/// whole block where a quarter is not a whole number of pixels of at
+/// least 2), both at the cell's centre. Returns the cell side, the cell grid and, per
+/// read (lower, higher), the block whose disparity each cell takes.
+fn warp_sources(map: &DisparityMap, axis: usize) -> (usize, [usize; 2], [Vec<usize>; 2]) {
+    // Cells per block side: the most of 4, 2, 1 that divides the side
+    // and leaves cells of 2 px or more.
+    let f = [4, 2, 1]
+        .into_iter()
+        .find(|&f| map.block % f == 0 && map.block / f >= 2)
+        .unwrap_or(1);
+    let cell = map.block / f;
+    let grid = [map.rows * f, map.cols * f];
+    let bs = map.block as f64;
+    let block_at = |y: f64, x: f64| -> usize {
+        let r = ((y / bs).floor().max(0.0) as usize).min(map.rows - 1);
+        let c = ((x / bs).floor().max(0.0) as usize).min(map.cols - 1);
+        r * map.cols + c
+    };
+    let src = [-1.0f64, 1.0].map(|sign| {
+        (0..grid[0] * grid[1])
+            .map(|i| {
+                let y = ((i / grid[1]) as f64 + 0.5) * cell as f64;
+                let x = ((i % grid[1]) as f64 + 0.5) * cell as f64;
+                let d = sign * map.px[axis][block_at(y, x)] as f64;
+                if axis == 0 {
+                    block_at(y + d, x)
+                } else {
+                    block_at(y, x + d)
+                }
+            })
+            .collect()
+    });
+    (cell, grid, src)
 }
 
 impl Shifts {
@@ -400,6 +470,10 @@ pub struct DisparityMap {
     /// Which neighbours predict each block, per camera axis (row-major like
     /// `px`); empty for both neighbours everywhere.
     pub sides: [Vec<Side>; 2],
+    /// Whether levels whose neighbours are two or more view steps apart
+    /// read the map warped to the views they predict (lfw §3.6, version
+    /// 2.4 streams with a map; `warp_sources`).
+    pub warped: bool,
 }
 
 /// Which neighbour views a block's predict step reads (lfw §3.6): both, or
@@ -446,6 +520,7 @@ impl DisparityMap {
     /// One disparity `d` for the whole view of a field of `dims`.
     pub fn uniform(dims: [usize; 4], d: [f64; 2]) -> DisparityMap {
         DisparityMap {
+            warped: false,
             block: dims[2].max(dims[3]).max(1),
             rows: 1,
             cols: 1,
@@ -1147,6 +1222,7 @@ mod tests {
                 let block = 4usize;
                 let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
                 DisparityMap {
+                    warped: case % 2 == 1,
                     block,
                     rows,
                     cols,
@@ -1195,6 +1271,7 @@ mod tests {
             let block = 4usize;
             let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
             let map = DisparityMap {
+                warped: false,
                 block,
                 rows,
                 cols,
@@ -1247,6 +1324,7 @@ mod tests {
             let block = 4usize;
             let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
             let map = DisparityMap {
+                warped: false,
                 block,
                 rows,
                 cols,

@@ -676,6 +676,7 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
         }
         if map_total < 0.95 * global_total {
             maps.push(DisparityMap {
+                warped: false,
                 block,
                 rows,
                 cols,

@@ -357,6 +357,8 @@ mod tests {
             let block = 1 + case % 5;
             let (rows, cols) = (dims[2].div_ceil(block), dims[3].div_ceil(block));
             DisparityMap {
+                // Read warped at the deeper levels on half of them.
+                warped: case % 4 >= 2,
                 block,
                 rows,
                 cols,
