@@ -254,20 +254,12 @@ fn add_shifted(
     let (y0, x0w, fl) = (img.y0 as i64, img.x0, img.fh as i64 - 1);
     // Global rows clamp to the view, then into the window.
     let clamp = |r: i64| (r.clamp(0, fl) - y0).clamp(0, h as i64 - 1) as usize;
+    let runs = &sh.runs[usize::from(right)][usize::from(higher)];
     for y in 0..h {
-        let row_taps = &taps[sh.rows[img.y0 + y] * sh.cols..];
         let out = &mut dst[y * w..(y + 1) * w];
         let gy = y0 + y as i64;
-        let mut i = 0;
-        while i < sh.runs.len() {
-            let (ga, mut gb, bc) = sh.runs[i];
-            let t = &row_taps[bc];
-            i += 1;
-            // Neighbouring blocks with the same shift go as one run.
-            while i < sh.runs.len() && sh.runs[i].0 == gb && row_taps[sh.runs[i].2].same(t) {
-                gb = sh.runs[i].1;
-                i += 1;
-            }
+        for &(ga, gb, cell) in &runs[sh.rows[img.y0 + y]] {
+            let t = &taps[cell];
             // The run's columns inside the window, in window coordinates.
             let (x0, x1) = (ga.max(x0w), gb.min(x0w + w));
             if x0 >= x1 {
@@ -296,17 +288,22 @@ fn add_shifted(
     }
 }
 
+/// View columns `x0..x1` that read with the taps of one cell: `(x0, x1,
+/// cell)`.
+type Run = (usize, usize, usize);
+
 /// The shift operators of one camera axis at one level: `S_{-t}` (left
 /// neighbour) and `S_{+t}` per disparity block, each times the block's
 /// factor of the lower and of the higher neighbour's role ([`Side`]), and
 /// which block each pixel of the level's views falls in.
 pub(super) struct Shifts {
-    /// Block row of each view row.
+    /// Cell row (block row unless the map is read warped) of each view row.
     rows: Vec<usize>,
-    /// Runs `(x0, x1, block column)` of view columns in one block.
-    runs: Vec<(usize, usize, usize)>,
-    cols: usize,
-    /// `taps[right][higher][block]`.
+    /// `runs[right][higher][cell row]`: runs `(x0, x1, cell)` of view
+    /// columns with the same taps (neighbouring cells with the same shift
+    /// go as one run).
+    runs: [[Vec<Vec<Run>>; 2]; 2],
+    /// `taps[right][higher][cell]`.
     taps: [[Vec<Taps>; 2]; 2],
 }
 
@@ -336,12 +333,13 @@ impl Shifts {
         let rows = (0..lo[2])
             .map(|y| ((y << k[0]) / block).min(grid[0] - 1))
             .collect();
-        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        // Runs of view columns in one cell column.
+        let mut cols: Vec<Run> = Vec::new();
         for x in 0..lo[3] {
             let bc = ((x << k[1]) / block).min(grid[1] - 1);
-            match runs.last_mut() {
+            match cols.last_mut() {
                 Some(r) if r.2 == bc => r.1 = x + 1,
-                _ => runs.push((x, x + 1, bc)),
+                _ => cols.push((x, x + 1, bc)),
             }
         }
         // The block each cell lies in (its side), and the one each read's
@@ -369,12 +367,27 @@ impl Shifts {
                     .collect()
             })
         });
-        Shifts {
-            rows,
-            runs,
-            cols: grid[1],
-            taps,
-        }
+        let runs = std::array::from_fn(|r| {
+            std::array::from_fn(|hi| {
+                let t: &Vec<Taps> = &taps[r][hi];
+                (0..grid[0])
+                    .map(|row| {
+                        let mut v: Vec<Run> = Vec::new();
+                        for &(x0, x1, bc) in &cols {
+                            let cell = row * grid[1] + bc;
+                            match v.last_mut() {
+                                Some(last) if last.1 == x0 && t[last.2].same(&t[cell]) => {
+                                    last.1 = x1
+                                }
+                                _ => v.push((x0, x1, cell)),
+                            }
+                        }
+                        v
+                    })
+                    .collect()
+            })
+        });
+        Shifts { rows, runs, taps }
     }
 }
 
