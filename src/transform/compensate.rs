@@ -293,9 +293,10 @@ fn add_shifted(
 type Run = (usize, usize, usize);
 
 /// The shift operators of one camera axis at one level: `S_{-t}` (left
-/// neighbour) and `S_{+t}` per disparity block, each times the block's
-/// factor of the lower and of the higher neighbour's role ([`Side`]), and
-/// which block each pixel of the level's views falls in.
+/// neighbour) and `S_{+t}` per cell (a disparity block, or a part of one
+/// where the map is read warped), each times the factor of the cell's
+/// block for the lower and the higher neighbour's role ([`Side`]), and
+/// which cell each pixel of the level's views falls in.
 pub(super) struct Shifts {
     /// Cell row (block row unless the map is read warped) of each view row.
     rows: Vec<usize>,
@@ -333,7 +334,7 @@ impl Shifts {
         let rows = (0..lo[2])
             .map(|y| ((y << k[0]) / block).min(grid[0] - 1))
             .collect();
-        // Runs of view columns in one cell column.
+        // Runs of view columns in one cell column (`(x0, x1, cell column)`).
         let mut cols: Vec<Run> = Vec::new();
         for x in 0..lo[3] {
             let bc = ((x << k[1]) / block).min(grid[1] - 1);
@@ -344,10 +345,10 @@ impl Shifts {
         }
         // The block each cell lies in (its side), and the one each read's
         // disparity comes from.
+        let f = map.block / block;
         let own = |i: usize| -> usize {
             if warp {
                 let (r, c) = (i / grid[1], i % grid[1]);
-                let f = map.block / block;
                 (r / f).min(map.rows - 1) * map.cols + (c / f).min(map.cols - 1)
             } else {
                 i
@@ -400,8 +401,9 @@ impl Shifts {
 /// disparity of the block at `p - δ(p)`, the read towards the higher one
 /// that at `p + δ(p)`, on cells of a quarter block (of a half or the
 /// whole block where a quarter is not a whole number of pixels of at
-/// least 2), both at the cell's centre. Returns the cell side, the cell grid and, per
-/// read (lower, higher), the block whose disparity each cell takes.
+/// least 2), both at the cell's centre. Returns the cell side, the cell
+/// grid and, per read (lower, higher), the block whose disparity each
+/// cell takes.
 fn warp_sources(map: &DisparityMap, axis: usize) -> (usize, [usize; 2], [Vec<usize>; 2]) {
     // Cells per block side: the most of 4, 2, 1 that divides the side
     // and leaves cells of 2 px or more.
