@@ -838,15 +838,15 @@ fn pick_map(
     // orders' syntheses turn one weighted step into different errors (up
     // to 11% apart on hci-antinous, docs/DISPARITY.md): from here on each
     // candidate is weighed at the steps that give the distortions the
-    // walk's winner has at `step` and at ORDER_STEPS coarser ones (its noise
+    // walk's winner has at `step` and at ORDER_STEPS coarser ones (its error
     // gain times its weighted error), by the mean log of its rates there:
     // an embedded stream serves every prefix, and BD-PSNR averages over
     // log rate.
+    let offset = header.offset;
     let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
-        noise_gain(m, dims, w, header_of(m).weight_levels())
+        error_gain(m, dims, w, header_of(m).weight_levels(), luma, step, offset)
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    let offset = header.offset;
     let best_wp = Sampled::of(&best.1);
     let best_gain = gain(&best.0)?;
     // The coarser steps count while the walk winner's stream there (its
@@ -866,7 +866,7 @@ fn pick_map(
         .iter()
         .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
         .collect();
-    // The score of `m` (weighted plane `wp`, noise gain `g`, header bits
+    // The score of `m` (weighted plane `wp`, error gain `g`, header bits
     // `head`) at the target distortions.
     let score_of = |m: &crate::transform::DisparityMap, wp: &Sampled, g: f64, head: f64| -> f64 {
         let mut score = 0.0;
@@ -885,7 +885,7 @@ fn pick_map(
         let score = score / scored.len() as f64;
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!(
-                "lfw trial: camera levels {} sides {}: noise gain {g:.4}, score {score:.5}",
+                "lfw trial: camera levels {} sides {}: error gain {g:.4}, score {score:.5}",
                 m.camera_levels,
                 m.sides.iter().any(|s| !s.is_empty())
             );
@@ -950,19 +950,50 @@ fn pick_map(
     Ok(Some((best.0, best.1)))
 }
 
-/// The power per sample that unit noise in the weighted domain has after
-/// the synthesis of `map`'s transform and order (1 when the weights are
-/// the synthesis norms), on the middle quarter (at least 128 px) of each
-/// long pixel axis, a sixteenth of the views' pixels: its gains differ
-/// from those of the middle half by 0.3-2.2% (lower on hci-antinous,
-/// higher on blender-shop), in the same order, and picked what the half
-/// did on the four shared fields.
-fn noise_gain(
+/// How much squared error per sample the synthesis of `map`'s transform
+/// and order makes of each unit of squared quantisation error in the
+/// weighted domain (1 when the weights are the synthesis norms), for the
+/// luma plane `luma` quantised at `step` with reconstruction offset
+/// `offset`: the luma's middle quarter (at least 128 px) of each long
+/// pixel axis, a sixteenth of the views' pixels, in all views, is
+/// transformed with the matching part of the map, weighted, quantised,
+/// and synthesised back.
+///
+/// Unit white noise, the earlier measure, spreads the error evenly over
+/// the subbands; a working step zeroes most of the fine coefficients,
+/// whose error is their own value, concentrated where prediction fails.
+/// On the greyscale luma of hci-dino at step 4 the full fields' gains are
+/// 1.075 (4D pyramid) and 1.052 (one camera level on whole views): white
+/// noise gave 1.076 and 1.172, and put the wrong order first by 0.4 dB;
+/// this crop gives 1.061 and 1.065 (docs/DISPARITY.md item 12).
+fn error_gain(
     map: &crate::transform::DisparityMap,
     dims: [usize; 4],
     w: [Wavelet; 2],
     weight_levels: usize,
+    luma: &[f32],
+    step: f32,
+    offset: f32,
 ) -> Result<f64> {
+    let (se, weighted_se) = crop_error(map, dims, w, weight_levels, luma, step, offset)?;
+    Ok(if weighted_se > 0.0 {
+        se / weighted_se
+    } else {
+        1.0
+    })
+}
+
+/// The squared error of [`error_gain`]'s crop of `luma` coded at `step`,
+/// in samples and in the weighted domain.
+fn crop_error(
+    map: &crate::transform::DisparityMap,
+    dims: [usize; 4],
+    w: [Wavelet; 2],
+    weight_levels: usize,
+    luma: &[f32],
+    step: f32,
+    offset: f32,
+) -> Result<(f64, f64)> {
     let b = map.block;
     let mut cd = dims;
     let mut at = [0usize; 2];
@@ -976,18 +1007,17 @@ fn noise_gain(
     }
     let (r0, c0) = (at[0] / b, at[1] / b);
     let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
-    let pick = |v: &Vec<f32>| -> Vec<f32> {
+    fn pick<T: Copy>(v: &[T], at: [usize; 2], rows: usize, cols: usize, map_cols: usize) -> Vec<T> {
         (0..rows * cols)
-            .map(|i| v[(r0 + i / cols) * map.cols + c0 + i % cols])
+            .map(|i| v[(at[0] + i / cols) * map_cols + at[1] + i % cols])
             .collect()
-    };
+    }
+    let cut = |v: &[f32]| pick(v, [r0, c0], rows, cols, map.cols);
     let sides = map.sides.clone().map(|v| {
         if v.is_empty() {
             v
         } else {
-            (0..rows * cols)
-                .map(|i| v[(r0 + i / cols) * map.cols + c0 + i % cols])
-                .collect()
+            pick(&v, [r0, c0], rows, cols, map.cols)
         }
     });
     let cm = crate::transform::DisparityMap {
@@ -995,27 +1025,43 @@ fn noise_gain(
         block: b,
         rows,
         cols,
-        px: [pick(&map.px[0]), pick(&map.px[1])],
+        px: [cut(&map.px[0]), cut(&map.px[1])],
         camera_levels: map.camera_levels,
         sides,
     };
-    let pw = quant::PositionWeights::new(cd, w, weight_levels)?;
-    let n: usize = cd.iter().product();
-    let mut x = vec![0f32; n];
-    let mut seed = 1u64;
-    for v in x.iter_mut() {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        *v = ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 2.0 * 3f32.sqrt();
+    // The crop, view by view: rows of `cd[3]` samples from each view's
+    // `dims[2] x dims[3]` plane.
+    let (view_px, crop_px) = (dims[2] * dims[3], cd[2] * cd[3]);
+    let mut orig = Vec::with_capacity(crop_px * dims[0] * dims[1]);
+    for view in luma.chunks_exact(view_px) {
+        for row in view.chunks_exact(dims[3]).skip(at[0]).take(cd[2]) {
+            orig.extend_from_slice(&row[at[1]..at[1] + cd[3]]);
+        }
     }
-    // Unweight: noise of variance 1 / w^2 at each coefficient.
-    let mut ones = vec![1f32; n];
-    pw.apply(&mut ones);
-    x.iter_mut().zip(&ones).for_each(|(v, &wt)| *v /= wt);
     let axis_w = [w[0], w[0], w[1], w[1]];
+    let mut x = orig.clone();
+    transform::forward_f32_compensated(&mut x, cd, axis_w, &cm)?;
+    let pw = quant::PositionWeights::new(cd, w, weight_levels)?;
+    pw.apply(&mut x);
+    let q = Quantiser::new(step).with_offset(offset);
+    let inv = 1.0 / step;
+    let mut weighted_se = 0f64;
+    for v in x.iter_mut() {
+        let r = q.dequantise(q.quantise_with_inverse(*v, inv));
+        weighted_se += ((*v - r) as f64).powi(2);
+        *v = r;
+    }
+    // Unweight: the weights are positional, so weighing ones gives them.
+    let mut wts = vec![1f32; x.len()];
+    pw.apply(&mut wts);
+    x.iter_mut().zip(&wts).for_each(|(v, &wt)| *v /= wt);
     transform::inverse_f32_compensated(&mut x, cd, axis_w, &cm)?;
-    Ok(x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / n as f64)
+    let se: f64 = x
+        .iter()
+        .zip(&orig)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum();
+    Ok((se, weighted_se))
 }
 
 /// The steps, as multiples of the operating step, at whose distortions
@@ -1390,4 +1436,78 @@ fn encode_piece(p: &Piece, c: usize, split: u8, opts: &EncodeOptions) -> Result<
 fn varint_len(v: i32) -> usize {
     let z = ((v << 1) ^ (v >> 31)) as u32;
     (32 - z.leading_zeros() as usize).div_ceil(7).max(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::field::Samples;
+
+    /// On a field too small to crop, [`crop_error`] is the squared error of
+    /// the stream the encoder writes at that step, decoded (f32 samples,
+    /// so no final rounding), in whichever order the encoder took: the gain
+    /// describes what the coder does, not white noise.
+    #[test]
+    fn the_crop_error_is_the_decoded_error() {
+        let dims = [3, 3, 48, 64];
+        let mut v = Vec::new();
+        let mut seed = 7u64;
+        for i1 in 0..3 {
+            for i2 in 0..3 {
+                for y in 0..48 {
+                    for x in 0..64 {
+                        // A plane moving 2.5 / -1.5 px per view step, and noise.
+                        let (yy, xx) = (y as f64 - 2.5 * i1 as f64, x as f64 + 1.5 * i2 as f64);
+                        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                        let noise = (seed >> 40) as f64 / (1u64 << 24) as f64 - 0.5;
+                        let t = 128.0
+                            + 60.0 * (0.31 * yy).sin() * (0.23 * xx).cos()
+                            + 25.0 * (0.9 * xx + 0.4 * yy).sin()
+                            + 4.0 * noise;
+                        v.push(t as f32);
+                    }
+                }
+            }
+        }
+        let field = LightField::new(dims, 1, Samples::F32(v.clone())).unwrap();
+        for step in [1.0f32, 6.0] {
+            let opts = EncodeOptions {
+                rate: Rate::Step(step),
+                disparity: Some([2.5, -1.5]),
+                ..EncodeOptions::default()
+            };
+            let enc = encode(&field, &opts).unwrap();
+            let header = Header::parse(&enc.bytes, &crate::stream::Limits::default()).unwrap();
+            let map = header.disparity().expect("a compensated stream");
+            let decoded = crate::decode::Decoder::new(&enc.bytes)
+                .unwrap()
+                .decode_field()
+                .unwrap();
+            let Samples::F32(d) = decoded.samples() else {
+                panic!("f32 samples decode to f32")
+            };
+            let decoded_se: f64 = d
+                .iter()
+                .zip(&v)
+                .map(|(a, b)| ((a - b) as f64).powi(2))
+                .sum();
+            let luma: Vec<f32> = v.iter().map(|&x| x - header.centre()).collect();
+            let (se, weighted_se) = crop_error(
+                &map,
+                dims,
+                header.wavelets,
+                header.weight_levels(),
+                &luma,
+                header.steps[0],
+                header.offset,
+            )
+            .unwrap();
+            assert!(
+                (se - decoded_se).abs() <= 1e-3 * decoded_se,
+                "step {step}, order {}: predicted {se}, decoded {decoded_se}",
+                map.camera_levels
+            );
+            assert!(weighted_se > 0.0);
+        }
+    }
 }
