@@ -844,7 +844,13 @@ fn pick_map(
     // log rate.
     let offset = header.offset;
     let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
-        error_gain(m, dims, w, header_of(m).weight_levels(), luma, step, offset)
+        let (se, weighted_se) =
+            crop_error(m, dims, w, header_of(m).weight_levels(), luma, step, offset)?;
+        Ok(if weighted_se > 0.0 {
+            se / weighted_se
+        } else {
+            1.0
+        })
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
     let best_wp = Sampled::of(&best.1);
@@ -950,14 +956,15 @@ fn pick_map(
     Ok(Some((best.0, best.1)))
 }
 
-/// How much squared error per sample the synthesis of `map`'s transform
-/// and order makes of each unit of squared quantisation error in the
-/// weighted domain (1 when the weights are the synthesis norms), for the
-/// luma plane `luma` quantised at `step` with reconstruction offset
-/// `offset`: the luma's middle quarter (at least 128 px) of each long
-/// pixel axis, a sixteenth of the views' pixels, in all views, is
-/// transformed with the matching part of the map, weighted, quantised,
-/// and synthesised back.
+/// The squared error, in samples and in the weighted domain, of the luma
+/// plane `luma` coded with `map`'s transform and order at `step` with
+/// reconstruction offset `offset`, on the luma's middle quarter (at least
+/// 128 px) of each long pixel axis, a sixteenth of the views' pixels, in
+/// all views: the crop is transformed with the matching part of the map,
+/// weighted, quantised, and synthesised back. Their ratio is the error
+/// gain [`pick_map`] weighs each candidate with: how much sample error
+/// the candidate's synthesis makes of a unit of weighted error (1 when the
+/// weights are the synthesis norms).
 ///
 /// Unit white noise, the earlier measure, spreads the error evenly over
 /// the subbands; a working step zeroes most of the fine coefficients,
@@ -966,25 +973,6 @@ fn pick_map(
 /// 1.075 (4D pyramid) and 1.052 (one camera level on whole views): white
 /// noise gave 1.076 and 1.172, and put the wrong order first by 0.4 dB;
 /// this crop gives 1.061 and 1.065 (docs/DISPARITY.md item 12).
-fn error_gain(
-    map: &crate::transform::DisparityMap,
-    dims: [usize; 4],
-    w: [Wavelet; 2],
-    weight_levels: usize,
-    luma: &[f32],
-    step: f32,
-    offset: f32,
-) -> Result<f64> {
-    let (se, weighted_se) = crop_error(map, dims, w, weight_levels, luma, step, offset)?;
-    Ok(if weighted_se > 0.0 {
-        se / weighted_se
-    } else {
-        1.0
-    })
-}
-
-/// The squared error of [`error_gain`]'s crop of `luma` coded at `step`,
-/// in samples and in the weighted domain.
 fn crop_error(
     map: &crate::transform::DisparityMap,
     dims: [usize; 4],
