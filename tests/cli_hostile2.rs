@@ -1079,8 +1079,7 @@ fn huge_claims_of_version_2_streams_are_a_limit() {
         b[16 + 4 * k..20 + 4 * k].copy_from_slice(&(d as u32).to_le_bytes());
     }
     b[39] = lfw::tree::Layout::new(dims).levels() as u8;
-    let crc = crc32fast::hash(&b[..h.len - 4]);
-    b[h.len - 4..h.len].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut b, h.len);
     assert_eq!(Header::parse(&b, &Limits::default()).unwrap().dims, dims);
     std::fs::write(t.path().join("v2.lfw"), &b).unwrap();
     let m = ["--memory", "1G"];

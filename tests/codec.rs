@@ -344,8 +344,7 @@ fn short_and_hostile_inputs_are_clean_errors() {
     for k in 0..4 {
         h[16 + 4 * k..20 + 4 * k].copy_from_slice(&(1u32 << 15).to_le_bytes());
     }
-    let crc = crc32fast::hash(&h[..140]);
-    h[140..144].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut h, 144);
     assert!(matches!(
         Decoder::new(&h),
         Err(Error::Format { .. } | Error::Limit { .. })

@@ -542,8 +542,7 @@ fn the_manifest_sees_a_header_change_with_a_valid_header_crc() {
     assert!(is_recorded_file(v, &bytes));
     let mut edited = bytes.clone();
     edited[10] ^= 1;
-    let crc = crc32fast::hash(&edited[..140]);
-    edited[140..144].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut edited, 144);
     assert_ne!(edited, bytes);
     let h = lfw::stream::Header::parse(&edited, &Limits::default()).unwrap();
     assert_ne!(h.version_minor, u16::from_le_bytes([bytes[10], bytes[11]]));
@@ -1102,8 +1101,7 @@ fn with_alignment(bytes: &[u8], b63: u8, minor: u16) -> Vec<u8> {
     let mut b = bytes.to_vec();
     b[63] = b63;
     b[10..12].copy_from_slice(&minor.to_le_bytes());
-    let crc = crc32fast::hash(&b[..len - 4]);
-    b[len - 4..len].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut b, len);
     b
 }
 

@@ -1,6 +1,7 @@
 //! Disparity-compensated lifting (lfw §3.6): estimation, round trips,
 //! queries, header checks.
 
+mod common;
 use lfw::decode::Decoder;
 use lfw::field::{LightField, Samples};
 use lfw::stream::{encode, EncodeOptions, Header, Limits, Rate};
@@ -157,8 +158,7 @@ fn explicit_disparity_is_checked() {
 fn patch(bytes: &[u8], at: usize, v: u8) -> Vec<u8> {
     let mut b = bytes.to_vec();
     b[at] = v;
-    let crc = crc32fast::hash(&b[..140]);
-    b[140..144].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut b, 144);
     b
 }
 
@@ -344,8 +344,7 @@ fn a_corrupt_disparity_map_is_an_error() {
     let patched = |at: usize, v: &[u8]| {
         let mut b = enc.bytes.clone();
         b[at..at + v.len()].copy_from_slice(v);
-        let crc = crc32fast::hash(&b[..hl - 4]);
-        b[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+        common::reseal(&mut b, hl);
         b
     };
     for (what, at, v) in [
@@ -602,8 +601,7 @@ fn one_sided_maps_round_trip_and_bad_ones_are_errors() {
     let mut over = bytes.clone();
     let so = 150 + zlen;
     over[so..so + 4].copy_from_slice(&(1u32 << 20).to_le_bytes());
-    let crc = crc32fast::hash(&over[..hl - 4]);
-    over[hl - 4..].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut over, hl);
     assert!(Header::parse(&over, &Limits::default()).is_err());
 }
 
@@ -631,14 +629,12 @@ fn ordered_streams_weight_by_their_order() {
     let hl = h.len;
     let mut off = v2.bytes.clone();
     off[63] &= !8;
-    let crc = crc32fast::hash(&off[..hl - 4]);
-    off[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut off, hl);
     if hybrid(&h) {
         assert!(Decoder::new(&off).is_err(), "a hybrid order without bit 3");
         // Camera first with the 4D weights: other values.
         off[63] = (v2.bytes[63] & 3) | 4;
-        let crc = crc32fast::hash(&off[..hl - 4]);
-        off[hl - 4..hl].copy_from_slice(&crc.to_le_bytes());
+        common::reseal(&mut off, hl);
     }
     let other = Decoder::new(&off).unwrap().decode_values().unwrap();
     assert_ne!(
@@ -658,8 +654,7 @@ fn ordered_streams_weight_by_their_order() {
     assert!(h1.camera_levels == 3 && !h1.separable_weights);
     let mut b = v1.bytes.clone();
     b[63] |= 8;
-    let crc = crc32fast::hash(&b[..h1.len - 4]);
-    b[h1.len - 4..h1.len].copy_from_slice(&crc.to_le_bytes());
+    common::reseal(&mut b, h1.len);
     let e = Header::parse(&b, &Limits::default()).unwrap_err();
     assert!(e.to_string().contains("version 2"), "{e}");
 }

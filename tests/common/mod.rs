@@ -230,3 +230,11 @@ pub fn lfw_cli(dir: &Path, args: &[&str], stdin: Option<&[u8]>) -> Output {
     }
     child.wait_with_output().unwrap()
 }
+
+/// Makes the header CRC of `bytes` (its last 4 bytes of `header_len`,
+/// little-endian CRC-32 of the rest, lfw §2) valid again after a test
+/// edited the header.
+pub fn reseal(bytes: &mut [u8], header_len: usize) {
+    let crc = crc32fast::hash(&bytes[..header_len - 4]);
+    bytes[header_len - 4..header_len].copy_from_slice(&crc.to_le_bytes());
+}
