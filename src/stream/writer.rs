@@ -959,8 +959,8 @@ fn pick_map(
 /// The squared error, in samples and in the weighted domain, of the luma
 /// plane `luma` coded with `map`'s transform and order at `step` with
 /// reconstruction offset `offset`, on the luma's middle quarter (at least
-/// 128 px) of each long pixel axis, a sixteenth of the views' pixels, in
-/// all views: the crop is transformed with the matching part of the map,
+/// 128 px, whole blocks of a map) of each long pixel axis, a sixteenth of
+/// the views' pixels, in all views: the crop is transformed with the matching part of the map,
 /// weighted, quantised, and synthesised back. Their ratio is the error
 /// gain [`pick_map`] weighs each candidate with: how much sample error
 /// the candidate's synthesis makes of a unit of weighted error (1 when the
@@ -982,7 +982,10 @@ fn crop_error(
     step: f32,
     offset: f32,
 ) -> Result<(f64, f64)> {
-    let b = map.block;
+    // One disparity for the whole view (a global disparity, or plain
+    // lifting as a zero map) holds on any crop.
+    let uniform = map.rows == 1 && map.cols == 1;
+    let b = if uniform { 1 } else { map.block };
     let mut cd = dims;
     let mut at = [0usize; 2];
     for k in 0..2 {
@@ -1001,21 +1004,30 @@ fn crop_error(
             .collect()
     }
     let cut = |v: &[f32]| pick(v, [r0, c0], rows, cols, map.cols);
-    let sides = map.sides.clone().map(|v| {
-        if v.is_empty() {
-            v
-        } else {
-            pick(&v, [r0, c0], rows, cols, map.cols)
+    let sides = || {
+        map.sides.clone().map(|v| {
+            if v.is_empty() {
+                v
+            } else {
+                pick(&v, [r0, c0], rows, cols, map.cols)
+            }
+        })
+    };
+    let cm = if uniform {
+        crate::transform::DisparityMap {
+            block: cd[2].max(cd[3]).max(1),
+            ..map.clone()
         }
-    });
-    let cm = crate::transform::DisparityMap {
-        warped: map.warped,
-        block: b,
-        rows,
-        cols,
-        px: [cut(&map.px[0]), cut(&map.px[1])],
-        camera_levels: map.camera_levels,
-        sides,
+    } else {
+        crate::transform::DisparityMap {
+            warped: map.warped,
+            block: b,
+            rows,
+            cols,
+            px: [cut(&map.px[0]), cut(&map.px[1])],
+            camera_levels: map.camera_levels,
+            sides: sides(),
+        }
     };
     // The crop, view by view: rows of `cd[3]` samples from each view's
     // `dims[2] x dims[3]` plane.
