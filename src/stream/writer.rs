@@ -960,8 +960,9 @@ fn pick_map(
 /// plane `luma` coded with `map`'s transform and order at `step` with
 /// reconstruction offset `offset`, on the luma's middle quarter (at least
 /// 128 px, whole blocks of a map) of each long pixel axis, a sixteenth of
-/// the views' pixels, in all views: the crop is transformed with the matching part of the map,
-/// weighted, quantised, and synthesised back. Their ratio is the error
+/// the views' pixels, in all views: the crop is transformed with the
+/// matching part of the map, weighted, quantised, and synthesised back.
+/// Their ratio is the error
 /// gain [`pick_map`] weighs each candidate with: how much sample error
 /// the candidate's synthesis makes of a unit of weighted error (1 when the
 /// weights are the synthesis norms).
@@ -996,37 +997,32 @@ fn crop_error(
             cd[2 + k] = len;
         }
     }
-    let (r0, c0) = (at[0] / b, at[1] / b);
-    let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
-    fn pick<T: Copy>(v: &[T], at: [usize; 2], rows: usize, cols: usize, map_cols: usize) -> Vec<T> {
-        (0..rows * cols)
-            .map(|i| v[(at[0] + i / cols) * map_cols + at[1] + i % cols])
-            .collect()
-    }
-    let cut = |v: &[f32]| pick(v, [r0, c0], rows, cols, map.cols);
-    let sides = || {
-        map.sides.clone().map(|v| {
-            if v.is_empty() {
-                v
-            } else {
-                pick(&v, [r0, c0], rows, cols, map.cols)
-            }
-        })
-    };
     let cm = if uniform {
         crate::transform::DisparityMap {
             block: cd[2].max(cd[3]).max(1),
             ..map.clone()
         }
     } else {
+        let (r0, c0) = (at[0] / b, at[1] / b);
+        let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
+        let block = |i: usize| (r0 + i / cols) * map.cols + c0 + i % cols;
         crate::transform::DisparityMap {
             warped: map.warped,
             block: b,
             rows,
             cols,
-            px: [cut(&map.px[0]), cut(&map.px[1])],
+            px: map
+                .px
+                .clone()
+                .map(|v| (0..rows * cols).map(|i| v[block(i)]).collect()),
             camera_levels: map.camera_levels,
-            sides: sides(),
+            sides: map.sides.clone().map(|v| {
+                if v.is_empty() {
+                    v
+                } else {
+                    (0..rows * cols).map(|i| v[block(i)]).collect()
+                }
+            }),
         }
     };
     // The crop, view by view: rows of `cd[3]` samples from each view's
