@@ -457,6 +457,132 @@ impl PositionWeights {
         }
     }
 
+    /// The hybrid order's weights by view class (a whole-view camera
+    /// weight, or the same camera levels in the 4D pyramid of the low
+    /// block): each view's class, and one pixel-weight image per class
+    /// (a view's weights are its camera factor, [`Hybrid::camera_at`] for
+    /// a whole-view class and 1 otherwise, times its class's image).
+    #[allow(clippy::type_complexity)]
+    fn hybrid_images(
+        &self,
+        h: &Hybrid,
+    ) -> (
+        Vec<(bool, usize, usize)>,
+        Vec<((bool, usize, usize), Vec<f32>)>,
+    ) {
+        use rayon::prelude::*;
+        let d = self.dims;
+        let img = d[2] * d[3];
+        let mut images: Vec<((bool, usize, usize), Vec<f32>)> = Vec::new();
+        let keys: Vec<(bool, usize, usize)> = (0..d[0] * d[1])
+            .map(|v| {
+                let (a0, a1) = (h.lev[0][v / d[1]], h.lev[1][v % d[1]]);
+                if a0.min(a1) <= h.h {
+                    (true, 0, 0)
+                } else {
+                    (false, a0, a1)
+                }
+            })
+            .collect();
+        // A pixel's weight depends on its position only through its
+        // band level on each pixel axis: one value per pair of levels.
+        let (slot2, rep2) = level_slots(&h.lev[2]);
+        let (slot3, rep3) = level_slots(&h.lev[3]);
+        for (v, k) in keys.iter().enumerate() {
+            if images.iter().any(|(e, _)| e == k) {
+                continue;
+            }
+            let (i0, i1) = (v / d[1], v % d[1]);
+            let table: Vec<Vec<f32>> = rep2
+                .iter()
+                .map(|&y| {
+                    rep3.iter()
+                        .map(|&x| {
+                            let p = [i0, i1, y, x];
+                            if k.0 {
+                                h.pixel_at(p)
+                            } else {
+                                h.at(p)
+                            }
+                        })
+                        .collect()
+                })
+                .collect();
+            let im: Vec<f32> = (0..img)
+                .into_par_iter()
+                .map(|j| table[slot2[j / d[3]]][slot3[j % d[3]]])
+                .collect();
+            images.push((*k, im));
+        }
+        (keys, images)
+    }
+
+    /// `plane[j]` times its weight, the product [`apply`](Self::apply)
+    /// makes, for every `j` with `j % run % stride == 0`, in increasing
+    /// `j`: the sample of the weighted plane that an estimate reads,
+    /// taken without weighing (or copying) the whole plane.
+    pub(crate) fn weighted_sample(&self, plane: &[f32], run: usize, stride: usize) -> Vec<f32> {
+        use rayon::prelude::*;
+        let d = self.dims;
+        let img = d[2] * d[3];
+        if img == 0 || run == 0 || stride == 0 {
+            return Vec::new();
+        }
+        // Every sampled position of view `v`, times `wt(v, x)`.
+        let sample = |wt: &(dyn Fn(usize, usize) -> f32 + Sync)| -> Vec<f32> {
+            plane
+                .par_chunks(img)
+                .enumerate()
+                .flat_map_iter(|(v, view)| {
+                    let (lo, hi) = (v * img, v * img + view.len());
+                    let mut out = Vec::with_capacity(view.len() / stride + 2);
+                    let mut r0 = lo / run * run;
+                    while r0 < hi {
+                        let a = lo.max(r0);
+                        let b = hi.min(r0 + run);
+                        let mut j = r0 + (a - r0).div_ceil(stride) * stride;
+                        while j < b {
+                            out.push(view[j - lo] * wt(v, j - lo));
+                            j += stride;
+                        }
+                        r0 += run;
+                    }
+                    out
+                })
+                .collect()
+        };
+        if let Some(h) = &self.hybrid {
+            let (keys, images) = self.hybrid_images(h);
+            let class: Vec<(f32, usize)> = keys
+                .iter()
+                .enumerate()
+                .map(|(v, k)| {
+                    let f = if k.0 {
+                        h.camera_at(v / d[1], v % d[1])
+                    } else {
+                        1.0
+                    };
+                    (f, images.iter().position(|(e, _)| e == k).unwrap_or(0))
+                })
+                .collect();
+            return sample(&|v, x| {
+                let (f, i) = class[v];
+                f * images[i].1[x]
+            });
+        }
+        match &self.tables[..] {
+            [c, q] => {
+                let pix: Vec<f32> = (0..img).map(|j| q.at([0, 0, j / d[3], j % d[3]])).collect();
+                let cam: Vec<f32> = (0..d[0] * d[1])
+                    .map(|v| c.at([v / d[1], v % d[1], 0, 0]))
+                    .collect();
+                sample(&|v, x| cam[v] * pix[x])
+            }
+            [t] => sample(&|v, x| t.at([v / d[1], v % d[1], x / d[3], x % d[3]])),
+            _ => sample(&|_, _| 1.0),
+        }
+    }
+
     /// Multiplies every coefficient of `plane` (the Mallat layout of the
     /// dims) by its weight, so that one step per channel quantises it with
     /// the step `Δ_c / w`.
@@ -468,50 +594,7 @@ impl PositionWeights {
             return;
         }
         if let Some(h) = &self.hybrid {
-            // Views of one class (a whole-view camera weight, or the same
-            // camera levels in the 4D pyramid of the low block) share
-            // their pixel weights: one image per class, then products.
-            let mut images: Vec<((bool, usize, usize), Vec<f32>)> = Vec::new();
-            let keys: Vec<(bool, usize, usize)> = (0..d[0] * d[1])
-                .map(|v| {
-                    let (a0, a1) = (h.lev[0][v / d[1]], h.lev[1][v % d[1]]);
-                    if a0.min(a1) <= h.h {
-                        (true, 0, 0)
-                    } else {
-                        (false, a0, a1)
-                    }
-                })
-                .collect();
-            // A pixel's weight depends on its position only through its
-            // band level on each pixel axis: one value per pair of levels.
-            let (slot2, rep2) = level_slots(&h.lev[2]);
-            let (slot3, rep3) = level_slots(&h.lev[3]);
-            for (v, k) in keys.iter().enumerate() {
-                if images.iter().any(|(e, _)| e == k) {
-                    continue;
-                }
-                let (i0, i1) = (v / d[1], v % d[1]);
-                let table: Vec<Vec<f32>> = rep2
-                    .iter()
-                    .map(|&y| {
-                        rep3.iter()
-                            .map(|&x| {
-                                let p = [i0, i1, y, x];
-                                if k.0 {
-                                    h.pixel_at(p)
-                                } else {
-                                    h.at(p)
-                                }
-                            })
-                            .collect()
-                    })
-                    .collect();
-                let im: Vec<f32> = (0..img)
-                    .into_par_iter()
-                    .map(|j| table[slot2[j / d[3]]][slot3[j % d[3]]])
-                    .collect();
-                images.push((*k, im));
-            }
+            let (keys, images) = self.hybrid_images(h);
             plane.par_chunks_mut(img).enumerate().for_each(|(v, view)| {
                 let k = keys[v];
                 let f = if k.0 {
@@ -858,6 +941,44 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// The weighted sample is, bit for bit, the sample of the weighed
+    /// plane: every order (4D table, hybrid, separable), runs shorter and
+    /// longer than a view and not dividing it, strides that do not divide
+    /// the run.
+    #[test]
+    fn weighted_sample_is_the_sample_of_the_weighed_plane() {
+        let dims = [5, 6, 24, 20];
+        let n: usize = dims.iter().product();
+        let w = [Wavelet::Cdf53, Wavelet::Cdf97];
+        let plane: Vec<f32> = (0..n)
+            .map(|i| ((i * 7919 % 1009) as f32 - 504.5) * 0.37)
+            .collect();
+        for h in 0..=3 {
+            let pw = PositionWeights::new(dims, w, h).unwrap();
+            let mut weighed = plane.clone();
+            pw.apply(&mut weighed);
+            for (run, stride) in [
+                (1, 1),
+                (100, 7),
+                (480, 7),
+                (1000, 3),
+                (1 << 16, 7),
+                (97, 200),
+            ] {
+                let want: Vec<f32> = weighed
+                    .chunks(run)
+                    .flat_map(|b| b.iter().step_by(stride).copied())
+                    .collect();
+                let got = pw.weighted_sample(&plane, run, stride);
+                assert_eq!(
+                    got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    want.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "order {h}, runs of {run}, every {stride}th"
+                );
             }
         }
     }

@@ -683,6 +683,12 @@ const RUN_SAMPLES: usize = RUN.div_ceil(CHROMA_STRIDE);
 struct Sampled(Vec<f32>);
 
 impl Sampled {
+    /// The sample of `plane` weighted by `weights`, as [`Sampled::of`]
+    /// the weighted plane would take it.
+    fn weighted(plane: &[f32], weights: &quant::PositionWeights) -> Sampled {
+        Sampled(weights.weighted_sample(plane, RUN, CHROMA_STRIDE))
+    }
+
     /// The sample of `plane`.
     fn of(plane: &[f32]) -> Sampled {
         Sampled(
@@ -780,11 +786,11 @@ fn pick_map(
         }
         h
     };
-    // Candidates are kept weighted (the caller codes the winner as it is).
-    let weigh = |h: &Header, p: &mut [f32]| -> Result<Sampled> {
-        quant::PositionWeights::new(dims, w, h.weight_levels())?.apply(p);
-        Ok(Sampled::of(p))
-    };
+    // Candidates are kept unweighted and estimated from a weighted
+    // sample; only the winner is weighed (the caller codes it as it is).
+    let weights = |h: &Header| quant::PositionWeights::new(dims, w, h.weight_levels());
+    let sample =
+        |h: &Header, p: &[f32]| -> Result<Sampled> { Ok(Sampled::weighted(p, &weights(h)?)) };
     let transformed = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
         let h = header_of(m);
         let d = h
@@ -792,7 +798,7 @@ fn pick_map(
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         let mut p = luma.to_vec();
         transform::forward_f32_compensated(&mut p, dims, axis_w, &d)?;
-        let wp = weigh(&h, &mut p)?;
+        let wp = sample(&h, &p)?;
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!(
                 "lfw trial: block {} camera levels {} sides {}",
@@ -815,7 +821,7 @@ fn pick_map(
         }
     };
     let mut best = (maps[first].clone(), p0, rate_proxy(&wp0, step) + head0);
-    drop(wp0);
+    let mut best_wp = wp0;
     for dir in [-1isize, 1] {
         let mut k = first as isize + dir;
         let mut moved = false;
@@ -826,6 +832,7 @@ fn pick_map(
                 break;
             }
             best = (maps[k as usize].clone(), p, est);
+            best_wp = wp;
             moved = true;
             k += dir;
         }
@@ -853,7 +860,6 @@ fn pick_map(
         })
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    let best_wp = Sampled::of(&best.1);
     let best_gain = gain(&best.0)?;
     // The coarser steps count while the walk winner's stream there (its
     // proxy over the luma's share of a budget, plus the header) is worth
@@ -903,6 +909,8 @@ fn pick_map(
     };
     best.2 = score_of(&best.0, &best_wp, best_gain, best_head);
     drop(best_wp);
+    // The walk's winner was scored in its own order already.
+    let walk_order = best.0.camera_levels;
     if v2 {
         if best.0.camera_levels != 0 {
             let mut m = best.0.clone();
@@ -918,12 +926,14 @@ fn pick_map(
             .disparity()
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
+            if h == walk_order {
+                return Ok(());
+            }
             let mut m = base.clone();
             m.camera_levels = h;
-            let mut wp = p.to_vec();
-            let est = at_target(&m, &weigh(&header_of(&m), &mut wp)?, head_of(&m))?;
+            let est = at_target(&m, &sample(&header_of(&m), p)?, head_of(&m))?;
             if est < best.2 {
-                best = (m, wp, est);
+                best = (m, p.to_vec(), est);
             }
             Ok(())
         })?;
@@ -931,8 +941,10 @@ fn pick_map(
     // One-sided prediction where a neighbour is occluded, kept when the
     // estimate falls (a global disparity has no map to hold the sides).
     let mut sided = best.0.clone();
-    sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
-    if !global && sided.sides.iter().any(|s| !s.is_empty()) {
+    if !global {
+        sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
+    }
+    if sided.sides.iter().any(|s| !s.is_empty()) {
         let (p, wp, _) = transformed(&sided)?;
         let est = at_target(&sided, &wp, head_of(&sided))?;
         if est < best.2 {
@@ -953,7 +965,9 @@ fn pick_map(
             return Ok(None);
         }
     }
-    Ok(Some((best.0, best.1)))
+    let (map, mut plane) = (best.0, best.1);
+    weights(&header_of(&map))?.apply(&mut plane);
+    Ok(Some((map, plane)))
 }
 
 /// The squared error, in samples and in the weighted domain, of the luma

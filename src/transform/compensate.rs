@@ -1103,8 +1103,15 @@ pub(super) fn forward_orders<K: Kernels<T = f32>>(
             whole[h - 1],
             &mut work,
         );
-        let mut out = state.clone();
+        // Order h - 1's plane differs from this order's only in the
+        // views of the camera low block before this level: start from it.
         let c = low_dims(cam, h - 1);
+        let fresh = prev.is_empty();
+        let mut out = if fresh {
+            state.clone()
+        } else {
+            std::mem::take(&mut prev)
+        };
         let ch = if h == lc {
             [0, 0]
         } else {
@@ -1113,11 +1120,14 @@ pub(super) fn forward_orders<K: Kernels<T = f32>>(
         let view = [1, 1, dims[2], dims[3]];
         out.par_chunks_mut(n).enumerate().for_each(|(i, v)| {
             let (i0, i1) = (i / dims[1], i % dims[1]);
-            if !(i0 < c[0] && i1 < c[1]) {
-                // A detail view of an earlier level: as order h - 1 has it.
-                v.copy_from_slice(&prev[i * n..(i + 1) * n]);
-            } else if !(i0 < ch[0] && i1 < ch[1]) {
-                super::pyramid::forward(v, view, wav, kern);
+            // A detail view of an earlier level stays as order h - 1 has it.
+            if i0 < c[0] && i1 < c[1] {
+                if !fresh {
+                    v.copy_from_slice(&state[i * n..(i + 1) * n]);
+                }
+                if !(i0 < ch[0] && i1 < ch[1]) {
+                    super::pyramid::forward(v, view, wav, kern);
+                }
             }
         });
         // The 4D pyramid of the camera low block.
