@@ -860,7 +860,35 @@ fn pick_map(
         })
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    let best_gain = gain(&best.0)?;
+    // The error gain of every order of the walk's winner (version 2
+    // sweeps them all), side by side: a crop is small, and its transforms
+    // alone keep the cores only partly busy.
+    let walk = best.0.clone();
+    let mut orders = vec![walk.camera_levels];
+    if v2 {
+        orders.extend(
+            (0..=transform::levels([dims[0], dims[1], 1, 1])).filter(|&h| h != walk.camera_levels),
+        );
+    }
+    let order_gains: Vec<f64> = orders
+        .par_iter()
+        .map(|&h| {
+            gain(&crate::transform::DisparityMap {
+                camera_levels: h,
+                ..walk.clone()
+            })
+        })
+        .collect::<Result<_>>()?;
+    let order_gain = |h: usize| -> Result<f64> {
+        match orders.iter().position(|&k| k == h) {
+            Some(i) => Ok(order_gains[i]),
+            None => gain(&crate::transform::DisparityMap {
+                camera_levels: h,
+                ..walk.clone()
+            }),
+        }
+    };
+    let best_gain = order_gains[0];
     // The coarser steps count while the walk winner's stream there (its
     // proxy over the luma's share of a budget, plus the header) is worth
     // scoring: at least MIN_SCORED_BPP.
@@ -909,14 +937,12 @@ fn pick_map(
     };
     best.2 = score_of(&best.0, &best_wp, best_gain, best_head);
     drop(best_wp);
-    // The walk's winner was scored in its own order already.
-    let walk_order = best.0.camera_levels;
     if v2 {
         if best.0.camera_levels != 0 {
             let mut m = best.0.clone();
             m.camera_levels = 0;
             let (p, wp, _) = transformed(&m)?;
-            let est = at_target(&m, &wp, head_of(&m))?;
+            let est = score_of(&m, &wp, order_gain(0)?, head_of(&m));
             if est < best.2 {
                 best = (m, p, est);
             }
@@ -926,12 +952,13 @@ fn pick_map(
             .disparity()
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
-            if h == walk_order {
+            // The walk's winner was scored in its own order already.
+            if h == walk.camera_levels {
                 return Ok(());
             }
             let mut m = base.clone();
             m.camera_levels = h;
-            let est = at_target(&m, &sample(&header_of(&m), p)?, head_of(&m))?;
+            let est = score_of(&m, &sample(&header_of(&m), p)?, order_gain(h)?, head_of(&m));
             if est < best.2 {
                 best = (m, p.to_vec(), est);
             }
