@@ -870,15 +870,22 @@ fn pick_map(
             (0..=transform::levels([dims[0], dims[1], 1, 1])).filter(|&h| h != walk.camera_levels),
         );
     }
-    let order_gains: Vec<f64> = orders
-        .par_iter()
-        .map(|&h| {
-            gain(&crate::transform::DisparityMap {
-                camera_levels: h,
-                ..walk.clone()
-            })
-        })
-        .collect::<Result<_>>()?;
+    // The one-sided blocks (below) depend on the map alone, not the order.
+    let (order_gains, sides) = rayon::join(
+        || {
+            orders
+                .par_iter()
+                .map(|&h| {
+                    gain(&crate::transform::DisparityMap {
+                        camera_levels: h,
+                        ..walk.clone()
+                    })
+                })
+                .collect::<Result<Vec<f64>>>()
+        },
+        || (!global).then(|| shear::estimate_sides(luma, dims, &walk, SIDE_KEEP)),
+    );
+    let order_gains = order_gains?;
     let order_gain = |h: usize| -> Result<f64> {
         match orders.iter().position(|&k| k == h) {
             Some(i) => Ok(order_gains[i]),
@@ -968,8 +975,8 @@ fn pick_map(
     // One-sided prediction where a neighbour is occluded, kept when the
     // estimate falls (a global disparity has no map to hold the sides).
     let mut sided = best.0.clone();
-    if !global {
-        sided.sides = shear::estimate_sides(luma, dims, &best.0, SIDE_KEEP);
+    if let Some(sides) = sides {
+        sided.sides = sides;
     }
     if sided.sides.iter().any(|s| !s.is_empty()) {
         let (p, wp, _) = transformed(&sided)?;
