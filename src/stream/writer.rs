@@ -939,8 +939,12 @@ fn pick_map(
         }
         score
     };
-    let at_target = |m: &crate::transform::DisparityMap, wp: &Sampled, head: f64| -> Result<f64> {
-        Ok(score_of(m, wp, gain(m)?, head))
+    // A candidate's plane, its weighted sample and its error gain, the
+    // crop beside the whole transform.
+    let trial = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
+        let (t, g) = rayon::join(|| transformed(m), || gain(m));
+        let (p, wp, _) = t?;
+        Ok((p, wp, g?))
     };
     best.2 = score_of(&best.0, &best_wp, best_gain, best_head);
     drop(best_wp);
@@ -979,8 +983,8 @@ fn pick_map(
         sided.sides = sides;
     }
     if sided.sides.iter().any(|s| !s.is_empty()) {
-        let (p, wp, _) = transformed(&sided)?;
-        let est = at_target(&sided, &wp, head_of(&sided))?;
+        let (p, wp, g) = trial(&sided)?;
+        let est = score_of(&sided, &wp, g, head_of(&sided));
         if est < best.2 {
             best = (sided, p, est);
         }
@@ -989,12 +993,12 @@ fn pick_map(
         // Maps beside no global disparity compete with plain lifting, the
         // compensated transform of a zero map.
         let zero = crate::transform::DisparityMap::uniform(dims, [0.0, 0.0]);
-        let (_, wp, _) = transformed(&zero)?;
+        let (_, wp, g) = trial(&zero)?;
         let plain = Header {
             disparity_map: None,
             ..header.clone()
         };
-        let est = at_target(&zero, &wp, 8.0 * plain.to_bytes().len() as f64)?;
+        let est = score_of(&zero, &wp, g, 8.0 * plain.to_bytes().len() as f64);
         if est <= best.2 {
             return Ok(None);
         }
