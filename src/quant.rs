@@ -459,17 +459,10 @@ impl PositionWeights {
 
     /// The hybrid order's weights by view class (a whole-view camera
     /// weight, or the same camera levels in the 4D pyramid of the low
-    /// block): each view's class, and one pixel-weight image per class
-    /// (a view's weights are its camera factor, [`Hybrid::camera_at`] for
-    /// a whole-view class and 1 otherwise, times its class's image).
-    #[allow(clippy::type_complexity)]
-    fn hybrid_images(
-        &self,
-        h: &Hybrid,
-    ) -> (
-        Vec<(bool, usize, usize)>,
-        Vec<((bool, usize, usize), Vec<f32>)>,
-    ) {
+    /// block), one pixel-weight image per class: per view its factor
+    /// ([`Hybrid::camera_at`] in a whole-view class, else 1) and the index
+    /// of its class's image, and the images. A weight is factor x image.
+    fn hybrid_images(&self, h: &Hybrid) -> (Vec<(f32, usize)>, Vec<Vec<f32>>) {
         use rayon::prelude::*;
         let d = self.dims;
         let img = d[2] * d[3];
@@ -514,7 +507,19 @@ impl PositionWeights {
                 .collect();
             images.push((*k, im));
         }
-        (keys, images)
+        let views = keys
+            .iter()
+            .enumerate()
+            .map(|(v, k)| {
+                let f = if k.0 {
+                    h.camera_at(v / d[1], v % d[1])
+                } else {
+                    1.0
+                };
+                (f, images.iter().position(|(e, _)| e == k).unwrap_or(0))
+            })
+            .collect();
+        (views, images.into_iter().map(|(_, im)| im).collect())
     }
 
     /// `plane[j]` times its weight, the product [`apply`](Self::apply)
@@ -552,22 +557,10 @@ impl PositionWeights {
                 .collect()
         };
         if let Some(h) = &self.hybrid {
-            let (keys, images) = self.hybrid_images(h);
-            let class: Vec<(f32, usize)> = keys
-                .iter()
-                .enumerate()
-                .map(|(v, k)| {
-                    let f = if k.0 {
-                        h.camera_at(v / d[1], v % d[1])
-                    } else {
-                        1.0
-                    };
-                    (f, images.iter().position(|(e, _)| e == k).unwrap_or(0))
-                })
-                .collect();
+            let (views, images) = self.hybrid_images(h);
             return sample(&|v, x| {
-                let (f, i) = class[v];
-                f * images[i].1[x]
+                let (f, i) = views[v];
+                f * images[i][x]
             });
         }
         match &self.tables[..] {
@@ -594,18 +587,11 @@ impl PositionWeights {
             return;
         }
         if let Some(h) = &self.hybrid {
-            let (keys, images) = self.hybrid_images(h);
+            let (views, images) = self.hybrid_images(h);
             plane.par_chunks_mut(img).enumerate().for_each(|(v, view)| {
-                let k = keys[v];
-                let f = if k.0 {
-                    h.camera_at(v / d[1], v % d[1])
-                } else {
-                    1.0
-                };
-                if let Some((_, im)) = images.iter().find(|(e, _)| *e == k) {
-                    for (x, &w) in view.iter_mut().zip(im) {
-                        *x *= f * w;
-                    }
+                let (f, i) = views[v];
+                for (x, &w) in view.iter_mut().zip(&images[i]) {
+                    *x *= f * w;
                 }
             });
             return;

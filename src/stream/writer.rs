@@ -864,6 +864,10 @@ fn pick_map(
     // sweeps them all), side by side: a crop is small, and its transforms
     // alone keep the cores only partly busy.
     let walk = best.0.clone();
+    let at_order = |h: usize| crate::transform::DisparityMap {
+        camera_levels: h,
+        ..walk.clone()
+    };
     let mut orders = vec![walk.camera_levels];
     if v2 {
         orders.extend(
@@ -875,12 +879,7 @@ fn pick_map(
         || {
             orders
                 .par_iter()
-                .map(|&h| {
-                    gain(&crate::transform::DisparityMap {
-                        camera_levels: h,
-                        ..walk.clone()
-                    })
-                })
+                .map(|&h| gain(&at_order(h)))
                 .collect::<Result<Vec<f64>>>()
         },
         || (!global).then(|| shear::estimate_sides(luma, dims, &walk, SIDE_KEEP)),
@@ -889,10 +888,7 @@ fn pick_map(
     let order_gain = |h: usize| -> Result<f64> {
         match orders.iter().position(|&k| k == h) {
             Some(i) => Ok(order_gains[i]),
-            None => gain(&crate::transform::DisparityMap {
-                camera_levels: h,
-                ..walk.clone()
-            }),
+            None => gain(&at_order(h)),
         }
     };
     let best_gain = order_gains[0];
@@ -950,16 +946,14 @@ fn pick_map(
     drop(best_wp);
     if v2 {
         if best.0.camera_levels != 0 {
-            let mut m = best.0.clone();
-            m.camera_levels = 0;
+            let m = at_order(0);
             let (p, wp, _) = transformed(&m)?;
             let est = score_of(&m, &wp, order_gain(0)?, head_of(&m));
             if est < best.2 {
                 best = (m, p, est);
             }
         }
-        let base = best.0.clone();
-        let d = header_of(&base)
+        let d = header_of(&best.0)
             .disparity()
             .ok_or_else(|| Error::param("a disparity map without a disparity"))?;
         transform::forward_f32_compensated_orders(luma, dims, axis_w, &d, |h, p| {
@@ -967,8 +961,7 @@ fn pick_map(
             if h == walk.camera_levels {
                 return Ok(());
             }
-            let mut m = base.clone();
-            m.camera_levels = h;
+            let m = at_order(h);
             let est = score_of(&m, &sample(&header_of(&m), p)?, order_gain(h)?, head_of(&m));
             if est < best.2 {
                 best = (m, p.to_vec(), est);
@@ -1014,10 +1007,9 @@ fn pick_map(
 /// 128 px, whole blocks of a map) of each long pixel axis, a sixteenth of
 /// the views' pixels, in all views: the crop is transformed with the
 /// matching part of the map, weighted, quantised, and synthesised back.
-/// Their ratio is the error
-/// gain [`pick_map`] weighs each candidate with: how much sample error
-/// the candidate's synthesis makes of a unit of weighted error (1 when the
-/// weights are the synthesis norms).
+/// Their ratio is the error gain [`pick_map`] weighs each candidate with:
+/// how much sample error the candidate's synthesis makes of a unit of
+/// weighted error (1 when the weights are the synthesis norms).
 ///
 /// Unit white noise, the earlier measure, spreads the error evenly over
 /// the subbands; a working step zeroes most of the fine coefficients,
