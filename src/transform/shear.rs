@@ -177,10 +177,24 @@ impl Probe {
         let (d, c) = (field.dims(), field.channels());
         let s = field.samples();
         let n: usize = d.iter().product();
-        let g = (0..n)
-            .into_par_iter()
-            .map(|i| (0..c).map(|ch| s.get(i * c + ch)).sum::<f32>() / c as f32)
-            .collect();
+        // Per type and in runs of rays, so the loop is not a dispatch per
+        // sample; the channels add in order, as a sum from zero would.
+        fn mean<T: Copy + Sync>(v: &[T], c: usize, f: impl Fn(T) -> f32 + Sync) -> Vec<f32> {
+            let mut g = vec![0f32; v.len() / c.max(1)];
+            g.par_chunks_mut(1 << 14)
+                .zip(v.par_chunks(c.max(1) << 14))
+                .for_each(|(g, v)| {
+                    for (g, ray) in g.iter_mut().zip(v.chunks_exact(c)) {
+                        *g = ray.iter().fold(-0.0f32, |a, &x| a + f(x)) / c as f32;
+                    }
+                });
+            g
+        }
+        let g = match s {
+            Samples::U8(v) => mean(&v[..n * c], c, |x| x as f32),
+            Samples::U16(v) => mean(&v[..n * c], c, |x| x as f32),
+            Samples::F32(v) => mean(&v[..n * c], c, |x| x),
+        };
         Probe { g, d }
     }
 
@@ -265,7 +279,7 @@ impl Probe {
                 let mut acc = vec![0f32; d[3]];
                 for y in (0..d[2]).step_by(r) {
                     if let Some((lo, hi)) = self.diff_row(axis, &taps, a, b, y, &mut acc) {
-                        sum += acc[lo..hi].iter().sum::<f32>() as f64;
+                        sum += lane_sum(&acc[lo..hi]) as f64;
                         count += (hi - lo) as u64;
                     }
                 }
@@ -305,11 +319,13 @@ impl Probe {
                     let Some((lo, hi)) = self.diff_row(axis, &taps[k], a, b, y, &mut acc) else {
                         continue;
                     };
-                    let br = y / block;
-                    for bc in lo / block..hi.div_ceil(block) {
+                    let (b0, b1) = (lo / block, hi.div_ceil(block));
+                    let row = &mut out[(y / block) * cols + b0..(y / block) * cols + b1];
+                    for (e, bc) in row.iter_mut().zip(b0..b1) {
                         let (x0, x1) = ((bc * block).max(lo), ((bc + 1) * block).min(hi));
-                        let e = &mut out[br * cols + bc];
-                        e.0 += acc[x0..x1].iter().sum::<f32>() as f64;
+                        // In order from zero, as `sum` adds.
+                        let s = acc[x0..x1].iter().fold(-0.0f32, |a, &x| a + x);
+                        e.0 += s as f64;
                         e.1 += (x1 - x0) as u64;
                     }
                 }
@@ -335,6 +351,7 @@ impl Probe {
         }
         let max = (MAX_SHEAR as usize).min((np - 1) / 4) as i8;
         let costs: Vec<(i8, f64)> = (-max..=max)
+            .into_par_iter()
             .map(|sh| (sh, self.cost(axis, sh as f64)))
             .collect();
         let zero = costs
@@ -343,6 +360,19 @@ impl Probe {
             .map_or(f64::INFINITY, |x| x.1);
         pick(&costs, zero).unwrap_or(0)
     }
+}
+
+/// The sum of `v` in eight interleaved partial sums, which the compiler
+/// keeps in one vector register (a sum in order is one dependent add per
+/// value, most of a cost's time).
+fn lane_sum(v: &[f32]) -> f32 {
+    let mut lanes = [0f32; 8];
+    let chunks = v.chunks_exact(8);
+    let tail = chunks.remainder().iter().fold(0f32, |a, &x| a + x);
+    for c in chunks {
+        lanes.iter_mut().zip(c).for_each(|(l, &x)| *l += x);
+    }
+    lanes.iter().fold(tail, |a, &x| a + x)
 }
 
 /// The candidate of `costs` with the least finite cost, if it beats shift 0 by 3%.
@@ -411,6 +441,7 @@ fn disparity_of(p: &Probe) -> [i8; 2] {
         }
         let centre = p.whole(axis) as i32 * 8;
         let costs: Vec<(i8, f64)> = (centre - 7..=centre + 7)
+            .into_par_iter()
             .filter(|e| e.abs() <= 127)
             .map(|e| (e as i8, p.cost(axis, e as f64 / 8.0)))
             .collect();
@@ -540,13 +571,19 @@ pub fn estimate_disparity_map(field: &LightField, global: [i8; 2]) -> Option<Dis
 
 /// Per block of `f` x `f` cells of a `rows` x `cols` grid: the sums of `cells`.
 fn aggregate(cells: &[(f64, u64)], rows: usize, cols: usize, f: usize) -> Vec<(f64, u64)> {
+    if f == 1 {
+        return cells.to_vec();
+    }
     let (br, bc) = (rows.div_ceil(f), cols.div_ceil(f));
     let mut out = vec![(0f64, 0u64); br * bc];
-    for r in 0..rows {
-        for c in 0..cols {
-            let (e, x) = (&mut out[(r / f) * bc + c / f], cells[r * cols + c]);
-            e.0 += x.0;
-            e.1 += x.1;
+    // Each block adds its cells row by row, left to right.
+    for (r, line) in cells.chunks_exact(cols).enumerate() {
+        let o = &mut out[(r / f) * bc..(r / f + 1) * bc];
+        for (e, run) in o.iter_mut().zip(line.chunks(f)) {
+            for x in run {
+                e.0 += x.0;
+                e.1 += x.1;
+            }
         }
     }
     out
@@ -595,7 +632,7 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
             .filter(|e| e.abs() <= 127)
             .collect();
         let whole_costs: Vec<Vec<(f64, u64)>> = whole
-            .iter()
+            .par_iter()
             .map(|&e| p.block_cost(axis, e as f64 / 8.0, cell))
             .collect();
         let f = (MAP_BLOCK / cell).max(1);
@@ -618,7 +655,7 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
         }
         let cands: Vec<i32> = wanted.into_iter().collect();
         let costs: Vec<Vec<(f64, u64)>> = cands
-            .iter()
+            .par_iter()
             .map(|&e| match whole.iter().position(|&w| w == e) {
                 Some(k) => whole_costs[k].clone(),
                 None => p.block_cost(axis, e as f64 / 8.0, cell),
@@ -627,11 +664,10 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
         let gi = cands.iter().position(|&e| e == g).unwrap_or(0);
         axes.push(Some((cands, costs, gi)));
     }
-    let mut maps = Vec::new();
-    for block in MAP_BLOCKS.into_iter().filter(|&b| b >= cell) {
+    let map_of = |block: usize| {
         let (rows, cols) = (d[2].div_ceil(block), d[3].div_ceil(block));
         if rows < 2 || cols < 2 || rows * cols > crate::stream::header::MAX_MAP_BLOCKS {
-            continue;
+            return None;
         }
         let mut px: [Vec<f32>; 2] = [vec![0.0; rows * cols], vec![0.0; rows * cols]];
         let (mut map_total, mut global_total) = (0f64, 0f64);
@@ -674,25 +710,40 @@ fn maps_of(p: &Probe, global: [i8; 2]) -> Vec<DisparityMap> {
                 }
             }
         }
-        if map_total < 0.95 * global_total {
-            maps.push(DisparityMap {
-                warped: false,
-                block,
-                rows,
-                cols,
-                px,
-                camera_levels: 0,
-                sides: [Vec::new(), Vec::new()],
-            });
-        }
-    }
-    maps
+        (map_total < 0.95 * global_total).then_some(DisparityMap {
+            warped: false,
+            block,
+            rows,
+            cols,
+            px,
+            camera_levels: 0,
+            sides: [Vec::new(), Vec::new()],
+        })
+    };
+    MAP_BLOCKS
+        .into_par_iter()
+        .filter(|&b| b >= cell)
+        .filter_map(map_of)
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::field::Samples;
+
+    /// Every length, the tail past the last eight included.
+    #[test]
+    fn lane_sum_adds_every_value() {
+        for n in 0..40usize {
+            let v: Vec<f32> = (0..n).map(|i| 0.25 + i as f32 * 1.5).collect();
+            let exact: f64 = v.iter().map(|&x| x as f64).sum();
+            assert!(
+                (lane_sum(&v) as f64 - exact).abs() <= 1e-6 * exact.max(1.0),
+                "n = {n}"
+            );
+        }
+    }
 
     /// A block's cost counts the pixel pairs of the view the lifting
     /// predicts (lfw §3.6): damage to the lower view where only the second
