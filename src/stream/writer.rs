@@ -222,16 +222,24 @@ pub const LOSSLESS_PIXEL_WAVELETS: [Wavelet; 2] = [Wavelet::Cdf53, Wavelet::Haar
 /// `stats.trials` counts the encodes. Which wins depends on the field:
 /// measured on the shared fields, Haar (the S-transform) on hci-antinous
 /// (5.47 against 5.65 bpp) and lytro-flowers1 (7.72 against 7.80), 5/3 on
-/// hci-dino (7.56 against 7.66). It costs two encodes.
+/// hci-dino (7.56 against 7.66). It costs two encodes after one alignment
+/// estimate.
 pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut best: Option<Encoded> = None;
+    let trial = |pixels: Wavelet| EncodeOptions {
+        rate: Rate::Lossless,
+        wavelets: [Wavelet::Cdf53, pixels],
+        ..opts.clone()
+    };
+    // The alignment depends on the camera axes' wavelet alone: estimated
+    // once for both encodes.
+    let mut clock = std::time::Instant::now();
+    phase("start", &mut clock);
+    let alignment = choose_disparity(field, &trial(Wavelet::Cdf53), true)?;
     for pixels in LOSSLESS_PIXEL_WAVELETS {
-        let o = EncodeOptions {
-            rate: Rate::Lossless,
-            wavelets: [Wavelet::Cdf53, pixels],
-            ..opts.clone()
-        };
-        let e = encode(field, &o)?;
+        let o = trial(pixels);
+        let e = encode_aligned(field, &o, alignment.clone(), clock)?;
+        clock = std::time::Instant::now();
         if best
             .as_ref()
             .map_or(true, |b| e.bytes.len() < b.bytes.len())
@@ -248,8 +256,20 @@ pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encod
 pub fn encode(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
+    let alignment = choose_disparity(field, opts, opts.rate == Rate::Lossless)?;
+    encode_aligned(field, opts, alignment, clock)
+}
+
+/// [`encode`] with the disparity and candidate maps of [`choose_disparity`]
+/// given, the phases timed from `clock`.
+fn encode_aligned(
+    field: &LightField,
+    opts: &EncodeOptions,
+    (disparity, mut maps): ([i8; 2], Vec<crate::transform::DisparityMap>),
+    mut clock: std::time::Instant,
+) -> Result<Encoded> {
+    phase("alignment", &mut clock);
     let lossless = opts.rate == Rate::Lossless;
-    let (disparity, mut maps) = choose_disparity(field, opts, lossless)?;
     // Maps beside no disparity compete with no compensation (`pick_map`),
     // which lossless mode, taking the finest map unweighed, cannot do.
     if lossless && disparity == [0, 0] {
