@@ -165,6 +165,8 @@ pub(crate) struct Chain {
     /// `cum[l] = scale[1] * ... * scale[l]`.
     cum: Vec<f32>,
     split: Vec<u8>,
+    /// Per view the gain of lfw §3.7 (empty: none).
+    gains: Vec<f32>,
 }
 
 /// Marks a missing record in the arena.
@@ -665,7 +667,7 @@ impl Decoder {
             self.chain.finish_i32(s, out);
         } else {
             let s = self.chain_f32(idx);
-            self.chain.finish_f32(s, out);
+            self.chain.finish_f32(s, self.chain.view(idx), out);
         }
     }
 
@@ -701,7 +703,7 @@ impl Decoder {
                     let get = |q: [usize; 4]| p.get(ch * n + flat(q)).copied().unwrap_or(0.0);
                     *x = transform::eval_point(dims, w, get, idx);
                 }
-                self.chain.finish_f32(s, out);
+                self.chain.finish_f32(s, self.chain.view(idx), out);
             }
             Placed::I32(p) => {
                 let mut s = [0i32; 4];
@@ -885,7 +887,8 @@ impl Decoder {
                         *x = v[o];
                     }
                 }
-                self.chain.finish_f32(s, &mut f);
+                self.chain
+                    .finish_f32(s, (lo[0] + i0) * self.header.dims[1] + lo[1] + i1, &mut f);
             }
             oo.copy_from_slice(&f[..c]);
         }
@@ -1180,6 +1183,7 @@ impl Decoder {
                     transform::inverse_f32_compensated(p, dims, w, &d)
                 })?,
             };
+            let img = (self.header.dims[2] * self.header.dims[3]).max(1);
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
                 let (lo, len) = (b * 4096, o.len() / c);
@@ -1195,7 +1199,7 @@ impl Decoder {
                     for (x, p) in s.iter_mut().zip(&ps).take(c) {
                         *x = p[j];
                     }
-                    self.chain.finish_f32(s, &mut f);
+                    self.chain.finish_f32(s, (lo + j) / img, &mut f);
                     for (x, &y) in oo.iter_mut().zip(&f) {
                         *x = emit(y);
                     }
@@ -1502,6 +1506,12 @@ impl ChainValue for i32 {
 }
 
 impl Chain {
+    /// The view index `i1 N2 + i2` of sample `idx` (its gain's, lfw §3.7).
+    #[inline]
+    pub(crate) fn view(&self, idx: [usize; 4]) -> usize {
+        idx[0] * self.header.dims[1] + idx[1]
+    }
+
     /// The per-level constants of `header`'s pyramid.
     pub(crate) fn new(header: &Header) -> Chain {
         let layout = header.layout();
@@ -1520,6 +1530,11 @@ impl Chain {
             scale,
             cum,
             split,
+            gains: header
+                .view_gains
+                .iter()
+                .map(|&g| g as f32 / crate::stream::header::GAIN_ONE)
+                .collect(),
         }
     }
 
@@ -1684,11 +1699,14 @@ impl Chain {
         s
     }
 
-    /// Inverse colour transform, centre, clamp (lfw §3.2).
+    /// Inverse colour transform, centre, the gain of view `view` (`i1 N2
+    /// + i2`, lfw §3.7), clamp (lfw §3.2).
     #[inline]
-    pub(crate) fn finish_f32(&self, s: [f32; 4], out: &mut [f32]) {
+    pub(crate) fn finish_f32(&self, s: [f32; 4], view: usize, out: &mut [f32]) {
         let c = self.header.channels;
         let centre = self.header.centre();
+        // y * 1.0 is y: without gains the values are as before.
+        let gain = self.gains.get(view).copied().unwrap_or(1.0);
         let mut v = s;
         if let Some((_, inv)) = colour::lossy_matrices(self.header.colour) {
             let rgb = colour::matrix_forward(inv, [s[0], s[1], s[2]]);
@@ -1696,7 +1714,7 @@ impl Chain {
         }
         let peak = self.header.sample_type.peak() as f32;
         for (o, x) in out.iter_mut().zip(v).take(c) {
-            let y = x + centre;
+            let y = (x + centre) * gain;
             *o = if self.header.sample_type == SampleType::F32 {
                 y
             } else {

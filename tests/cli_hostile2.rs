@@ -7,6 +7,7 @@
 mod common;
 
 use common::{field_u8, lfw_cli};
+use lfw::field::{LightField, Samples};
 use lfw::stream::{encode, EncodeOptions, Header, Limits, Rate};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -1070,10 +1071,15 @@ fn layered_stream_renders_from_stdin() {
 fn huge_claims_of_version_2_streams_are_a_limit() {
     let t = tempfile::tempdir().unwrap();
     let bench = write_bench(t.path(), BENCH);
-    let lf = field_u8([2, 2, 8, 8], 3, 3);
+    // Four copies of one view: no per-view gains (lfw §3.7), whose table
+    // could not hold 2^32 - 1 views and would be refused first.
+    let Samples::U8(one) = field_u8([1, 1, 8, 8], 3, 3).samples().clone() else {
+        unreachable!("u8 field")
+    };
+    let lf = LightField::new([2, 2, 8, 8], 3, Samples::U8(one.repeat(4))).unwrap();
     let mut b = encode(&lf, &EncodeOptions::default()).unwrap().bytes;
     let h = Header::parse(&b, &Limits::default()).unwrap();
-    assert!(h.embedded());
+    assert!(h.embedded() && h.view_gains.is_empty());
     let dims = [u32::MAX as usize, 1, 1, 1];
     for (k, &d) in dims.iter().enumerate() {
         b[16 + 4 * k..20 + 4 * k].copy_from_slice(&(d as u32).to_le_bytes());

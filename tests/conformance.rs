@@ -1139,3 +1139,90 @@ fn version_2_4_vectors_decode_as_recorded() {
         );
     }
 }
+
+fn dir_v2_5() -> PathBuf {
+    dir().join("v2.5")
+}
+
+/// [`occluded`] with view `(i1, i2)` of its 3 x 3 grid darkened by `1 -
+/// 0.35 r^2` (`r` the distance from the centre view over the corner's).
+fn vignetted() -> LightField {
+    let field = occluded([3, 3, 48, 64]);
+    let Samples::U8(v) = field.samples() else {
+        unreachable!("occluded is u8")
+    };
+    let dark = v
+        .chunks(48 * 64)
+        .enumerate()
+        .flat_map(|(k, view)| {
+            let (a, b) = ((k / 3) as f64 - 1.0, (k % 3) as f64 - 1.0);
+            let g = 1.0 - 0.35 * (a * a + b * b) / 2.0;
+            view.iter().map(move |&x| (x as f64 * g).round() as u8)
+        })
+        .collect();
+    LightField::new(field.dims(), 1, Samples::U8(dark)).unwrap()
+}
+
+/// Writes the version 2.5 vector (lfw §3.7: per-view gains, mode byte 3)
+/// and its manifest, apart from the earlier sets.
+fn bless_v2_5() {
+    let d = dir_v2_5();
+    std::fs::create_dir_all(&d).unwrap();
+    let opts = EncodeOptions {
+        rate: Rate::Quality(90),
+        ..EncodeOptions::default()
+    };
+    let bytes = encode(&vignetted(), &opts).unwrap().bytes;
+    let dec = Decoder::new(&bytes).unwrap();
+    let h = dec.header();
+    assert_eq!(h.view_gains.len(), 9, "a gains vector needs gains");
+    let file = "v2.5-view-gains.lfw".to_string();
+    std::fs::write(d.join(&file), &bytes).unwrap();
+    let entries = vec![json!({
+        "file": file,
+        "what": "the v2.4 vector's field with its views darkened by 1 - 0.35 r^2 across the camera grid: a table of 9 per-view gains (mode byte 3, minor 5), quality 90",
+        "bytes": bytes.len(),
+        "file_sha256": file_sha256(&bytes),
+        "version_minor": h.version_minor,
+        "byte_35": bytes[35],
+        "view_gains": h.view_gains,
+        "complete": true,
+        "decoded_crc32": decoded_crc(&dec.decode_field().unwrap()),
+    })];
+    write_manifest(&d, "lfw 2.5 (formats/lfw.md §3.7, §9)", entries);
+}
+
+#[test]
+fn version_2_5_vectors_decode_as_recorded() {
+    if std::env::var_os("LFW_BLESS_V2_5").is_some() {
+        bless_v2_5();
+        eprintln!("LFW_BLESS_V2_5: regenerated {}", dir_v2_5().display());
+    }
+    let vectors = &read_manifest(&dir_v2_5());
+    assert_eq!(vectors.len(), 1);
+    for v in vectors {
+        let (file, bytes) = recorded_vector(&dir_v2_5(), v);
+        let file = file.as_str();
+        let dec = Decoder::new(&bytes).unwrap();
+        let h = dec.header();
+        assert_eq!((h.version_major(), h.version_minor), (2, 5), "{file}");
+        assert_eq!(bytes[35], 3, "{file}: mode byte 3");
+        let gains: Vec<u64> = h.view_gains.iter().map(|&g| g as u64).collect();
+        let recorded: Vec<u64> = v["view_gains"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|g| g.as_u64().unwrap())
+            .collect();
+        assert_eq!(gains, recorded, "{file}");
+        let crc = decoded_crc(&dec.decode_field().unwrap());
+        assert_eq!(crc, v["decoded_crc32"].as_str().unwrap(), "{file}");
+        assert_eq!(h.to_bytes(), bytes[..h.len], "{file}: header round trip");
+        // Mode 3 in a stream that says minor 4 is refused, as a 2.4 reader
+        // refuses the unknown mode.
+        let mut old = bytes.clone();
+        old[10..12].copy_from_slice(&4u16.to_le_bytes());
+        common::reseal(&mut old, h.len);
+        assert!(Decoder::new(&old).is_err(), "{file}: mode 3 at minor 4");
+    }
+}

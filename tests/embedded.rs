@@ -39,6 +39,28 @@ fn shifted(dims: [usize; 4], c: usize) -> LightField {
     LightField::new(dims, c, Samples::U8(v)).unwrap()
 }
 
+/// `common::field_u8` with every view's mean brought to the first view's
+/// (its pattern's view term is an offset per view, which the encoder would
+/// divide out as a gain, lfw §3.7), 3 channels.
+fn noisy_views(dims: [usize; 4]) -> LightField {
+    let lf = field_u8(dims, 3, 3);
+    let Samples::U8(v) = lf.samples() else {
+        unreachable!("u8 field")
+    };
+    let per = dims[2] * dims[3] * 3;
+    let mean = |w: &[u8]| w.iter().map(|&x| x as f64).sum::<f64>() / w.len() as f64;
+    let first = mean(&v[..per]);
+    let out = v
+        .chunks(per)
+        .flat_map(|w| {
+            let d = first - mean(w);
+            w.iter()
+                .map(move |&x| (x as f64 + d).round().clamp(0.0, 255.0) as u8)
+        })
+        .collect();
+    LightField::new(dims, 3, Samples::U8(out)).unwrap()
+}
+
 #[test]
 fn default_is_a_version_2_stream_of_the_best_mode() {
     let o = EncodeOptions::default();
@@ -85,7 +107,9 @@ fn lossless_is_bit_exact_for_every_reversible_setting() {
 /// coefficients as the version 1 tree (same quantiser), in fewer bytes.
 #[test]
 fn full_stream_equals_the_tree_at_the_same_step_and_is_smaller() {
-    for lf in [field_u8([4, 4, 32, 32], 3, 3), shifted([5, 5, 40, 36], 3)] {
+    // Fields whose views share their exposure: per-view gains (lfw §3.7,
+    // version 2 only) would change the values.
+    for lf in [noisy_views([4, 4, 32, 32]), shifted([5, 5, 40, 36], 3)] {
         for step in [2.0, 8.0] {
             let a = encode(
                 &lf,
@@ -311,7 +335,7 @@ fn every_door_gives_the_same_values() {
 /// of the same Haar transform and step does.
 #[test]
 fn version_1_streams_still_decode() {
-    let lf = field_u8([3, 3, 16, 16], 3, 2);
+    let lf = noisy_views([3, 3, 16, 16]);
     let e = encode(
         &lf,
         &EncodeOptions {

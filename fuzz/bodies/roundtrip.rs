@@ -90,9 +90,10 @@ pub fn run(data: &[u8]) {
         let v = dec.decode_values().unwrap();
         assert!(v.iter().all(|x| (0.0..=255.0).contains(x)));
     }
-    // Every prefix from the header on opens (an approximation).
+    // Every prefix from the header on opens (an approximation); a map or
+    // per-view gains lengthen the header.
     let step = (enc.bytes.len() / 16).max(1);
-    for len in (lfw::stream::header::HEADER_LEN..enc.bytes.len()).step_by(step) {
+    for len in (dec.header().len..enc.bytes.len()).step_by(step) {
         let d = Decoder::with_options(&enc.bytes[..len], dopts).expect("prefix opens");
         assert!(!d.usage().complete);
     }

@@ -42,6 +42,11 @@ pub const VERSION_MINOR_MAP_CODED: u16 = 3;
 /// levels", byte 63 alignment 3), which a 2.3 reader refuses (an unknown
 /// byte 63). Written with every 2.x map; the frames are those of 2.3.
 pub const VERSION_MINOR_MAP_WARPED: u16 = 4;
+/// Minor version of 2.x streams with per-view gains (lfw §3.7, mode
+/// byte 3, which a 2.4 reader refuses as an unknown mode).
+pub const VERSION_MINOR_GAINS: u16 = 5;
+/// A per-view gain code `v` is the gain `v / GAIN_ONE` (lfw §3.7).
+pub const GAIN_ONE: f32 = 32768.0;
 /// Units of [`Header::disparity`]: eighths of a pixel.
 pub const DISPARITY_UNIT: f64 = 0.125;
 /// Smallest block side of a disparity map (lfw §3.6).
@@ -154,6 +159,11 @@ pub struct Header {
     /// §3.6; [`crate::quant::PositionWeights`]), separable on the camera
     /// levels done on whole views.
     pub separable_weights: bool,
+    /// Version 2 lossy streams only: per view `(i1, i2)` (index `i1 N2 +
+    /// i2`) the gain code `g` of lfw §3.7: the samples were divided by
+    /// `g / GAIN_ONE` before centring and the decoder multiplies them back.
+    /// Empty when the views need none (mode byte 2).
+    pub view_gains: Vec<u16>,
     /// Placement in ray space.
     pub geometry: Geometry,
     /// Nodes in the whole stream.
@@ -221,13 +231,15 @@ impl Header {
         }
     }
 
-    /// The minor version a version 2 header's features need (lfw §9.1): 4
-    /// with a disparity map (its frames range coded, read warped at the
+    /// The minor version a version 2 header's features need (lfw §9.1): 5
+    /// with per-view gains, 4 with a disparity map (its frames range coded, read warped at the
     /// deeper levels, sides or not), 2 in
     /// the hybrid order with one disparity, else 0.
     pub fn embedded_minor(&self) -> u16 {
         let lc = crate::transform::levels([self.dims[0], self.dims[1], 1, 1]);
-        if let Some(m) = &self.disparity_map {
+        if !self.view_gains.is_empty() {
+            VERSION_MINOR_GAINS
+        } else if let Some(m) = &self.disparity_map {
             if m.warped {
                 VERSION_MINOR_MAP_WARPED
             } else {
@@ -416,6 +428,7 @@ impl Header {
         b.push(match self.mode {
             Mode::Lossy => 0,
             Mode::Lossless => 1,
+            Mode::LossyWeighted if !self.view_gains.is_empty() => 3,
             Mode::LossyWeighted => 2,
         });
         for w in self.wavelets {
@@ -466,6 +479,12 @@ impl Header {
         b.extend_from_slice(&(self.total_chunks as u32).to_le_bytes());
         if let Some(ext) = ext {
             b.extend_from_slice(&ext);
+        }
+        // lfw §3.7: the gains close the extension.
+        for g in &self.view_gains {
+            b.extend_from_slice(&g.to_le_bytes());
+        }
+        if b.len() + 4 != HEADER_LEN {
             let len = (b.len() + 4) as u32;
             b[12..16].copy_from_slice(&len.to_le_bytes());
         }
@@ -550,9 +569,28 @@ impl Header {
         let mode = match bytes[35] {
             0 => Mode::Lossy,
             2 => Mode::LossyWeighted,
+            3 if v2 && minor >= VERSION_MINOR_GAINS => Mode::LossyWeighted,
             1 => Mode::Lossless,
             v => return Err(Error::format(35, format!("unknown mode {v}"))),
         };
+        // lfw §3.7: the last 2 N1 N2 bytes before the CRC.
+        let gain_bytes = if bytes[35] == 3 {
+            dims[0]
+                .checked_mul(dims[1])
+                .and_then(|v| v.checked_mul(2))
+                .filter(|&g| g <= crc_at - HEADER_LEN + 4)
+                .ok_or_else(|| Error::format(12, "header too short for the view gains"))?
+        } else {
+            0
+        };
+        let ext_end = crc_at - gain_bytes;
+        let view_gains: Vec<u16> = bytes[ext_end..crc_at]
+            .chunks_exact(2)
+            .map(LE::read_u16)
+            .collect();
+        if view_gains.contains(&0) {
+            return Err(Error::format(ext_end as u64, "a view gain of 0"));
+        }
         let wavelets = [wavelet_from(bytes[36], 36)?, wavelet_from(bytes[37], 37)?];
         let coder = match (bytes[38], v2) {
             (0, false) => Coder::Zstd,
@@ -668,7 +706,7 @@ impl Header {
                         ));
                     }
                     let coded = Self::map_frames_coded(v2, minor);
-                    let mut m = Self::parse_map(&bytes[140..crc_at], dims, coded)?;
+                    let mut m = Self::parse_map(&bytes[140..ext_end], dims, coded)?;
                     m.warped = warped;
                     disparity_map = Some(m);
                 }
@@ -733,6 +771,7 @@ impl Header {
             disparity_map,
             camera_levels,
             separable_weights,
+            view_gains,
             geometry,
             total_nodes,
             total_chunks,

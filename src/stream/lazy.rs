@@ -524,7 +524,7 @@ pub(crate) fn query_chunks<C: Chunks>(
         chain.finish_i32(s, out);
     } else {
         let s = chain.walk(&store, idx);
-        chain.finish_f32(s, out);
+        chain.finish_f32(s, chain.view(idx), out);
     }
     store.err.into_inner()
 }
@@ -1045,7 +1045,7 @@ impl<B: ByteSource> LazyDecoder<B> {
             } else {
                 s = chain.walk_from(&store, idx, level, e[0] as usize, s);
             }
-            chain.finish_f32(s, out);
+            chain.finish_f32(s, chain.view(idx), out);
         }
         store.err.into_inner()
     }

@@ -370,6 +370,7 @@ fn encode_aligned(
         },
         separable_weights: false,
         disparity_map,
+        view_gains: Vec::new(),
         geometry: field.geometry,
         total_nodes: 0,
         total_chunks: 0,
@@ -378,6 +379,11 @@ fn encode_aligned(
     };
     let v2 = opts.coder == Coder::Embedded;
     header.separable_weights = header.camera_levels > 0 && v2;
+    if v2 && !lossless {
+        // lfw §3.7: divided out before centring, multiplied back by the decoder.
+        let t = disparity.map(|e| e as f64 * crate::stream::header::DISPARITY_UNIT);
+        header.view_gains = shear::estimate_gains(field, t);
+    }
     if v2 {
         // Version 2.0 holds every 1.x feature (lfw §9.1).
         header.version_minor = header.embedded_minor();
@@ -424,7 +430,7 @@ fn encode_aligned(
         return Ok(Encoded { bytes, stats });
     }
     let mut planes = vec![0f32; n * c];
-    fill_planes_f32(field, colour, centre, &mut planes);
+    fill_planes_f32(field, colour, centre, &header.view_gains, &mut planes);
     phase("colour", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
@@ -1236,9 +1242,25 @@ fn plane_blocks<T>(planes: &mut [T], n: usize) -> Vec<Vec<&mut [T]>> {
     cols
 }
 
-/// Centred, colour-transformed, planar f32 samples (lfw §3.2), in one pass.
-fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut [f32]) {
-    fn go<T: Sample>(src: &[T], c: usize, colour: Colour, centre: f32, planes: &mut [f32]) {
+/// Centred, colour-transformed, planar f32 samples (lfw §3.2), in one
+/// pass; each view divided by its gain first (lfw §3.7; `gains` empty:
+/// none).
+fn fill_planes_f32(
+    field: &LightField,
+    colour: Colour,
+    centre: f32,
+    gains: &[u16],
+    planes: &mut [f32],
+) {
+    fn go<T: Sample>(
+        src: &[T],
+        c: usize,
+        colour: Colour,
+        centre: f32,
+        inv: &[f32],
+        img: usize,
+        planes: &mut [f32],
+    ) {
         let n = src.len() / c;
         plane_blocks(planes, n)
             .into_par_iter()
@@ -1247,30 +1269,41 @@ fn fill_planes_f32(field: &LightField, colour: Colour, centre: f32, planes: &mut
                 let base = bi * COLOUR_BLOCK;
                 let len = outs[0].len();
                 let px = src[base * c..(base + len) * c].chunks_exact(c);
+                // x * 1.0 is x: without gains the values are as before.
+                let s = |j: usize| inv.get((base + j) / img).copied().unwrap_or(1.0);
                 if let Some((m, _)) = colour::lossy_matrices(colour) {
                     for (j, p) in px.enumerate() {
-                        let (r, g, b) = (p[0].f() - centre, p[1].f() - centre, p[2].f() - centre);
+                        let s = s(j);
+                        let v = |x: T| x.f() * s - centre;
+                        let (r, g, b) = (v(p[0]), v(p[1]), v(p[2]));
                         for (i, row) in m.iter().enumerate() {
                             outs[i][j] = row[0] * r + row[1] * g + row[2] * b;
                         }
                         if c == 4 {
-                            outs[3][j] = p[3].f() - centre;
+                            outs[3][j] = v(p[3]);
                         }
                     }
                 } else {
                     for (j, p) in px.enumerate() {
+                        let s = s(j);
                         for (o, x) in outs.iter_mut().zip(p) {
-                            o[j] = x.f() - centre;
+                            o[j] = x.f() * s - centre;
                         }
                     }
                 }
             });
     }
     let c = field.channels();
+    let d = field.dims();
+    let inv: Vec<f32> = gains
+        .iter()
+        .map(|&g| crate::stream::header::GAIN_ONE / g as f32)
+        .collect();
+    let img = (d[2] * d[3]).max(1);
     match field.samples() {
-        Samples::U8(v) => go(v, c, colour, centre, planes),
-        Samples::U16(v) => go(v, c, colour, centre, planes),
-        Samples::F32(v) => go(v, c, colour, centre, planes),
+        Samples::U8(v) => go(v, c, colour, centre, &inv, img, planes),
+        Samples::U16(v) => go(v, c, colour, centre, &inv, img, planes),
+        Samples::F32(v) => go(v, c, colour, centre, &inv, img, planes),
     }
 }
 

@@ -450,6 +450,56 @@ fn disparity_of(p: &Probe) -> [i8; 2] {
     }
     best
 }
+/// Per-view gains for a field whose views differ in exposure (vignetting
+/// of a plenoptic capture, lfw §3.7): per view `(i1, i2)` (index `i1 N2 +
+/// i2`) the gain code of its mean over the brightest view's mean, or none
+/// (empty) when the gains differ from one by less than 3% or do not make
+/// neighbouring views alike: the mean absolute difference of each view
+/// and its neighbour, read `t[axis]` pixels along (the global disparity),
+/// must fall by 3% with the gains divided out (measured in the divided
+/// units, which favours no gains). Parallax alone moves the means too
+/// (blender-shop's by 6.8%) but leaves the difference as it is.
+pub fn estimate_gains(field: &LightField, t: [f64; 2]) -> Vec<u16> {
+    use crate::stream::header::GAIN_ONE;
+    let d = field.dims();
+    let img = d[2] * d[3];
+    if d[0] * d[1] < 2 || img == 0 {
+        return Vec::new();
+    }
+    let p = Probe::new(field);
+    let means: Vec<f64> =
+        p.g.par_chunks(img)
+            .map(|v| v.iter().map(|&x| x as f64).sum::<f64>() / img as f64)
+            .collect();
+    let top = means.iter().copied().fold(0.0, f64::max);
+    if !(top.is_finite() && top > 0.0) {
+        return Vec::new();
+    }
+    let one = GAIN_ONE as f64;
+    let codes: Vec<u16> = means
+        .iter()
+        .map(|&m| (m / top * one).round().clamp(1.0, one) as u16)
+        .collect();
+    if codes.iter().all(|&c| c as f64 >= 0.97 * one) {
+        return Vec::new();
+    }
+    let g =
+        p.g.par_chunks(img)
+            .zip(&codes)
+            .flat_map_iter(|(v, &c)| {
+                let s = GAIN_ONE / c as f32;
+                v.iter().map(move |&x| x * s)
+            })
+            .collect();
+    let divided = Probe { g, d };
+    let cost = |q: &Probe| -> f64 { (0..2).filter(|&a| d[a] > 1).map(|a| q.cost(a, t[a])).sum() };
+    if cost(&divided) < 0.97 * cost(&p) {
+        codes
+    } else {
+        Vec::new()
+    }
+}
+
 /// Per camera axis and block of `map`: the neighbours that predict the
 /// block best (lfw §3.6, [`Side`]), from the luma `plane` of a field of
 /// `dims`. At the first camera level every odd view is predicted from its
