@@ -51,19 +51,24 @@ fn psnr(a: &LightField, b: &LightField) -> f64 {
     lfw::metrics::compare(a, b).unwrap().psnr_rgb
 }
 
-fn opts() -> EncodeOptions {
-    EncodeOptions {
+const DIMS: [usize; 4] = [5, 5, 32, 32];
+
+/// The default stream of `lf` at 1 bpp and its header.
+fn stream(lf: &LightField) -> (Vec<u8>, Header) {
+    let opts = EncodeOptions {
         rate: Rate::Bpp(1.0),
         ..EncodeOptions::default()
-    }
+    };
+    let bytes = encode(lf, &opts).unwrap().bytes;
+    let h = Header::parse(&bytes, &Limits::default()).unwrap();
+    (bytes, h)
 }
 
 #[test]
 fn vignetted_views_get_their_gains_and_decode_through_every_door() {
-    let dims = [5, 5, 32, 32];
+    let dims = DIMS;
     let (_, dark, truth) = scenes(dims, 0.35);
-    let bytes = encode(&dark, &opts()).unwrap().bytes;
-    let h = Header::parse(&bytes, &Limits::default()).unwrap();
+    let (bytes, h) = stream(&dark);
     assert_eq!(h.view_gains.len(), 25, "a gain per view");
     assert_eq!(bytes[35], 3, "mode byte 3 (lfw §3.7)");
     // The estimate is the views' mean over the brightest's: within 3% of
@@ -117,11 +122,9 @@ fn vignetted_views_get_their_gains_and_decode_through_every_door() {
 fn the_decoder_multiplies_the_gains_back() {
     // The same stream read with its gain table stripped (what a reader that
     // ignored the table would show: the corner views too bright).
-    let dims = [5, 5, 32, 32];
-    let (_, dark, _) = scenes(dims, 0.35);
-    let bytes = encode(&dark, &opts()).unwrap().bytes;
+    let (_, dark, _) = scenes(DIMS, 0.35);
+    let (bytes, h) = stream(&dark);
     let with = Decoder::new(&bytes).unwrap().decode_field().unwrap();
-    let h = Header::parse(&bytes, &Limits::default()).unwrap();
     let mut plain = h.clone();
     plain.view_gains.clear();
     plain.version_minor = plain.embedded_minor();
@@ -139,20 +142,16 @@ fn the_decoder_multiplies_the_gains_back() {
 
 #[test]
 fn views_that_agree_get_no_gains() {
-    let dims = [5, 5, 32, 32];
-    let (lf, _, _) = scenes(dims, 0.0);
-    let bytes = encode(&lf, &opts()).unwrap().bytes;
-    let h = Header::parse(&bytes, &Limits::default()).unwrap();
+    let (lf, _, _) = scenes(DIMS, 0.0);
+    let (bytes, h) = stream(&lf);
     assert!(h.view_gains.is_empty());
     assert_eq!(bytes[35], 2);
 }
 
 #[test]
 fn bad_gain_tables_are_errors() {
-    let dims = [5, 5, 32, 32];
-    let (_, dark, _) = scenes(dims, 0.35);
-    let bytes = encode(&dark, &opts()).unwrap().bytes;
-    let h = Header::parse(&bytes, &Limits::default()).unwrap();
+    let (_, dark, _) = scenes(DIMS, 0.35);
+    let (bytes, h) = stream(&dark);
     // A gain of 0, resealed: refused.
     let mut zero = bytes.clone();
     let at = h.len - 4 - 2;
