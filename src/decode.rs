@@ -887,8 +887,8 @@ impl Decoder {
                         *x = v[o];
                     }
                 }
-                self.chain
-                    .finish_f32(s, (lo[0] + i0) * self.header.dims[1] + lo[1] + i1, &mut f);
+                let view = self.chain.view([lo[0] + i0, lo[1] + i1, 0, 0]);
+                self.chain.finish_f32(s, view, &mut f);
             }
             oo.copy_from_slice(&f[..c]);
         }

@@ -232,9 +232,9 @@ impl Header {
     }
 
     /// The minor version a version 2 header's features need (lfw §9.1): 5
-    /// with per-view gains, 4 with a disparity map (its frames range coded, read warped at the
-    /// deeper levels, sides or not), 2 in
-    /// the hybrid order with one disparity, else 0.
+    /// with per-view gains, 4 with a disparity map (its frames range coded,
+    /// read warped at the deeper levels, sides or not), 2 in the hybrid
+    /// order with one disparity, else 0.
     pub fn embedded_minor(&self) -> u16 {
         let lc = crate::transform::levels([self.dims[0], self.dims[1], 1, 1]);
         if !self.view_gains.is_empty() {

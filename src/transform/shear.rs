@@ -466,11 +466,24 @@ pub fn estimate_gains(field: &LightField, t: [f64; 2]) -> Vec<u16> {
     if d[0] * d[1] < 2 || img == 0 {
         return Vec::new();
     }
-    let p = Probe::new(field);
-    let means: Vec<f64> =
-        p.g.par_chunks(img)
-            .map(|v| v.iter().map(|&x| x as f64).sum::<f64>() / img as f64)
-            .collect();
+    // The means straight from the samples (every channel alike, as the
+    // probe's luma): most fields stop at the spread test below, before a
+    // probe of the whole field is built.
+    let c = field.channels();
+    fn sums<T: Copy + Sync>(v: &[T], per: usize, f: impl Fn(T) -> f64 + Sync) -> Vec<f64> {
+        v.par_chunks(per.max(1))
+            .map(|w| w.iter().map(|&x| f(x)).sum())
+            .collect()
+    }
+    let per = img * c;
+    let means: Vec<f64> = match field.samples() {
+        Samples::U8(v) => sums(v, per, |x| x as f64),
+        Samples::U16(v) => sums(v, per, |x| x as f64),
+        Samples::F32(v) => sums(v, per, |x| x as f64),
+    }
+    .into_iter()
+    .map(|s| s / per as f64)
+    .collect();
     let top = means.iter().copied().fold(0.0, f64::max);
     if !(top.is_finite() && top > 0.0) {
         return Vec::new();
@@ -483,6 +496,7 @@ pub fn estimate_gains(field: &LightField, t: [f64; 2]) -> Vec<u16> {
     if codes.iter().all(|&c| c as f64 >= 0.97 * one) {
         return Vec::new();
     }
+    let p = Probe::new(field);
     let g =
         p.g.par_chunks(img)
             .zip(&codes)
