@@ -1,6 +1,7 @@
 //! The default encoder against the peers' rate-distortion points in
-//! `../shared/reference/peers-<dataset>.jsonl`, at a few rates, and the
-//! BD-PSNR-YUV over the rates both cover.
+//! `../shared/reference/peers-<dataset>.jsonl` (and, for a codec that file
+//! lacks, the points the rd tool measured here in `docs/rd-<dataset>.jsonl`),
+//! at a few rates, and the BD-PSNR-YUV over the rates both cover.
 //!
 //! ```sh
 //! cargo run --release -p lfw-tools --bin vs_peers -- ../shared/data/hci-antinous [MORE ...]
@@ -85,11 +86,22 @@ fn main() -> lfw::Result<()> {
             .file_name()
             .and_then(|s| s.to_str())
             .unwrap_or(spec);
-        let peers_file = Path::new(spec)
-            .join("../../reference")
-            .join(format!("peers-{name}.jsonl"));
+        // The reference points first; a codec they lack (AV1 on the fields
+        // added later) from the points the rd tool measured here (docs/).
+        let files = [
+            Path::new(spec)
+                .join("../../reference")
+                .join(format!("peers-{name}.jsonl")),
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../docs")
+                .join(format!("rd-{name}.jsonl")),
+        ];
         let mut peers: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
-        if let Ok(text) = std::fs::read_to_string(&peers_file) {
+        for file in &files {
+            let Ok(text) = std::fs::read_to_string(file) else {
+                continue;
+            };
+            let mut found: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
             for line in text.lines() {
                 let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
                     continue;
@@ -101,10 +113,13 @@ fn main() -> lfw::Result<()> {
                 ) else {
                     continue;
                 };
-                if c.contains("zstd") || p > 90.0 {
+                if c.starts_with("lfw") || c.contains("zstd") || p > 90.0 {
                     continue;
                 }
-                peers.entry(c.to_string()).or_default().push((b, p));
+                found.entry(c.to_string()).or_default().push((b, p));
+            }
+            for (c, pts) in found {
+                peers.entry(c).or_insert(pts);
             }
         }
         for c in peers.values_mut() {

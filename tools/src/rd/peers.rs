@@ -1,5 +1,6 @@
 //! The peer codecs, run as the Debian command-line tools on the same views:
-//! JPEG 2000 and JPEG XL per view, HEVC pseudo-video, and lossless references.
+//! JPEG 2000 and JPEG XL per view, HEVC and AV1 pseudo-video, and lossless
+//! references.
 //! Commands and settings are those of /work/shared/reference/README.md.
 
 use super::common::{read_ppm, which, Point, Res, Views};
@@ -43,6 +44,9 @@ pub enum PeerKind {
     Jxl,
     /// ffmpeg + libx265, views as frames in serpentine order, 4:4:4.
     X265,
+    /// ffmpeg + libaom (cpu-used 6, constant quality), the same frame order,
+    /// 4:4:4, decoded with libdav1d: the strongest practical peer.
+    Av1,
     /// `zstd -19` on the raw RGB samples.
     Zstd,
 }
@@ -54,12 +58,14 @@ impl PeerKind {
             PeerKind::OpenJpeg => "openjpeg-per-view",
             PeerKind::Jxl => "libjxl-per-view-e7",
             PeerKind::X265 => "x265-444-medium",
+            PeerKind::Av1 => "aom-av1-444",
             PeerKind::Zstd => "zstd-19-raw",
         }
     }
 
     /// All peers, in table order.
-    pub const ALL: [PeerKind; 4] = [
+    pub const ALL: [PeerKind; 5] = [
+        PeerKind::Av1,
         PeerKind::X265,
         PeerKind::OpenJpeg,
         PeerKind::Jxl,
@@ -71,6 +77,8 @@ impl PeerKind {
         let s: &[&str] = match (self, quick) {
             (PeerKind::X265, false) => &["12", "17", "22", "27", "32", "37", "42"],
             (PeerKind::X265, true) => &["27"],
+            (PeerKind::Av1, false) => &["8", "16", "24", "32", "40", "48", "56", "63"],
+            (PeerKind::Av1, true) => &["32"],
             (PeerKind::OpenJpeg, false) => &["lossless", "12", "30", "80", "250", "800"],
             (PeerKind::OpenJpeg, true) => &["80"],
             (PeerKind::Jxl, false) => &["lossless", "1", "2", "4", "8", "16"],
@@ -89,7 +97,7 @@ pub fn detect() -> (Vec<Peer>, Vec<(PeerKind, String)>) {
         let needed: &[&str] = match kind {
             PeerKind::OpenJpeg => &["opj_compress", "opj_decompress"],
             PeerKind::Jxl => &["cjxl", "djxl"],
-            PeerKind::X265 => &["ffmpeg"],
+            PeerKind::X265 | PeerKind::Av1 => &["ffmpeg"],
             PeerKind::Zstd => &["zstd"],
         };
         if let Some(missing) = needed.iter().find(|p| which(p).is_none()) {
@@ -146,6 +154,29 @@ fn version_of(kind: PeerKind) -> Res<String> {
                 x265_version().unwrap_or_else(|| "(unknown)".into())
             )
         }
+        PeerKind::Av1 => {
+            let enc = text(Command::new("ffmpeg").args(["-hide_banner", "-encoders"]));
+            let dec = text(Command::new("ffmpeg").args(["-hide_banner", "-decoders"]));
+            if !enc.contains("libaom-av1") || !dec.contains("libdav1d") {
+                return Err("ffmpeg has no libaom-av1 encoder or no libdav1d decoder".into());
+            }
+            let v = text(Command::new("ffmpeg").arg("-version"));
+            let libs = |name: &str| {
+                v.lines()
+                    .find(|l| l.contains("configuration:"))
+                    .is_some_and(|l| l.contains(name))
+            };
+            let first = v.lines().next().unwrap_or("ffmpeg").trim();
+            let first = first.split(" Copyright").next().unwrap_or(first);
+            format!(
+                "{first}, libaom-av1 (cpu-used 6), libdav1d{}",
+                if libs("--enable-libaom") {
+                    ""
+                } else {
+                    " (configuration unknown)"
+                }
+            )
+        }
         PeerKind::Zstd => text(Command::new("zstd").arg("--version"))
             .trim()
             .trim_matches('*')
@@ -187,6 +218,7 @@ pub fn run_peer(kind: PeerKind, views: &Views, tmp: &Path, quick: bool) -> Res<V
             PeerKind::OpenJpeg => openjpeg(views, tmp, &s)?,
             PeerKind::Jxl => jxl(views, tmp, &s)?,
             PeerKind::X265 => x265(views, tmp, &s)?,
+            PeerKind::Av1 => av1(views, tmp, &s)?,
             PeerKind::Zstd => zstd(views, tmp)?,
         };
         eprintln!(
@@ -204,6 +236,7 @@ fn setting_label(kind: PeerKind, s: &str) -> String {
         (PeerKind::OpenJpeg, r) => format!("r={r}"),
         (PeerKind::Jxl, d) => format!("d={d}"),
         (PeerKind::X265, q) => format!("qp={q}"),
+        (PeerKind::Av1, q) => format!("crf={q},cpu-used=6"),
         (PeerKind::Zstd, _) => "lossless".into(),
     }
 }
@@ -306,6 +339,62 @@ fn jxl(views: &Views, tmp: &Path, s: &str) -> Res<Point> {
 }
 
 fn x265(views: &Views, tmp: &Path, qp: &str) -> Res<Point> {
+    let params = format!("qp={qp}:log-level=error");
+    pseudo_video(
+        views,
+        tmp,
+        PeerKind::X265,
+        qp,
+        &[
+            "-c:v",
+            "libx265",
+            "-preset",
+            "medium",
+            "-x265-params",
+            &params,
+            "-f",
+            "hevc",
+        ],
+        &[],
+    )
+}
+
+fn av1(views: &Views, tmp: &Path, crf: &str) -> Res<Point> {
+    pseudo_video(
+        views,
+        tmp,
+        PeerKind::Av1,
+        crf,
+        &[
+            "-c:v",
+            "libaom-av1",
+            "-cpu-used",
+            "6",
+            "-row-mt",
+            "1",
+            "-tiles",
+            "2x2",
+            "-crf",
+            crf,
+            "-b:v",
+            "0",
+            "-f",
+            "obu",
+        ],
+        &["-c:v", "libdav1d"],
+    )
+}
+
+/// The views as frames of one video in serpentine order, 4:4:4, encoded
+/// with `codec_args` and decoded by ffmpeg (`decoder_args` before `-i`).
+fn pseudo_video(
+    views: &Views,
+    tmp: &Path,
+    kind: PeerKind,
+    s: &str,
+    codec_args: &[&str],
+    decoder_args: &[&str],
+) -> Res<Point> {
     let vl = views.view_len();
     let order = views.serpentine();
     let raw = tmp.join("frames.rgb");
@@ -316,7 +405,7 @@ fn x265(views: &Views, tmp: &Path, qp: &str) -> Res<Point> {
     std::fs::write(&raw, &frames).map_err(|e| format!("{}: {e}", raw.display()))?;
     drop(frames);
     let size = format!("{}x{}", views.w, views.h);
-    let hevc = tmp.join("video.hevc");
+    let video = tmp.join("video.bin");
     let t = Instant::now();
     run(Command::new("ffmpeg")
         .args(["-y", "-hide_banner", "-loglevel", "error"])
@@ -332,30 +421,26 @@ fn x265(views: &Views, tmp: &Path, qp: &str) -> Res<Point> {
             "-i",
         ])
         .arg(&raw)
-        .args([
-            "-pix_fmt", "yuv444p", "-c:v", "libx265", "-preset", "medium",
-        ])
-        .args([
-            "-x265-params",
-            &format!("qp={qp}:log-level=error"),
-            "-f",
-            "hevc",
-        ])
-        .arg(&hevc))?;
+        .args(["-pix_fmt", "yuv444p"])
+        .args(codec_args)
+        .arg(&video))?;
     let enc_s = t.elapsed().as_secs_f64();
-    let bytes = file_len(&hevc)?;
+    let bytes = file_len(&video)?;
     let out = tmp.join("decoded.rgb");
     let t = Instant::now();
     run(Command::new("ffmpeg")
-        .args(["-y", "-hide_banner", "-loglevel", "error", "-i"])
-        .arg(&hevc)
+        .args(["-y", "-hide_banner", "-loglevel", "error"])
+        .args(decoder_args)
+        .arg("-i")
+        .arg(&video)
         .args(["-f", "rawvideo", "-pix_fmt", "rgb24"])
         .arg(&out))?;
     let dec_s = t.elapsed().as_secs_f64();
     let dec = std::fs::read(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     if dec.len() != views.rgb.len() {
         return Err(format!(
-            "x265: decoded {} bytes, expected {}",
+            "{}: decoded {} bytes, expected {}",
+            kind.codec(),
             dec.len(),
             views.rgb.len()
         ));
@@ -365,13 +450,13 @@ fn x265(views: &Views, tmp: &Path, qp: &str) -> Res<Point> {
     for (f, &i) in order.iter().enumerate() {
         decoded[i * vl..(i + 1) * vl].copy_from_slice(&dec[f * vl..(f + 1) * vl]);
     }
-    for f in [&raw, &hevc, &out] {
+    for f in [&raw, &video, &out] {
         let _ = std::fs::remove_file(f);
     }
     Point::measure(
         views,
-        PeerKind::X265.codec(),
-        &format!("qp={qp}"),
+        kind.codec(),
+        &setting_label(kind, s),
         bytes,
         &decoded,
         enc_s,
