@@ -1146,7 +1146,7 @@ impl Decoder {
             n * c,
             T::default(),
         )?;
-        let mut clock = std::time::Instant::now();
+        let mut clock;
         if self.lossless {
             let planes = match self.header.disparity() {
                 None => self.planes(|w| w as i32, transform::inverse_i32)?,
@@ -1155,6 +1155,8 @@ impl Decoder {
                     |p, dims, w| transform::inverse_i32_compensated(p, dims, w, &d),
                 )?,
             };
+            // The planes time their own phases.
+            clock = std::time::Instant::now();
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];
                 let (lo, len) = (b * 4096, o.len() / c);
@@ -1183,6 +1185,7 @@ impl Decoder {
                     transform::inverse_f32_compensated(p, dims, w, &d)
                 })?,
             };
+            clock = std::time::Instant::now();
             let img = (self.header.dims[2] * self.header.dims[3]).max(1);
             out.par_chunks_mut(c * 4096).enumerate().for_each(|(b, o)| {
                 let mut f = [0f32; 4];

@@ -77,7 +77,7 @@ fn segments(n: usize, side: usize) -> Vec<(usize, usize, usize)> {
 
 /// Band level of position `x` on an axis of length `n` (0 for band 0,
 /// the last low coefficient; else the level `j` of `[G_j, G_{j-1})`).
-fn band_level(n: usize, x: usize) -> usize {
+pub(crate) fn band_level(n: usize, x: usize) -> usize {
     if x == 0 {
         return 0;
     }
@@ -186,7 +186,8 @@ pub fn scatter<T: Copy>(plane: &mut [T], dims: [usize; 4], b: &BlockDesc, vals: 
 }
 
 // Flags per coefficient.
-const SIG: u8 = 1;
+/// Flag bit: the coefficient is significant.
+pub(crate) const SIG: u8 = 1;
 const VISITED: u8 = 2;
 const REFINED: u8 = 4;
 const NEG: u8 = 8;
@@ -267,6 +268,21 @@ impl BlockState {
             flags: vec![0; n],
             plane: vec![0; n],
             nb: vec![NB_BIAS; n],
+        }
+    }
+
+    /// This state emptied for a block of `ext`, its buffers kept: a fresh
+    /// allocation per block costs page faults and zeroing on every block.
+    pub fn reset(&mut self, ext: [usize; 4]) {
+        let n = ext.iter().product();
+        self.ext = ext;
+        for (v, fill) in [(&mut self.mag, 0), (&mut self.nb, NB_BIAS)] {
+            v.clear();
+            v.resize(n, fill);
+        }
+        for v in [&mut self.flags, &mut self.plane] {
+            v.clear();
+            v.resize(n, 0);
         }
     }
 
@@ -389,6 +405,21 @@ pub(crate) fn code_block<I: BitIo, O: Observer>(
             for i0 in 0..ext[0] {
                 for i1 in 0..ext[1] {
                     for i2 in 0..ext[2] {
+                        // A row with no insignificant coefficient beside a
+                        // significant one has nothing to code: only a
+                        // decision in this row could make one (the rows
+                        // before it are done), so it is skipped whole.
+                        let row = i..i + ext[3];
+                        let any = state.flags[row.clone()]
+                            .iter()
+                            .zip(&state.nb[row])
+                            .fold(0u32, |a, (&f, &w)| {
+                                a | (w & NB_ANY & u32::from(f & SIG).wrapping_sub(1))
+                            });
+                        if any == 0 {
+                            i += ext[3];
+                            continue;
+                        }
                         for i3 in 0..ext[3] {
                             let w = state.nb[i];
                             if state.flags[i] & SIG == 0 && w & NB_ANY != 0 {
@@ -411,19 +442,35 @@ pub(crate) fn code_block<I: BitIo, O: Observer>(
             if pass >= max_passes {
                 return;
             }
-            for i in 0..state.flags.len() {
-                let fl = state.flags[i];
-                if fl & SIG != 0 && fl & VISITED == 0 {
-                    let c = if fl & REFINED != 0 {
-                        2
-                    } else {
-                        usize::from(state.nb[i] & NB_ANY != 0)
-                    };
-                    let b = io.bit(&mut m.refine[c], bit_of(i, p));
-                    state.mag[i] = state.mag[i] << 1 | u32::from(b);
-                    state.plane[i] = p as u8;
-                    state.flags[i] = fl | REFINED;
-                    obs.refined(i, p);
+            // Refinement touches only the significant coefficients: the
+            // flags are read eight at a time (SIG is bit 0 of each byte,
+            // VISITED bit 1) and a word with none to refine is skipped.
+            const LOW: u64 = 0x0101_0101_0101_0101;
+            let n = state.flags.len();
+            for c in (0..n).step_by(8) {
+                let end = (c + 8).min(n);
+                if end == c + 8 {
+                    let mut x = [0u8; 8];
+                    x.copy_from_slice(&state.flags[c..end]);
+                    let x = u64::from_le_bytes(x);
+                    if x & !(x >> 1) & LOW == 0 {
+                        continue;
+                    }
+                }
+                for i in c..end {
+                    let fl = state.flags[i];
+                    if fl & SIG != 0 && fl & VISITED == 0 {
+                        let c = if fl & REFINED != 0 {
+                            2
+                        } else {
+                            usize::from(state.nb[i] & NB_ANY != 0)
+                        };
+                        let b = io.bit(&mut m.refine[c], bit_of(i, p));
+                        state.mag[i] = state.mag[i] << 1 | u32::from(b);
+                        state.plane[i] = p as u8;
+                        state.flags[i] = fl | REFINED;
+                        obs.refined(i, p);
+                    }
                 }
             }
             obs.pass_end(io);
@@ -437,14 +484,25 @@ pub(crate) fn code_block<I: BitIo, O: Observer>(
         for i0 in 0..ext[0] {
             for i1 in 0..ext[1] {
                 for i2 in 0..ext[2] {
+                    // A row whose coefficients are all significant or
+                    // visited has nothing left to code.
+                    if state.flags[i..i + ext[3]]
+                        .iter()
+                        .all(|&f| f & (SIG | VISITED) != 0)
+                    {
+                        i += ext[3];
+                        continue;
+                    }
                     let mut i3 = 0;
                     while i3 < ext[3] {
                         // Run mode over four coefficients along d2.
                         if i3 % 4 == 0 && i3 + 4 <= ext[3] {
-                            let quiet = (0..4).all(|r| {
-                                state.flags[i + r] & (SIG | VISITED) == 0
-                                    && state.nb[i + r] & NB_ANY == 0
-                            });
+                            let mut f4 = [0u8; 4];
+                            f4.copy_from_slice(&state.flags[i..i + 4]);
+                            let nb4 = &state.nb[i..i + 4];
+                            // SIG and VISITED are the low two bits of each flag byte.
+                            let quiet = u32::from_le_bytes(f4) & 0x0303_0303 == 0
+                                && (nb4[0] | nb4[1] | nb4[2] | nb4[3]) & NB_ANY == 0;
                             if quiet {
                                 let first = (0..4).find(|&r| bit_of(i + r, p));
                                 let any = io.bit(&mut m.run, first.is_some());

@@ -1012,13 +1012,14 @@ fn u32_at(b: &[u8], o: usize) -> u32 {
         .map_or(0, |s| u32::from_le_bytes([s[0], s[1], s[2], s[3]]))
 }
 
-/// Decodes every usable block of `index` and places `value(block, state,
-/// j)` of each of its coefficients in planes of the transform domain.
-fn decode_planes<T: Copy + Default + Send>(
+/// Decodes every usable block of `index` and places `values(block,
+/// state)` (the block's coefficients in its own order) in planes of the
+/// transform domain.
+fn decode_planes<T: Copy + Default + Send + Sync>(
     bytes: &[u8],
     header: &Header,
     index: &Index,
-    value: impl Fn(&BlockDesc, &BlockState, usize) -> T + Sync,
+    values: impl Fn(&BlockDesc, &BlockState) -> Vec<T> + Sync,
 ) -> Result<Vec<T>> {
     let dims = header.dims;
     let n: usize = dims.iter().product();
@@ -1030,14 +1031,46 @@ fn decode_planes<T: Copy + Default + Send>(
         .filter(|(_, r)| r.passes > 0)
         .map(|(b, r)| {
             let d = &index.descs[b];
-            let st = decode_state(bytes, d, r);
-            (b, (0..d.len()).map(|j| value(d, &st, j)).collect())
+            (b, with_state(bytes, d, r, |st| values(d, st)))
         })
         .collect();
-    for (b, vals) in decoded {
-        let d = &index.descs[b];
-        let ch = d.ch as usize;
-        blocks::scatter(&mut planes[ch * n..(ch + 1) * n], dims, d, &vals);
+    // Scattered side by side, one slab of the first axis per task: every
+    // block writes its rows of each slab it meets, and no two tasks share
+    // a slab.
+    let slab = n / dims[0].max(1);
+    let mut by_slab: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * header.channels];
+    for (k, (b, _)) in decoded.iter().enumerate() {
+        let d = &index.descs[*b];
+        for x0 in d.lo[0]..d.lo[0] + d.ext[0] {
+            by_slab[d.ch as usize * dims[0] + x0 as usize].push(k);
+        }
+    }
+    if slab > 0 {
+        planes
+            .par_chunks_mut(slab)
+            .zip(by_slab.par_iter())
+            .enumerate()
+            .for_each(|(s, (out, list))| {
+                let x0 = s % dims[0];
+                for &k in list {
+                    let (b, vals) = &decoded[k];
+                    let d = &index.descs[*b];
+                    let e = d.ext.map(|v| v as usize);
+                    let row = e[1] * e[2] * e[3];
+                    let i0 = x0 - d.lo[0] as usize;
+                    let part = &vals[i0 * row..(i0 + 1) * row];
+                    blocks::scatter(
+                        out,
+                        [1, dims[1], dims[2], dims[3]],
+                        &BlockDesc {
+                            lo: [0, d.lo[1], d.lo[2], d.lo[3]],
+                            ext: [1, d.ext[1], d.ext[2], d.ext[3]],
+                            ..*d
+                        },
+                        part,
+                    );
+                }
+            });
     }
     Ok(planes)
 }
@@ -1052,22 +1085,68 @@ struct Dequant {
 }
 
 impl Dequant {
-    fn f32(&self, d: &BlockDesc, st: &BlockState, j: usize) -> f32 {
+    /// Coefficient `j` of a block whose subband weight there is `w`.
+    #[inline(always)]
+    fn f32_at(&self, d: &BlockDesc, st: &BlockState, j: usize, w: f64) -> f32 {
         if !st.significant(j) {
             return 0.0;
         }
         let step = self.steps[d.ch as usize];
         let v = (st.mag[j] as f64 + self.offset) * step * (1u64 << st.plane[j]) as f64;
-        let w = match &self.weight {
-            Some(w) => w.at(pos_in(d, j)) as f64,
-            None => 1.0,
-        };
         let v = (v / w) as f32;
         if st.negative(j) {
             -v
         } else {
             v
         }
+    }
+
+    /// The coefficients of block `d`, in its order. A weight depends on
+    /// the band level of each axis alone (`quant::PositionWeights`), so
+    /// it is looked up once per run of one level along each row.
+    fn block_f32(&self, dims: [usize; 4], d: &BlockDesc, st: &BlockState) -> Vec<f32> {
+        let e = d.ext.map(|v| v as usize);
+        let lo = d.lo.map(|v| v as usize);
+        // Runs of one band level along the last axis, within the block.
+        let mut runs: Vec<(usize, usize)> = Vec::new();
+        for i3 in 0..e[3] {
+            let l = blocks::band_level(dims[3], lo[3] + i3);
+            match runs.last_mut() {
+                Some(r) if i3 > 0 && blocks::band_level(dims[3], lo[3] + i3 - 1) == l => {
+                    r.1 = i3 + 1
+                }
+                _ => runs.push((i3, i3 + 1)),
+            }
+        }
+        // Zeros, then the significant coefficients (most are not).
+        let mut out = vec![0f32; d.len()];
+        let mut row = 0;
+        for i0 in 0..e[0] {
+            for i1 in 0..e[1] {
+                for i2 in 0..e[2] {
+                    for &(a, b) in &runs {
+                        let (ja, jb) = (row + a, row + b);
+                        if st.flags[ja..jb].iter().all(|&f| f & blocks::SIG == 0) {
+                            continue;
+                        }
+                        let w = match &self.weight {
+                            Some(w) => w.at([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + a]) as f64,
+                            None => 1.0,
+                        };
+                        for (j, o) in out[ja..jb].iter_mut().enumerate() {
+                            *o = self.f32_at(d, st, ja + j, w);
+                        }
+                    }
+                    row += e[3];
+                }
+            }
+        }
+        out
+    }
+
+    /// The coefficients of a lossless block, in its order.
+    fn block_i32(&self, d: &BlockDesc, st: &BlockState) -> Vec<i32> {
+        (0..d.len()).map(|j| self.i32(st, j)).collect()
     }
 
     fn i32(&self, st: &BlockState, j: usize) -> i32 {
@@ -1105,14 +1184,16 @@ fn dequant(header: &Header) -> Result<Dequant> {
 /// weights.
 pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
     let dq = dequant(header)?;
-    decode_planes(bytes, header, index, |d, st, j| dq.f32(d, st, j))
+    decode_planes(bytes, header, index, |d, st| {
+        dq.block_f32(header.dims, d, st)
+    })
 }
 
 /// [`decode_planes_f32`] for lossless streams: exact integers where every
 /// pass is present, the approximation of lfw §9.4 elsewhere.
 pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
     let dq = dequant(header)?;
-    decode_planes(bytes, header, index, |_, st, j| dq.i32(st, j))
+    decode_planes(bytes, header, index, |d, st| dq.block_i32(d, st))
 }
 
 /// Decoded values of one code-block.
@@ -1236,12 +1317,13 @@ impl BlockReader {
                     Vals::F32(Vec::new())
                 };
             }
-            let st = decode_state(self.bytes(), d, r);
-            if lossless {
-                Vals::I32((0..d.len()).map(|j| self.dq.i32(&st, j)).collect())
-            } else {
-                Vals::F32((0..d.len()).map(|j| self.dq.f32(d, &st, j)).collect())
-            }
+            with_state(self.bytes(), d, r, |st| {
+                if lossless {
+                    Vals::I32(self.dq.block_i32(d, st))
+                } else {
+                    Vals::F32(self.dq.block_f32(self.header.dims, d, st))
+                }
+            })
         })
     }
 
@@ -1313,17 +1395,37 @@ impl BlockValue for i32 {
     }
 }
 
-/// Decodes one block's usable passes.
-fn decode_state(bytes: &[u8], d: &BlockDesc, r: &BlockRead) -> BlockState {
-    let mut code = Vec::with_capacity(r.parts.iter().map(|p| p.1 as usize).sum());
-    for &(o, l) in &r.parts {
-        if let Some(s) = bytes.get(o as usize..o as usize + l as usize) {
-            code.extend_from_slice(s);
-        }
+/// Decodes one block's usable passes into this thread's block state and
+/// hands it to `f` (the state's buffers are kept for the thread's next
+/// block).
+fn with_state<R>(
+    bytes: &[u8],
+    d: &BlockDesc,
+    r: &BlockRead,
+    f: impl FnOnce(&BlockState) -> R,
+) -> R {
+    thread_local! {
+        static STATE: std::cell::RefCell<Option<(Vec<u8>, BlockState)>> =
+            const { std::cell::RefCell::new(None) };
     }
-    let mut st = BlockState::new(d.ext.map(|v| v as usize));
-    blocks::decode_block(&code, r.planes, r.passes, &mut st);
-    st
+    STATE.with(|cell| {
+        // A nested call (none today) would find the state taken: it gets its own.
+        let (mut code, mut st) = cell
+            .borrow_mut()
+            .take()
+            .unwrap_or_else(|| (Vec::new(), BlockState::new([0; 4])));
+        code.clear();
+        for &(o, l) in &r.parts {
+            if let Some(s) = bytes.get(o as usize..o as usize + l as usize) {
+                code.extend_from_slice(s);
+            }
+        }
+        st.reset(d.ext.map(|v| v as usize));
+        blocks::decode_block(&code, r.planes, r.passes, &mut st);
+        let out = f(&st);
+        *cell.borrow_mut() = Some((code, st));
+        out
+    })
 }
 
 /// A zeroed vector, or an error instead of an abort when memory is short.
