@@ -8,7 +8,8 @@
 //! For each dataset (a folder of `view_RR_CC.png`) it runs lfw at a sweep of
 //! settings through the library API and, when installed, the peers on the
 //! same views in the same run: JPEG 2000 per view (`opj_compress -r R`),
-//! JPEG XL per view (`cjxl -d D -e 7`), HEVC pseudo-video (ffmpeg + libx265,
+//! JPEG XL per view (`cjxl -d D -e 7`), AV1 pseudo-video (ffmpeg + libaom-av1,
+//! cpu-used 6, crf 8..63, decoded by libdav1d), HEVC pseudo-video (ffmpeg + libx265,
 //! 4:4:4, views in serpentine order, fixed QP) and the lossless references
 //! (`zstd -19` on the raw samples, `cjxl -d 0`, `opj_compress` lossless).
 //! Metrics follow /work/shared/reference/README.md (one MSE over all views,
@@ -278,7 +279,7 @@ fn real_main() -> Res<()> {
         let mut md = String::new();
         let _ = writeln!(
             md,
-            "# Rate-distortion: lfw against JPEG 2000, JPEG XL, HEVC pseudo-video and JPEG Pleno\n"
+            "# Rate-distortion: lfw against JPEG 2000, JPEG XL, HEVC and AV1 pseudo-video and JPEG Pleno\n"
         );
         let _ = writeln!(
             md,
