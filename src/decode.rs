@@ -1533,11 +1533,7 @@ impl Chain {
             scale,
             cum,
             split,
-            gains: header
-                .view_gains
-                .iter()
-                .map(|&g| g as f32 / crate::stream::header::GAIN_ONE)
-                .collect(),
+            gains: header.gains(),
         }
     }
 

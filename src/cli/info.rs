@@ -325,14 +325,9 @@ fn print_header(h: &Header) -> Result<()> {
         }
     }
     if !h.view_gains.is_empty() {
-        let g: Vec<f32> = h
-            .view_gains
-            .iter()
-            .map(|&v| v as f32 / lfw::stream::header::GAIN_ONE)
-            .collect();
         outln!(
             "gains     per view {} (vignetting divided out, lfw §3.7)",
-            util::span(&g)
+            util::span(&h.gains())
         )?;
     }
     Ok(())

@@ -1108,14 +1108,12 @@ impl Dequant {
         let e = d.ext.map(|v| v as usize);
         let lo = d.lo.map(|v| v as usize);
         // Runs of one band level along the last axis, within the block.
-        let mut runs: Vec<(usize, usize)> = Vec::new();
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
         for i3 in 0..e[3] {
             let l = blocks::band_level(dims[3], lo[3] + i3);
             match runs.last_mut() {
-                Some(r) if i3 > 0 && blocks::band_level(dims[3], lo[3] + i3 - 1) == l => {
-                    r.1 = i3 + 1
-                }
-                _ => runs.push((i3, i3 + 1)),
+                Some(r) if r.2 == l => r.1 = i3 + 1,
+                _ => runs.push((i3, i3 + 1, l)),
             }
         }
         // Zeros, then the significant coefficients (most are not).
@@ -1124,7 +1122,7 @@ impl Dequant {
         for i0 in 0..e[0] {
             for i1 in 0..e[1] {
                 for i2 in 0..e[2] {
-                    for &(a, b) in &runs {
+                    for &(a, b, _) in &runs {
                         let (ja, jb) = (row + a, row + b);
                         if st.flags[ja..jb].iter().all(|&f| f & blocks::SIG == 0) {
                             continue;

@@ -231,6 +231,15 @@ impl Header {
         }
     }
 
+    /// The per-view gains of lfw §3.7 as factors (`g / GAIN_ONE`), in the
+    /// order of [`Header::view_gains`]; empty when the stream has none.
+    pub fn gains(&self) -> Vec<f32> {
+        self.view_gains
+            .iter()
+            .map(|&g| g as f32 / GAIN_ONE)
+            .collect()
+    }
+
     /// The minor version a version 2 header's features need (lfw §9.1): 5
     /// with per-view gains, 4 with a disparity map (its frames range coded,
     /// read warped at the deeper levels, sides or not), 2 in the hybrid

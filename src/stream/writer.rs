@@ -430,7 +430,7 @@ fn encode_aligned(
         return Ok(Encoded { bytes, stats });
     }
     let mut planes = vec![0f32; n * c];
-    fill_planes_f32(field, colour, centre, &header.view_gains, &mut planes);
+    fill_planes_f32(field, colour, centre, &header.gains(), &mut planes);
     phase("colour", &mut clock);
     let peak = ty.peak();
     let unit = (peak / 255.0) as f32;
@@ -1249,7 +1249,7 @@ fn fill_planes_f32(
     field: &LightField,
     colour: Colour,
     centre: f32,
-    gains: &[u16],
+    gains: &[f32],
     planes: &mut [f32],
 ) {
     fn go<T: Sample>(
@@ -1295,10 +1295,7 @@ fn fill_planes_f32(
     }
     let c = field.channels();
     let d = field.dims();
-    let inv: Vec<f32> = gains
-        .iter()
-        .map(|&g| crate::stream::header::GAIN_ONE / g as f32)
-        .collect();
+    let inv: Vec<f32> = gains.iter().map(|&g| 1.0 / g).collect();
     let img = (d[2] * d[3]).max(1);
     match field.samples() {
         Samples::U8(v) => go(v, c, colour, centre, &inv, img, planes),

@@ -450,6 +450,7 @@ fn disparity_of(p: &Probe) -> [i8; 2] {
     }
     best
 }
+
 /// Per-view gains for a field whose views differ in exposure (vignetting
 /// of a plenoptic capture, lfw §3.7): per view `(i1, i2)` (index `i1 N2 +
 /// i2`) the gain code of its mean over the brightest view's mean, or none
