@@ -363,20 +363,12 @@ impl Plan {
         ]
     }
 
-    /// The pinhole row loop in fixed point: the pixels whose rays can hit
-    /// form one interval of `j` (every index is affine in `j`); outside it
-    /// the background is written, inside each index advances by an integer
-    /// add and is checked by one unsigned compare. None when the row's
-    /// numbers are too large for 32.32 fixed point (the f64 loop handles it).
+    /// Where the pinhole row loop in fixed point starts: the pixels whose
+    /// rays can hit form one interval of `j` (every index is affine in `j`).
+    /// None when the row's numbers are too large for 32.32 fixed point (the
+    /// f64 loop handles it).
     #[inline(always)]
-    fn row_fixed<F: Fetch, O: Out, const CH: usize, const SP: usize>(
-        &self,
-        f: &F,
-        base: &[f64; 4],
-        bg: &[O; CH],
-        row: &mut [O],
-    ) -> Option<u64> {
-        let w = row.len() / CH;
+    fn fixed(&self, base: &[f64; 4], w: usize) -> Option<Fixed> {
         let (mut lo, mut hi) = (0.0f64, w as f64);
         for ((&c, &b), &n) in base.iter().zip(&self.b).zip(&self.n) {
             let a = c + 0.5;
@@ -416,6 +408,21 @@ impl Plan {
             fx[k] = (v * FIX_ONE) as i64;
             st[k] = (self.b[k] * FIX_ONE) as i64;
         }
+        Some(Fixed { j0, j1, fx, st })
+    }
+
+    /// The fixed-point row loop: outside `j0..j1` the background is
+    /// written, inside each index advances by an integer add and is checked
+    /// by one unsigned compare.
+    #[inline(always)]
+    fn row_fixed<F: Fetch, O: Out, const CH: usize, const SP: usize>(
+        &self,
+        f: &F,
+        start: &Fixed,
+        bg: &[O; CH],
+        row: &mut [O],
+    ) -> u64 {
+        let Fixed { j0, j1, mut fx, st } = *start;
         let (head, rest) = row.split_at_mut(j0 * CH);
         let (mid, tail) = rest.split_at_mut((j1.max(j0) - j0) * CH);
         for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
@@ -425,6 +432,34 @@ impl Plan {
         let top = self.last.map(|l| (l as i64) << FIX_BITS);
         let (p, q) = (SP, SP + 1);
         let mut hits = 0u64;
+        if self.aa == Aa::None {
+            // Two passes over runs of pixels: the index arithmetic first,
+            // then the reads, so that many reads are in flight at once.
+            let mut idxs = [[0usize; 4]; RUN];
+            let mut inside = [false; RUN];
+            for run in mid.chunks_mut(RUN * CH) {
+                let m = run.len() / CH;
+                for t in 0..m {
+                    let mut ok = true;
+                    for k in 0..4 {
+                        let i = (fx[k] + FIX_HALF) >> FIX_BITS;
+                        ok &= (i as u64) < n[k];
+                        idxs[t][k] = i as usize;
+                        fx[k] += st[k];
+                    }
+                    inside[t] = ok;
+                }
+                for (t, px) in run.chunks_exact_mut(CH).enumerate() {
+                    if inside[t] {
+                        px.copy_from_slice(&O::nearest::<F, CH>(f, idxs[t]));
+                        hits += 1;
+                    } else {
+                        px.copy_from_slice(bg);
+                    }
+                }
+            }
+            return hits;
+        }
         for px in mid.chunks_exact_mut(CH) {
             let mut idx = [0usize; 4];
             let mut inside = true;
@@ -468,7 +503,31 @@ impl Plan {
                 fx[k] += st[k];
             }
         }
-        Some(hits)
+        hits
+    }
+
+    /// `row_fixed` with the sparse pair as a constant, which keeps the index
+    /// arrays in registers.
+    #[inline(always)]
+    fn row_fixed_by_pair<F: Fetch, O: Out, const CH: usize>(
+        &self,
+        f: &F,
+        start: &Fixed,
+        bg: &[O; CH],
+        row: &mut [O],
+    ) -> u64 {
+        if self.sparse[0] == 0 {
+            self.row_fixed::<F, O, CH, 0>(f, start, bg, row)
+        } else {
+            self.row_fixed::<F, O, CH, 2>(f, start, bg, row)
+        }
+    }
+
+    /// The rays of pixel row `i` in sample-index units at `j = 0`.
+    #[inline(always)]
+    fn base(&self, i: usize) -> [f64; 4] {
+        let fi = i as f64;
+        std::array::from_fn(|k| self.c[k] + fi * self.a[k])
     }
 
     /// Renders row `i`; returns the number of pixels that hit.
@@ -479,26 +538,14 @@ impl Plan {
         bg: &[O; CH],
         row: &mut [O],
     ) -> u64 {
-        let fi = i as f64;
-        let base = [
-            self.c[0] + fi * self.a[0],
-            self.c[1] + fi * self.a[1],
-            self.c[2] + fi * self.a[2],
-            self.c[3] + fi * self.a[3],
-        ];
+        let base = self.base(i);
+        let w = row.len() / CH;
         if self.taps.is_empty() {
-            // The sparse pair as a constant keeps the index arrays in registers.
-            let fast = if self.sparse[0] == 0 {
-                self.row_fixed::<F, O, CH, 0>(f, &base, bg, row)
-            } else {
-                self.row_fixed::<F, O, CH, 2>(f, &base, bg, row)
-            };
-            if let Some(h) = fast {
-                return h;
+            if let Some(start) = self.fixed(&base, w) {
+                return self.row_fixed_by_pair::<F, O, CH>(f, &start, bg, row);
             }
         }
         let mut hits = 0u64;
-        let w = row.len() / CH;
         let pixels = row.chunks_exact_mut(CH).enumerate();
         match (self.taps.is_empty(), self.aa) {
             (true, Aa::None) => {
@@ -617,10 +664,40 @@ struct Quad {
     w: [u64; 2],
 }
 
+/// Where a fixed-point row starts: pixels `j0..j1` may hit, each index
+/// `k` is `fx[k]` at `j0` and advances by `st[k]` per pixel (32.32).
+#[derive(Clone, Copy)]
+struct Fixed {
+    j0: usize,
+    j1: usize,
+    fx: [i64; 4],
+    st: [i64; 4],
+}
+
+impl Fixed {
+    /// Equal for two rows whose nearest-sample indices are equal at every
+    /// pixel: the same interval, and per axis the same start where the
+    /// index moves along the row or the same index where it does not.
+    fn nearest_key(&self) -> [i64; 6] {
+        let mut key = [self.j0 as i64, self.j1 as i64, 0, 0, 0, 0];
+        for k in 0..4 {
+            key[2 + k] = if self.st[k] == 0 {
+                (self.fx[k] + FIX_HALF) >> FIX_BITS
+            } else {
+                self.fx[k]
+            };
+        }
+        key
+    }
+}
+
 /// Fixed-point index arithmetic of the fast row loop: 32 fractional bits.
 const FIX_BITS: u32 = 32;
 const FIX_ONE: f64 = (1u64 << FIX_BITS) as f64;
 const FIX_HALF: i64 = 1 << (FIX_BITS - 1);
+
+/// Pixels per run of the nearest row loop's two passes.
+const RUN: usize = 64;
 
 /// Bits of the fixed-point weights of the u8 fast path: 255 * 4096^2 fits in u32.
 const WBITS: u32 = 12;
@@ -916,8 +993,43 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
     for (b, &v) in bg.iter_mut().zip(&frame.background) {
         *b = O::from_f32(v);
     }
-    out.par_chunks_mut(frame.width * CH)
+    let row_len = frame.width * CH;
+    if !(plan.taps.is_empty() && plan.aa == Aa::None) {
+        return out
+            .par_chunks_mut(row_len)
+            .enumerate()
+            .map(|(i, row)| plan.row::<F, O, CH>(f, i, &bg, row))
+            .sum();
+    }
+    // Nearest pinhole rows often repeat (the frame samples an axis more
+    // finely than the field does): a row whose indices equal the previous
+    // row's at every pixel is a copy of it.
+    out.par_chunks_mut(BAND * row_len)
         .enumerate()
-        .map(|(i, row)| plan.row::<F, O, CH>(f, i, &bg, row))
+        .map(|(b, band)| {
+            let mut hits = 0;
+            let mut prev: Option<([i64; 6], u64)> = None;
+            for r in 0..band.len() / row_len {
+                let base = plan.base(b * BAND + r);
+                let start = plan.fixed(&base, frame.width);
+                let key = start.map(|s| s.nearest_key());
+                let (done, row) = band.split_at_mut(r * row_len);
+                let row = &mut row[..row_len];
+                let h = match (prev, start) {
+                    (Some((k, h)), Some(_)) if Some(k) == key => {
+                        row.copy_from_slice(&done[(r - 1) * row_len..]);
+                        h
+                    }
+                    (_, Some(s)) => plan.row_fixed_by_pair::<F, O, CH>(f, &s, &bg, row),
+                    (_, None) => plan.row::<F, O, CH>(f, b * BAND + r, &bg, row),
+                };
+                prev = key.map(|k| (k, h));
+                hits += h;
+            }
+            hits
+        })
         .sum()
 }
+
+/// Rows per task of the nearest renderer (rows repeat within a band).
+const BAND: usize = 16;

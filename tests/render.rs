@@ -620,3 +620,75 @@ fn stream_source_renders_like_the_field_and_prefixes_degrade() {
     eprintln!("lossless stream: full render exact; half-prefix render PSNR {p_half:.2} dB");
     assert!(p_half.is_finite() && p_half > 5.0);
 }
+
+/// Every pixel of a nearest render against the nearest sample of its own
+/// ray, evaluated alone in f64 (no row loop, no fixed point, no reuse of
+/// a previous row). Pixels whose ray lies within 1e-6 of a rounding
+/// boundary are skipped; returns how many were compared.
+fn check_nearest_per_pixel(lf: &LightField, fr: &Frame) -> usize {
+    let out = render_image_u8(lf, fr);
+    let dims = lf.dims();
+    let geom = lf.geometry;
+    let ch = lf.channels();
+    let mut compared = 0;
+    for i in 0..fr.height {
+        for j in 0..fr.width {
+            let v = lfw::render::pixel_ray(fr, i, j, [0.0, 0.0]).to_array();
+            let t: Vec<f64> = (0..4)
+                .map(|k| (v[k] - geom.lo[k]) / geom.spacing(dims, k))
+                .collect();
+            if t.iter()
+                .any(|&x| ((x + 0.5).fract() - 0.5).abs() > 0.5 - 1e-6)
+            {
+                continue;
+            }
+            let idx: Vec<i64> = t.iter().map(|&x| (x + 0.5).floor() as i64).collect();
+            let px = &out[(i * fr.width + j) * ch..][..ch];
+            if (0..4).all(|k| idx[k] >= 0 && idx[k] < dims[k] as i64) {
+                let mut want = vec![0f32; ch];
+                lf.sample(std::array::from_fn(|k| idx[k] as usize), &mut want);
+                let want: Vec<u8> = want.iter().map(|&x| x as u8).collect();
+                assert_eq!(px, &want[..], "pixel ({i}, {j}) ray {v:?}");
+            } else {
+                assert!(px.iter().all(|&x| x == 0), "pixel ({i}, {j}) misses");
+            }
+            compared += 1;
+        }
+    }
+    compared
+}
+
+#[test]
+fn nearest_renders_read_each_pixels_own_sample() {
+    // The frame samples the positions four times more finely than the field
+    // does, so most rows repeat the row above them: the renderer copies
+    // those, and every pixel must still hold its own ray's sample.
+    let lf = random_u8([12, 12, 20, 20], 3, 5);
+    let mut fr = perspective(48, 40).frame().unwrap();
+    fr.aa = Aa::None;
+    let out = render_image_u8(&lf, &fr);
+    let row = fr.width * 3;
+    let repeats = (1..fr.height)
+        .filter(|&i| out[i * row..][..row] == out[(i - 1) * row..][..row])
+        .count();
+    assert!(repeats > fr.height / 2, "{repeats} repeated rows");
+    let n = check_nearest_per_pixel(&lf, &fr);
+    assert!(n > fr.width * fr.height * 9 / 10, "{n} pixels compared");
+    // Turned cameras (no row repeats the previous one exactly) and a
+    // camera that misses part of the field.
+    for (bench, degrees) in [("orbit", 10.0), ("orbit", -25.0)] {
+        let b = Bench::from_path(std::path::Path::new(&format!(
+            "{}/formats/benches/{bench}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        )))
+        .unwrap()
+        .with_pixels(48, 40)
+        .unwrap()
+        .with_param(2, "degrees", degrees)
+        .unwrap();
+        let mut fr = b.frame().unwrap();
+        fr.aa = Aa::None;
+        let n = check_nearest_per_pixel(&lf, &fr);
+        assert!(n > fr.width * fr.height * 9 / 10, "{bench} {degrees}: {n}");
+    }
+}
