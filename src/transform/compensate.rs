@@ -182,8 +182,18 @@ fn add_row_shifted(
     if taps.whole {
         // w[2] is 1 but for a scaled (one-sided) read: c * 1 is c exactly.
         let c = c * taps.w[2];
-        for x in x0..x1 {
+        // Columns whose read `x + q` lies in the row need no clamp (the
+        // row lies inside the full line): one slice loop that vectorises.
+        let lo = (-taps.q).clamp(x0 as i64, x1 as i64) as usize;
+        let hi = (last + 1 - taps.q).clamp(lo as i64, x1 as i64) as usize;
+        for x in (x0..lo).chain(hi..x1) {
             dst[x] += c * row[at(x, 2)];
+        }
+        if hi > lo {
+            let s = (lo as i64 + taps.q) as usize;
+            for (o, &v) in dst[lo..hi].iter_mut().zip(&row[s..s + (hi - lo)]) {
+                *o += c * v;
+            }
         }
         return;
     }
