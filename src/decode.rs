@@ -1197,15 +1197,23 @@ impl Decoder {
                         &[]
                     }
                 });
-                for (j, oo) in o.chunks_mut(c).enumerate() {
-                    let mut s = [0f32; 4];
-                    for (x, p) in s.iter_mut().zip(&ps).take(c) {
-                        *x = p[j];
+                // The view (and its gain) changes only at view boundaries.
+                let mut j = 0;
+                while j < len {
+                    let view = (lo + j) / img;
+                    let end = ((view + 1) * img - lo).min(len);
+                    let fin = self.chain.finisher(view);
+                    for (jj, oo) in (j..end).zip(o[j * c..end * c].chunks_exact_mut(c)) {
+                        let mut s = [0f32; 4];
+                        for (x, p) in s.iter_mut().zip(&ps).take(c) {
+                            *x = p[jj];
+                        }
+                        fin.apply(s, &mut f);
+                        for (x, &y) in oo.iter_mut().zip(&f) {
+                            *x = emit(y);
+                        }
                     }
-                    self.chain.finish_f32(s, (lo + j) / img, &mut f);
-                    for (x, &y) in oo.iter_mut().zip(&f) {
-                        *x = emit(y);
-                    }
+                    j = end;
                 }
             });
         }
@@ -1702,23 +1710,20 @@ impl Chain {
     /// + i2`, lfw §3.7), clamp (lfw §3.2).
     #[inline]
     pub(crate) fn finish_f32(&self, s: [f32; 4], view: usize, out: &mut [f32]) {
-        let c = self.header.channels;
-        let centre = self.header.centre();
-        // y * 1.0 is y: without gains the values are as before.
-        let gain = self.gains.get(view).copied().unwrap_or(1.0);
-        let mut v = s;
-        if let Some((_, inv)) = colour::lossy_matrices(self.header.colour) {
-            let rgb = colour::matrix_forward(inv, [s[0], s[1], s[2]]);
-            v[..3].copy_from_slice(&rgb);
-        }
-        let peak = self.header.sample_type.peak() as f32;
-        for (o, x) in out.iter_mut().zip(v).take(c) {
-            let y = (x + centre) * gain;
-            *o = if self.header.sample_type == SampleType::F32 {
-                y
-            } else {
-                y.clamp(0.0, peak)
-            };
+        self.finisher(view).apply(s, out);
+    }
+
+    /// What [`finish_f32`](Self::finish_f32) does to the samples of view
+    /// `view`, with the header's choices looked up once.
+    pub(crate) fn finisher(&self, view: usize) -> Finisher {
+        let h = &self.header;
+        Finisher {
+            channels: h.channels,
+            centre: h.centre(),
+            // y * 1.0 is y: without gains the values are as before.
+            gain: self.gains.get(view).copied().unwrap_or(1.0),
+            matrix: colour::lossy_matrices(h.colour).map(|(_, inv)| inv),
+            peak: (h.sample_type != SampleType::F32).then(|| h.sample_type.peak() as f32),
         }
     }
 
@@ -1749,6 +1754,35 @@ fn child(nd: &Node, slot: u32) -> Option<usize> {
         return None;
     }
     Some(nd.first_child as usize + (nd.mask & ((1u16 << slot) - 1)).count_ones() as usize)
+}
+
+/// The last step of a lossy decode for one view (`Chain::finisher`).
+pub(crate) struct Finisher {
+    channels: usize,
+    centre: f32,
+    gain: f32,
+    matrix: Option<&'static colour::Matrix>,
+    /// The clamp's top; none for float samples.
+    peak: Option<f32>,
+}
+
+impl Finisher {
+    /// Inverse colour transform, centre, gain, clamp of one sample.
+    #[inline(always)]
+    pub(crate) fn apply(&self, s: [f32; 4], out: &mut [f32]) {
+        let mut v = s;
+        if let Some(inv) = self.matrix {
+            let rgb = colour::matrix_forward(inv, [s[0], s[1], s[2]]);
+            v[..3].copy_from_slice(&rgb);
+        }
+        for (o, x) in out.iter_mut().zip(v).take(self.channels) {
+            let y = (x + self.centre) * self.gain;
+            *o = match self.peak {
+                Some(peak) => y.clamp(0.0, peak),
+                None => y,
+            };
+        }
+    }
 }
 
 #[cfg(test)]
