@@ -432,34 +432,6 @@ impl Plan {
         let top = self.last.map(|l| (l as i64) << FIX_BITS);
         let (p, q) = (SP, SP + 1);
         let mut hits = 0u64;
-        if self.aa == Aa::None {
-            // Two passes over runs of pixels: the index arithmetic first,
-            // then the reads, so that many reads are in flight at once.
-            let mut idxs = [[0usize; 4]; RUN];
-            let mut inside = [false; RUN];
-            for run in mid.chunks_mut(RUN * CH) {
-                let m = run.len() / CH;
-                for t in 0..m {
-                    let mut ok = true;
-                    for k in 0..4 {
-                        let i = (fx[k] + FIX_HALF) >> FIX_BITS;
-                        ok &= (i as u64) < n[k];
-                        idxs[t][k] = i as usize;
-                        fx[k] += st[k];
-                    }
-                    inside[t] = ok;
-                }
-                for (t, px) in run.chunks_exact_mut(CH).enumerate() {
-                    if inside[t] {
-                        px.copy_from_slice(&O::nearest::<F, CH>(f, idxs[t]));
-                        hits += 1;
-                    } else {
-                        px.copy_from_slice(bg);
-                    }
-                }
-            }
-            return hits;
-        }
         for px in mid.chunks_exact_mut(CH) {
             let mut idx = [0usize; 4];
             let mut inside = true;
@@ -506,6 +478,51 @@ impl Plan {
         hits
     }
 
+    /// The nearest row loop in two passes over runs of pixels: the index
+    /// arithmetic first, then the reads, so that many reads are in flight
+    /// at once.
+    #[inline(always)]
+    fn row_nearest<F: Fetch, O: Out, const CH: usize>(
+        &self,
+        f: &F,
+        start: &Fixed,
+        bg: &[O; CH],
+        row: &mut [O],
+    ) -> u64 {
+        let Fixed { j0, j1, mut fx, st } = *start;
+        let (head, rest) = row.split_at_mut(j0 * CH);
+        let (mid, tail) = rest.split_at_mut((j1.max(j0) - j0) * CH);
+        for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
+            px.copy_from_slice(bg);
+        }
+        let n = self.last.map(|l| l as u64 + 1);
+        let mut hits = 0u64;
+        let mut idxs = [[0usize; 4]; RUN];
+        let mut inside = [false; RUN];
+        for run in mid.chunks_mut(RUN * CH) {
+            let m = run.len() / CH;
+            for t in 0..m {
+                let mut ok = true;
+                for k in 0..4 {
+                    let i = (fx[k] + FIX_HALF) >> FIX_BITS;
+                    ok &= (i as u64) < n[k];
+                    idxs[t][k] = i as usize;
+                    fx[k] += st[k];
+                }
+                inside[t] = ok;
+            }
+            for (t, px) in run.chunks_exact_mut(CH).enumerate() {
+                if inside[t] {
+                    px.copy_from_slice(&O::nearest::<F, CH>(f, idxs[t]));
+                    hits += 1;
+                } else {
+                    px.copy_from_slice(bg);
+                }
+            }
+        }
+        hits
+    }
+
     /// `row_fixed` with the sparse pair as a constant, which keeps the index
     /// arrays in registers.
     #[inline(always)]
@@ -516,7 +533,9 @@ impl Plan {
         bg: &[O; CH],
         row: &mut [O],
     ) -> u64 {
-        if self.sparse[0] == 0 {
+        if self.aa == Aa::None {
+            self.row_nearest::<F, O, CH>(f, start, bg, row)
+        } else if self.sparse[0] == 0 {
             self.row_fixed::<F, O, CH, 0>(f, start, bg, row)
         } else {
             self.row_fixed::<F, O, CH, 2>(f, start, bg, row)
