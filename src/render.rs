@@ -411,23 +411,19 @@ impl Plan {
         Some(Fixed { j0, j1, fx, st })
     }
 
-    /// The fixed-point row loop: outside `j0..j1` the background is
-    /// written, inside each index advances by an integer add and is checked
-    /// by one unsigned compare.
+    /// The bilinear row loop in fixed point: outside `j0..j1` the
+    /// background is written, inside each index advances by an integer add
+    /// and is checked by one unsigned compare.
     #[inline(always)]
-    fn row_fixed<F: Fetch, O: Out, const CH: usize, const SP: usize>(
+    fn row_bilinear<F: Fetch, O: Out, const CH: usize, const SP: usize>(
         &self,
         f: &F,
         start: &Fixed,
         bg: &[O; CH],
         row: &mut [O],
     ) -> u64 {
-        let Fixed { j0, j1, mut fx, st } = *start;
-        let (head, rest) = row.split_at_mut(j0 * CH);
-        let (mid, tail) = rest.split_at_mut((j1.max(j0) - j0) * CH);
-        for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
-            px.copy_from_slice(bg);
-        }
+        let (mut fx, st) = (start.fx, start.st);
+        let mid = start.background_outside(bg, row);
         let n = self.last.map(|l| l as u64 + 1);
         let top = self.last.map(|l| (l as i64) << FIX_BITS);
         let (p, q) = (SP, SP + 1);
@@ -441,32 +437,27 @@ impl Plan {
                 idx[k] = i as usize;
             }
             if inside {
-                match self.aa {
-                    Aa::None => px.copy_from_slice(&O::nearest::<F, CH>(f, idx)),
-                    Aa::Bilinear => {
-                        let split = |ax: usize| {
-                            let t = fx[ax].clamp(0, top[ax]);
-                            let last = self.last[ax];
-                            let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
-                            (
-                                lo,
-                                (last > 0) as usize,
-                                (t - ((lo as i64) << FIX_BITS)) as u64,
-                            )
-                        };
-                        let (p0, sp, wp) = split(p);
-                        let (q0, sq, wq) = split(q);
-                        idx[p] = p0;
-                        idx[q] = q0;
-                        let quad = Quad {
-                            idx,
-                            axes: [p, q],
-                            step: [sp, sq],
-                            w: [wp, wq],
-                        };
-                        px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
-                    }
-                }
+                let split = |ax: usize| {
+                    let t = fx[ax].clamp(0, top[ax]);
+                    let last = self.last[ax];
+                    let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
+                    (
+                        lo,
+                        (last > 0) as usize,
+                        (t - ((lo as i64) << FIX_BITS)) as u64,
+                    )
+                };
+                let (p0, sp, wp) = split(p);
+                let (q0, sq, wq) = split(q);
+                idx[p] = p0;
+                idx[q] = q0;
+                let quad = Quad {
+                    idx,
+                    axes: [p, q],
+                    step: [sp, sq],
+                    w: [wp, wq],
+                };
+                px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
                 hits += 1;
             } else {
                 px.copy_from_slice(bg);
@@ -489,12 +480,8 @@ impl Plan {
         bg: &[O; CH],
         row: &mut [O],
     ) -> u64 {
-        let Fixed { j0, j1, mut fx, st } = *start;
-        let (head, rest) = row.split_at_mut(j0 * CH);
-        let (mid, tail) = rest.split_at_mut((j1.max(j0) - j0) * CH);
-        for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
-            px.copy_from_slice(bg);
-        }
+        let (mut fx, st) = (start.fx, start.st);
+        let mid = start.background_outside(bg, row);
         let n = self.last.map(|l| l as u64 + 1);
         let mut hits = 0u64;
         let mut idxs = [[0usize; 4]; RUN];
@@ -523,10 +510,10 @@ impl Plan {
         hits
     }
 
-    /// `row_fixed` with the sparse pair as a constant, which keeps the index
-    /// arrays in registers.
+    /// A pinhole row in fixed point: nearest, or bilinear with the sparse
+    /// pair as a constant (which keeps the index arrays in registers).
     #[inline(always)]
-    fn row_fixed_by_pair<F: Fetch, O: Out, const CH: usize>(
+    fn row_pinhole<F: Fetch, O: Out, const CH: usize>(
         &self,
         f: &F,
         start: &Fixed,
@@ -536,9 +523,9 @@ impl Plan {
         if self.aa == Aa::None {
             self.row_nearest::<F, O, CH>(f, start, bg, row)
         } else if self.sparse[0] == 0 {
-            self.row_fixed::<F, O, CH, 0>(f, start, bg, row)
+            self.row_bilinear::<F, O, CH, 0>(f, start, bg, row)
         } else {
-            self.row_fixed::<F, O, CH, 2>(f, start, bg, row)
+            self.row_bilinear::<F, O, CH, 2>(f, start, bg, row)
         }
     }
 
@@ -561,7 +548,7 @@ impl Plan {
         let w = row.len() / CH;
         if self.taps.is_empty() {
             if let Some(start) = self.fixed(&base, w) {
-                return self.row_fixed_by_pair::<F, O, CH>(f, &start, bg, row);
+                return self.row_pinhole::<F, O, CH>(f, &start, bg, row);
             }
         }
         let mut hits = 0u64;
@@ -694,6 +681,21 @@ struct Fixed {
 }
 
 impl Fixed {
+    /// Writes the background outside `j0..j1` of `row`; returns the rest.
+    #[inline(always)]
+    fn background_outside<'r, O: Copy, const CH: usize>(
+        &self,
+        bg: &[O; CH],
+        row: &'r mut [O],
+    ) -> &'r mut [O] {
+        let (head, rest) = row.split_at_mut(self.j0 * CH);
+        let (mid, tail) = rest.split_at_mut((self.j1.max(self.j0) - self.j0) * CH);
+        for px in head.chunks_exact_mut(CH).chain(tail.chunks_exact_mut(CH)) {
+            px.copy_from_slice(bg);
+        }
+        mid
+    }
+
     /// Equal for two rows whose nearest-sample indices are equal at every
     /// pixel: the same interval, and per axis the same start where the
     /// index moves along the row or the same index where it does not.
@@ -1039,7 +1041,7 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
                         row.copy_from_slice(&done[(r - 1) * row_len..]);
                         h
                     }
-                    (_, Some(s)) => plan.row_fixed_by_pair::<F, O, CH>(f, &s, &bg, row),
+                    (_, Some(s)) => plan.row_pinhole::<F, O, CH>(f, &s, &bg, row),
                     (_, None) => plan.row::<F, O, CH>(f, b * BAND + r, &bg, row),
                 };
                 prev = key.map(|k| (k, h));
