@@ -1015,13 +1015,6 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
         *b = O::from_f32(v);
     }
     let row_len = frame.width * CH;
-    if !(plan.taps.is_empty() && plan.aa == Aa::None) {
-        return out
-            .par_chunks_mut(row_len)
-            .enumerate()
-            .map(|(i, row)| plan.row::<F, O, CH>(f, i, &bg, row))
-            .sum();
-    }
     // Nearest pinhole rows often repeat (the frame samples an axis more
     // finely than the field does): a row whose indices equal the previous
     // row's at every pixel is a copy of it.
@@ -1031,9 +1024,14 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
             let mut hits = 0;
             let mut prev: Option<([i64; 6], u64)> = None;
             for r in 0..band.len() / row_len {
-                let base = plan.base(b * BAND + r);
-                let start = plan.fixed(&base, frame.width);
-                let key = start.map(|s| s.nearest_key());
+                let start = if plan.taps.is_empty() {
+                    plan.fixed(&plan.base(b * BAND + r), frame.width)
+                } else {
+                    None
+                };
+                let key = start
+                    .filter(|_| plan.aa == Aa::None)
+                    .map(|s| s.nearest_key());
                 let (done, row) = band.split_at_mut(r * row_len);
                 let row = &mut row[..row_len];
                 let h = match (prev, start) {
@@ -1052,5 +1050,5 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
         .sum()
 }
 
-/// Rows per task of the nearest renderer (rows repeat within a band).
+/// Rows per task of the renderer (nearest rows repeat within a band).
 const BAND: usize = 16;
