@@ -28,20 +28,28 @@ def psnr_yuv(lfw, ref, test):
     return float(re.search(r"psnr_yuv\s+([0-9.]+)", out).group(1))
 
 
+def centre_view(d):
+    """The centre view of folder `d` copied alone into a fresh temporary
+    folder as a 1 x 1 field: (its path, width, height, temporary folder,
+    the 1 x 1 folder, an empty folder for decoded views)."""
+    views = sorted(glob.glob(os.path.join(d, "view_*_*.png")))
+    rows = sorted({re.search(r"view_(\d+)_", v).group(1) for v in views})
+    cols = sorted({re.search(r"view_\d+_(\d+)", v).group(1) for v in views})
+    centre = os.path.join(d, f"view_{rows[len(rows) // 2]}_{cols[len(cols) // 2]}.png")
+    with open(centre, "rb") as f:
+        w, h = struct.unpack(">II", f.read(24)[16:24])
+    tmp = tempfile.mkdtemp()
+    one, dec = os.path.join(tmp, "one"), os.path.join(tmp, "dec")
+    os.makedirs(one)
+    os.makedirs(dec)
+    shutil.copy(centre, os.path.join(one, "view_00_00.png"))
+    return centre, w, h, tmp, one, dec
+
+
 def main():
     lfw, dirs = sys.argv[1], sys.argv[2:]
     for d in dirs:
-        views = sorted(glob.glob(os.path.join(d, "view_*_*.png")))
-        rows = sorted({re.search(r"view_(\d+)_", v).group(1) for v in views})
-        cols = sorted({re.search(r"view_\d+_(\d+)", v).group(1) for v in views})
-        centre = os.path.join(d, f"view_{rows[len(rows) // 2]}_{cols[len(cols) // 2]}.png")
-        with open(centre, "rb") as f:
-            w, h = struct.unpack(">II", f.read(24)[16:24])
-        tmp = tempfile.mkdtemp()
-        one, dec = os.path.join(tmp, "one"), os.path.join(tmp, "dec")
-        os.makedirs(one)
-        os.makedirs(dec)
-        shutil.copy(centre, os.path.join(one, "view_00_00.png"))
+        centre, w, h, tmp, one, dec = centre_view(d)
         ours = []
         for bpp in [0.05, 0.1, 0.3, 1.0]:
             s, n = os.path.join(tmp, "s.lfw"), os.path.join(tmp, "d.npy")
