@@ -1131,9 +1131,12 @@ fn crop_error(
 }
 
 /// The steps, as multiples of the operating step, at whose distortions
-/// [`pick_map`] weighs the orders: the target and about one and two
-/// decades of rate below it.
-const ORDER_STEPS: [f32; 3] = [1.0, 4.0, 16.0];
+/// [`pick_map`] weighs the orders: the target and about one, two and
+/// three decades of rate below it, as far down as [`MIN_SCORED_BPP`]
+/// (an embedded stream's small prefixes are streams too; the coarsest
+/// reaches that floor only from high-rate streams: on the shared fields it
+/// changed the pick of hci-antinous at 1 bpp alone, docs/DISPARITY.md).
+const ORDER_STEPS: [f32; 4] = [1.0, 4.0, 16.0, 64.0];
 
 /// The lowest rate, in bits per sample, at which [`pick_map`] weighs the
 /// orders: half the lowest rate that codec comparisons score (JPEG Pleno's
