@@ -192,6 +192,48 @@ fn prefixes_improve_monotonically() {
     }
 }
 
+/// Issue 14's promise on a synthetic field: a prefix of a high-rate
+/// stream decodes close to a fresh encode of its size (the fresh file
+/// picks its own step, map and order for that rate; the prefix cannot),
+/// also where the cut falls one byte before a layer's end, inside the
+/// layer's only packet: the prefix keeps the units that lie whole before
+/// the cut.
+#[test]
+fn prefixes_are_close_to_fresh_encodes_of_their_size() {
+    let dims = [5, 5, 96, 96];
+    let lf = shifted(dims, 3);
+    let samples = dims.iter().product::<usize>() as f64;
+    let wavelets = EncodeOptions::default().wavelets;
+    let e = encode(&lf, &v2(Rate::Bpp(2.0), wavelets)).unwrap();
+    let full = &e.bytes;
+    let ends = &e.stats.layer_bytes;
+    let mut cuts: Vec<usize> = [0.05, 0.1, 0.2, 0.5]
+        .iter()
+        .map(|f| (full.len() as f64 * f) as usize)
+        .collect();
+    // One byte short of the first layer end past 2% of the stream.
+    let end = ends
+        .iter()
+        .find(|&&x| x as f64 > 0.02 * full.len() as f64)
+        .unwrap();
+    cuts.push(*end as usize - 1);
+    for n in cuts {
+        let prefix = Decoder::new(&full[..n]).unwrap();
+        let prefix_mse = mse(&prefix.decode_values().unwrap(), &lf);
+        let fresh = encode(&lf, &v2(Rate::Bpp(8.0 * n as f64 / samples), wavelets)).unwrap();
+        assert!(fresh.bytes.len() <= n, "{} > {n}", fresh.bytes.len());
+        let fresh_mse = mse(
+            &Decoder::new(&fresh.bytes).unwrap().decode_values().unwrap(),
+            &lf,
+        );
+        let gap = 10.0 * (fresh_mse / prefix_mse).log10();
+        assert!(
+            gap > -0.5,
+            "a prefix of {n} bytes is {gap:.2} dB below a fresh file of its size"
+        );
+    }
+}
+
 /// A lossless stream's prefixes are lossy approximations that improve.
 #[test]
 fn lossless_prefixes_are_approximations() {

@@ -943,11 +943,20 @@ pub fn scan(bytes: &[u8], header: &Header, limits: &Limits, salvage: bool) -> Re
                     offset: start,
                 });
             }
+            // The packet the end of the input cuts (a prefix): its units
+            // that lie whole before the end are used as they are, without
+            // the CRC that cannot be checked (lfw §9.7), so a prefix loses
+            // only the unit it cuts, not the rest of its packet.
+            let cut = !present;
             for &(b, n, len, o) in pk_units.iter() {
                 let r = &mut reads[b];
-                if crc_ok && !r.broken {
+                let whole = o + len as u64 <= bytes.len() as u64;
+                if (crc_ok || (cut && whole)) && !r.broken {
                     r.passes += n;
                     r.parts.push((o, len));
+                    if cut {
+                        index.bytes_used = index.bytes_used.max(o + len as u64);
+                    }
                 } else {
                     r.broken = true;
                 }
