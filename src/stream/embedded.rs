@@ -1028,60 +1028,92 @@ fn decode_planes<T: Copy + Default + Send + Sync>(
     bytes: &[u8],
     header: &Header,
     index: &Index,
-    values: impl Fn(&BlockDesc, &BlockState) -> Vec<T> + Sync,
+    write: impl Fn(&BlockDesc, &BlockState, Into4<'_, T>) + Sync,
 ) -> Result<Vec<T>> {
     let dims = header.dims;
     let n: usize = dims.iter().product();
     let mut planes = zeroed::<T>(n * header.channels)?;
-    let decoded: Vec<(usize, Vec<T>)> = index
+    let slab = n / dims[0].max(1);
+    // The blocks' extents on the first axis partition it the same way in
+    // every channel and level (lfw §9.2), so the planes split into one
+    // part per channel and interval that no two blocks share: each
+    // decoded block is written into its part at once, under that part's
+    // lock, and no copy of the planes is held beside them.
+    let mut cuts: Vec<usize> = index.descs.iter().map(|d| d.lo[0] as usize).collect();
+    cuts.push(dims[0]);
+    cuts.sort_unstable();
+    cuts.dedup();
+    let fits = index.descs.iter().all(|d| {
+        let (a, b) = (d.lo[0] as usize, (d.lo[0] + d.ext[0]) as usize);
+        cuts.binary_search(&a).is_ok() && cuts.binary_search(&b).is_ok_and(|k| cuts[k - 1] == a)
+    });
+    if slab == 0 || !fits || cuts.first() != Some(&0) {
+        return Err(Error::Format {
+            offset: 0,
+            what: "code-blocks that do not partition the first axis (lfw §9.2)".into(),
+        });
+    }
+    let intervals = cuts.len() - 1;
+    let mut parts: Vec<std::sync::Mutex<&mut [T]>> =
+        Vec::with_capacity(intervals * header.channels);
+    for ch_plane in planes.chunks_mut(n) {
+        let mut rest = ch_plane;
+        for w in cuts.windows(2) {
+            let (part, tail) = rest.split_at_mut((w[1] - w[0]) * slab);
+            parts.push(std::sync::Mutex::new(part));
+            rest = tail;
+        }
+    }
+    index
         .blocks
         .par_iter()
         .enumerate()
         .filter(|(_, r)| r.passes > 0)
-        .map(|(b, r)| {
+        .for_each(|(b, r)| {
             let d = &index.descs[b];
-            (b, with_state(bytes, d, r, |st| values(d, st)))
-        })
-        .collect();
-    // Scattered side by side, one slab of the first axis per task: every
-    // block writes its rows of each slab it meets, and no two tasks share
-    // a slab.
-    let slab = n / dims[0].max(1);
-    let mut by_slab: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * header.channels];
-    for (k, (b, _)) in decoded.iter().enumerate() {
-        let d = &index.descs[*b];
-        for x0 in d.lo[0]..d.lo[0] + d.ext[0] {
-            by_slab[d.ch as usize * dims[0] + x0 as usize].push(k);
-        }
-    }
-    if slab > 0 {
-        planes
-            .par_chunks_mut(slab)
-            .zip(by_slab.par_iter())
-            .enumerate()
-            .for_each(|(s, (out, list))| {
-                let x0 = s % dims[0];
-                for &k in list {
-                    let (b, vals) = &decoded[k];
-                    let d = &index.descs[*b];
-                    let e = d.ext.map(|v| v as usize);
-                    let row = e[1] * e[2] * e[3];
-                    let i0 = x0 - d.lo[0] as usize;
-                    let part = &vals[i0 * row..(i0 + 1) * row];
-                    blocks::scatter(
-                        out,
-                        [1, dims[1], dims[2], dims[3]],
-                        &BlockDesc {
-                            lo: [0, d.lo[1], d.lo[2], d.lo[3]],
-                            ext: [1, d.ext[1], d.ext[2], d.ext[3]],
-                            ..*d
-                        },
-                        part,
-                    );
-                }
+            let k = cuts.partition_point(|&c| c <= d.lo[0] as usize) - 1;
+            with_state(bytes, d, r, |st| {
+                let part = &parts[d.ch as usize * intervals + k];
+                // A poisoned lock means another block's write panicked,
+                // which the panic itself reports; this block still lands.
+                let mut out = part.lock().unwrap_or_else(|e| e.into_inner());
+                let lo = [cuts[k], 0, 0, 0];
+                write(
+                    d,
+                    st,
+                    Into4 {
+                        out: &mut out,
+                        dims: [cuts[k + 1] - cuts[k], dims[1], dims[2], dims[3]],
+                        lo,
+                    },
+                )
             });
-    }
+        });
+    drop(parts);
     Ok(planes)
+}
+
+/// Where a block's values go: a C-order box `out` of `dims` whose first
+/// sample is at `lo` in the planes of one channel.
+pub(crate) struct Into4<'a, T> {
+    out: &'a mut [T],
+    dims: [usize; 4],
+    lo: [usize; 4],
+}
+
+impl<T> Into4<'_, T> {
+    /// Index in `out` of the first sample of row `(i0, i1, i2)` of block
+    /// `d` (the row runs along the last axis).
+    #[inline]
+    fn row(&self, d: &BlockDesc, i: [usize; 3]) -> usize {
+        let p = [
+            d.lo[0] as usize + i[0] - self.lo[0],
+            d.lo[1] as usize + i[1] - self.lo[1],
+            d.lo[2] as usize + i[2] - self.lo[2],
+        ];
+        ((p[0] * self.dims[1] + p[1]) * self.dims[2] + p[2]) * self.dims[3] + d.lo[3] as usize
+            - self.lo[3]
+    }
 }
 
 /// The dequantiser of a version 2 stream (lfw §9.4): a block's decoded
@@ -1110,10 +1142,29 @@ impl Dequant {
         }
     }
 
-    /// The coefficients of block `d`, in its order. A weight depends on
-    /// the band level of each axis alone (`quant::PositionWeights`), so
-    /// it is looked up once per run of one level along each row.
+    /// The coefficients of block `d`, in its order.
     fn block_f32(&self, dims: [usize; 4], d: &BlockDesc, st: &BlockState) -> Vec<f32> {
+        let e = d.ext.map(|v| v as usize);
+        let mut out = vec![0f32; d.len()];
+        let lo = d.lo.map(|v| v as usize);
+        self.write_f32(
+            dims,
+            d,
+            st,
+            Into4 {
+                out: &mut out,
+                dims: e,
+                lo,
+            },
+        );
+        out
+    }
+
+    /// Writes the significant coefficients of block `d` into `to` (the
+    /// others are zero there already). A weight depends on the band level
+    /// of each axis alone (`quant::PositionWeights`), so it is looked up
+    /// once per run of one level along each row.
+    fn write_f32(&self, dims: [usize; 4], d: &BlockDesc, st: &BlockState, to: Into4<'_, f32>) {
         let e = d.ext.map(|v| v as usize);
         let lo = d.lo.map(|v| v as usize);
         // Runs of one band level along the last axis, within the block.
@@ -1125,12 +1176,11 @@ impl Dequant {
                 _ => runs.push((i3, i3 + 1, l)),
             }
         }
-        // Zeros, then the significant coefficients (most are not).
-        let mut out = vec![0f32; d.len()];
         let mut row = 0;
         for i0 in 0..e[0] {
             for i1 in 0..e[1] {
                 for i2 in 0..e[2] {
+                    let o = to.row(d, [i0, i1, i2]);
                     for &(a, b, _) in &runs {
                         let (ja, jb) = (row + a, row + b);
                         if st.flags[ja..jb].iter().all(|&f| f & blocks::SIG == 0) {
@@ -1140,20 +1190,36 @@ impl Dequant {
                             Some(w) => w.at([lo[0] + i0, lo[1] + i1, lo[2] + i2, lo[3] + a]) as f64,
                             None => 1.0,
                         };
-                        for (j, o) in out[ja..jb].iter_mut().enumerate() {
-                            *o = self.f32_at(d, st, ja + j, w);
+                        for (j, v) in to.out[o + a..o + b].iter_mut().enumerate() {
+                            *v = self.f32_at(d, st, ja + j, w);
                         }
                     }
                     row += e[3];
                 }
             }
         }
-        out
     }
 
     /// The coefficients of a lossless block, in its order.
     fn block_i32(&self, d: &BlockDesc, st: &BlockState) -> Vec<i32> {
         (0..d.len()).map(|j| self.i32(st, j)).collect()
+    }
+
+    /// Writes the coefficients of lossless block `d` into `to`.
+    fn write_i32(&self, d: &BlockDesc, st: &BlockState, to: Into4<'_, i32>) {
+        let e = d.ext.map(|v| v as usize);
+        let mut row = 0;
+        for i0 in 0..e[0] {
+            for i1 in 0..e[1] {
+                for i2 in 0..e[2] {
+                    let o = to.row(d, [i0, i1, i2]);
+                    for (j, v) in to.out[o..o + e[3]].iter_mut().enumerate() {
+                        *v = self.i32(st, row + j);
+                    }
+                    row += e[3];
+                }
+            }
+        }
     }
 
     fn i32(&self, st: &BlockState, j: usize) -> i32 {
@@ -1191,8 +1257,8 @@ fn dequant(header: &Header) -> Result<Dequant> {
 /// weights.
 pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<f32>> {
     let dq = dequant(header)?;
-    decode_planes(bytes, header, index, |d, st| {
-        dq.block_f32(header.dims, d, st)
+    decode_planes(bytes, header, index, |d, st, to| {
+        dq.write_f32(header.dims, d, st, to)
     })
 }
 
@@ -1200,7 +1266,7 @@ pub fn decode_planes_f32(bytes: &[u8], header: &Header, index: &Index) -> Result
 /// pass is present, the approximation of lfw §9.4 elsewhere.
 pub fn decode_planes_i32(bytes: &[u8], header: &Header, index: &Index) -> Result<Vec<i32>> {
     let dq = dequant(header)?;
-    decode_planes(bytes, header, index, |d, st| dq.block_i32(d, st))
+    decode_planes(bytes, header, index, |d, st, to| dq.write_i32(d, st, to))
 }
 
 /// Decoded values of one code-block.

@@ -151,8 +151,17 @@ pub(crate) fn phase(what: &str, since: &mut std::time::Instant) {
         static LAST_CPU: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
         let cpu = process_cpu_ticks();
         let prev = LAST_CPU.swap(cpu, std::sync::atomic::Ordering::Relaxed);
+        // The peak resident set so far, where Linux tells it: a phase
+        // that raises it is where the memory goes.
+        let peak = std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                let l = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+                l.split_whitespace().nth(1)?.parse::<u64>().ok()
+            })
+            .map_or(String::new(), |kb| format!(", peak {} MB", kb / 1024));
         eprintln!(
-            "lfw timing: {what} {:.3} s wall, {:.2} s cpu",
+            "lfw timing: {what} {:.3} s wall, {:.2} s cpu{peak}",
             since.elapsed().as_secs_f64(),
             cpu.saturating_sub(prev) as f64 / 100.0
         );

@@ -865,19 +865,18 @@ fn camera_pass<T: Sample>(
     let img = Img::whole(lo[2], lo[3], axis == 0);
     let ns = nv.div_ceil(2);
     // One line of views: gather (evens first when forward), lift, scatter.
-    let run = |line: &mut [T], get: &dyn Fn(usize) -> usize, src: &[T]| {
-        for v in 0..nv {
-            let slot = if fwd {
-                if v % 2 == 0 {
-                    v / 2
-                } else {
-                    ns + v / 2
-                }
+    let gather_slot = |v: usize| -> usize {
+        if fwd {
+            if v % 2 == 0 {
+                v / 2
             } else {
-                v
-            };
-            line[slot * n..(slot + 1) * n].copy_from_slice(&src[get(v)..get(v) + n]);
+                ns + v / 2
+            }
+        } else {
+            v
         }
+    };
+    let lift = |line: &mut [T]| {
         let (s, d) = line.split_at_mut(ns * n);
         T::lift(wav, s, d, img, sh, fwd, &Win::whole(ns, nv / 2));
     };
@@ -892,46 +891,34 @@ fn camera_pass<T: Sample>(
             2 * (v - ns) + 1
         }
     };
+    // The views of one line: contiguous per x1 slab along axis 1; along
+    // axis 0 they interleave with x2 (view `v` of line `i2` is chunk
+    // `v * lo[1] + i2`), so each line's views are collected first. Each
+    // task lifts its lines in one buffer of its own and writes them back.
+    let mut lines: Vec<Vec<&mut [T]>> = Vec::new();
     if axis == 1 {
-        // The views of one x1 slab are contiguous: transform in place per slab.
-        blk.par_chunks_mut(nv * n)
-            .for_each_init(Vec::new, |line, slab| {
-                line.resize(nv * n, T::default());
-                run(line, &|v| v * n, slab);
-                for (v, out) in line.chunks_exact(n).enumerate() {
-                    let o = slot_of(v) * n;
-                    slab[o..o + n].copy_from_slice(out);
-                }
-            });
+        lines.extend(
+            blk.chunks_mut(nv * n)
+                .map(|slab| slab.chunks_mut(n).collect()),
+        );
     } else {
-        // Lines along x1 interleave with x2: transform each into its own
-        // buffer, then write the slabs back.
         let b = lo[1];
-        let src: &[T] = blk;
-        let lines: Vec<Vec<T>> = (0..b)
-            .into_par_iter()
-            .map(|i2| {
-                let mut line = vec![T::default(); nv * n];
-                run(&mut line, &|v| (v * b + i2) * n, src);
-                line
-            })
-            .collect();
-        blk.par_chunks_mut(b * n)
-            .enumerate()
-            .for_each(|(i1, slab)| {
-                // Slab i1 receives line slot v with slot_of(v) == i1.
-                let v = if fwd {
-                    i1
-                } else if i1 % 2 == 0 {
-                    i1 / 2
-                } else {
-                    ns + i1 / 2
-                };
-                for (i2, line) in lines.iter().enumerate() {
-                    slab[i2 * n..(i2 + 1) * n].copy_from_slice(&line[v * n..(v + 1) * n]);
-                }
-            });
+        lines.extend((0..b).map(|_| Vec::with_capacity(nv)));
+        for (c, view) in blk.chunks_mut(n).enumerate() {
+            lines[c % b].push(view);
+        }
     }
+    lines.par_iter_mut().for_each_init(Vec::new, |line, views| {
+        line.resize(nv * n, T::default());
+        for (v, view) in views.iter().enumerate() {
+            let slot = gather_slot(v);
+            line[slot * n..(slot + 1) * n].copy_from_slice(view);
+        }
+        lift(line);
+        for (v, out) in line.chunks_exact(n).enumerate() {
+            views[slot_of(v)].copy_from_slice(out);
+        }
+    });
 }
 
 /// Forward (`fwd`) or inverse compensated camera axes 0 and 1 on the
