@@ -74,18 +74,35 @@ impl Context {
     fn update(&mut self, bit: bool) {
         // Rate 2^-floor(log2(n + 2)): a cheap stand-in for the KT estimator's
         // 1/(n + 2) that settles at 2^-MAX_SHIFT.
-        let shift = (31 - (u32::from(self.n) + 2).leading_zeros()).min(MAX_SHIFT);
+        let shift = u32::from(SHIFTS[usize::from(self.n)]);
         let p = u32::from(self.p1);
         // p stays within [2^shift - 1, 2^16 - 2^shift + 1] ⊂ [1, 65535] for shift >= 1.
-        let p = if bit {
-            p + (((1 << PROB_BITS) - p) >> shift)
-        } else {
-            p - (p >> shift)
-        };
-        self.p1 = p as u16;
+        let up = p + (((1 << PROB_BITS) - p) >> shift);
+        let down = p - (p >> shift);
+        // A select by mask, not a branch: the decoded bit is what an
+        // arithmetic decoder cannot predict.
+        let m = 0u32.wrapping_sub(u32::from(bit));
+        self.p1 = ((up & m) | (down & !m)) as u16;
         self.n = self.n.saturating_add(1);
     }
 }
+
+/// The adaptation shift of a context that has seen `n` decisions:
+/// `floor(log2(n + 2))`, at most [`MAX_SHIFT`].
+const SHIFTS: [u8; 256] = {
+    let mut t = [0u8; 256];
+    let mut n = 0;
+    while n < 256 {
+        let s = 31 - (n as u32 + 2).leading_zeros();
+        t[n] = if s < MAX_SHIFT {
+            s as u8
+        } else {
+            MAX_SHIFT as u8
+        };
+        n += 1;
+    }
+    t
+};
 
 /// Range encoder writing into a `Vec<u8>`.
 #[derive(Debug, Clone)]
@@ -152,12 +169,10 @@ impl Encoder {
     #[inline(always)]
     pub fn encode_bit(&mut self, ctx: &mut Context, bit: bool) {
         let bound = (self.range >> PROB_BITS) * u32::from(ctx.p1);
-        if bit {
-            self.range = bound;
-        } else {
-            self.low += u64::from(bound);
-            self.range -= bound;
-        }
+        // By mask, as the decoder: the coded bits are as hard to predict.
+        let m = 0u32.wrapping_sub(u32::from(bit));
+        self.low += u64::from(bound & !m);
+        self.range = (bound & m) | ((self.range - bound) & !m);
         ctx.update(bit);
         self.normalize();
     }
@@ -274,12 +289,11 @@ impl<'a> Decoder<'a> {
         // On a corrupt stream `code` may exceed `range`; the arithmetic below
         // stays in bounds (wrapping) and the result is merely garbage bits.
         let bit = self.code < bound;
-        if bit {
-            self.range = bound;
-        } else {
-            self.code = self.code.wrapping_sub(bound);
-            self.range -= bound;
-        }
+        // Bit: the interval's low part; else its high part (by mask, as
+        // in `Context::update`).
+        let m = 0u32.wrapping_sub(u32::from(bit));
+        self.code = self.code.wrapping_sub(bound & !m);
+        self.range = (bound & m) | (self.range.wrapping_sub(bound) & !m);
         ctx.update(bit);
         self.normalize();
         bit
