@@ -999,7 +999,12 @@ fn pick_map(
             let m = at_order(h);
             let est = score_of(&m, &sample(&header_of(&m), p)?, order_gain(h)?, head_of(&m));
             if est < best.2 {
-                best = (m, p.to_vec(), est);
+                // Into the held plane's buffer: a second plane beside it
+                // would raise the encoder's peak by a luma plane.
+                best.1.clear();
+                best.1.extend_from_slice(p);
+                best.0 = m;
+                best.2 = est;
             }
             Ok(())
         })?;
