@@ -508,9 +508,11 @@ fn encode_aligned(
             .par_chunks_mut(n)
             .skip(skip)
             .try_for_each(|p| transform::forward_f32(p, dims, axis_w))?,
-        // The compensated passes spread each level over threads themselves.
+        // The compensated passes spread each level over threads, but a
+        // level with few lines of views leaves a core idle: the chroma
+        // planes go side by side as well.
         Some(d) => planes
-            .chunks_mut(n)
+            .par_chunks_mut(n)
             .skip(skip)
             .try_for_each(|p| transform::forward_f32_compensated(p, dims, axis_w, &d))?,
     }
