@@ -93,30 +93,40 @@ pub(crate) fn band_level(n: usize, x: usize) -> usize {
     }
 }
 
+/// The pieces of an axis of length `n` with block side `side` (lfw
+/// §9.2): `(segment index, piece index, start, extent)`, in order; they
+/// partition the axis.
+fn pieces(n: usize, side: usize) -> Vec<(usize, usize, usize, usize)> {
+    let mut v = Vec::new();
+    for (si, &(a, b, _)) in segments(n, side).iter().enumerate() {
+        let mut s = a;
+        let mut pi = 0;
+        while s < b {
+            let e = (b - s).min(side);
+            v.push((si, pi, s, e));
+            s += e;
+            pi += 1;
+        }
+    }
+    v
+}
+
+/// Where the pieces of the first axis (of length `n`) start, then `n`:
+/// every block's first-axis extent is one of these intervals, in every
+/// channel and level.
+pub(crate) fn first_axis_cuts(n: usize) -> Vec<usize> {
+    let mut cuts: Vec<usize> = pieces(n, CAMERA_SIDE).iter().map(|p| p.2).collect();
+    cuts.push(n);
+    cuts
+}
+
 /// Every code-block of a field of `dims` with `channels` channels, in
 /// block order (lfw §9.2).
 pub fn blocks(dims: [usize; 4], channels: usize) -> Vec<BlockDesc> {
     let levels = transform::levels(dims);
     let sides = [CAMERA_SIDE, CAMERA_SIDE, PIXEL_SIDE, PIXEL_SIDE];
-    let segs: Vec<Vec<(usize, usize, usize)>> =
-        (0..4).map(|k| segments(dims[k], sides[k])).collect();
-    // Pieces per axis: (segment index, piece index, start, extent).
-    let pieces: Vec<Vec<(usize, usize, usize, usize)>> = (0..4)
-        .map(|k| {
-            let mut v = Vec::new();
-            for (si, &(a, b, _)) in segs[k].iter().enumerate() {
-                let mut s = a;
-                let mut pi = 0;
-                while s < b {
-                    let e = (b - s).min(sides[k]);
-                    v.push((si, pi, s, e));
-                    s += e;
-                    pi += 1;
-                }
-            }
-            v
-        })
-        .collect();
+    let pieces: Vec<Vec<(usize, usize, usize, usize)>> =
+        (0..4).map(|k| pieces(dims[k], sides[k])).collect();
     let mut keyed = Vec::new();
     for ch in 0..channels {
         for p0 in &pieces[0] {
