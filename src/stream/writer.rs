@@ -859,6 +859,7 @@ fn pick_map(
     };
     let mut best = (maps[first].clone(), p0, rate_proxy(&wp0, step) + head0);
     let mut best_wp = wp0;
+    let mut best_k = first;
     for dir in [-1isize, 1] {
         let mut k = first as isize + dir;
         let mut moved = false;
@@ -870,6 +871,7 @@ fn pick_map(
             }
             best = (maps[k as usize].clone(), p, est);
             best_wp = wp;
+            best_k = k as usize;
             moved = true;
             k += dir;
         }
@@ -897,9 +899,94 @@ fn pick_map(
         })
     };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    // The error gain of every order of the walk's winner (version 2
-    // sweeps them all), side by side: a crop is small, and its transforms
-    // alone keep the cores only partly busy.
+    // The walk's winner sets the distortions every later candidate is
+    // weighed at: its error gain times its weighted error at each step.
+    let best_gain = gain(&best.0)?;
+    // The coarser steps count while the walk winner's stream there (its
+    // proxy over the luma's share of a budget, plus the header) is worth
+    // scoring: at least MIN_SCORED_BPP.
+    let samples: f64 = dims.iter().map(|&v| v as f64).product();
+    let best_head = head_of(&best.0);
+    let scored: Vec<f32> = ORDER_STEPS
+        .iter()
+        .copied()
+        .filter(|&f| {
+            f == 1.0
+                || rate_proxy(&best_wp, step * f) / 0.75 + best_head >= MIN_SCORED_BPP * samples
+        })
+        .collect();
+    let targets: Vec<f64> = scored
+        .iter()
+        .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
+        .collect();
+    // The score of `m` (weighted plane `wp`, error gain `g`, header bits
+    // `head`) at the target distortions.
+    // The log rates of `m` (weighted plane `wp`, error gain `g`, header
+    // bits `head`) at the target distortions, the walk's step first.
+    let log_rates = |wp: &Sampled, g: f64, head: f64| -> Vec<f64> {
+        scored
+            .iter()
+            .zip(&targets)
+            .map(|(&f, &target)| {
+                let mut s = step * f;
+                // D grows about as the step squared: a few fixed-point steps.
+                for _ in 0..3 {
+                    let d = g * weighted_distortion(wp, s, offset);
+                    if !(d > 0.0 && target > 0.0) {
+                        break;
+                    }
+                    s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0)
+                        as f32;
+                }
+                (rate_proxy(wp, s) + head).max(1.0).ln()
+            })
+            .collect()
+    };
+    // Their mean, the score a candidate is ranked by.
+    let score_at = |m: &crate::transform::DisparityMap, g: f64, rates: &[f64]| -> f64 {
+        let score = rates.iter().sum::<f64>() / rates.len() as f64;
+        if std::env::var_os("LFW_TIMING").is_some() {
+            eprintln!(
+                "lfw trial: block {} camera levels {} sides {}: error gain {g:.4}, score {score:.5}, at the step {:.5}",
+                m.block,
+                m.camera_levels,
+                m.sides.iter().any(|s| !s.is_empty()),
+                rates[0]
+            );
+        }
+        score
+    };
+    let score_of = |m: &crate::transform::DisparityMap, wp: &Sampled, g: f64, head: f64| -> f64 {
+        score_at(m, g, &log_rates(wp, g, head))
+    };
+    // A candidate's plane, its weighted sample and its error gain, the
+    // crop beside the whole transform.
+    let trial = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
+        let (t, g) = rayon::join(|| transformed(m), || gain(m));
+        let (p, wp, _) = t?;
+        Ok((p, wp, g?))
+    };
+    let walk_rates = log_rates(&best_wp, best_gain, best_head);
+    best.2 = score_at(&best.0, best_gain, &walk_rates);
+    drop(best_wp);
+    // Coarser maps than the walk's winner, weighed over the decades as the
+    // orders are: a fine map's header bytes are a small part of the
+    // stream at the walk's step and a large one of its small prefixes
+    // (hci-dino at 1 bpp: a 4-px map, 6.4 kB of header). One is taken
+    // only while its rate at the walk's step stays within MAP_SLACK of the
+    // walk winner's: the whole stream is what its budget buys.
+    for m in &maps[best_k + 1..] {
+        let (p, wp, g) = trial(m)?;
+        let rates = log_rates(&wp, g, head_of(m));
+        let est = score_at(m, g, &rates);
+        if est >= best.2 || rates[0] > walk_rates[0] + MAP_SLACK.ln_1p() {
+            break;
+        }
+        best = (m.clone(), p, est);
+    }
+    // The error gain of every order of the winner (version 2 sweeps them
+    // all), side by side: a crop is small, and its transforms alone keep
+    // the cores only partly busy.
     let walk = best.0.clone();
     let at_order = |h: usize| crate::transform::DisparityMap {
         camera_levels: h,
@@ -928,59 +1015,6 @@ fn pick_map(
             None => gain(&at_order(h)),
         }
     };
-    let best_gain = order_gains[0];
-    // The coarser steps count while the walk winner's stream there (its
-    // proxy over the luma's share of a budget, plus the header) is worth
-    // scoring: at least MIN_SCORED_BPP.
-    let samples: f64 = dims.iter().map(|&v| v as f64).product();
-    let best_head = head_of(&best.0);
-    let scored: Vec<f32> = ORDER_STEPS
-        .iter()
-        .copied()
-        .filter(|&f| {
-            f == 1.0
-                || rate_proxy(&best_wp, step * f) / 0.75 + best_head >= MIN_SCORED_BPP * samples
-        })
-        .collect();
-    let targets: Vec<f64> = scored
-        .iter()
-        .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
-        .collect();
-    // The score of `m` (weighted plane `wp`, error gain `g`, header bits
-    // `head`) at the target distortions.
-    let score_of = |m: &crate::transform::DisparityMap, wp: &Sampled, g: f64, head: f64| -> f64 {
-        let mut score = 0.0;
-        for (&f, &target) in scored.iter().zip(&targets) {
-            let mut s = step * f;
-            // D grows about as the step squared: a few fixed-point steps.
-            for _ in 0..3 {
-                let d = g * weighted_distortion(wp, s, offset);
-                if !(d > 0.0 && target > 0.0) {
-                    break;
-                }
-                s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0) as f32;
-            }
-            score += (rate_proxy(wp, s) + head).max(1.0).ln();
-        }
-        let score = score / scored.len() as f64;
-        if std::env::var_os("LFW_TIMING").is_some() {
-            eprintln!(
-                "lfw trial: camera levels {} sides {}: error gain {g:.4}, score {score:.5}",
-                m.camera_levels,
-                m.sides.iter().any(|s| !s.is_empty())
-            );
-        }
-        score
-    };
-    // A candidate's plane, its weighted sample and its error gain, the
-    // crop beside the whole transform.
-    let trial = |m: &crate::transform::DisparityMap| -> Result<(Vec<f32>, Sampled, f64)> {
-        let (t, g) = rayon::join(|| transformed(m), || gain(m));
-        let (p, wp, _) = t?;
-        Ok((p, wp, g?))
-    };
-    best.2 = score_of(&best.0, &best_wp, best_gain, best_head);
-    drop(best_wp);
     if v2 {
         if best.0.camera_levels != 0 {
             let m = at_order(0);
@@ -1161,6 +1195,11 @@ const ORDER_STEPS: [f32; 4] = [1.0, 4.0, 16.0, 64.0];
 /// anything a reader sees, yet the mean log rate would let it swing the
 /// choice.
 const MIN_SCORED_BPP: f64 = 0.005;
+
+/// How much more rate, at the operating step, a coarser disparity map than
+/// the best there may cost [`pick_map`] for the smaller prefixes it buys:
+/// 1%, the whole stream's allowance of issue 14.
+const MAP_SLACK: f64 = 0.01;
 
 /// A block predicts from one neighbour alone when that leaves less than
 /// this fraction of the residual of both ([`shear::estimate_sides`]).
