@@ -782,14 +782,16 @@ enum MapRate {
 /// with, in which order, and the luma plane `luma` transformed with it
 /// and weighted (lfw §3.3), as the stream codes it.
 ///
-/// The same step gives about the same error whatever the map and order
-/// (the weights follow the order), so the candidate with the least
-/// estimated rate at the operating point wins: the rate proxy of the
-/// weighted luma plane plus the map's header bytes. For a budget the step
+/// The candidate with the least estimated rate at the operating point's
+/// error wins: the rate proxy of the weighted luma plane at the step that
+/// gives the first map's error there (each candidate's error gain, from a
+/// crop, times its weighted error) plus the map's header bytes. For a budget the step
 /// is the one whose luma proxy fills 3/4 of it (about the luma's share at
 /// the automatic chroma steps) with the map `first`. The walk starts at
 /// `first` and moves to finer, then coarser sides while the estimate
-/// falls, so it transforms the luma two to four times; then the order
+/// falls, so it transforms the luma two to four times; coarser maps than
+/// its winner follow, scored over the decades and within [`MAP_SLACK`]
+/// at the step; then the order
 /// (version 2 only: every count of camera levels on whole views, lfw
 /// §3.6, in one incremental sweep) and one-sided blocks are tried on the
 /// winner. With `plain` (no global disparity), plain lifting competes too
@@ -857,21 +859,58 @@ fn pick_map(
             .0
         }
     };
-    let mut best = (maps[first].clone(), p0, rate_proxy(&wp0, step) + head0);
+    let offset = header.offset;
+    let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
+        let (se, weighted_se) =
+            crop_error(m, dims, w, header_of(m).weight_levels(), luma, step, offset)?;
+        Ok(if weighted_se > 0.0 {
+            se / weighted_se
+        } else {
+            1.0
+        })
+    };
+    // The walk compares the maps at equal error, the one the first map
+    // has at `step` (its error gain times its weighted error): finer maps
+    // synthesise a unit of weighted error into more sample error (hci-dino:
+    // 1.035, 1.015, 0.995 for 4, 8 and 16 px blocks), which a comparison
+    // at equal steps missed.
+    let g0 = gain(&maps[first])?;
+    let walk_target = g0 * weighted_distortion(&wp0, step, offset);
+    let rate_at = |wp: &Sampled, g: f64, target: f64, from: f32| -> f64 {
+        let mut s = from;
+        // D grows about as the step squared: a few fixed-point steps.
+        for _ in 0..3 {
+            let d = g * weighted_distortion(wp, s, offset);
+            if !(d > 0.0 && target > 0.0) {
+                break;
+            }
+            s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0) as f32;
+        }
+        rate_proxy(wp, s)
+    };
+    let mut best = (
+        maps[first].clone(),
+        p0,
+        rate_at(&wp0, g0, walk_target, step) + head0,
+    );
     let mut best_wp = wp0;
     let mut best_k = first;
+    let mut best_g = g0;
     for dir in [-1isize, 1] {
         let mut k = first as isize + dir;
         let mut moved = false;
         while k >= 0 && (k as usize) < maps.len() {
-            let (p, wp, head) = transformed(&maps[k as usize])?;
-            let est = rate_proxy(&wp, step) + head;
+            let m = &maps[k as usize];
+            let (t, g) = rayon::join(|| transformed(m), || gain(m));
+            let ((p, wp, head), g) = (t?, g?);
+            let est = rate_at(&wp, g, walk_target, step) + head;
             if est >= best.2 {
                 break;
             }
-            best = (maps[k as usize].clone(), p, est);
+            best = (m.clone(), p, est);
             best_wp = wp;
             best_k = k as usize;
+            best_g = g;
             moved = true;
             k += dir;
         }
@@ -888,20 +927,8 @@ fn pick_map(
     // gain times its weighted error), by the mean log of its rates there:
     // an embedded stream serves every prefix, and BD-PSNR averages over
     // log rate.
-    let offset = header.offset;
-    let gain = |m: &crate::transform::DisparityMap| -> Result<f64> {
-        let (se, weighted_se) =
-            crop_error(m, dims, w, header_of(m).weight_levels(), luma, step, offset)?;
-        Ok(if weighted_se > 0.0 {
-            se / weighted_se
-        } else {
-            1.0
-        })
-    };
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    // The walk's winner sets the distortions every later candidate is
-    // weighed at: its error gain times its weighted error at each step.
-    let best_gain = gain(&best.0)?;
+    let best_gain = best_g;
     // The coarser steps count while the walk winner's stream there (its
     // proxy over the luma's share of a budget, plus the header) is worth
     // scoring: at least MIN_SCORED_BPP.
@@ -927,19 +954,7 @@ fn pick_map(
         scored
             .iter()
             .zip(&targets)
-            .map(|(&f, &target)| {
-                let mut s = step * f;
-                // D grows about as the step squared: a few fixed-point steps.
-                for _ in 0..3 {
-                    let d = g * weighted_distortion(wp, s, offset);
-                    if !(d > 0.0 && target > 0.0) {
-                        break;
-                    }
-                    s = (s as f64 * (target / d).sqrt()).clamp(s as f64 / 2.0, s as f64 * 2.0)
-                        as f32;
-                }
-                (rate_proxy(wp, s) + head).max(1.0).ln()
-            })
+            .map(|(&f, &target)| (rate_at(wp, g, target, step * f) + head).max(1.0).ln())
             .collect()
     };
     // Their mean, the score a candidate is ranked by.
