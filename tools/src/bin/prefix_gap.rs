@@ -10,7 +10,13 @@
 //! fraction (0.5% .. 100%) the PSNR-YUV of the prefix's decode, of a fresh
 //! `--bpp` encode of the prefix's byte count, and their gap; then the
 //! version 1 range-coded tree at the full stream's step for comparison.
-//! Prints a Markdown table and, with `--json`, JSON lines.
+//! Prints a Markdown table and, with `--json`, JSON lines; `--svg FILE`
+//! also draws each field's gap against the prefix's share of the stream
+//! (docs/prefix_gap.svg).
+
+#[path = "../svg.rs"]
+#[allow(dead_code)]
+mod svg;
 
 use lfw::decode::Decoder;
 use lfw::stream::{encode, Coder, EncodeOptions, Rate};
@@ -31,6 +37,16 @@ fn main() -> lfw::Result<()> {
     let mut args: Vec<String> = std::env::args().skip(1).collect();
     let json = args.iter().any(|a| a == "--json");
     args.retain(|a| a != "--json");
+    let mut svg_out = None;
+    if let Some(i) = args.iter().position(|a| a == "--svg") {
+        svg_out = Some(
+            args.get(i + 1)
+                .cloned()
+                .ok_or_else(|| lfw::Error::param("--svg needs a file"))?,
+        );
+        args.drain(i..i + 2);
+    }
+    let mut series = Vec::new();
     let mut bpp = 1.0;
     if let Some(i) = args.iter().position(|a| a == "--bpp") {
         bpp = args
@@ -64,6 +80,7 @@ fn main() -> lfw::Result<()> {
         let enc_s = t.elapsed().as_secs_f64();
         let len = full.bytes.len();
         let (_, full_dec_s) = psnr(&orig, &full.bytes)?;
+        let mut gaps = Vec::new();
         for f in FRACTIONS {
             let cut = ((len as f64 * f) as usize).max(1);
             let head =
@@ -91,6 +108,7 @@ fn main() -> lfw::Result<()> {
                 100.0 * f,
                 p - q
             );
+            gaps.push((100.0 * f, p - q));
             if json {
                 println!(
                     "{{\"field\":\"{spec}\",\"fraction\":{f},\"bytes\":{cut},\"fresh_bytes\":{},\"prefix_psnr_yuv\":{p:.4},\"fresh_psnr_yuv\":{q:.4},\"prefix_decode_s\":{dec_s:.3},\"full_decode_s\":{full_dec_s:.3}}}",
@@ -98,6 +116,10 @@ fn main() -> lfw::Result<()> {
                 );
             }
         }
+        let name = std::path::Path::new(spec)
+            .file_name()
+            .map_or(spec.clone(), |n| n.to_string_lossy().into_owned());
+        series.push(svg::Series { name, points: gaps });
         // Version 1 tree, range coder, same transform and step: its PSNR at
         // the step is the same; bytes tell what the block code saves.
         let v1 = encode(
@@ -115,6 +137,20 @@ fn main() -> lfw::Result<()> {
             v1.bytes.len(),
             p2 - p1
         );
+    }
+    if let Some(path) = svg_out {
+        let plot = svg::Plot {
+            title: format!(
+                "Prefixes of one {bpp} bpp default stream against fresh encodes of their size"
+            ),
+            x_label: "prefix (% of the stream's bytes)".into(),
+            y_label: "PSNR-YUV gap (dB)".into(),
+            x_log: true,
+            y_log: false,
+            series,
+        };
+        std::fs::write(&path, plot.to_svg())?;
+        eprintln!("wrote {path}");
     }
     Ok(())
 }
