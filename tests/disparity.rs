@@ -334,6 +334,22 @@ fn a_disparity_map_follows_the_depths_and_pays() {
 }
 
 #[test]
+fn no_finer_map_than_the_depths_need() {
+    // The seam at row 32 lies on a block edge of every candidate side, so
+    // blocks finer than 16 px buy nothing but header bytes, at any rate
+    // (the walk compares the maps at equal error, and a coarser map within
+    // 1% of rate at the step is taken).
+    let dims = [5, 5, 64, 64];
+    let lf = two_planes(dims, 32, 1.5, -1.0);
+    for step in [0.25, 1.0, 4.0, 16.0] {
+        let e = encode(&lf, &opts(step, None)).unwrap();
+        let h = Header::parse(&e.bytes, &Limits::default()).unwrap();
+        let m = h.disparity_map.expect("a map for two depths");
+        assert!(m.block >= 16, "step {step}: a map of {} px blocks", m.block);
+    }
+}
+
+#[test]
 fn a_corrupt_disparity_map_is_an_error() {
     let lf = two_planes([5, 5, 64, 64], 32, 1.5, -1.0);
     let enc = encode(&lf, &opts(4.0, None)).unwrap();
