@@ -172,3 +172,55 @@ fn completions_cover_every_command_and_flag() {
         stderr(&o)
     );
 }
+
+#[test]
+fn demo_prefix_renders_like_a_fresh_file_of_its_size() {
+    let d = tempfile::tempdir().unwrap();
+    let o = lfw(
+        d.path(),
+        &[
+            "demo",
+            "synth:planes@5,5,64,64",
+            "--size",
+            "96",
+            "-o",
+            "out",
+            "--json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    let rows = rows.as_array().unwrap();
+    let row = |what: &str| {
+        rows.iter()
+            .find(|r| r["what"].as_str().unwrap().contains(what))
+            .unwrap_or_else(|| panic!("no row {what:?} in {rows:?}"))
+    };
+    let db = |what: &str| row(what)["psnr_db"].as_f64().unwrap();
+    let (whole, prefix, fresh) = (db("whole stream"), db("prefix"), db("fresh encode"));
+    // The fresh file has the prefix's bytes (the budget is met within 1%).
+    let bytes = |what: &str| row(what)["bytes"].as_u64().unwrap() as f64;
+    let (pb, fb) = (bytes("prefix"), bytes("fresh encode"));
+    assert!(
+        (fb - pb).abs() <= 0.02 * pb,
+        "fresh {fb} bytes, prefix {pb}"
+    );
+    // A prefix is a small file, not a broken one (render PSNR in RGB).
+    assert!(
+        prefix >= fresh - 1.0,
+        "prefix {prefix:.2} dB, fresh encode {fresh:.2} dB"
+    );
+    assert!(
+        whole > prefix + 3.0,
+        "whole {whole:.2} dB, prefix {prefix:.2} dB"
+    );
+    for f in [
+        "scene.lfw",
+        "direct.png",
+        "stream.png",
+        "prefix.png",
+        "fresh.png",
+    ] {
+        assert!(d.path().join("out").join(f).is_file(), "{f} not written");
+    }
+}

@@ -8,7 +8,7 @@ use lfw::decode::Decoder;
 use lfw::field::Samples;
 use lfw::optics::Bench;
 use lfw::render::{render_u8, Frame};
-use lfw::stream::{encode, EncodeOptions};
+use lfw::stream::{encode, EncodeOptions, Rate};
 use lfw::{field, Error, LightField, RaySource, Result};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -19,12 +19,14 @@ const PERSPECTIVE: &str = include_str!("../../formats/benches/perspective.toml")
 /// Marks a folder as written by `lfw demo`, so a second run may replace its files.
 const MARKER: &str = ".lfw-demo";
 
-/// Run the demo: encode, render from the stream and from a prefix, compare.
+/// Run the demo: encode, render from the stream, from a prefix and from a
+/// fresh encode of the prefix's size, compare.
 #[derive(clap::Args)]
 #[command(after_help = "\
 Writes into DIR: scene.lfw (the stream), direct.png (rendered from the raw
-samples), stream.png (from the whole stream) and prefix.png (from the first
-PREFIX percent of the stream's bytes). Running it again replaces the files
+samples), stream.png (from the whole stream), prefix.png (from the first
+PREFIX percent of the stream's bytes) and fresh.png (from a stream encoded
+afresh at the prefix's size, which the prefix should come close to). Running it again replaces the files
 of an earlier demo in DIR; a folder that a demo did not make needs --force.
 
 Examples:
@@ -184,6 +186,16 @@ pub fn run(a: Args) -> Result<()> {
     let pdec = Decoder::new(&enc.bytes[..n])?;
     let used = pdec.usage().bytes;
     let (part, part_s) = render_timed(&pdec, &frame)?;
+    // What a file of the prefix's size gives: the prefix should be close.
+    let small = encode(
+        &lf,
+        &EncodeOptions {
+            rate: Rate::Bpp(8.0 * used as f64 / rays),
+            ..EncodeOptions::default()
+        },
+    )?;
+    let sdec = Decoder::new(&small.bytes)?;
+    let (fresh, fresh_s) = render_timed(&sdec, &frame)?;
     let ch = lf.channels();
     for (what, img, s, bytes, name) in [
         (
@@ -206,6 +218,13 @@ pub fn run(a: Args) -> Result<()> {
             part_s,
             Some(used),
             "prefix.png",
+        ),
+        (
+            format!("render {px} from a fresh encode of that size"),
+            fresh,
+            fresh_s,
+            Some(small.bytes.len() as u64),
+            "fresh.png",
         ),
     ] {
         let path = a.output.join(name);
