@@ -26,8 +26,9 @@ const MARKER: &str = ".lfw-demo";
 Writes into DIR: scene.lfw (the stream), direct.png (rendered from the raw
 samples), stream.png (from the whole stream), prefix.png (from the first
 PREFIX percent of the stream's bytes) and fresh.png (from a stream encoded
-afresh at the prefix's size, which the prefix should come close to). Running it again replaces the files
-of an earlier demo in DIR; a folder that a demo did not make needs --force.
+afresh at the prefix's size, which the prefix should come close to).
+Running it again replaces the files of an earlier demo in DIR; a folder
+that a demo did not make needs --force.
 
 Examples:
   lfw demo

@@ -894,8 +894,12 @@ fn pick_map(
         rate_at(&wp0, g0, walk_target, step) + head0,
     );
     let mut best_wp = wp0;
-    let mut best_k = first;
-    let mut best_g = g0;
+    // The best's index and error gain, which the orders' scores (below)
+    // start from.
+    let (mut best_k, mut best_g) = (first, g0);
+    // The samples and gains of the candidates the walk left behind, which
+    // the coarser maps' scores (below) read again.
+    let mut seen: Vec<Option<(Sampled, f64)>> = maps.iter().map(|_| None).collect();
     for dir in [-1isize, 1] {
         let mut k = first as isize + dir;
         let mut moved = false;
@@ -905,12 +909,12 @@ fn pick_map(
             let ((p, wp, head), g) = (t?, g?);
             let est = rate_at(&wp, g, walk_target, step) + head;
             if est >= best.2 {
+                seen[k as usize] = Some((wp, g));
                 break;
             }
+            seen[best_k] = Some((std::mem::replace(&mut best_wp, wp), best_g));
             best = (m.clone(), p, est);
-            best_wp = wp;
-            best_k = k as usize;
-            best_g = g;
+            (best_k, best_g) = (k as usize, g);
             moved = true;
             k += dir;
         }
@@ -928,7 +932,6 @@ fn pick_map(
     // an embedded stream serves every prefix, and BD-PSNR averages over
     // log rate.
     let head_of = |m: &crate::transform::DisparityMap| 8.0 * header_of(m).to_bytes().len() as f64;
-    let best_gain = best_g;
     // The coarser steps count while the walk winner's stream there (its
     // proxy over the luma's share of a budget, plus the header) is worth
     // scoring: at least MIN_SCORED_BPP.
@@ -944,7 +947,7 @@ fn pick_map(
         .collect();
     let targets: Vec<f64> = scored
         .iter()
-        .map(|&f| best_gain * weighted_distortion(&best_wp, step * f, offset))
+        .map(|&f| best_g * weighted_distortion(&best_wp, step * f, offset))
         .collect();
     // The score of `m` (weighted plane `wp`, error gain `g`, header bits
     // `head`) at the target distortions.
@@ -981,8 +984,8 @@ fn pick_map(
         let (p, wp, _) = t?;
         Ok((p, wp, g?))
     };
-    let walk_rates = log_rates(&best_wp, best_gain, best_head);
-    best.2 = score_at(&best.0, best_gain, &walk_rates);
+    let walk_rates = log_rates(&best_wp, best_g, best_head);
+    best.2 = score_at(&best.0, best_g, &walk_rates);
     drop(best_wp);
     // Coarser maps than the walk's winner, weighed over the decades as the
     // orders are: a fine map's header bytes are a small part of the
@@ -990,24 +993,37 @@ fn pick_map(
     // (hci-dino at 1 bpp: a 4-px map, 6.4 kB of header). One is taken
     // only while its rate at the walk's step stays within MAP_SLACK of the
     // walk winner's: the whole stream is what its budget buys.
-    for m in &maps[best_k + 1..] {
-        let (p, wp, g) = trial(m)?;
+    for (m, seen) in maps.iter().zip(seen).skip(best_k + 1) {
+        // The walk's first map is coarser than a finer winner: its plane
+        // is transformed again only if it wins.
+        let (plane, wp, g) = match seen {
+            Some((wp, g)) => (None, wp, g),
+            None => {
+                let (p, wp, g) = trial(m)?;
+                (Some(p), wp, g)
+            }
+        };
         let rates = log_rates(&wp, g, head_of(m));
         let est = score_at(m, g, &rates);
         if est >= best.2 || rates[0] > walk_rates[0] + MAP_SLACK.ln_1p() {
             break;
         }
+        let p = match plane {
+            Some(p) => p,
+            None => transformed(m)?.0,
+        };
         best = (m.clone(), p, est);
+        best_g = g;
     }
-    // The error gain of every order of the winner (version 2 sweeps them
-    // all), side by side: a crop is small, and its transforms alone keep
-    // the cores only partly busy.
+    // The error gain of every other order of the winner (version 2 sweeps
+    // them all), side by side: a crop is small, and its transforms alone
+    // keep the cores only partly busy. Its own order's is `best_g`.
     let walk = best.0.clone();
     let at_order = |h: usize| crate::transform::DisparityMap {
         camera_levels: h,
         ..walk.clone()
     };
-    let mut orders = vec![walk.camera_levels];
+    let mut orders = Vec::new();
     if v2 {
         orders.extend(
             (0..=transform::levels([dims[0], dims[1], 1, 1])).filter(|&h| h != walk.camera_levels),
@@ -1027,6 +1043,7 @@ fn pick_map(
     let order_gain = |h: usize| -> Result<f64> {
         match orders.iter().position(|&k| k == h) {
             Some(i) => Ok(order_gains[i]),
+            None if h == walk.camera_levels => Ok(best_g),
             None => gain(&at_order(h)),
         }
     };
