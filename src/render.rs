@@ -411,9 +411,37 @@ impl Plan {
         Some(Fixed { j0, j1, fx, st })
     }
 
+    /// The part of a bilinear quad that the axes in `mask` give at the
+    /// fixed-point numbers `fx` (indices and weights as the per-pixel
+    /// loop computes them, 0 on the other axes), or None when one of them
+    /// misses.
+    #[inline]
+    fn split_fixed(&self, fx: &[i64; 4], mask: [bool; 4]) -> Option<([usize; 4], [u64; 2])> {
+        let mut idx = [0usize; 4];
+        let mut w = [0u64; 2];
+        for k in (0..4).filter(|&k| mask[k]) {
+            let i = (fx[k] + FIX_HALF) >> FIX_BITS;
+            if (i as u64) > self.last[k] as u64 {
+                return None;
+            }
+            idx[k] = i as usize;
+            if let Some(slot) = self.sparse.iter().position(|&a| a == k) {
+                let last = self.last[k];
+                let t = fx[k].clamp(0, (last as i64) << FIX_BITS);
+                let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
+                idx[k] = lo;
+                w[slot] = (t - ((lo as i64) << FIX_BITS)) as u64;
+            }
+        }
+        Some((idx, w))
+    }
+
     /// The bilinear row loop in fixed point: outside `j0..j1` the
-    /// background is written, inside each index advances by an integer add
-    /// and is checked by one unsigned compare.
+    /// background is written, inside each index advances by an integer add.
+    /// Where every index is inside and neither sparse index needs its end
+    /// clamp (an interval of the row, every index being affine in `j`), a
+    /// run of pixels takes the short loop; elsewhere each pixel is checked
+    /// and clamped. Both give the same bits.
     #[inline(always)]
     fn row_bilinear<F: Fetch, O: Out, const CH: usize, const SP: usize>(
         &self,
@@ -427,8 +455,49 @@ impl Plan {
         let n = self.last.map(|l| l as u64 + 1);
         let top = self.last.map(|l| (l as i64) << FIX_BITS);
         let (p, q) = (SP, SP + 1);
+        let step = [(self.last[p] > 0) as usize, (self.last[q] > 0) as usize];
+        // Per axis, the range of `fx` the short loop takes and what rounds
+        // its index: nearest on the dense pair, floor on the sparse pair.
+        let mut range = [(0i64, 0i64); 4];
+        let mut round = [0i64; 4];
+        for k in 0..4 {
+            if k == p || k == q {
+                let hi = if self.last[k] > 0 { top[k] } else { FIX_HALF };
+                range[k] = (0, hi);
+            } else {
+                range[k] = (
+                    -FIX_HALF,
+                    ((self.last[k] as i64 + 1) << FIX_BITS) - FIX_HALF,
+                );
+                round[k] = FIX_HALF;
+            }
+        }
         let mut hits = 0u64;
-        for px in mid.chunks_exact_mut(CH) {
+        let mut pixels = mid.chunks_exact_mut(CH);
+        let mut left = pixels.len();
+        while left > 0 {
+            let run = short_run(&fx, &st, &range).min(left);
+            if run > 0 {
+                for px in pixels.by_ref().take(run) {
+                    let idx: [usize; 4] =
+                        std::array::from_fn(|k| ((fx[k] + round[k]) >> FIX_BITS) as usize);
+                    let quad = Quad {
+                        idx,
+                        axes: [p, q],
+                        step,
+                        w: [(fx[p] & FIX_MASK) as u64, (fx[q] & FIX_MASK) as u64],
+                    };
+                    px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
+                    for k in 0..4 {
+                        fx[k] += st[k];
+                    }
+                }
+                hits += run as u64;
+                left -= run;
+                continue;
+            }
+            let Some(px) = pixels.next() else { break };
+            left -= 1;
             let mut idx = [0usize; 4];
             let mut inside = true;
             for k in 0..4 {
@@ -441,20 +510,16 @@ impl Plan {
                     let t = fx[ax].clamp(0, top[ax]);
                     let last = self.last[ax];
                     let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
-                    (
-                        lo,
-                        (last > 0) as usize,
-                        (t - ((lo as i64) << FIX_BITS)) as u64,
-                    )
+                    (lo, (t - ((lo as i64) << FIX_BITS)) as u64)
                 };
-                let (p0, sp, wp) = split(p);
-                let (q0, sq, wq) = split(q);
+                let (p0, wp) = split(p);
+                let (q0, wq) = split(q);
                 idx[p] = p0;
                 idx[q] = q0;
                 let quad = Quad {
                     idx,
                     axes: [p, q],
-                    step: [sp, sq],
+                    step,
                     w: [wp, wq],
                 };
                 px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
@@ -629,6 +694,10 @@ impl Plan {
 /// the inner loop has no dynamic dispatch for in-memory fields.
 trait Fetch: Sync {
     fn get<const CH: usize>(&self, idx: [usize; 4]) -> [f32; CH];
+    /// The samples, strides and first offset of a field of bytes in memory.
+    fn bytes(&self) -> Option<(&[u8], [usize; 4], usize)> {
+        None
+    }
     fn get_u8<const CH: usize>(&self, idx: [usize; 4]) -> [u8; CH] {
         self.get::<CH>(idx).map(to_u8)
     }
@@ -712,16 +781,165 @@ impl Fixed {
     }
 }
 
+/// A bilinear pinhole frame of a field of bytes rendered to bytes, whose
+/// every index moves along rows or along columns, never both (a level
+/// camera, as every bench in formats/benches is): each pixel's quad is a
+/// row's part plus a column's part, the column parts computed once per
+/// frame, so a pixel costs one add before its reads.
+struct Separable {
+    /// The start every nonempty row shares (its column axes' numbers).
+    start: Fixed,
+    /// Per pixel of `start.j0..start.j1`: the column axes' part of the
+    /// quad as a sample offset and weights in units of 2^-WBITS, or None
+    /// where a column axis misses.
+    cols: Vec<Option<(usize, [u32; 2])>>,
+}
+
+impl Separable {
+    fn new(plan: &Plan, frame: &Frame, strides: [usize; 4]) -> Option<Separable> {
+        if !(plan.taps.is_empty() && plan.aa == Aa::Bilinear) {
+            return None;
+        }
+        if (0..4).any(|k| plan.a[k] != 0.0 && plan.b[k] != 0.0) {
+            return None;
+        }
+        let start = (0..frame.height)
+            .filter_map(|i| plan.fixed(&plan.base(i), frame.width))
+            .find(|s| s.j0 < s.j1)?;
+        let moving: [bool; 4] = std::array::from_fn(|k| start.st[k] != 0);
+        let cols = (start.j0..start.j1)
+            .map(|j| {
+                let t = (j - start.j0) as i64;
+                let fx: [i64; 4] = std::array::from_fn(|k| start.fx[k] + t * start.st[k]);
+                plan.split_fixed(&fx, moving)
+                    .map(|(idx, w)| (offset(&idx, &strides), w.map(weight12)))
+            })
+            .collect();
+        Some(Separable { start, cols })
+    }
+
+    /// Renders a row from the table when its start matches the shared one
+    /// (same interval and column numbers); None otherwise, or when a read
+    /// would leave `data` (the caller's per-pixel loop then decides).
+    #[allow(clippy::too_many_arguments)]
+    fn row<const CH: usize>(
+        &self,
+        plan: &Plan,
+        (data, strides, base): (&[u8], [usize; 4], usize),
+        start: &Fixed,
+        bg: &[u8; CH],
+        row: &mut [u8],
+    ) -> Option<u64> {
+        let s = &self.start;
+        let same = start.j0 == s.j0
+            && start.j1 == s.j1
+            && start.st == s.st
+            && (0..4).all(|k| s.st[k] == 0 || start.fx[k] == s.fx[k]);
+        if !same {
+            return None;
+        }
+        let mid = start.background_outside(bg, row);
+        let still: [bool; 4] = std::array::from_fn(|k| s.st[k] == 0);
+        let Some((ridx, rw)) = plan.split_fixed(&start.fx, still) else {
+            for px in mid.chunks_exact_mut(CH) {
+                px.copy_from_slice(bg);
+            }
+            return Some(0);
+        };
+        let [p, q] = plan.sparse;
+        let (da, db) = (
+            (plan.last[p] > 0) as usize * strides[p],
+            (plan.last[q] > 0) as usize * strides[q],
+        );
+        // Exact where the sum lands in `data`; `get` rejects the rest.
+        let ro = offset(&ridx, &strides).wrapping_sub(base);
+        let rw = rw.map(weight12);
+        let mut hits = 0u64;
+        for (px, col) in mid.chunks_exact_mut(CH).zip(&self.cols) {
+            match col {
+                Some((co, cw)) => {
+                    let o = ro.wrapping_add(*co);
+                    let d = data.get(o..o.wrapping_add(da + db + CH))?;
+                    px.copy_from_slice(&mix_u8::<CH>(d, da, db, rw[0] + cw[0], rw[1] + cw[1]));
+                    hits += 1;
+                }
+                None => px.copy_from_slice(bg),
+            }
+        }
+        Some(hits)
+    }
+}
+
 /// Fixed-point index arithmetic of the fast row loop: 32 fractional bits.
 const FIX_BITS: u32 = 32;
 const FIX_ONE: f64 = (1u64 << FIX_BITS) as f64;
 const FIX_HALF: i64 = 1 << (FIX_BITS - 1);
+const FIX_MASK: i64 = (1 << FIX_BITS) - 1;
+
+/// How many pixels from here keep every `fx[k]` in `range[k]` (the lower
+/// end included, the upper excluded) as it advances by `st[k]`: 0 when
+/// one is outside now.
+#[inline]
+fn short_run(fx: &[i64; 4], st: &[i64; 4], range: &[(i64, i64); 4]) -> usize {
+    let mut run = usize::MAX;
+    for k in 0..4 {
+        let (lo, hi) = range[k];
+        if fx[k] < lo || fx[k] >= hi {
+            return 0;
+        }
+        // The last t with lo <= fx + t st < hi, then one more for t = 0.
+        let t = match st[k].cmp(&0) {
+            std::cmp::Ordering::Greater => (hi - 1 - fx[k]) / st[k],
+            std::cmp::Ordering::Less => (fx[k] - lo) / -st[k],
+            std::cmp::Ordering::Equal => continue,
+        };
+        run = run.min(t as usize + 1);
+    }
+    run
+}
 
 /// Pixels per run of the nearest row loop's two passes.
 const RUN: usize = 64;
 
 /// Bits of the fixed-point weights of the u8 fast path: 255 * 4096^2 fits in u32.
 const WBITS: u32 = 12;
+
+/// The sample offset of an index.
+#[inline(always)]
+fn offset(idx: &[usize; 4], strides: &[usize; 4]) -> usize {
+    idx[0] * strides[0] + idx[1] * strides[1] + idx[2] * strides[2] + idx[3] * strides[3]
+}
+
+/// A 32-bit fixed-point weight rounded to `WBITS` bits (0 ..= 2^WBITS).
+#[inline(always)]
+fn weight12(w: u64) -> u32 {
+    let round = 1u64 << (FIX_BITS - WBITS - 1);
+    ((w + round) >> (FIX_BITS - WBITS)) as u32
+}
+
+/// The bilinear mix in fixed point of the quad at `d` (corners at 0, `da`,
+/// `db`, `da + db`; `d` holds at least `da + db + CH` bytes), weights in
+/// units of 2^-WBITS: an error below 0.07 grey levels before rounding.
+#[inline(always)]
+fn mix_u8<const CH: usize>(d: &[u8], da: usize, db: usize, wa: u32, wb: u32) -> [u8; CH] {
+    let (s00, s10, s01, s11) = (
+        &d[..CH],
+        &d[da..da + CH],
+        &d[db..db + CH],
+        &d[da + db..da + db + CH],
+    );
+    // a (1 - w) + b w as a 2^W + (b - a) w: one product instead of two,
+    // the same integer (the wrapping terms sum to it, below 2^32).
+    let lerp =
+        |a: u32, b: u32, w: u32| (a << WBITS).wrapping_add(b.wrapping_sub(a).wrapping_mul(w));
+    let mut out = [0u8; CH];
+    for c in 0..CH {
+        let lo = lerp(s00[c] as u32, s10[c] as u32, wa);
+        let hi = lerp(s01[c] as u32, s11[c] as u32, wa);
+        out[c] = (lerp(lo, hi, wb).wrapping_add(1 << (2 * WBITS - 1)) >> (2 * WBITS)) as u8;
+    }
+    out
+}
 
 #[inline(always)]
 fn to_u8(x: f32) -> u8 {
@@ -769,27 +987,11 @@ impl Fetch for SliceFetch<'_, u8> {
         let da = q.step[0] * s[q.axes[0]];
         let db = q.step[1] * s[q.axes[1]];
         let d = &self.data[o..o + da + db + CH];
-        let one = 1u32 << WBITS;
-        let round = 1u64 << (FIX_BITS - WBITS - 1);
-        let wa = ((q.w[0] + round) >> (FIX_BITS - WBITS)) as u32;
-        let wb = ((q.w[1] + round) >> (FIX_BITS - WBITS)) as u32;
-        let (s00, s10, s01, s11) = (
-            &d[..CH],
-            &d[da..da + CH],
-            &d[db..db + CH],
-            &d[da + db..da + db + CH],
-        );
-        let mut out = [0u8; CH];
-        for c in 0..CH {
-            let v00 = s00[c] as u32;
-            let v10 = s10[c] as u32;
-            let v01 = s01[c] as u32;
-            let v11 = s11[c] as u32;
-            let lo = v00 * (one - wa) + v10 * wa;
-            let hi = v01 * (one - wa) + v11 * wa;
-            out[c] = ((lo * (one - wb) + hi * wb + (1 << (2 * WBITS - 1))) >> (2 * WBITS)) as u8;
-        }
-        out
+        mix_u8::<CH>(d, da, db, weight12(q.w[0]), weight12(q.w[1]))
+    }
+    #[inline(always)]
+    fn bytes(&self) -> Option<(&[u8], [usize; 4], usize)> {
+        Some((self.data, self.strides, self.base))
     }
 }
 
@@ -821,6 +1023,12 @@ impl Fetch for DynFetch<'_> {
 /// An output pixel value type.
 trait Out: Copy + Default + Send + Sync + 'static {
     fn from_f32(x: f32) -> Self;
+    /// The pixels as bytes, where they are bytes.
+    fn as_u8(px: &mut [Self]) -> Option<&mut [u8]> {
+        let _ = px;
+        None
+    }
+
     fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH];
     fn bilinear<F: Fetch, const CH: usize>(f: &F, q: &Quad) -> [Self; CH];
 }
@@ -830,6 +1038,10 @@ impl Out for u8 {
     fn from_f32(x: f32) -> Self {
         to_u8(x)
     }
+    fn as_u8(px: &mut [Self]) -> Option<&mut [u8]> {
+        Some(px)
+    }
+
     #[inline(always)]
     fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH] {
         f.get_u8::<CH>(idx)
@@ -1015,6 +1227,12 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
         *b = O::from_f32(v);
     }
     let row_len = frame.width * CH;
+    // Bytes in and out: the bilinear table path where the frame allows it.
+    let bytes = f
+        .bytes()
+        .filter(|_| O::as_u8(&mut [O::default()]).is_some());
+    let sep = bytes.and_then(|b| Separable::new(plan, frame, b.1));
+    let bg8: [u8; CH] = std::array::from_fn(|c| O::as_u8(&mut [bg[c]]).map_or(0, |b| b[0]));
     // Nearest pinhole rows often repeat (the frame samples an axis more
     // finely than the field does): a row whose indices equal the previous
     // row's at every pixel is a copy of it.
@@ -1039,7 +1257,12 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
                         row.copy_from_slice(&done[(r - 1) * row_len..]);
                         h
                     }
-                    (_, Some(s)) => plan.row_pinhole::<F, O, CH>(f, &s, &bg, row),
+                    (_, Some(s)) => sep
+                        .as_ref()
+                        .zip(bytes)
+                        .zip(O::as_u8(row))
+                        .and_then(|((t, b), row)| t.row::<CH>(plan, b, &s, &bg8, row))
+                        .unwrap_or_else(|| plan.row_pinhole::<F, O, CH>(f, &s, &bg, row)),
                     (_, None) => plan.row::<F, O, CH>(f, b * BAND + r, &bg, row),
                 };
                 prev = key.map(|k| (k, h));

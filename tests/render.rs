@@ -692,3 +692,131 @@ fn nearest_renders_read_each_pixels_own_sample() {
         assert!(n > fr.width * fr.height * 9 / 10, "{bench} {degrees}: {n}");
     }
 }
+
+/// Every pixel of a bilinear render against its own ray's mix, evaluated
+/// alone in f64: nearest on the dense pair, and on the sparse pair the two
+/// samples around the ray clamped into the field (lfw::render's
+/// convention). Pixels within 1e-6 of a rounding boundary are skipped;
+/// returns how many were compared and how many of those hit.
+fn check_bilinear_per_pixel(lf: &LightField, fr: &Frame) -> (usize, usize) {
+    let out = render_image_u8(lf, fr);
+    let dims = lf.dims();
+    let geom = lf.geometry;
+    let ch = lf.channels();
+    let sparse = if dims[0] * dims[1] < dims[2] * dims[3] {
+        [0, 1]
+    } else {
+        [2, 3]
+    };
+    let (mut compared, mut hit) = (0, 0);
+    for i in 0..fr.height {
+        for j in 0..fr.width {
+            let v = lfw::render::pixel_ray(fr, i, j, [0.0, 0.0]).to_array();
+            let t: Vec<f64> = (0..4)
+                .map(|k| match dims[k] {
+                    1 => 0.0,
+                    _ => (v[k] - geom.lo[k]) / geom.spacing(dims, k),
+                })
+                .collect();
+            let edge = |x: f64| {
+                let f = (x + 0.5).rem_euclid(1.0);
+                !(1e-6..=1.0 - 1e-6).contains(&f)
+            };
+            if t.iter().any(|&x| edge(x)) {
+                continue;
+            }
+            compared += 1;
+            let near: Vec<i64> = t.iter().map(|&x| (x + 0.5).floor() as i64).collect();
+            let px = &out[(i * fr.width + j) * ch..][..ch];
+            if !(0..4).all(|k| near[k] >= 0 && near[k] < dims[k] as i64) {
+                assert!(px.iter().all(|&x| x == 0), "pixel ({i}, {j}) misses");
+                continue;
+            }
+            hit += 1;
+            let mut idx: [usize; 4] = std::array::from_fn(|k| near[k] as usize);
+            let mut w = [0.0; 2];
+            for (s, &k) in sparse.iter().enumerate() {
+                let last = dims[k] - 1;
+                let tc = t[k].clamp(0.0, last as f64);
+                let lo = (tc.floor() as usize).min(last.saturating_sub(1));
+                idx[k] = lo;
+                w[s] = tc - lo as f64;
+            }
+            let mut want = vec![0f64; ch];
+            for (da, wa) in [(0, 1.0 - w[0]), (1, w[0])] {
+                for (db, wb) in [(0, 1.0 - w[1]), (1, w[1])] {
+                    let mut q = idx;
+                    q[sparse[0]] = (q[sparse[0]] + da).min(dims[sparse[0]] - 1);
+                    q[sparse[1]] = (q[sparse[1]] + db).min(dims[sparse[1]] - 1);
+                    let mut s = vec![0f32; ch];
+                    lf.sample(q, &mut s);
+                    for c in 0..ch {
+                        want[c] += wa * wb * s[c] as f64;
+                    }
+                }
+            }
+            for c in 0..ch {
+                let e = (px[c] as f64 - want[c]).abs();
+                assert!(
+                    e <= 0.6,
+                    "pixel ({i}, {j}) channel {c}: {} against {:.3}",
+                    px[c],
+                    want[c]
+                );
+            }
+        }
+    }
+    (compared, hit)
+}
+
+#[test]
+fn bilinear_renders_mix_each_pixels_own_quad() {
+    // Random bytes: a wrong corner or weight shows at once. Level cameras
+    // (every index moves along rows or along columns, which the renderer
+    // tabulates per column) and turned ones; a field narrower than the
+    // frame (rows and columns that miss); an axis of one sample in the
+    // sparse pair; both pairs sparse in turn.
+    let narrow = Geometry {
+        lo: [-0.6, -0.7, -0.4, -0.3],
+        hi: [0.5, 0.6, 0.35, 0.45],
+    };
+    let fields = [
+        random_u8([12, 12, 20, 20], 3, 5),
+        random_u8([12, 12, 20, 20], 3, 6)
+            .with_geometry(narrow)
+            .unwrap(),
+        random_u8([1, 7, 20, 20], 2, 7),
+        random_u8([30, 26, 5, 6], 1, 8),
+    ];
+    let benches = [("perspective", 0.0), ("orbit", 10.0), ("orbit", -25.0)];
+    for (f, lf) in fields.iter().enumerate() {
+        let mut misses = 0;
+        for (bench, degrees) in benches {
+            let mut b = Bench::from_path(std::path::Path::new(&format!(
+                "{}/formats/benches/{bench}.toml",
+                env!("CARGO_MANIFEST_DIR")
+            )))
+            .unwrap()
+            .with_pixels(48, 40)
+            .unwrap();
+            if bench == "orbit" {
+                b = b.with_param(2, "degrees", degrees).unwrap();
+            }
+            let mut fr = b.frame().unwrap();
+            fr.aa = Aa::Bilinear;
+            let (n, hit) = check_bilinear_per_pixel(lf, &fr);
+            assert!(
+                n > fr.width * fr.height * 9 / 10,
+                "field {f} {bench} {degrees}: {n}"
+            );
+            assert!(hit > n / 8, "field {f} {bench} {degrees}: {hit} of {n} hit");
+            misses += n - hit;
+        }
+        if f == 1 {
+            assert!(
+                misses > 100,
+                "the narrow field is missed by {misses} pixels"
+            );
+        }
+    }
+}
