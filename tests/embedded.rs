@@ -490,3 +490,29 @@ fn lossless_pick_is_the_smaller_trial_and_exact() {
     let back = Decoder::new(&picked.bytes).unwrap().decode_field().unwrap();
     assert_eq!(back.samples(), lf.samples());
 }
+
+/// On views large enough for `encode_lossless` to try both pixel
+/// wavelets on their middle first, a clear winner there is the only one
+/// coded in full, and it is the smaller of the two whole encodes.
+#[test]
+fn lossless_crop_codes_only_a_clear_winner() {
+    let lf = shifted([2, 3, 256, 256], 1);
+    let picked = lfw::stream::encode_lossless(&lf, &EncodeOptions::default()).unwrap();
+    let sizes: Vec<usize> = lfw::stream::writer::LOSSLESS_PIXEL_WAVELETS
+        .iter()
+        .map(|&p| {
+            let o = EncodeOptions {
+                rate: Rate::Lossless,
+                wavelets: [Wavelet::Cdf53, p],
+                ..EncodeOptions::default()
+            };
+            encode(&lf, &o).unwrap().bytes.len()
+        })
+        .collect();
+    let (lo, hi) = (*sizes.iter().min().unwrap(), *sizes.iter().max().unwrap());
+    assert!(hi as f64 > 1.05 * lo as f64, "not a clear case: {sizes:?}");
+    assert_eq!(picked.bytes.len(), lo, "{sizes:?}");
+    assert_eq!(picked.stats.trials, 1);
+    let back = Decoder::new(&picked.bytes).unwrap().decode_field().unwrap();
+    assert_eq!(back.samples(), lf.samples());
+}

@@ -228,11 +228,14 @@ pub const LOSSLESS_PIXEL_WAVELETS: [Wavelet; 2] = [Wavelet::Cdf53, Wavelet::Haar
 /// A lossless encode whose pixel-axis wavelet the data decides: reversible
 /// 5/3 on the camera axes and each of [`LOSSLESS_PIXEL_WAVELETS`] on the
 /// pixels (the rest of `opts` as given), the smaller stream kept; its
-/// `stats.trials` counts the encodes. Which wins depends on the field:
-/// measured on the shared fields, Haar (the S-transform) on hci-antinous
-/// (5.47 against 5.65 bpp) and lytro-flowers1 (7.72 against 7.80), 5/3 on
-/// hci-dino (7.56 against 7.66). It costs two encodes after one alignment
-/// estimate.
+/// `stats.trials` counts the whole encodes. Which wins depends on the
+/// field: measured on the shared fields, Haar (the S-transform) on
+/// hci-antinous (5.47 against 5.65 bpp) and lytro-flowers1 (7.72 against
+/// 7.80), 5/3 on hci-dino (7.56 against 7.66). Both are first tried on
+/// the middle of every view (a sixteenth of the pixels where the views
+/// have 512 or more on each axis); a wavelet more than
+/// [`LOSSLESS_CROP_MARGIN`] smaller there is the only one coded whole,
+/// else both are.
 pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut best: Option<Encoded> = None;
     let trial = |pixels: Wavelet| EncodeOptions {
@@ -245,7 +248,32 @@ pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encod
     let mut clock = std::time::Instant::now();
     phase("start", &mut clock);
     let alignment = choose_disparity(field, &trial(Wavelet::Cdf53), true)?;
-    for pixels in LOSSLESS_PIXEL_WAVELETS {
+    // Both wavelets on the middle of every view first: where one is
+    // clearly smaller there, it is the only one coded in full.
+    let mut wavelets = LOSSLESS_PIXEL_WAVELETS.to_vec();
+    if let Some((crop, cropped)) = lossless_crop(field, &alignment)? {
+        let sizes = LOSSLESS_PIXEL_WAVELETS
+            .iter()
+            .map(|&p| {
+                let clock = std::time::Instant::now();
+                Ok(encode_aligned(&crop, &trial(p), cropped.clone(), clock)?
+                    .bytes
+                    .len() as f64)
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        let (lo, hi) = (sizes[0].min(sizes[1]), sizes[0].max(sizes[1]));
+        if std::env::var_os("LFW_TIMING").is_some() {
+            eprintln!("lfw lossless crop: {sizes:?} bytes for {LOSSLESS_PIXEL_WAVELETS:?}");
+        }
+        if hi > lo * (1.0 + LOSSLESS_CROP_MARGIN) {
+            wavelets.retain(|&p| {
+                let i = LOSSLESS_PIXEL_WAVELETS.iter().position(|&q| q == p);
+                i.is_some_and(|i| sizes[i] == lo)
+            });
+        }
+        phase("lossless crop", &mut clock);
+    }
+    for &pixels in &wavelets {
         let o = trial(pixels);
         let e = encode_aligned(field, &o, alignment.clone(), clock)?;
         clock = std::time::Instant::now();
@@ -257,8 +285,64 @@ pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encod
         }
     }
     let mut best = best.ok_or_else(|| Error::param("no lossless wavelet to try"))?;
-    best.stats.trials = LOSSLESS_PIXEL_WAVELETS.len();
+    best.stats.trials = wavelets.len();
     Ok(best)
+}
+
+/// How much smaller (a fraction) one pixel wavelet's lossless code of the
+/// crop must be for [`encode_lossless`] to code only that one in full.
+/// On the shared fields the crop's margins follow the whole field's
+/// (docs/DISPARITY.md, "Lossless"); a closer call codes both.
+const LOSSLESS_CROP_MARGIN: f64 = 0.02;
+
+/// The middle of every view ([`crop_window`]) as a field of its own, with
+/// the alignment cropped to it; None where the views are too small for a
+/// crop to cost much less than the field.
+#[allow(clippy::type_complexity)]
+fn lossless_crop(
+    field: &LightField,
+    (disparity, maps): &([i8; 2], Vec<crate::transform::DisparityMap>),
+) -> Result<Option<(LightField, ([i8; 2], Vec<crate::transform::DisparityMap>))>> {
+    let dims = field.dims();
+    // The finest map is the one a lossless stream codes; the crop keeps
+    // its blocks whole.
+    let b = maps
+        .first()
+        .map_or(1, |m| if m.rows * m.cols > 1 { m.block } else { 1 });
+    let (at, cd) = crop_window(dims, b);
+    if cd[2] * cd[3] * 4 > dims[2] * dims[3] {
+        return Ok(None);
+    }
+    let ch = field.channels();
+    let st = field.strides();
+    let run = cd[3] * ch;
+    fn gather<T: Copy>(
+        v: &[T],
+        dims: [usize; 4],
+        st: [usize; 4],
+        at: [usize; 2],
+        cd: [usize; 4],
+        run: usize,
+    ) -> Vec<T> {
+        let mut out = Vec::with_capacity(dims[0] * dims[1] * cd[2] * run);
+        for a in 0..dims[0] {
+            for c in 0..dims[1] {
+                for y in 0..cd[2] {
+                    let o = a * st[0] + c * st[1] + (at[0] + y) * st[2] + at[1] * st[3];
+                    out.extend_from_slice(&v[o..o + run]);
+                }
+            }
+        }
+        out
+    }
+    let samples = match field.samples() {
+        Samples::U8(v) => Samples::U8(gather(v, dims, st, at, cd, run)),
+        Samples::U16(v) => Samples::U16(gather(v, dims, st, at, cd, run)),
+        Samples::F32(v) => Samples::F32(gather(v, dims, st, at, cd, run)),
+    };
+    let crop = LightField::new(cd, ch, samples)?;
+    let maps = maps.iter().take(1).map(|m| crop_map(m, at, cd)).collect();
+    Ok(Some((crop, (*disparity, maps))))
 }
 
 /// Encodes a light field into a `.lfw` stream (formats/lfw.md).
@@ -1138,45 +1222,8 @@ fn crop_error(
     // One disparity for the whole view (a global disparity, or plain
     // lifting as a zero map) holds on any crop.
     let uniform = map.rows == 1 && map.cols == 1;
-    let b = if uniform { 1 } else { map.block };
-    let mut cd = dims;
-    let mut at = [0usize; 2];
-    for k in 0..2 {
-        let n = dims[2 + k];
-        if n >= 8 * b && n > 128 {
-            let len = (n / 4).max(128).div_ceil(b) * b;
-            at[k] = (n - len) / 2 / b * b;
-            cd[2 + k] = len;
-        }
-    }
-    let cm = if uniform {
-        crate::transform::DisparityMap {
-            block: cd[2].max(cd[3]).max(1),
-            ..map.clone()
-        }
-    } else {
-        let (r0, c0) = (at[0] / b, at[1] / b);
-        let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
-        let block = |i: usize| (r0 + i / cols) * map.cols + c0 + i % cols;
-        crate::transform::DisparityMap {
-            warped: map.warped,
-            block: b,
-            rows,
-            cols,
-            px: map
-                .px
-                .clone()
-                .map(|v| (0..rows * cols).map(|i| v[block(i)]).collect()),
-            camera_levels: map.camera_levels,
-            sides: map.sides.clone().map(|v| {
-                if v.is_empty() {
-                    v
-                } else {
-                    (0..rows * cols).map(|i| v[block(i)]).collect()
-                }
-            }),
-        }
-    };
+    let (at, cd) = crop_window(dims, if uniform { 1 } else { map.block });
+    let cm = crop_map(map, at, cd);
     // The crop, view by view: rows of `cd[3]` samples from each view's
     // `dims[2] x dims[3]` plane.
     let (view_px, crop_px) = (dims[2] * dims[3], cd[2] * cd[3]);
@@ -1210,6 +1257,59 @@ fn crop_error(
         .map(|(a, b)| ((a - b) as f64).powi(2))
         .sum();
     Ok((se, weighted_se))
+}
+
+/// The crop of [`crop_error`]: the middle quarter (at least 128 px, whole
+/// blocks of side `b`) of each long pixel axis; its first pixel on the two
+/// pixel axes and its dims.
+fn crop_window(dims: [usize; 4], b: usize) -> ([usize; 2], [usize; 4]) {
+    let mut cd = dims;
+    let mut at = [0usize; 2];
+    for k in 0..2 {
+        let n = dims[2 + k];
+        if n >= 8 * b && n > 128 {
+            let len = (n / 4).max(128).div_ceil(b) * b;
+            at[k] = (n - len) / 2 / b * b;
+            cd[2 + k] = len;
+        }
+    }
+    (at, cd)
+}
+
+/// The part of `map` over the crop [`crop_window`] gives (`at`, `cd`).
+fn crop_map(
+    map: &crate::transform::DisparityMap,
+    at: [usize; 2],
+    cd: [usize; 4],
+) -> crate::transform::DisparityMap {
+    if map.rows == 1 && map.cols == 1 {
+        return crate::transform::DisparityMap {
+            block: cd[2].max(cd[3]).max(1),
+            ..map.clone()
+        };
+    }
+    let b = map.block;
+    let (r0, c0) = (at[0] / b, at[1] / b);
+    let (rows, cols) = (cd[2].div_ceil(b), cd[3].div_ceil(b));
+    let block = |i: usize| (r0 + i / cols) * map.cols + c0 + i % cols;
+    crate::transform::DisparityMap {
+        warped: map.warped,
+        block: b,
+        rows,
+        cols,
+        px: map
+            .px
+            .clone()
+            .map(|v| (0..rows * cols).map(|i| v[block(i)]).collect()),
+        camera_levels: map.camera_levels,
+        sides: map.sides.clone().map(|v| {
+            if v.is_empty() {
+                v
+            } else {
+                (0..rows * cols).map(|i| v[block(i)]).collect()
+            }
+        }),
+    }
 }
 
 /// The steps, as multiples of the operating step, at whose distortions
