@@ -829,6 +829,7 @@ impl Separable {
         start: &Fixed,
         bg: &[u8; CH],
         row: &mut [u8],
+        cache: &mut Mixed,
     ) -> Option<u64> {
         let s = &self.start;
         let same = start.j0 == s.j0
@@ -855,6 +856,49 @@ impl Separable {
         let ro = offset(&ridx, &strides).wrapping_sub(base);
         let rw = rw.map(weight12);
         let mut hits = 0u64;
+        if s.st[p] == 0 {
+            // The first sparse axis keeps its weight along the row: mix
+            // along the second one first, per column, and keep that for
+            // the next rows that read the same samples (a frame that
+            // samples the rows more finely than the field does); the same
+            // integers in the other order.
+            let key = (ro, rw[1]);
+            if cache.key != Some(key) {
+                cache.key = None;
+                cache.a.clear();
+                cache.b.clear();
+                for col in &self.cols {
+                    let Some((co, cw)) = col else {
+                        cache.a.extend([0; CH]);
+                        cache.b.extend([0; CH]);
+                        continue;
+                    };
+                    let o = ro.wrapping_add(*co);
+                    let d = data.get(o..o.wrapping_add(da + db + CH))?;
+                    let wb = rw[1] + cw[1];
+                    for c in 0..CH {
+                        cache.a.push(lerp12(d[c] as u32, d[db + c] as u32, wb));
+                        cache
+                            .b
+                            .push(lerp12(d[da + c] as u32, d[da + db + c] as u32, wb));
+                    }
+                }
+                cache.key = Some(key);
+            }
+            let halves = cache.a.chunks_exact(CH).zip(cache.b.chunks_exact(CH));
+            for ((px, col), (a, b)) in mid.chunks_exact_mut(CH).zip(&self.cols).zip(halves) {
+                if col.is_some() {
+                    for c in 0..CH {
+                        px[c] = (lerp12(a[c], b[c], rw[0]).wrapping_add(1 << (2 * WBITS - 1))
+                            >> (2 * WBITS)) as u8;
+                    }
+                    hits += 1;
+                } else {
+                    px.copy_from_slice(bg);
+                }
+            }
+            return Some(hits);
+        }
         for (px, col) in mid.chunks_exact_mut(CH).zip(&self.cols) {
             match col {
                 Some((co, cw)) => {
@@ -868,6 +912,24 @@ impl Separable {
         }
         Some(hits)
     }
+}
+
+/// A row of [`Separable`] mixed along the second sparse axis: per column
+/// and channel the lower (`a`) and upper (`b`) neighbours on the first,
+/// in units of 2^-WBITS, for the row part `key` (offset, weight).
+#[derive(Default)]
+struct Mixed {
+    key: Option<(usize, u32)>,
+    a: Vec<u32>,
+    b: Vec<u32>,
+}
+
+/// `a (1 - w) + b w` in units of 2^-WBITS as `a 2^W + (b - a) w`: one
+/// product instead of two, the same integer (the wrapping terms sum to
+/// it, which is below 2^32 for bytes mixed twice).
+#[inline(always)]
+fn lerp12(a: u32, b: u32, w: u32) -> u32 {
+    (a << WBITS).wrapping_add(b.wrapping_sub(a).wrapping_mul(w))
 }
 
 /// Fixed-point index arithmetic of the fast row loop: 32 fractional bits.
@@ -928,15 +990,11 @@ fn mix_u8<const CH: usize>(d: &[u8], da: usize, db: usize, wa: u32, wb: u32) -> 
         &d[db..db + CH],
         &d[da + db..da + db + CH],
     );
-    // a (1 - w) + b w as a 2^W + (b - a) w: one product instead of two,
-    // the same integer (the wrapping terms sum to it, below 2^32).
-    let lerp =
-        |a: u32, b: u32, w: u32| (a << WBITS).wrapping_add(b.wrapping_sub(a).wrapping_mul(w));
     let mut out = [0u8; CH];
     for c in 0..CH {
-        let lo = lerp(s00[c] as u32, s10[c] as u32, wa);
-        let hi = lerp(s01[c] as u32, s11[c] as u32, wa);
-        out[c] = (lerp(lo, hi, wb).wrapping_add(1 << (2 * WBITS - 1)) >> (2 * WBITS)) as u8;
+        let lo = lerp12(s00[c] as u32, s10[c] as u32, wa);
+        let hi = lerp12(s01[c] as u32, s11[c] as u32, wa);
+        out[c] = (lerp12(lo, hi, wb).wrapping_add(1 << (2 * WBITS - 1)) >> (2 * WBITS)) as u8;
     }
     out
 }
@@ -1241,6 +1299,7 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
         .map(|(b, band)| {
             let mut hits = 0;
             let mut prev: Option<([i64; 6], u64)> = None;
+            let mut mixed = Mixed::default();
             for r in 0..band.len() / row_len {
                 let start = if plan.taps.is_empty() {
                     plan.fixed(&plan.base(b * BAND + r), frame.width)
@@ -1261,7 +1320,7 @@ fn run<F: Fetch, O: Out, const CH: usize>(plan: &Plan, f: &F, frame: &Frame, out
                         .as_ref()
                         .zip(bytes)
                         .zip(O::as_u8(row))
-                        .and_then(|((t, b), row)| t.row::<CH>(plan, b, &s, &bg8, row))
+                        .and_then(|((t, b), row)| t.row::<CH>(plan, b, &s, &bg8, row, &mut mixed))
                         .unwrap_or_else(|| plan.row_pinhole::<F, O, CH>(f, &s, &bg, row)),
                     (_, None) => plan.row::<F, O, CH>(f, b * BAND + r, &bg, row),
                 };
