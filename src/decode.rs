@@ -1389,6 +1389,11 @@ impl RaySource for Decoder {
         let i = [0, 1, 2, 3].map(|k| idx[k].min(d[k] - 1));
         self.query_in_range(i, out);
     }
+    /// The whole field once a render or query has decoded it (kept for
+    /// the next frames, which then read it straight from memory).
+    fn as_light_field(&self) -> Option<&LightField> {
+        self.field.get()
+    }
     fn wants_footprint(&self) -> bool {
         self.blocks.is_some()
     }

@@ -820,3 +820,40 @@ fn bilinear_renders_mix_each_pixels_own_quad() {
         }
     }
 }
+
+/// A default stream renders its first frame from what it decodes for it
+/// and later frames from the whole field once that is decoded: every frame
+/// is the render of the decoded field, through the decoder and through
+/// `lfw::open`'s memory map alike.
+#[test]
+fn later_stream_frames_render_the_decoded_field() {
+    use lfw::decode::Decoder;
+    use lfw::stream::{encode, EncodeOptions, Rate};
+    let dims = [5, 5, 48, 40];
+    let lf = sample_field(&planes(), dims, Geometry::default_for(dims)).unwrap();
+    let opts = EncodeOptions {
+        rate: Rate::Bpp(1.0),
+        ..EncodeOptions::default()
+    };
+    let enc = encode(&lf, &opts).unwrap();
+    let decoded = Decoder::new(&enc.bytes).unwrap().decode_field().unwrap();
+    let dir = std::env::temp_dir().join(format!("lfw-render-later-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("s.lfw");
+    std::fs::write(&path, &enc.bytes).unwrap();
+    for aa in [Aa::None, Aa::Bilinear] {
+        let mut fr = perspective(40, 36).frame().unwrap();
+        fr.aa = aa;
+        let want = render_image_u8(&decoded, &fr);
+        let dec = Decoder::new(&enc.bytes).unwrap();
+        let opened = lfw::open(&path).unwrap();
+        for src in [&dec as &dyn RaySource, &opened] {
+            // The whole field's footprint: the first frame decodes it all.
+            for k in 0..3 {
+                assert_eq!(render_image_u8(src, &fr), want, "{aa:?} frame {k}");
+            }
+            assert!(src.as_light_field().is_some(), "{aa:?}: the field is kept");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
