@@ -16,15 +16,16 @@ use lfw::stream::{encode, EncodeOptions};
 use lfw::RaySource;
 use std::time::Instant;
 
+/// The median time of `frames` renders of `fr` from `src`.
 fn median(src: &dyn RaySource, fr: &lfw::render::Frame, frames: usize) -> lfw::Result<f64> {
     let mut out = vec![0u8; fr.width * fr.height * src.channels()];
-    let mut t = Vec::with_capacity(frames);
-    for _ in 0..frames {
-        let s = Instant::now();
-        render_u8(src, fr, &mut out)?;
-        t.push(s.elapsed().as_secs_f64());
-    }
-    t.sort_by(|a, b| a.total_cmp(b));
+    let mut t = (0..frames.max(1))
+        .map(|_| {
+            let s = Instant::now();
+            render_u8(src, fr, &mut out).map(|_| s.elapsed().as_secs_f64())
+        })
+        .collect::<lfw::Result<Vec<f64>>>()?;
+    t.sort_by(f64::total_cmp);
     Ok(t[t.len() / 2])
 }
 

@@ -463,14 +463,10 @@ fn real_prefixes_have_no_border_band() {
     }
 }
 
-/// `encode_lossless` keeps the smaller of its pixel-wavelet trials, and it
-/// decodes bit for bit.
-#[test]
-fn lossless_pick_is_the_smaller_trial_and_exact() {
-    let lf = shifted([3, 4, 20, 24], 3);
-    let opts = EncodeOptions::default();
-    let picked = lfw::stream::encode_lossless(&lf, &opts).unwrap();
-    let sizes: Vec<usize> = lfw::stream::writer::LOSSLESS_PIXEL_WAVELETS
+/// The lossless stream sizes of `lf` with each of `encode_lossless`'s
+/// pixel wavelets, each coded whole.
+fn whole_lossless_sizes(lf: &LightField) -> Vec<usize> {
+    lfw::stream::writer::LOSSLESS_PIXEL_WAVELETS
         .iter()
         .map(|&p| {
             let o = EncodeOptions {
@@ -478,9 +474,19 @@ fn lossless_pick_is_the_smaller_trial_and_exact() {
                 wavelets: [Wavelet::Cdf53, p],
                 ..EncodeOptions::default()
             };
-            encode(&lf, &o).unwrap().bytes.len()
+            encode(lf, &o).unwrap().bytes.len()
         })
-        .collect();
+        .collect()
+}
+
+/// `encode_lossless` keeps the smaller of its pixel-wavelet trials, and it
+/// decodes bit for bit.
+#[test]
+fn lossless_pick_is_the_smaller_trial_and_exact() {
+    let lf = shifted([3, 4, 20, 24], 3);
+    let opts = EncodeOptions::default();
+    let picked = lfw::stream::encode_lossless(&lf, &opts).unwrap();
+    let sizes = whole_lossless_sizes(&lf);
     assert_eq!(
         picked.bytes.len(),
         *sizes.iter().min().unwrap(),
@@ -498,17 +504,7 @@ fn lossless_pick_is_the_smaller_trial_and_exact() {
 fn lossless_crop_codes_only_a_clear_winner() {
     let lf = shifted([2, 3, 256, 256], 1);
     let picked = lfw::stream::encode_lossless(&lf, &EncodeOptions::default()).unwrap();
-    let sizes: Vec<usize> = lfw::stream::writer::LOSSLESS_PIXEL_WAVELETS
-        .iter()
-        .map(|&p| {
-            let o = EncodeOptions {
-                rate: Rate::Lossless,
-                wavelets: [Wavelet::Cdf53, p],
-                ..EncodeOptions::default()
-            };
-            encode(&lf, &o).unwrap().bytes.len()
-        })
-        .collect();
+    let sizes = whole_lossless_sizes(&lf);
     let (lo, hi) = (*sizes.iter().min().unwrap(), *sizes.iter().max().unwrap());
     assert!(hi as f64 > 1.05 * lo as f64, "not a clear case: {sizes:?}");
     assert_eq!(picked.bytes.len(), lo, "{sizes:?}");
