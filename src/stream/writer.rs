@@ -233,9 +233,8 @@ pub const LOSSLESS_PIXEL_WAVELETS: [Wavelet; 2] = [Wavelet::Cdf53, Wavelet::Haar
 /// hci-antinous (5.47 against 5.65 bpp) and lytro-flowers1 (7.72 against
 /// 7.80), 5/3 on hci-dino (7.56 against 7.66). Both are first tried on
 /// the middle of every view (a sixteenth of the pixels where the views
-/// have 512 or more on each axis); a wavelet more than
-/// [`LOSSLESS_CROP_MARGIN`] smaller there is the only one coded whole,
-/// else both are.
+/// have 512 or more on each axis); a wavelet more than 2% smaller there
+/// is the only one coded whole, else both are.
 pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encoded> {
     let mut best: Option<Encoded> = None;
     let trial = |pixels: Wavelet| EncodeOptions {
