@@ -128,9 +128,6 @@ impl RaySource for Opened {
     fn as_light_field(&self) -> Option<&LightField> {
         self.source().as_light_field()
     }
-    fn as_offset_field(&self) -> Option<(&LightField, [usize; 4])> {
-        self.source().as_offset_field()
-    }
     fn wants_footprint(&self) -> bool {
         self.source().wants_footprint()
     }

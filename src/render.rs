@@ -452,8 +452,6 @@ impl Plan {
     ) -> u64 {
         let (mut fx, st) = (start.fx, start.st);
         let mid = start.background_outside(bg, row);
-        let n = self.last.map(|l| l as u64 + 1);
-        let top = self.last.map(|l| (l as i64) << FIX_BITS);
         let (p, q) = (SP, SP + 1);
         let step = [(self.last[p] > 0) as usize, (self.last[q] > 0) as usize];
         // Per axis, the range of `fx` the short loop takes and what rounds
@@ -462,7 +460,8 @@ impl Plan {
         let mut round = [0i64; 4];
         for k in 0..4 {
             if k == p || k == q {
-                let hi = if self.last[k] > 0 { top[k] } else { FIX_HALF };
+                let last = self.last[k] as i64;
+                let hi = if last > 0 { last << FIX_BITS } else { FIX_HALF };
                 range[k] = (0, hi);
             } else {
                 range[k] = (
@@ -498,34 +497,18 @@ impl Plan {
             }
             let Some(px) = pixels.next() else { break };
             left -= 1;
-            let mut idx = [0usize; 4];
-            let mut inside = true;
-            for k in 0..4 {
-                let i = (fx[k] + FIX_HALF) >> FIX_BITS;
-                inside &= (i as u64) < n[k];
-                idx[k] = i as usize;
-            }
-            if inside {
-                let split = |ax: usize| {
-                    let t = fx[ax].clamp(0, top[ax]);
-                    let last = self.last[ax];
-                    let lo = ((t >> FIX_BITS) as usize).min(last.saturating_sub(1));
-                    (lo, (t - ((lo as i64) << FIX_BITS)) as u64)
-                };
-                let (p0, wp) = split(p);
-                let (q0, wq) = split(q);
-                idx[p] = p0;
-                idx[q] = q0;
-                let quad = Quad {
-                    idx,
-                    axes: [p, q],
-                    step,
-                    w: [wp, wq],
-                };
-                px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
-                hits += 1;
-            } else {
-                px.copy_from_slice(bg);
+            match self.split_fixed(&fx, [true; 4]) {
+                Some((idx, w)) => {
+                    let quad = Quad {
+                        idx,
+                        axes: [p, q],
+                        step,
+                        w,
+                    };
+                    px.copy_from_slice(&O::bilinear::<F, CH>(f, &quad));
+                    hits += 1;
+                }
+                None => px.copy_from_slice(bg),
             }
             for k in 0..4 {
                 fx[k] += st[k];
@@ -1015,11 +998,7 @@ struct SliceFetch<'a, T> {
 impl<T: Copy + Default> SliceFetch<'_, T> {
     #[inline(always)]
     fn read<const CH: usize>(&self, idx: [usize; 4]) -> [T; CH] {
-        let o = idx[0] * self.strides[0]
-            + idx[1] * self.strides[1]
-            + idx[2] * self.strides[2]
-            + idx[3] * self.strides[3]
-            - self.base;
+        let o = offset(&idx, &self.strides) - self.base;
         let mut v = [T::default(); CH];
         v.copy_from_slice(&self.data[o..o + CH]);
         v
@@ -1041,7 +1020,7 @@ impl Fetch for SliceFetch<'_, u8> {
     #[inline(always)]
     fn quad_u8<const CH: usize>(&self, q: &Quad) -> [u8; CH] {
         let s = &self.strides;
-        let o = q.idx[0] * s[0] + q.idx[1] * s[1] + q.idx[2] * s[2] + q.idx[3] * s[3] - self.base;
+        let o = offset(&q.idx, s) - self.base;
         let da = q.step[0] * s[q.axes[0]];
         let db = q.step[1] * s[q.axes[1]];
         let d = &self.data[o..o + da + db + CH];
@@ -1086,7 +1065,6 @@ trait Out: Copy + Default + Send + Sync + 'static {
         let _ = px;
         None
     }
-
     fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH];
     fn bilinear<F: Fetch, const CH: usize>(f: &F, q: &Quad) -> [Self; CH];
 }
@@ -1099,7 +1077,6 @@ impl Out for u8 {
     fn as_u8(px: &mut [Self]) -> Option<&mut [u8]> {
         Some(px)
     }
-
     #[inline(always)]
     fn nearest<F: Fetch, const CH: usize>(f: &F, idx: [usize; 4]) -> [Self; CH] {
         f.get_u8::<CH>(idx)

@@ -260,15 +260,12 @@ pub fn encode_lossless(field: &LightField, opts: &EncodeOptions) -> Result<Encod
                     .len() as f64)
             })
             .collect::<Result<Vec<f64>>>()?;
-        let (lo, hi) = (sizes[0].min(sizes[1]), sizes[0].max(sizes[1]));
         if std::env::var_os("LFW_TIMING").is_some() {
             eprintln!("lfw lossless crop: {sizes:?} bytes for {LOSSLESS_PIXEL_WAVELETS:?}");
         }
+        let (lo, hi) = (sizes[0].min(sizes[1]), sizes[0].max(sizes[1]));
         if hi > lo * (1.0 + LOSSLESS_CROP_MARGIN) {
-            wavelets.retain(|&p| {
-                let i = LOSSLESS_PIXEL_WAVELETS.iter().position(|&q| q == p);
-                i.is_some_and(|i| sizes[i] == lo)
-            });
+            wavelets = vec![LOSSLESS_PIXEL_WAVELETS[usize::from(sizes[1] < sizes[0])]];
         }
         phase("lossless crop", &mut clock);
     }
@@ -313,31 +310,10 @@ fn lossless_crop(
         return Ok(None);
     }
     let ch = field.channels();
-    let st = field.strides();
-    let run = cd[3] * ch;
-    fn gather<T: Copy>(
-        v: &[T],
-        dims: [usize; 4],
-        st: [usize; 4],
-        at: [usize; 2],
-        cd: [usize; 4],
-        run: usize,
-    ) -> Vec<T> {
-        let mut out = Vec::with_capacity(dims[0] * dims[1] * cd[2] * run);
-        for a in 0..dims[0] {
-            for c in 0..dims[1] {
-                for y in 0..cd[2] {
-                    let o = a * st[0] + c * st[1] + (at[0] + y) * st[2] + at[1] * st[3];
-                    out.extend_from_slice(&v[o..o + run]);
-                }
-            }
-        }
-        out
-    }
     let samples = match field.samples() {
-        Samples::U8(v) => Samples::U8(gather(v, dims, st, at, cd, run)),
-        Samples::U16(v) => Samples::U16(gather(v, dims, st, at, cd, run)),
-        Samples::F32(v) => Samples::F32(gather(v, dims, st, at, cd, run)),
+        Samples::U8(v) => Samples::U8(crop_views(v, dims, ch, at, cd)),
+        Samples::U16(v) => Samples::U16(crop_views(v, dims, ch, at, cd)),
+        Samples::F32(v) => Samples::F32(crop_views(v, dims, ch, at, cd)),
     };
     let crop = LightField::new(cd, ch, samples)?;
     let maps = maps.iter().take(1).map(|m| crop_map(m, at, cd)).collect();
@@ -1032,8 +1008,6 @@ fn pick_map(
         .iter()
         .map(|&f| best_g * weighted_distortion(&best_wp, step * f, offset))
         .collect();
-    // The score of `m` (weighted plane `wp`, error gain `g`, header bits
-    // `head`) at the target distortions.
     // The log rates of `m` (weighted plane `wp`, error gain `g`, header
     // bits `head`) at the target distortions, the walk's step first.
     let log_rates = |wp: &Sampled, g: f64, head: f64| -> Vec<f64> {
@@ -1223,15 +1197,7 @@ fn crop_error(
     let uniform = map.rows == 1 && map.cols == 1;
     let (at, cd) = crop_window(dims, if uniform { 1 } else { map.block });
     let cm = crop_map(map, at, cd);
-    // The crop, view by view: rows of `cd[3]` samples from each view's
-    // `dims[2] x dims[3]` plane.
-    let (view_px, crop_px) = (dims[2] * dims[3], cd[2] * cd[3]);
-    let mut orig = Vec::with_capacity(crop_px * dims[0] * dims[1]);
-    for view in luma.chunks_exact(view_px) {
-        for row in view.chunks_exact(dims[3]).skip(at[0]).take(cd[2]) {
-            orig.extend_from_slice(&row[at[1]..at[1] + cd[3]]);
-        }
-    }
+    let orig = crop_views(luma, dims, 1, at, cd);
     let axis_w = [w[0], w[0], w[1], w[1]];
     let mut x = orig.clone();
     transform::forward_f32_compensated(&mut x, cd, axis_w, &cm)?;
@@ -1273,6 +1239,25 @@ fn crop_window(dims: [usize; 4], b: usize) -> ([usize; 2], [usize; 4]) {
         }
     }
     (at, cd)
+}
+
+/// The crop [`crop_window`] gives (`at`, `cd`) of every view of the
+/// samples `v` of a field of `dims` with `ch` channels per pixel.
+fn crop_views<T: Copy>(
+    v: &[T],
+    dims: [usize; 4],
+    ch: usize,
+    at: [usize; 2],
+    cd: [usize; 4],
+) -> Vec<T> {
+    let row = dims[3] * ch;
+    let mut out = Vec::with_capacity(dims[0] * dims[1] * cd[2] * cd[3] * ch);
+    for view in v.chunks_exact(dims[2] * row) {
+        for r in view.chunks_exact(row).skip(at[0]).take(cd[2]) {
+            out.extend_from_slice(&r[at[1] * ch..(at[1] + cd[3]) * ch]);
+        }
+    }
+    out
 }
 
 /// The part of `map` over the crop [`crop_window`] gives (`at`, `cd`).
